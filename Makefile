@@ -1,0 +1,35 @@
+# vineprune: `make mission` and `make test` each set up everything they need on a fresh Debian machine.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+REPORT ?= reports/latest
+SEED ?= 0
+
+.PHONY: mission test bench lint system-deps clean
+
+$(STAMP): pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "vineprune needs Python >= 3.11 (set PYTHON=...)")'
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[ros,dev]"
+	@touch $(STAMP)
+
+system-deps:
+	@bash scripts/system-deps.sh
+
+mission: system-deps $(STAMP)
+	$(VENV)/bin/vineprune mission --seed $(SEED) --report $(REPORT)
+
+test: system-deps $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m pytest
+
+bench: system-deps $(STAMP)
+	$(VENV)/bin/vineprune bench render --json
+
+lint: $(STAMP)
+	$(PY) -m ruff check .
+
+clean:
+	rm -rf $(VENV) reports .pytest_cache .ruff_cache

@@ -1,0 +1,82 @@
+# vineprune configuration: every parameter with its unit. Generated from the pydantic
+# models by `vineprune config defaults`; a test keeps this file and the models in step.
+robot:  # The arm, its tool and camera.
+  hand_eye:  # Pose of ``camera_color_optical_frame`` in ``end_effector_link`` (the hand-eye calibration).
+    xyz_m: [0.0, -0.065, 0.06]  # translation (m)
+    rpy_rad: [0.0, 0.0, 0.0]  # roll, pitch, yaw (rad), URDF convention
+  shears:  # Shears geometry in ``end_effector_link`` and their actuation.
+    tcp_offset_m: 0.2  # blade centre along the tool z axis (m)
+    body_length_m: 0.14  # motor body length (m)
+    body_radius_m: 0.035  # motor body radius (m)
+    blade_length_m: 0.075  # blade length beyond the body (m)
+    max_cut_diameter_mm: 25.0  # largest organ the blades cut (mm)
+    actuation_s: 0.4  # time to close or open the blades (s)
+  limits:  # Joint limits beyond the URDF (which holds position and velocity limits).
+    acceleration_rad_s2: [8.6, 8.6, 8.6, 8.6, 8.6, 8.6, 8.6]  # per-joint acceleration limit (rad/s^2), ros2_kortex MoveIt joint_limits.yaml
+    jerk_rad_s3: [50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0]  # per-joint jerk limit (rad/s^3); Kinova publishes none, chosen for smooth ruckig moves
+    velocity_scale: 1.0  # fraction of the URDF velocity limit used
+    acceleration_scale: 1.0  # fraction of the acceleration limit used
+  named:  # Named joint configurations (rad), joint_1..joint_7.
+    home: [0.0, 0.26, 3.14, -2.27, 0.0, 0.96, 1.57]  # Kinova's SRDF Home pose
+    detect: [-0.9198, -0.7806, 1.5094, -2.2756, 0.287, -1.8459, 2.5464]  # camera at (-0.05, 0, 0.45) m in base_link looking along +x, 8.5 deg down, image upright
+    fold: [0.0, -0.34, 3.14, -2.54, 0.0, -0.87, 1.57]  # Kinova's Retract pose: shears folded over the base for travel
+sim:  # The simulated vineyard and the kinematic fake.
+  seed: 0  # seed of the procedural vine and of every random choice
+  vine: null  # path of a YAML vine; null for a procedural vine
+  procedural:  # Parameters of the seeded procedural vine generator (lengths in m, diameters in mm).
+    wire_height_m: 0.9  # trellis wire height above the ground (m)
+    sides: 1  # cordon sides from the trunk: 1 unilateral, 2 bilateral
+    regions_per_side: [4, 8]  # pruning regions on each side [min, max]
+    region_spacing_m: [0.09, 0.2]  # distance between neighbouring regions (m)
+    close_pair_probability: 0.12  # chance a region crowds its neighbour
+    cordon_diameter_mm: [40.0, 60.0]  # cordon diameter (mm)
+    location_weights: [0.65, 0.2, 0.15]  # relative frequency of dorsal, intermediate, ventral regions
+    root_weights: [0.55, 0.25, 0.2]  # relative frequency of spur, arm, new-cane region roots
+    canes_per_region: [1, 4]  # canes in a region [min, max]
+    cane_diameter_mm: [4.0, 20.0]  # cane diameter at its base (mm)
+    basal_cane_diameter_mm: [5.0, 19.0]  # diameter of the region's basal cane (mm)
+    cane_length_m: [0.22, 0.5]  # cane length (m)
+    node_spacing_m: [0.04, 0.1]  # distance between successive nodes (m)
+    first_node_m: [0.015, 0.04]  # arc length from the cane origin to its first node (m)
+    spur_length_m: [0.025, 0.06]  # spur length (m)
+    spur_diameter_mm: [10.0, 16.0]  # spur diameter (mm)
+    arm_length_m: [0.06, 0.14]  # arm length (m)
+    arm_diameter_mm: [15.0, 24.0]  # arm diameter (mm)
+    leaning_probability: 0.2  # chance a cane leans 30-60 deg
+    downward_probability: 0.08  # chance a cane grows downward
+    crossing_probability: 0.12  # chance a cane leans onto its neighbour
+  truth:  # Thresholds that turn true geometry into region truth (thesis eqs. 4.1 and 4.2).
+    alpha_dorsal_deg: 120.0  # arc on top of the cordon that is dorsal
+    alpha_ventral_deg: 120.0  # arc under the cordon that is ventral
+    alpha_lateral_deg: 30.0  # max lean along the row for vertical
+    alpha_cross_deg: 30.0  # max lean across the row for vertical
+    vigour_from_m: 0.01  # vigour is the mean diameter from here (m)
+    vigour_to_m: 0.06  # ... to here along the basal cane (m)
+  camera:  # The simulated D405 (colour-aligned depth).
+    width: 848  # image width (px)
+    height: 480  # image height (px)
+    hfov_deg: 87.0  # horizontal field of view (deg)
+    min_range_m: 0.07  # closest valid depth (m)
+    max_range_m: 1.5  # farthest depth reported (m)
+    frame_period_s: 0.033  # time between frames (s)
+  depth_noise:  # D405-like depth noise; ``enabled: false`` gives perfect depth.
+    enabled: true  # apply the noise model
+    sigma_at_half_m: 0.01  # depth std-dev at 0.5 m (m); grows as z^2
+    grazing_cos: 0.15  # |cos| of view angle below which depth is lost
+    grazing_drop_p: 0.7  # chance a grazing pixel has no depth
+    thin_px: 1.5  # organs thinner than this (px diameter) lose depth
+    thin_drop_p: 0.5  # chance a thin-organ pixel has no depth
+    edge_jump_m: 0.02  # depth step that makes an edge (m)
+    flying_p: 0.3  # chance an edge pixel becomes a flying pixel
+  arm:  # The kinematic fake arm.
+    step_s: 0.01  # simulation step (s)
+    collision_check_s: 0.02  # time between collision checks (s)
+    limit_tolerance: 0.02  # relative slack before a limit violation
+  shears:  # The fake shears' referee: what counts as an organ between the blades.
+    cut_tolerance_m: 0.008  # blade centre to organ surface to cut (m)
+  base:  # Where the robot base stands (base_link in world).
+    xyz_m: [0.0, -0.42, 0.5]  # base_link origin in world (m); cordon runs at y = 0
+    yaw_deg: 90.0  # base_link x axis heading (deg from world x)
+  realtime: false  # pace the simulated clock to wall time
+  faults: []  # injected faults, e.g. 'shears_jam@p=0.2'
+report_dir: null  # where missions write their report (null: none)

@@ -1,0 +1,1 @@
+"""Hardware interfaces (Arm, Shears, Camera, Clock) and the real-robot adapters."""

@@ -1,0 +1,1 @@
+"""Perception: frames and camera models, segmentation, fusion, plant graph, agronomic rules."""

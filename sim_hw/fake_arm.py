@@ -1,0 +1,231 @@
+"""The kinematic fake Gen3: follows timed trajectories on the simulated clock and referees them.
+
+It records, never silently accepts, every position, velocity or acceleration limit violation and every
+collision of the arm with the vine, the trellis, the platform or the ground. Stops are smooth (ruckig,
+within the velocity, acceleration and jerk limits), except the e-stop, which halts at once.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
+
+from hardware.interfaces import Arm, ArmHealth, HardwareError, JointState, Motion, MotionStatus
+from planning.robot_model import JOINT_NAMES, RobotModel
+from planning.types import JointTrajectory
+from sim_hw.clock import SimClock
+from sim_hw.config import FakeArmConfig
+from sim_hw.faults import FaultPlan
+from sim_hw.world import SimWorld
+
+log = logging.getLogger(__name__)
+_motion_ids = itertools.count(1)
+
+
+@dataclass
+class LimitViolation:
+    stamp: float
+    motion: int
+    joint: str
+    kind: str  # position / velocity / acceleration
+    value: float
+    limit: float
+
+    def to_json(self) -> dict:
+        return {"stamp": round(self.stamp, 4), "motion": self.motion, "joint": self.joint, "kind": self.kind,
+                "value": round(self.value, 5), "limit": round(self.limit, 5)}
+
+
+class FakeMotion(Motion):
+    def __init__(self, trajectory: JointTrajectory, t0: float, abort_at: float | None) -> None:
+        self.id = next(_motion_ids)
+        self.trajectory = trajectory
+        self.t0 = t0
+        self.abort_at = abort_at  # robot time at which an injected abort starts, or None
+        self._status = MotionStatus.RUNNING
+        self._error: str | None = None
+        self._progress = 0.0
+        self._cancel_requested = False
+        self._final: MotionStatus | None = None
+
+    def status(self) -> MotionStatus:
+        return self._status
+
+    def cancel(self) -> None:
+        if self._status == MotionStatus.RUNNING:
+            self._cancel_requested = True
+
+    @property
+    def error(self) -> str | None:
+        return self._error
+
+    def progress(self) -> float:
+        return self._progress
+
+
+class FakeArm(Arm):
+    def __init__(self, robot: RobotModel, world: SimWorld, clock: SimClock, faults: FaultPlan | None = None,
+                 cfg: FakeArmConfig | None = None, q0: np.ndarray | None = None) -> None:
+        self.robot = robot
+        self.world = world
+        self.clock = clock
+        self.faults = faults or FaultPlan()
+        self.cfg = cfg or FakeArmConfig()
+        self.q = robot.named("fold") if q0 is None else robot.check_q(q0, "q0").copy()
+        self.qd = np.zeros(7)
+        self.qdd = np.zeros(7)
+        self.motion: FakeMotion | None = None
+        self.motions: list[FakeMotion] = []
+        self.violations: list[LimitViolation] = []
+        self._violation_keys: dict[tuple[int, str, str], LimitViolation] = {}
+        self._estop = False
+        self._fault: str | None = None
+        self._stop_traj: Trajectory | None = None
+        self._stop_t0 = 0.0
+        self._last_check = -np.inf
+        clock.add_stepper(self._step)
+
+    # ------------------------------------------------------------------ Arm
+    def joint_state(self) -> JointState:
+        return JointState(self.clock.now(), self.q.copy(), self.qd.copy())
+
+    def health(self) -> ArmHealth:
+        return ArmHealth(self._estop, self._fault)
+
+    def execute(self, trajectory: JointTrajectory) -> Motion:
+        if not isinstance(trajectory, JointTrajectory):
+            raise ValueError(f"trajectory: expected a JointTrajectory, got {type(trajectory).__name__}")
+        if tuple(trajectory.joint_names) != JOINT_NAMES:
+            raise ValueError(f"trajectory.joint_names: expected {JOINT_NAMES}")
+        gap = np.abs(trajectory.q[0] - self.q)
+        if np.max(gap) > 0.02:
+            j = int(np.argmax(gap))
+            raise ValueError(
+                f"trajectory.q[0]: starts {gap[j]:.3f} rad away from the current position of {JOINT_NAMES[j]}"
+            )
+        if self._estop:
+            raise HardwareError("arm is e-stopped: no motion accepted")
+        if self._fault:
+            raise HardwareError(f"arm fault: {self._fault}")
+        if self.motion is not None and not self.motion.status().done:
+            raise HardwareError("another motion is still running; cancel it first")
+        now = self.clock.now()
+        spec = self.faults.opportunity("exec_abort", now)
+        abort_at = None if spec is None else now + spec.at * trajectory.duration
+        m = FakeMotion(trajectory, now, abort_at)
+        self.motion = m
+        self.motions.append(m)
+        if trajectory.duration <= 0.0:
+            m._status = MotionStatus.SUCCEEDED
+            m._progress = 1.0
+        return m
+
+    def stop(self) -> None:
+        if self.motion is not None and self.motion.status() == MotionStatus.RUNNING:
+            self.motion._cancel_requested = True
+        elif (self.motion is None or self.motion.status().done) and np.any(np.abs(self.qd) > 1e-9):
+            self._begin_stop(self.clock.now())
+
+    # ------------------------------------------------------------------ simulation
+    def _begin_stop(self, now: float) -> None:
+        inp = InputParameter(7)
+        inp.control_interface = ControlInterface.Velocity
+        inp.current_position = self.q.tolist()
+        inp.current_velocity = self.qd.tolist()
+        inp.current_acceleration = np.clip(self.qdd, -self.robot.amax, self.robot.amax).tolist()
+        inp.target_velocity = [0.0] * 7
+        inp.target_acceleration = [0.0] * 7
+        inp.max_velocity = (self.robot.vmax * 1.5).tolist()
+        inp.max_acceleration = self.robot.amax.tolist()
+        inp.max_jerk = self.robot.jmax.tolist()
+        traj = Trajectory(7)
+        result = Ruckig(7).calculate(inp, traj)
+        if result not in (Result.Working, Result.Finished):  # pragma: no cover - ruckig always finds a stop
+            log.error("ruckig could not compute a stop (%s); halting", result)
+            self.qd[:] = 0.0
+            self._stop_traj = None
+            return
+        self._stop_traj = traj
+        self._stop_t0 = now
+
+    def _record_limits(self, stamp: float, motion: int, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> None:
+        tol = self.cfg.limit_tolerance
+        r = self.robot
+        checks = (
+            ("position", np.maximum(r.lower - q, q - r.upper), np.where(q > r.upper, r.upper, r.lower), q, 1e-6),
+            ("velocity", np.abs(qd) - r.vmax * (1 + tol), r.vmax, np.abs(qd), 0.0),
+            ("acceleration", np.abs(qdd) - r.amax * (1 + tol), r.amax, np.abs(qdd), 0.0),
+        )
+        for kind, excess, limit, value, eps in checks:
+            for j in np.flatnonzero(excess > eps):
+                key = (motion, JOINT_NAMES[j], kind)
+                prev = self._violation_keys.get(key)
+                if prev is None:
+                    v = LimitViolation(stamp, motion, JOINT_NAMES[j], kind, float(value[j]), float(limit[j]))
+                    self._violation_keys[key] = v
+                    self.violations.append(v)
+                    log.warning("limit violation: %s %s %.4f (limit %.4f) in motion %d", JOINT_NAMES[j], kind,
+                                float(value[j]), float(limit[j]), motion)
+                elif abs(float(value[j])) > abs(prev.value):
+                    prev.value = float(value[j])
+
+    def _step(self, now: float) -> None:
+        if not self._estop and self.faults.estop_due(now):
+            self._estop = True
+            self.qd[:] = 0.0
+            self.qdd[:] = 0.0
+            self._stop_traj = None
+            if self.motion is not None and not self.motion.status().done:
+                self.motion._status = MotionStatus.ABORTED
+                self.motion._error = "estop"
+            return
+        if self._estop:
+            return
+        m = self.motion
+        motion_id = m.id if m is not None else 0
+        if self._stop_traj is not None:
+            tau = now - self._stop_t0
+            pos, vel, acc = self._stop_traj.at_time(min(tau, self._stop_traj.duration))
+            self.q, self.qd, self.qdd = np.array(pos), np.array(vel), np.array(acc)
+            if tau >= self._stop_traj.duration:
+                self.qd[:] = 0.0
+                self.qdd[:] = 0.0
+                self._stop_traj = None
+                if m is not None and m.status() == MotionStatus.STOPPING:
+                    m._status = m._final or MotionStatus.CANCELLED
+        elif m is not None and m.status() == MotionStatus.RUNNING:
+            if m._cancel_requested or (m.abort_at is not None and now >= m.abort_at):
+                aborted = not m._cancel_requested
+                m._final = MotionStatus.ABORTED if aborted else MotionStatus.CANCELLED
+                m._error = "injected abort" if aborted else None
+                m._status = MotionStatus.STOPPING
+                self._begin_stop(now)
+                if self._stop_traj is None:
+                    m._status = m._final
+            else:
+                tau = now - m.t0
+                q, qd, qdd = m.trajectory.sample(tau)
+                # The acceleration the arm really sees includes velocity jumps between steps (a trajectory
+                # that starts or ends moving, or is discontinuous), not only the spline's own.
+                fd = (qd - self.qd) / self.clock.step_s
+                acc = np.where(np.abs(fd) > np.abs(qdd), fd, qdd)
+                done = tau >= m.trajectory.duration
+                if done:  # the controller holds the final position: any remaining velocity stops at once
+                    acc = np.where(np.abs(qd / self.clock.step_s) > np.abs(acc), -qd / self.clock.step_s, acc)
+                self._record_limits(now, m.id, q, qd, acc)
+                self.q, self.qd, self.qdd = q, qd, qdd
+                m._progress = float(min(1.0, tau / max(m.trajectory.duration, 1e-9)))
+                if done:
+                    self.qd[:] = 0.0
+                    self.qdd[:] = 0.0
+                    m._status = MotionStatus.SUCCEEDED
+        else:
+            return  # at rest: nothing moves, nothing new can collide
+        if now - self._last_check >= self.cfg.collision_check_s - 1e-9:
+            self._last_check = now
+            for ev in self.world.check_collisions(self.q, now, motion_id):
+                log.warning("collision: %s with %s at t=%.2f", ev.body, ev.obstacle, now)

@@ -1,0 +1,52 @@
+"""The fake D405: renders the simulated vine from the arm's current camera pose."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hardware.interfaces import Camera, CameraError
+from perception.types import CameraIntrinsics, RGBDFrame
+from sim_hw.clock import SimClock
+from sim_hw.config import CameraConfig, DepthNoiseConfig
+from sim_hw.depth_noise import apply_depth_noise
+from sim_hw.fake_arm import FakeArm
+from sim_hw.faults import FaultPlan
+from sim_hw.renderer import VineRenderer
+from sim_hw.world import SimWorld
+
+
+def intrinsics_from_config(cfg: CameraConfig) -> CameraIntrinsics:
+    return CameraIntrinsics.from_hfov(cfg.width, cfg.height, cfg.hfov_deg)
+
+
+class FakeCamera(Camera):
+    """Each capture renders colour, noisy depth and the true class / instance ids (in ``extras``)."""
+
+    def __init__(self, world: SimWorld, arm: FakeArm, clock: SimClock, cfg: CameraConfig | None = None,
+                 noise: DepthNoiseConfig | None = None, faults: FaultPlan | None = None, seed: int = 0) -> None:
+        self.world = world
+        self.arm = arm
+        self.clock = clock
+        self.cfg = cfg or CameraConfig()
+        self.noise = noise or DepthNoiseConfig()
+        self.faults = faults or FaultPlan()
+        self.intrinsics = intrinsics_from_config(self.cfg)
+        self.renderer = VineRenderer(world.vine, self.cfg.min_range_m, self.cfg.max_range_m)
+        self.rng = np.random.default_rng(seed + 31)
+        self.captures = 0
+
+    def capture(self) -> RGBDFrame:
+        now = self.clock.now()
+        if self.faults.opportunity("camera_drop", now) is not None:
+            raise CameraError("frame dropped")
+        q = self.arm.q.copy()
+        T_base_camera = self.world.robot.fk(q, "camera_color_optical_frame")
+        res = self.renderer.render(self.world.T_world_base @ T_base_camera, self.intrinsics, self.rng)
+        depth = apply_depth_noise(res.depth_m, res.cos_incidence, res.radius_m, self.intrinsics.fx, self.noise,
+                                  self.rng)
+        self.captures += 1
+        return RGBDFrame(
+            res.rgb, depth, self.intrinsics, T_base_camera, now,
+            extras={"class_ids": res.class_ids, "instance_ids": res.instance_ids, "depth_true_m": res.depth_m,
+                    "q": q},
+        )

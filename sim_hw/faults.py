@@ -1,0 +1,150 @@
+"""Fault injection for the fakes: ``FaultPlan`` parsed from strings such as ``shears_jam@p=0.2``.
+
+Grammar: ``KIND@TRIGGER[,TRIGGER...]`` where each trigger is ``key=value``:
+
+- ``p=P``   each opportunity fails with probability P (seeded, so a run is reproducible);
+- ``n=N``   the N-th opportunity fails (1-based), once;
+- ``t=T``   the first opportunity at or after robot time T s fails, once (``estop`` trips at T);
+- ``cut=K`` the opportunity that belongs to cut K fails, once: for ``exec_abort`` the first motion
+  started after K-1 shears closes; for ``shears_jam`` the K-th close; for ``camera_drop`` the first
+  capture after K-1 closes.
+- ``at=F``  (``exec_abort`` only) abort after fraction F of the motion's duration (default 0.5).
+
+Kinds and the opportunity each one counts:
+
+| kind | opportunity | effect in the fake |
+|---|---|---|
+| ``exec_abort`` | ``Arm.execute`` | the motion stops smoothly part-way and ends ABORTED (``injected abort``) |
+| ``shears_jam`` | ``Shears.close`` | blades stop half-closed without cutting, the shears report ``jammed`` |
+| ``camera_drop`` | ``Camera.capture`` | no frame: ``CameraError('frame dropped')`` |
+| ``estop`` | robot time | the arm halts at once, health reports e-stop, every command is refused |
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+KINDS = ("exec_abort", "shears_jam", "camera_drop", "estop")
+TRIGGERS = {
+    "exec_abort": ("p", "n", "t", "cut", "at"),
+    "shears_jam": ("p", "n", "t", "cut"),
+    "camera_drop": ("p", "n", "t", "cut"),
+    "estop": ("t",),
+}
+
+
+class FaultSpecError(ValueError):
+    pass
+
+
+@dataclass
+class FaultSpec:
+    kind: str
+    p: float | None = None
+    n: int | None = None
+    t: float | None = None
+    cut: int | None = None
+    at: float = 0.5
+    fired: int = 0
+    text: str = ""
+
+    @property
+    def once(self) -> bool:
+        return self.p is None
+
+
+def parse_fault(text: str) -> FaultSpec:
+    """Parse one fault string; FaultSpecError names what is wrong."""
+    if not isinstance(text, str) or "@" not in text:
+        raise FaultSpecError(f"fault {text!r}: expected KIND@key=value, e.g. 'shears_jam@p=0.2'")
+    kind, _, rest = text.partition("@")
+    kind = kind.strip()
+    if kind not in KINDS:
+        raise FaultSpecError(f"fault {text!r}: unknown kind {kind!r}; known kinds: {', '.join(KINDS)}")
+    spec = FaultSpec(kind, text=text)
+    for part in filter(None, (p.strip() for p in rest.split(","))):
+        key, eq, value = part.partition("=")
+        if not eq:
+            raise FaultSpecError(f"fault {text!r}: trigger {part!r} is not key=value")
+        if key not in TRIGGERS[kind]:
+            raise FaultSpecError(f"fault {text!r}: {kind} takes triggers {', '.join(TRIGGERS[kind])}, not {key!r}")
+        try:
+            if key in ("n", "cut"):
+                v: float | int = int(value)
+                if v < 1:
+                    raise ValueError
+            else:
+                v = float(value)
+                if not np.isfinite(v) or v < 0:
+                    raise ValueError
+        except ValueError:
+            want = "a positive integer" if key in ("n", "cut") else "a non-negative number"
+            raise FaultSpecError(f"fault {text!r}: {key} expects {want}, got {value!r}") from None
+        if key in ("p", "at") and v > 1:
+            raise FaultSpecError(f"fault {text!r}: {key} must be in [0, 1], got {value}")
+        setattr(spec, key, v)
+    triggers = [k for k in ("p", "n", "t", "cut") if getattr(spec, k) is not None]
+    if len(triggers) != 1:
+        raise FaultSpecError(f"fault {text!r}: give exactly one of the triggers p, n, t, cut (got {triggers or 'none'})")
+    return spec
+
+
+@dataclass
+class FaultEvent:
+    kind: str
+    stamp: float
+    spec: str
+    detail: str = ""
+
+
+@dataclass
+class FaultPlan:
+    """The faults the fakes consult, with the counters their triggers need and a log of what fired."""
+
+    specs: list[FaultSpec] = field(default_factory=list)
+    seed: int = 0
+    counts: dict[str, int] = field(default_factory=lambda: {k: 0 for k in KINDS})
+    closes: int = 0
+    fired: list[FaultEvent] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.rng = np.random.default_rng(self.seed + 7_777)
+
+    @classmethod
+    def parse(cls, texts: list[str] | tuple[str, ...], seed: int = 0) -> FaultPlan:
+        return cls([parse_fault(t) for t in texts], seed)
+
+    def opportunity(self, kind: str, stamp: float) -> FaultSpec | None:
+        """Count one opportunity for ``kind`` at robot time ``stamp``; return the spec that fires, if any."""
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+        n = self.counts[kind]
+        for spec in self.specs:
+            if spec.kind != kind or (spec.once and spec.fired):
+                continue
+            fire = False
+            if spec.p is not None:
+                fire = bool(self.rng.uniform() < spec.p)
+            elif spec.n is not None:
+                fire = n == spec.n
+            elif spec.t is not None:
+                fire = stamp >= spec.t
+            elif spec.cut is not None:
+                fire = (self.closes + 1 == spec.cut) if kind == "shears_jam" else (self.closes == spec.cut - 1)
+            if fire:
+                spec.fired += 1
+                self.fired.append(FaultEvent(kind, stamp, spec.text))
+                return spec
+        return None
+
+    def estop_due(self, stamp: float) -> FaultSpec | None:
+        for spec in self.specs:
+            if spec.kind == "estop" and not spec.fired and spec.t is not None and stamp >= spec.t:
+                spec.fired += 1
+                self.fired.append(FaultEvent("estop", stamp, spec.text))
+                return spec
+        return None
+
+    def note_close(self) -> None:
+        self.closes += 1

@@ -1,0 +1,137 @@
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sim_hw.config import ProceduralVineConfig
+from sim_hw.procedural import generate_vine
+from sim_hw.vine import ALLOWED_PARENTS, VineError
+from sim_hw.vine_yaml import load_vine, load_vine_file, vine_from_dict
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "vines" / "two_regions.yaml"
+
+
+def _example_dict() -> dict:
+    return yaml.safe_load(EXAMPLE.read_text())
+
+
+def test_same_seed_same_vine_and_different_seed_different() -> None:
+    cfg = ProceduralVineConfig()
+    a, b, c = generate_vine(cfg, 11), generate_vine(cfg, 11), generate_vine(cfg, 12)
+    assert a.organs.keys() == b.organs.keys()
+    for k in a.organs:
+        assert np.array_equal(a.organs[k].points, b.organs[k].points)
+    assert a.summary() != c.summary() or any(
+        not np.array_equal(a.organs[k].points, c.organs[k].points) for k in a.organs.keys() & c.organs.keys()
+    )
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_procedural_vines_respect_the_ranges(seed: int) -> None:
+    cfg = ProceduralVineConfig()
+    v = generate_vine(cfg, seed)
+    regions = v.region_truth()
+    assert cfg.regions_per_side[0] <= len(regions) <= cfg.regions_per_side[1] * cfg.sides
+    for o in v.organs.values():
+        if o.parent is not None:
+            assert v.organs[o.parent].kind in ALLOWED_PARENTS[o.kind]
+        if o.kind == "cane":
+            d0 = 2000 * o.radii[0]
+            assert 4.0 - 1e-6 <= d0 <= 20.0 + 1e-6
+            nodes = v.nodes_of(o.id)
+            assert nodes, "every cane has nodes"
+            gaps = np.diff([n.parent_s for n in nodes])
+            assert np.all(gaps >= 0.04 - 1e-9) and np.all(gaps <= 0.10 + 1e-9)
+    for r in regions:
+        assert r.location in ("dorsal", "intermediate", "ventral")
+        assert 1 <= len(r.canes) <= 4
+        assert r.basal_cane == min(r.canes, key=lambda c: (v.plant_distance(c), c))
+
+
+def test_generator_covers_the_variety_the_rules_need() -> None:
+    cfg = ProceduralVineConfig()
+    locations, roots, vertical, growth = set(), set(), set(), set()
+    for seed in range(30):
+        v = generate_vine(cfg, seed)
+        for r in v.region_truth():
+            locations.add(r.location)
+            roots.add(v.organs[r.root].kind)
+            vertical.add(r.vertical)
+            growth.add(r.growth)
+    assert locations == {"dorsal", "intermediate", "ventral"}
+    assert roots == {"spur", "arm", "cane"}
+    assert vertical == {True, False}
+    assert growth == {"up", "down"}
+
+
+def test_yaml_example_loads_with_truth() -> None:
+    v = load_vine_file(EXAMPLE)
+    assert v.summary() == {"cordon": 1, "arm": 0, "spur": 1, "cane": 3, "node": 9}
+    regions = v.region_truth()
+    assert [r.root for r in regions] == [2, 11]
+    assert regions[0].basal_cane == 3 and regions[0].location == "dorsal"
+    assert regions[0].vigour_mm == pytest.approx(9.7, abs=0.3)
+    assert regions[1].basal_cane == 11 and regions[1].vertical
+    assert load_vine(str(EXAMPLE), 0).summary() == v.summary()
+    assert load_vine("procedural:3", 0).name == "procedural-3"
+
+
+def _mutate(fn) -> dict:
+    d = _example_dict()
+    fn(d)
+    return d
+
+
+@pytest.mark.parametrize(
+    ("mutation", "message"),
+    [
+        (lambda d: d["organs"][1].update({"class": "leaf"}), r"organs\[1\]\.class: expected one of"),
+        (lambda d: d["organs"][1].update({"parent": 99}), "organ 99 does not exist"),
+        (lambda d: d["organs"][1].update({"parent": 3}), "a spur cannot grow from a cane"),
+        (lambda d: d["organs"][3].update({"parent": 2}), r"organs\[3\]\.parent: a node grows on a cane"),
+        (lambda d: d["organs"][3].update({"at_m": 5.0}), r"organs\[3\]\.at_m: expected a number in"),
+        (lambda d: d["organs"][2].update({"points": [[0, 0, 1]]}), r"organs\[2\]\.points"),
+        (lambda d: d["organs"][2].update({"radius_mm": [1, 2]}), r"organs\[2\]\.radius_mm: expected 1 or 4"),
+        (lambda d: d["organs"][2].update({"radius_mm": -3}), "radius"),
+        (lambda d: d["organs"][2].update({"id": 2}), "duplicate id 2"),
+        (lambda d: d["organs"][0].update({"class": "arm", "parent": 2}), "has no cordon"),
+        (lambda d: d.update({"organs": [o for o in d["organs"] if o["class"] != "cordon"]}), "needs a parent|no cordon"),
+        (lambda d: d["organs"][2].update({"colour": "red"}), r"unknown key\(s\) \['colour'\]"),
+        (lambda d: d.update({"wire": {"height_m": 9}}), "wire.height_m"),
+    ],
+)
+def test_bad_vine_files_get_clear_errors(mutation, message: str) -> None:
+    with pytest.raises(VineError, match=message):
+        vine_from_dict(_mutate(mutation), "bad")
+
+
+def test_load_errors_for_files(tmp_path: Path) -> None:
+    with pytest.raises(VineError, match="does not exist"):
+        load_vine_file(tmp_path / "missing.yaml")
+    p = tmp_path / "broken.yaml"
+    p.write_text("organs: [\n")
+    with pytest.raises(VineError, match="not valid YAML"):
+        load_vine_file(p)
+    with pytest.raises(VineError, match="procedural:SEED"):
+        load_vine("procedural:x", 0)
+
+
+def test_cut_removes_the_part_above_and_what_grows_on_it() -> None:
+    v = load_vine_file(EXAMPLE)
+    before = copy.deepcopy(v.organs)
+    nodes = v.nodes_of(3)
+    s = (nodes[1].parent_s + nodes[2].parent_s) / 2  # between node 2 and node 3: keep two count nodes
+    rec = v.cut(3, s)
+    assert sorted(rec.removed) == [6, 7]
+    assert [n.id for n in v.nodes_of(3)] == [4, 5]
+    assert v.organs[3].length == pytest.approx(s, abs=1e-9)
+    assert v.version == 1
+    # Cutting the spur at its base removes the whole region.
+    rec = v.cut(2, 0.0)
+    assert {2, 3, 4, 5, 8, 9, 10} <= set(rec.removed)
+    assert set(v.organs) == {1, 11, 12, 13, 14}
+    assert set(before) - set(v.organs) == {2, 3, 4, 5, 6, 7, 8, 9, 10}

@@ -1,0 +1,277 @@
+"""The ``vineprune`` command line."""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from hardware.interfaces import HardwareError
+
+__version__ = "0.1.0"
+
+app = typer.Typer(
+    help="vineprune: behaviour-tree orchestrator for robotic grapevine winter pruning "
+    "(Kinova Gen3 + shears + RealSense D405). Runs on a simulated vine by default.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+sim_app = typer.Typer(help="The simulated vineyard: render views, inspect vines.", no_args_is_help=True)
+dataset_app = typer.Typer(help="Synthetic datasets for segmentation.", no_args_is_help=True)
+bench_app = typer.Typer(help="Benchmarks (not part of the test suite).", no_args_is_help=True)
+config_app = typer.Typer(help="The configuration file.", no_args_is_help=True)
+robot_app = typer.Typer(help="The robot model.", no_args_is_help=True)
+app.add_typer(sim_app, name="sim")
+app.add_typer(dataset_app, name="dataset")
+app.add_typer(bench_app, name="bench")
+app.add_typer(config_app, name="config")
+app.add_typer(robot_app, name="robot")
+
+console = Console(stderr=False)
+err_console = Console(stderr=True)
+
+ConfigOpt = Annotated[Path | None, typer.Option("--config", "-c", help="YAML config file (default: built-in defaults).")]
+VineOpt = Annotated[str | None, typer.Option("--vine", help="YAML vine file, or procedural:SEED.")]
+SeedOpt = Annotated[int | None, typer.Option("--seed", help="Seed of the procedural vine (and of all randomness).")]
+
+
+def _fail(msg: str, code: int = 2) -> typer.Exit:
+    err_console.print(f"[bold red]error:[/] {msg}", highlight=False)
+    return typer.Exit(code)
+
+
+def _load(config: Path | None, seed: int | None = None, vine: str | None = None, faults: list[str] | None = None):
+    from sim_hw.faults import FaultSpecError, parse_fault
+    from trees.config import ConfigError, load_config
+
+    overrides: dict = {}
+    if seed is not None:
+        overrides["sim.seed"] = seed
+    if vine is not None:
+        overrides["sim.vine"] = vine
+    try:
+        cfg = load_config(config, overrides)
+        for f in faults or []:
+            parse_fault(f)
+    except (ConfigError, FaultSpecError) as e:
+        raise _fail(str(e)) from None
+    return cfg
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"vineprune {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main_callback(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")] = False,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log at INFO level.")] = False,
+) -> None:
+    logging.basicConfig(level=logging.INFO if verbose else logging.ERROR, format="%(levelname)s %(name)s: %(message)s")
+
+
+# ---------------------------------------------------------------------------------------------- mission
+@app.command()
+def mission(
+    vine: VineOpt = None,
+    seed: SeedOpt = None,
+    config: ConfigOpt = None,
+    fault: Annotated[list[str] | None, typer.Option("--fault", help="Inject a fault, e.g. shears_jam@p=0.2 (repeatable).")] = None,
+    report: Annotated[Path | None, typer.Option("--report", help="Directory for the event log and summary.")] = None,
+    realtime: Annotated[bool, typer.Option("--realtime", help="Pace robot time to wall time.")] = False,
+) -> None:
+    """Run a whole-vine mission on the kinematic fake (the default hardware)."""
+    from sim_hw.sim import build_sim
+    from sim_hw.vine import VineError
+    from trees.world_run import run_world
+
+    cfg = _load(config, seed, vine, fault)
+    if realtime:
+        cfg.sim.realtime = True
+    try:
+        sim = build_sim(cfg.sim, cfg.robot, faults=fault)
+    except VineError as e:
+        raise _fail(str(e)) from None
+    report_dir = report or (Path(cfg.report_dir) if cfg.report_dir else None)
+    res = run_world(cfg, sim, report_dir)
+    table = Table(title=f"{sim.vine.name}: {len(res.regions)} pruning regions (ground truth)")
+    for col in ("region", "root", "location", "canes", "basal cane", "vigour mm", "vertical", "growth"):
+        table.add_column(col)
+    for r in res.regions:
+        root = sim.vine.organs[r["root"]].kind if r["root"] in sim.vine.organs else "?"
+        table.add_row(str(r["index"]), f"{root} {r['root']}", r["location"], str(len(r["canes"])),
+                      str(r["basal_cane"]), f"{r['vigour_mm']:.1f}" if r["vigour_mm"] else "-",
+                      str(r["vertical"]), str(r["growth"]))
+    console.print(table)
+    console.print(
+        f"outcome: {res.outcome}  robot time {res.robot_time_s:.2f} s  compute {res.compute_time_s:.2f} s  "
+        f"collisions {len(res.referee['collisions'])}  limit violations {len(res.referee['limit_violations'])}"
+        + (f"  report: {report_dir}" if report_dir else "")
+    )
+    console.print("[dim]The pruning mission tree is not built yet: this run deploys the arm, captures the "
+                  "vine and folds back.[/]")
+    if res.outcome != "completed":
+        raise _fail(f"mission failed: {res.reason}", code=1)
+
+
+# ---------------------------------------------------------------------------------------------- sim
+@sim_app.command("render")
+def sim_render(
+    out: Annotated[Path, typer.Option("--out", help="Output directory.")],
+    vine: VineOpt = None,
+    seed: SeedOpt = None,
+    config: ConfigOpt = None,
+    region: Annotated[int | None, typer.Option("--region", help="Face this region (index); default: the whole cordon.")] = None,
+    distance: Annotated[float, typer.Option("--distance", help="Camera distance (m).")] = 0.35,
+    noise: Annotated[bool, typer.Option("--noise/--no-noise", help="Apply the depth-noise model.")] = True,
+) -> None:
+    """Render one RGB-D view of a vine: colour, depth (16-bit PNG, mm), class/instance masks, truth JSON."""
+    import numpy as np
+
+    from sim_hw.depth_noise import apply_depth_noise
+    from sim_hw.export import camera_json, save_depth_mm, save_ids, save_rgb, vine_to_json, write_json
+    from sim_hw.fake_camera import intrinsics_from_config
+    from sim_hw.renderer import VineRenderer
+    from sim_hw.sim import truth_params
+    from sim_hw.views import region_view, vine_view
+    from sim_hw.vine import VineError
+    from sim_hw.vine_yaml import load_vine
+
+    cfg = _load(config, seed, vine)
+    if not (0.05 <= distance <= 3.0):
+        raise _fail(f"--distance: expected 0.05..3.0 m, got {distance}")
+    try:
+        v = load_vine(cfg.sim.vine, cfg.sim.seed, cfg.sim.procedural)
+    except VineError as e:
+        raise _fail(str(e)) from None
+    regions = v.region_truth(truth_params(cfg.sim))
+    if region is not None and not 0 <= region < len(regions):
+        raise _fail(f"--region: the vine has regions 0..{len(regions) - 1}, got {region}")
+    T = region_view(regions[region], distance) if region is not None else vine_view(v, max(distance, 0.5))
+    K = intrinsics_from_config(cfg.sim.camera)
+    rng = np.random.default_rng(cfg.sim.seed)
+    res = VineRenderer(v, cfg.sim.camera.min_range_m, cfg.sim.camera.max_range_m).render(T, K, rng)
+    depth = res.depth_m
+    if noise:
+        depth = apply_depth_noise(depth, res.cos_incidence, res.radius_m, K.fx, cfg.sim.depth_noise, rng)
+    out.mkdir(parents=True, exist_ok=True)
+    save_rgb(out / "color.png", res.rgb)
+    save_depth_mm(out / "depth.png", depth)
+    save_ids(out / "class.png", res.class_ids)
+    save_ids(out / "instance.png", res.instance_ids)
+    truth = vine_to_json(v, regions)
+    truth["camera"] = camera_json(K, T)
+    truth["visible_organs"] = sorted(int(i) for i in np.unique(res.instance_ids) if i)
+    write_json(out / "truth.json", truth)
+    console.print(f"wrote {out}/color.png depth.png class.png instance.png truth.json "
+                  f"({len(truth['visible_organs'])} organs visible)")
+
+
+@sim_app.command("vine")
+def sim_vine(vine: VineOpt = None, seed: SeedOpt = None, config: ConfigOpt = None,
+             json_out: Annotated[bool, typer.Option("--json", help="Print the vine and truth as JSON.")] = False) -> None:
+    """Describe a vine: organ counts and the truth of each pruning region."""
+    from sim_hw.export import vine_to_json
+    from sim_hw.sim import truth_params
+    from sim_hw.vine import VineError
+    from sim_hw.vine_yaml import load_vine
+
+    cfg = _load(config, seed, vine)
+    try:
+        v = load_vine(cfg.sim.vine, cfg.sim.seed, cfg.sim.procedural)
+    except VineError as e:
+        raise _fail(str(e)) from None
+    regions = v.region_truth(truth_params(cfg.sim))
+    if json_out:
+        typer.echo(json.dumps(vine_to_json(v, regions)))
+        return
+    console.print(f"{v.name}: {v.summary()}")
+    for r in regions:
+        console.print(r.to_json())
+
+
+# ---------------------------------------------------------------------------------------------- dataset
+@dataset_app.command("synth")
+def dataset_synth(
+    out: Annotated[Path, typer.Option("--out", help="Output directory.")],
+    n: Annotated[int, typer.Option("--n", help="Number of images.")] = 100,
+    seed: Annotated[int, typer.Option("--seed", help="Seed.")] = 0,
+    config: ConfigOpt = None,
+) -> None:
+    """Write a COCO instance-segmentation dataset (5 organ classes, RLE masks, depth PNGs)."""
+    from sim_hw.dataset import synth_dataset
+
+    cfg = _load(config)
+    if n < 1:
+        raise _fail(f"--n: expected at least 1 image, got {n}")
+    summary = synth_dataset(out, n, seed, cfg.sim)
+    console.print(summary)
+
+
+# ---------------------------------------------------------------------------------------------- bench
+@bench_app.command("render")
+def bench_render_cmd(
+    frames: Annotated[int, typer.Option("--frames", help="Frames to time.")] = 30,
+    seed: Annotated[int, typer.Option("--seed", help="Vine seed.")] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="One JSON line.")] = False,
+    config: ConfigOpt = None,
+) -> None:
+    """Time an 848x480 RGB-D + masks frame of a procedural vine (target: median <= 150 ms)."""
+    from trees.bench import bench_render
+
+    cfg = _load(config)
+    res = bench_render(cfg.sim, frames=frames, seed=seed)
+    typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
+
+
+# ---------------------------------------------------------------------------------------------- config / robot
+@config_app.command("defaults")
+def config_defaults() -> None:
+    """Print every parameter with its default and unit (the content of config/default.yaml)."""
+    from trees.config import commented_defaults
+
+    sys.stdout.write(commented_defaults())
+
+
+@config_app.command("check")
+def config_check(path: Annotated[Path, typer.Argument(help="YAML config file.")]) -> None:
+    """Validate a config file; errors name the key and the expected type or range."""
+    _load(path)
+    console.print(f"{path}: ok")
+
+
+@robot_app.command("urdf")
+def robot_urdf(config: ConfigOpt = None,
+               out: Annotated[Path | None, typer.Option("--out", help="Write to this file (default: stdout).")] = None) -> None:
+    """The Gen3 + shears + D405 URDF for the configured tool and hand-eye transform."""
+    from planning.gen3_urdf import gen3_urdf
+    from planning.robot_model import tool_spec_from_config
+
+    cfg = _load(config)
+    text = gen3_urdf(tool_spec_from_config(cfg.robot))
+    if out:
+        out.write_text(text)
+        console.print(f"wrote {out}")
+    else:
+        sys.stdout.write(text)
+
+
+def main() -> None:
+    try:
+        app()
+    except HardwareError as e:  # pragma: no cover - reported as a one-line reason
+        err_console.print(f"[bold red]hardware error:[/] {e}")
+        sys.exit(1)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,120 @@
+"""The one configuration file: every section validated by pydantic, loaded once and passed down.
+
+Each package owns the model of its section (``planning.config``, ``sim_hw.config``); this module
+composes them and turns validation errors into messages that name the key, the expected type or
+range, and the value found.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import Field, ValidationError
+
+from planning.config import RobotConfig, Strict
+from sim_hw.config import SimConfig
+
+DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "config" / "default.yaml"
+
+
+class Config(Strict):
+    """Root of ``config/default.yaml``."""
+
+    robot: RobotConfig = RobotConfig()
+    sim: SimConfig = SimConfig()
+    report_dir: str | None = Field(None, description="where missions write their report (null: none)")
+
+
+class ConfigError(ValueError):
+    """The configuration is invalid; the message lists each bad key."""
+
+
+def _format_errors(err: ValidationError, source: str) -> str:
+    lines = [f"{source}: invalid configuration"]
+    for e in err.errors():
+        key = ".".join(str(p) for p in e["loc"]) or "(root)"
+        value = e.get("input")
+        shown = repr(value)
+        if len(shown) > 60:
+            shown = shown[:57] + "..."
+        msg = e["msg"]
+        if e["type"] == "extra_forbidden":
+            msg = "unknown key (check the spelling against config/default.yaml)"
+            lines.append(f"  {key}: {msg}")
+        else:
+            lines.append(f"  {key}: {msg} (got {shown})")
+    return "\n".join(lines)
+
+
+def config_from_dict(data: Any, source: str = "config") -> Config:
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
+    try:
+        return Config.model_validate(data)
+    except ValidationError as e:
+        raise ConfigError(_format_errors(e, source)) from None
+
+
+def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Config:
+    """Load a YAML config (defaults when path is None) and apply dotted-key overrides."""
+    data: dict[str, Any] = {}
+    source = "defaults"
+    if path is not None:
+        p = Path(path)
+        source = str(p)
+        if not p.is_file():
+            raise ConfigError(f"{source}: config file does not exist")
+        try:
+            loaded = yaml.safe_load(p.read_text())
+        except yaml.YAMLError as e:
+            raise ConfigError(f"{source}: not valid YAML ({e})") from None
+        if loaded is not None and not isinstance(loaded, dict):
+            raise ConfigError(f"{source}: expected a mapping at the top level, got {type(loaded).__name__}")
+        data = loaded or {}
+    for key, value in (overrides or {}).items():
+        node = data
+        parts = key.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{source}: {key}: {part} is not a section")
+        node[parts[-1]] = value
+    return config_from_dict(data, source)
+
+
+def default_yaml_text() -> str:
+    """The defaults as YAML (used to check that config/default.yaml and the models agree)."""
+    return yaml.safe_dump(Config().model_dump(mode="json"), sort_keys=False)
+
+
+def _yaml_scalar(v: Any) -> str:
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_yaml_scalar(x) for x in v) + "]"
+    return yaml.safe_dump(v, default_flow_style=True).strip().removesuffix("...").strip()
+
+
+def commented_defaults(model: type[Strict] = Config, indent: int = 0) -> str:
+    """YAML of every default with its description as a comment (the text of config/default.yaml)."""
+    out: list[str] = []
+    pad = "  " * indent
+    if indent == 0:
+        out.append("# vineprune configuration: every parameter with its unit. Generated from the pydantic")
+        out.append("# models by `vineprune config defaults`; a test keeps this file and the models in step.")
+    inst = model()
+    for name, field in model.model_fields.items():
+        value = getattr(inst, name)
+        desc = field.description or ""
+        if not desc and isinstance(value, Strict):
+            doc = (type(value).__doc__ or "").strip()
+            desc = doc.splitlines()[0] if doc else ""
+        if isinstance(value, Strict):
+            out.append(f"{pad}{name}:" + (f"  # {desc}" if desc else ""))
+            out.append(commented_defaults(type(value), indent + 1))
+        else:
+            dumped = value.model_dump(mode="json") if hasattr(value, "model_dump") else value
+            out.append(f"{pad}{name}: {_yaml_scalar(dumped)}" + (f"  # {desc}" if desc else ""))
+    return "\n".join(out) + ("\n" if indent == 0 else "")
