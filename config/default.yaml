@@ -9,6 +9,7 @@ robot:  # The arm, its tool and camera.
     body_length_m: 0.14  # motor body length (m)
     body_radius_m: 0.035  # motor body radius (m)
     blade_length_m: 0.075  # blade length beyond the body (m)
+    jaw_gap_m: 0.03  # opening between the open jaws (m)
     max_cut_diameter_mm: 25.0  # largest organ the blades cut (mm)
     actuation_s: 0.4  # time to close or open the blades (s)
   limits:  # Joint limits beyond the URDF (which holds position and velocity limits).
@@ -20,6 +21,43 @@ robot:  # The arm, its tool and camera.
     home: [0.0, 0.26, 3.14, -2.27, 0.0, 0.96, 1.57]  # Kinova's SRDF Home pose
     detect: [-0.9198, -0.7806, 1.5094, -2.2756, 0.287, -1.8459, 2.5464]  # camera at (-0.05, 0, 0.45) m in base_link looking along +x, 8.5 deg down, image upright
     fold: [0.0, -0.34, 3.14, -2.54, 0.0, -0.87, 1.57]  # Kinova's Retract pose: shears folded over the base for travel
+planning:  # Motion planning for the Gen3 and the shears.
+  ik:  # Damped-least-squares inverse kinematics.
+    damping: 0.05  # DLS damping lambda (m, rad)
+    max_iterations: 120  # iterations per seed
+    position_tolerance_m: 0.0005  # position error to accept (m)
+    orientation_tolerance_deg: 0.5  # orientation error to accept (deg)
+    seeds: 8  # seeds tried: current, named configurations, then random
+    max_step_rad: 0.25  # largest joint change per iteration (rad)
+  collision:  # The planning collision world (python-fcl).
+    voxel_m: 0.01  # size of the boxes that model the vine cloud (m)
+    vine_padding_m: 0.005  # extra margin around vine boxes (m)
+    allowed_radius_m: 0.03  # around the cut point the jaws may touch (m)
+    front_plane: false  # add the thesis' plane in front of the vine as an obstacle
+    front_plane_offset_m: 0.1  # plane distance in front of the cordon (m)
+    ground_margin_m: 0.05  # keep the arm this far above the ground (m)
+    local_radius_m: 1.2  # vine points farther than this from the base are ignored (m)
+  planners:  # Cartesian, joint-interpolation and sampling planners.
+    cartesian_step_m: 0.005  # Cartesian waypoint spacing (m)
+    cartesian_step_deg: 2.0  # Cartesian orientation step (deg)
+    jump_threshold_rad: 0.15  # largest joint change between waypoints (rad)
+    joint_resolution_rad: 0.02  # collision-check spacing in joint space (rad)
+    sampling_time_s: 0.5  # time budget of OMPL RRTConnect (s)
+    sampling_range_rad: 0.6  # RRTConnect step (rad)
+    validate_resolution_rad: 0.01  # fine validator spacing (rad)
+  tasks:  # The four pruning tasks (thesis chapter 6).
+    approach_distances_m: [0.08, 0.05, 0.12, 0.15]  # approach/retreat distances along the tool axis tried in order (m)
+    cut_yaw_deg: [0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0]  # approach rotations about the organ axis (deg)
+    cut_pitch_deg: [0.0, 20.0, -20.0, 40.0, -40.0]  # approach tilts towards or away from the organ (deg)
+    cut_roll_deg: [0.0, 25.0, -25.0]  # blade-plane rotations about the tool axis (deg)
+    max_cut_poses: 6  # best-ranked cut poses tried by plan_to_cut
+    behind_limit_deg: 80.0  # max angle between approach and the into-row direction (deg)
+    scan_distance_m: 0.3  # camera distance to the scan target (m)
+    scan_yaw_deg: 10.0  # square pattern half-width in yaw (deg)
+    scan_pitch_deg: 5.0  # square pattern half-height in pitch (deg)
+    scan_views: 12  # frames captured along the square pattern
+    velocity_scale: 1.0  # fraction of the joint velocity limits used by the tasks
+  cost: path_length  # cost of alternatives(): path_length (of the shears), duration or clearance
 sim:  # The simulated vineyard and the kinematic fake.
   seed: 0  # seed of the procedural vine and of every random choice
   vine: null  # path of a YAML vine; null for a procedural vine

@@ -28,6 +28,7 @@ class ShearsConfig(Strict):
     body_length_m: float = Field(0.14, gt=0.0, lt=0.4, description="motor body length (m)")
     body_radius_m: float = Field(0.035, gt=0.0, lt=0.1, description="motor body radius (m)")
     blade_length_m: float = Field(0.075, gt=0.0, lt=0.2, description="blade length beyond the body (m)")
+    jaw_gap_m: float = Field(0.03, gt=0.005, lt=0.1, description="opening between the open jaws (m)")
     max_cut_diameter_mm: float = Field(25.0, gt=0.0, le=60.0, description="largest organ the blades cut (mm)")
     actuation_s: float = Field(0.4, gt=0.0, le=5.0, description="time to close or open the blades (s)")
 
@@ -67,3 +68,73 @@ class RobotConfig(Strict):
     shears: ShearsConfig = ShearsConfig()
     limits: LimitsConfig = LimitsConfig()
     named: NamedConfigurations = NamedConfigurations()
+
+
+class IKConfig(Strict):
+    """Damped-least-squares inverse kinematics."""
+
+    damping: float = Field(0.05, gt=0.0, le=1.0, description="DLS damping lambda (m, rad)")
+    max_iterations: int = Field(120, ge=5, le=2000, description="iterations per seed")
+    position_tolerance_m: float = Field(0.0005, gt=0.0, le=0.01, description="position error to accept (m)")
+    orientation_tolerance_deg: float = Field(0.5, gt=0.0, le=10.0, description="orientation error to accept (deg)")
+    seeds: int = Field(8, ge=1, le=200, description="seeds tried: current, named configurations, then random")
+    max_step_rad: float = Field(0.25, gt=0.0, le=2.0, description="largest joint change per iteration (rad)")
+
+
+class CollisionConfig(Strict):
+    """The planning collision world (python-fcl)."""
+
+    voxel_m: float = Field(0.01, gt=0.001, le=0.1, description="size of the boxes that model the vine cloud (m)")
+    vine_padding_m: float = Field(0.005, ge=0.0, le=0.05, description="extra margin around vine boxes (m)")
+    allowed_radius_m: float = Field(0.03, ge=0.0, le=0.2, description="around the cut point the jaws may touch (m)")
+    front_plane: bool = Field(False, description="add the thesis' plane in front of the vine as an obstacle")
+    front_plane_offset_m: float = Field(0.10, ge=0.0, le=1.0, description="plane distance in front of the cordon (m)")
+    ground_margin_m: float = Field(0.05, ge=0.0, le=1.0, description="keep the arm this far above the ground (m)")
+    local_radius_m: float = Field(1.2, gt=0.1, le=5.0, description="vine points farther than this from the base are ignored (m)")
+
+
+class PlannerConfig(Strict):
+    """Cartesian, joint-interpolation and sampling planners."""
+
+    cartesian_step_m: float = Field(0.005, gt=0.0005, le=0.05, description="Cartesian waypoint spacing (m)")
+    cartesian_step_deg: float = Field(2.0, gt=0.1, le=20.0, description="Cartesian orientation step (deg)")
+    jump_threshold_rad: float = Field(0.15, gt=0.0, le=2.0, description="largest joint change between waypoints (rad)")
+    joint_resolution_rad: float = Field(0.02, gt=0.001, le=0.5, description="collision-check spacing in joint space (rad)")
+    sampling_time_s: float = Field(0.5, gt=0.0, le=30.0, description="time budget of OMPL RRTConnect (s)")
+    sampling_range_rad: float = Field(0.6, gt=0.0, le=5.0, description="RRTConnect step (rad)")
+    validate_resolution_rad: float = Field(0.01, gt=0.001, le=0.2, description="fine validator spacing (rad)")
+
+
+class TaskConfig(Strict):
+    """The four pruning tasks (thesis chapter 6)."""
+
+    approach_distances_m: tuple[float, ...] = Field(
+        (0.08, 0.05, 0.12, 0.15), description="approach/retreat distances along the tool axis tried in order (m)"
+    )
+    cut_yaw_deg: tuple[float, ...] = Field(
+        (0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0), description="approach rotations about the organ axis (deg)"
+    )
+    cut_pitch_deg: tuple[float, ...] = Field(
+        (0.0, 20.0, -20.0, 40.0, -40.0), description="approach tilts towards or away from the organ (deg)"
+    )
+    cut_roll_deg: tuple[float, ...] = Field(
+        (0.0, 25.0, -25.0), description="blade-plane rotations about the tool axis (deg)"
+    )
+    max_cut_poses: int = Field(6, ge=1, le=200, description="best-ranked cut poses tried by plan_to_cut")
+    behind_limit_deg: float = Field(80.0, gt=0.0, le=180.0, description="max angle between approach and the into-row direction (deg)")
+    scan_distance_m: float = Field(0.30, gt=0.07, le=1.0, description="camera distance to the scan target (m)")
+    scan_yaw_deg: float = Field(10.0, ge=0.0, le=45.0, description="square pattern half-width in yaw (deg)")
+    scan_pitch_deg: float = Field(5.0, ge=0.0, le=45.0, description="square pattern half-height in pitch (deg)")
+    scan_views: int = Field(12, ge=1, le=100, description="frames captured along the square pattern")
+    velocity_scale: float = Field(1.0, gt=0.0, le=1.0, description="fraction of the joint velocity limits used by the tasks")
+
+
+class PlanningConfig(Strict):
+    """Motion planning for the Gen3 and the shears."""
+
+    ik: IKConfig = IKConfig()
+    collision: CollisionConfig = CollisionConfig()
+    planners: PlannerConfig = PlannerConfig()
+    tasks: TaskConfig = TaskConfig()
+    cost: str = Field("path_length", pattern="^(path_length|duration|clearance)$",
+                      description="cost of alternatives(): path_length (of the shears), duration or clearance")

@@ -73,8 +73,9 @@ class ToolSpec:
     body_length: float = 0.14
     body_radius: float = 0.035
     blade_length: float = 0.075
-    blade_width: float = 0.030
-    blade_thickness: float = 0.010
+    blade_width: float = 0.015  # each jaw's extent along tcp x (m)
+    blade_thickness: float = 0.006  # each jaw's extent along tcp y (m)
+    jaw_gap: float = 0.030  # opening between the jaws along tcp x (m)
     hand_eye_xyz: tuple[float, float, float] = (0.0, -0.065, 0.06)
     hand_eye_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
@@ -138,20 +139,25 @@ def gen3_urdf(tool: ToolSpec | None = None, name: str = "gen3_shears") -> str:
             )
     links.append(link("end_effector_link"))
 
-    # Shears: a body cylinder along the tool axis, then two thin blades around the TCP.
+    # Shears: a body cylinder along the tool axis, then two jaws (thin plates in the tcp x-z plane) either
+    # side of the opening; the organ to cut runs along tcp y through the opening, between the jaws.
     body_mid = (0.0, 0.0, tool.body_length / 2.0)
-    blade_mid = (0.0, 0.0, tool.body_length + tool.blade_length / 2.0)
+    jaw_z = tool.body_length + tool.blade_length / 2.0
+    jaw_x = tool.jaw_gap / 2.0 + tool.blade_width / 2.0
     shears_coll = (
         f'    <collision name="shears_body">\n'
         f'      <origin xyz="{_v(body_mid)}" rpy="0 0 0"/>\n'
         f'      <geometry><cylinder radius="{_f(tool.body_radius)}" length="{_f(tool.body_length)}"/></geometry>\n'
         f"    </collision>\n"
-        f'    <collision name="shears_blades">\n'
-        f'      <origin xyz="{_v(blade_mid)}" rpy="0 0 0"/>\n'
-        f'      <geometry><box size="{_f(tool.blade_width)} {_f(tool.blade_thickness)} '
-        f'{_f(tool.blade_length)}"/></geometry>\n'
-        f"    </collision>\n"
     )
+    for side, x in (("a", jaw_x), ("b", -jaw_x)):
+        shears_coll += (
+            f'    <collision name="shears_jaw_{side}">\n'
+            f'      <origin xyz="{_v((x, 0.0, jaw_z))}" rpy="0 0 0"/>\n'
+            f'      <geometry><box size="{_f(tool.blade_width)} {_f(tool.blade_thickness)} '
+            f'{_f(tool.blade_length)}"/></geometry>\n'
+            f"    </collision>\n"
+        )
     links.append(link("shears_link", shears_coll))
     joints.append(
         '  <joint name="shears_mount" type="fixed">\n'

@@ -67,6 +67,7 @@ def tool_spec_from_config(cfg: RobotConfig) -> ToolSpec:
         body_length=s.body_length_m,
         body_radius=s.body_radius_m,
         blade_length=s.blade_length_m,
+        jaw_gap=s.jaw_gap_m,
         hand_eye_xyz=tuple(cfg.hand_eye.xyz_m),
         hand_eye_rpy=tuple(cfg.hand_eye.rpy_rad),
     )

@@ -19,7 +19,9 @@ from sim_hw.vine import Vine
 
 # Bodies allowed to touch a given obstacle class: the blades touch the organ they cut; the base sits on
 # the platform.
-ALLOWED_CONTACTS = {("shears_blades", "vine"), ("base_link_capsule", "platform"), ("shoulder_link_capsule", "platform")}
+ALLOWED_CONTACTS = {("base_link_capsule", "platform"), ("shoulder_link_capsule", "platform")}
+JAWS = ("shears_jaw_a", "shears_jaw_b")
+JAW_ALLOWANCE_M = 0.03  # the jaws may touch the vine this close to the blade centre (the organ being cut)
 
 
 @dataclass
@@ -160,6 +162,7 @@ class SimWorld:
         for (_body, pose), (_, obj) in zip(self.robot.body_poses(q), self._arm_objs, strict=True):
             obj.setTransform(_fcl_tf(self.T_world_base @ pose))
         self._arm_manager.update()
+        tcp = self.T_world(q, "shears_tcp")[:3, 3]
         req = fcl.CollisionRequest(num_max_contacts=200, enable_contact=True)
         cdata = fcl.CollisionData(request=req)
         self._arm_manager.collide(self._obstacles, cdata, fcl.defaultCollisionCallback)
@@ -172,6 +175,8 @@ class SimWorld:
                 continue
             category = "vine" if obstacle.startswith("organ:") else obstacle
             if (body, category) in ALLOWED_CONTACTS:
+                continue
+            if body in JAWS and category == "vine" and np.linalg.norm(np.asarray(c.pos) - tcp) <= JAW_ALLOWANCE_M:
                 continue
             out.add((body, obstacle))
         return sorted(out)

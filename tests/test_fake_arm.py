@@ -53,7 +53,6 @@ def test_records_collisions_with_the_vine() -> None:
     run_until_done(sim, m)
     obstacles = {c.obstacle for c in sim.world.collisions}
     assert any(o.startswith("organ:") for o in obstacles), obstacles
-    assert all(c.body != "shears_blades" or not c.obstacle.startswith("organ:") for c in sim.world.collisions)
 
 
 def test_bad_trajectories_are_refused_and_command_nothing() -> None:

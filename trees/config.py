@@ -13,7 +13,7 @@ from typing import Any
 import yaml
 from pydantic import Field, ValidationError
 
-from planning.config import RobotConfig, Strict
+from planning.config import PlanningConfig, RobotConfig, Strict
 from sim_hw.config import SimConfig
 
 DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "config" / "default.yaml"
@@ -23,6 +23,7 @@ class Config(Strict):
     """Root of ``config/default.yaml``."""
 
     robot: RobotConfig = RobotConfig()
+    planning: PlanningConfig = PlanningConfig()
     sim: SimConfig = SimConfig()
     report_dir: str | None = Field(None, description="where missions write their report (null: none)")
 

@@ -56,9 +56,13 @@
       <origin xyz="0.0 0.0 0.07" rpy="0 0 0"/>
       <geometry><cylinder radius="0.035" length="0.14"/></geometry>
     </collision>
-    <collision name="shears_blades">
-      <origin xyz="0.0 0.0 0.17750000000000002" rpy="0 0 0"/>
-      <geometry><box size="0.03 0.01 0.075"/></geometry>
+    <collision name="shears_jaw_a">
+      <origin xyz="0.0225 0.0 0.17750000000000002" rpy="0 0 0"/>
+      <geometry><box size="0.015 0.006 0.075"/></geometry>
+    </collision>
+    <collision name="shears_jaw_b">
+      <origin xyz="-0.0225 0.0 0.17750000000000002" rpy="0 0 0"/>
+      <geometry><box size="0.015 0.006 0.075"/></geometry>
     </collision>
   </link>
   <link name="shears_tcp">
