@@ -27,6 +27,7 @@ test: system-deps $(STAMP)
 
 bench: system-deps $(STAMP)
 	$(VENV)/bin/vineprune bench render --json
+	$(VENV)/bin/vineprune bench planning --cases 200 --seed 0 --json
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

@@ -19,8 +19,8 @@ robot:  # The arm, its tool and camera.
     acceleration_scale: 1.0  # fraction of the acceleration limit used
   named:  # Named joint configurations (rad), joint_1..joint_7.
     home: [0.0, 0.26, 3.14, -2.27, 0.0, 0.96, 1.57]  # Kinova's SRDF Home pose
-    detect: [-0.9198, -0.7806, 1.5094, -2.2756, 0.287, -1.8459, 2.5464]  # camera at (-0.05, 0, 0.45) m in base_link looking along +x, 8.5 deg down, image upright
-    fold: [0.0, -0.34, 3.14, -2.54, 0.0, -0.87, 1.57]  # Kinova's Retract pose: shears folded over the base for travel
+    detect: [0.0, -1.796, 3.14159, -2.2774, 0.0, -1.2386, -1.5708]  # camera at (-0.03, 0, 0.50) m in base_link looking along +x, 8.5 deg down, image upright
+    fold: [0.0, -0.34, 3.14, -2.54, 0.0, -0.87, -1.57]  # Kinova's Retract pose, wrist turned so the D405 clears the arm: shears over the base
 planning:  # Motion planning for the Gen3 and the shears.
   ik:  # Damped-least-squares inverse kinematics.
     damping: 0.05  # DLS damping lambda (m, rad)
@@ -30,8 +30,8 @@ planning:  # Motion planning for the Gen3 and the shears.
     seeds: 8  # seeds tried: current, named configurations, then random
     max_step_rad: 0.25  # largest joint change per iteration (rad)
   collision:  # The planning collision world (python-fcl).
-    voxel_m: 0.01  # size of the boxes that model the vine cloud (m)
-    vine_padding_m: 0.005  # extra margin around vine boxes (m)
+    voxel_m: 0.006  # size of the boxes that model the vine cloud (m)
+    vine_padding_m: 0.002  # extra margin around vine boxes (m)
     allowed_radius_m: 0.03  # around the cut point the jaws may touch (m)
     front_plane: false  # add the thesis' plane in front of the vine as an obstacle
     front_plane_offset_m: 0.1  # plane distance in front of the cordon (m)
@@ -51,7 +51,7 @@ planning:  # Motion planning for the Gen3 and the shears.
     cut_pitch_deg: [0.0, 20.0, -20.0, 40.0, -40.0]  # approach tilts towards or away from the organ (deg)
     cut_roll_deg: [0.0, 25.0, -25.0]  # blade-plane rotations about the tool axis (deg)
     max_cut_poses: 6  # best-ranked cut poses tried by plan_to_cut
-    behind_limit_deg: 80.0  # max angle between approach and the into-row direction (deg)
+    behind_limit_deg: 80.0  # max angle of the approach from the into-row direction (deg)
     scan_distance_m: 0.3  # camera distance to the scan target (m)
     scan_yaw_deg: 10.0  # square pattern half-width in yaw (deg)
     scan_pitch_deg: 5.0  # square pattern half-height in pitch (deg)

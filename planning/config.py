@@ -52,12 +52,12 @@ class NamedConfigurations(Strict):
 
     home: Joints7 = Field((0.0, 0.26, 3.14, -2.27, 0.0, 0.96, 1.57), description="Kinova's SRDF Home pose")
     detect: Joints7 = Field(
-        (-0.9198, -0.7806, 1.5094, -2.2756, 0.287, -1.8459, 2.5464),
-        description="camera at (-0.05, 0, 0.45) m in base_link looking along +x, 8.5 deg down, image upright",
+        (0.0, -1.796, 3.14159, -2.2774, 0.0, -1.2386, -1.5708),
+        description="camera at (-0.03, 0, 0.50) m in base_link looking along +x, 8.5 deg down, image upright",
     )
     fold: Joints7 = Field(
-        (0.0, -0.34, 3.14, -2.54, 0.0, -0.87, 1.57),
-        description="Kinova's Retract pose: shears folded over the base for travel",
+        (0.0, -0.34, 3.14, -2.54, 0.0, -0.87, -1.57),
+        description="Kinova's Retract pose, wrist turned so the D405 clears the arm: shears over the base",
     )
 
 
@@ -84,8 +84,8 @@ class IKConfig(Strict):
 class CollisionConfig(Strict):
     """The planning collision world (python-fcl)."""
 
-    voxel_m: float = Field(0.01, gt=0.001, le=0.1, description="size of the boxes that model the vine cloud (m)")
-    vine_padding_m: float = Field(0.005, ge=0.0, le=0.05, description="extra margin around vine boxes (m)")
+    voxel_m: float = Field(0.006, gt=0.001, le=0.1, description="size of the boxes that model the vine cloud (m)")
+    vine_padding_m: float = Field(0.002, ge=0.0, le=0.05, description="extra margin around vine boxes (m)")
     allowed_radius_m: float = Field(0.03, ge=0.0, le=0.2, description="around the cut point the jaws may touch (m)")
     front_plane: bool = Field(False, description="add the thesis' plane in front of the vine as an obstacle")
     front_plane_offset_m: float = Field(0.10, ge=0.0, le=1.0, description="plane distance in front of the cordon (m)")
@@ -112,7 +112,8 @@ class TaskConfig(Strict):
         (0.08, 0.05, 0.12, 0.15), description="approach/retreat distances along the tool axis tried in order (m)"
     )
     cut_yaw_deg: tuple[float, ...] = Field(
-        (0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0), description="approach rotations about the organ axis (deg)"
+        (0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0),
+        description="approach rotations about the organ axis (deg)",
     )
     cut_pitch_deg: tuple[float, ...] = Field(
         (0.0, 20.0, -20.0, 40.0, -40.0), description="approach tilts towards or away from the organ (deg)"
@@ -121,7 +122,9 @@ class TaskConfig(Strict):
         (0.0, 25.0, -25.0), description="blade-plane rotations about the tool axis (deg)"
     )
     max_cut_poses: int = Field(6, ge=1, le=200, description="best-ranked cut poses tried by plan_to_cut")
-    behind_limit_deg: float = Field(80.0, gt=0.0, le=180.0, description="max angle between approach and the into-row direction (deg)")
+    behind_limit_deg: float = Field(
+        80.0, gt=0.0, le=180.0, description="max angle of the approach from the into-row direction (deg)"
+    )
     scan_distance_m: float = Field(0.30, gt=0.07, le=1.0, description="camera distance to the scan target (m)")
     scan_yaw_deg: float = Field(10.0, ge=0.0, le=45.0, description="square pattern half-width in yaw (deg)")
     scan_pitch_deg: float = Field(5.0, ge=0.0, le=45.0, description="square pattern half-height in pitch (deg)")

@@ -6,6 +6,7 @@ about it (``axis_only``). Solutions near the seed (normally the current configur
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -40,6 +41,9 @@ def check_pose(T: np.ndarray, name: str = "target") -> np.ndarray:
     return T
 
 
+LIMIT_INSET = 1e-3  # solutions stay this far (rad) inside the joint limits, so timing splines cannot cross them
+
+
 class IKSolver:
     def __init__(self, robot: RobotModel, cfg: IKConfig | None = None, frame: str = "shears_tcp") -> None:
         self.robot = robot
@@ -48,60 +52,70 @@ class IKSolver:
         self.fid = robot.frame_id(frame)
         self._model = robot.model
         self._data = robot.model.createData()
+        self._lam2I = (self.cfg.damping**2) * np.eye(6)
 
     def _error(self, q: np.ndarray, T: np.ndarray, axis_only: bool) -> tuple[np.ndarray, np.ndarray, float, float]:
-        pin.framesForwardKinematics(self._model, self._data, q)
-        M = self._data.oMf[self.fid]
-        p_err = T[:3, 3] - M.translation
         J = pin.computeFrameJacobian(self._model, self._data, q, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        M = self._data.oMf[self.fid]  # updated by computeFrameJacobian
+        p_err = T[:3, 3] - M.translation
         if axis_only:
             z_cur, z_des = M.rotation[:, 2], T[:3, 2]
             w_err = np.cross(z_cur, z_des)
             P = np.eye(3) - np.outer(z_cur, z_cur)
             J = np.vstack([J[:3], P @ J[3:]])
-            ang = float(np.arccos(np.clip(z_cur @ z_des, -1.0, 1.0)))
+            ang = float(np.arccos(min(1.0, max(-1.0, float(z_cur @ z_des)))))
         else:
             w_err = pin.log3(T[:3, :3] @ M.rotation.T)
-            ang = float(np.linalg.norm(w_err))
-        return np.concatenate([p_err, w_err]), J, float(np.linalg.norm(p_err)), ang
+            ang = math.sqrt(float(w_err @ w_err))
+        return np.concatenate([p_err, w_err]), J, math.sqrt(float(p_err @ p_err)), ang
 
     def solve_from(self, T: np.ndarray, q0: np.ndarray, axis_only: bool = False) -> IKResult:
-        """DLS from one seed; joint limits enforced by clamping each step."""
+        """DLS from one seed; joint limits enforced by clamping each step. Gives up early when the error
+        stops shrinking (a seed stuck at a limit or a singularity)."""
         c = self.cfg
-        q = np.clip(np.asarray(q0, float), self.robot.lower, self.robot.upper)
-        lam2 = c.damping**2
-        tol_p, tol_o = c.position_tolerance_m, np.radians(c.orientation_tolerance_deg)
-        pe = oe = np.inf
+        lo, hi = self.robot.lower + LIMIT_INSET, self.robot.upper - LIMIT_INSET
+        q = np.minimum(np.maximum(np.asarray(q0, float), lo), hi)
+        tol_p, tol_o = c.position_tolerance_m, math.radians(c.orientation_tolerance_deg)
+        pe = oe = math.inf
+        best = math.inf
+        stall = 0
         for it in range(c.max_iterations):
             e, J, pe, oe = self._error(q, T, axis_only)
             if pe <= tol_p and oe <= tol_o:
                 return IKResult(q, pe, oe, it)
-            JJt = J @ J.T + lam2 * np.eye(6)
-            dq = J.T @ np.linalg.solve(JJt, e)
-            n = np.max(np.abs(dq))
+            err = pe + 0.1 * oe
+            if err < best * 0.98:
+                best, stall = err, 0
+            else:
+                stall += 1
+                if stall >= 12:
+                    break
+            dq = J.T @ np.linalg.solve(J @ J.T + self._lam2I, e)
+            n = float(np.max(np.abs(dq)))
             if n > c.max_step_rad:
                 dq *= c.max_step_rad / n
-            q = np.clip(q + dq, self.robot.lower, self.robot.upper)
-        return IKResult(None, pe, oe, c.max_iterations)
+            q = np.minimum(np.maximum(q + dq, lo), hi)
+        return IKResult(None, pe, oe, it + 1)
 
     def solve(self, T: np.ndarray, q_near: np.ndarray, axis_only: bool = False,
               rng: np.random.Generator | None = None,
               accept: Callable[[np.ndarray], bool] | None = None,
-              extra_seeds: list[np.ndarray] | None = None, all_solutions: bool = False) -> list[np.ndarray]:
+              extra_seeds: list[np.ndarray] | None = None, all_solutions: bool = False,
+              seeds: int | None = None) -> list[np.ndarray]:
         """Solutions from several seeds (q_near, extra seeds, named configurations, random), each accepted by
         ``accept`` (e.g. collision-free), sorted by distance to q_near; just the first one unless
         ``all_solutions``. An empty list means no solution was found."""
         T = check_pose(T)
         q_near = self.robot.check_q(q_near, "q_near")
         rng = rng or np.random.default_rng(0)
-        seeds = [q_near, *(extra_seeds or [])]
+        n_seeds = (self.cfg.seeds if seeds is None else seeds) + len(extra_seeds or [])
+        seed_list = [q_near, *(extra_seeds or [])]
         for name in ("detect", "home"):
-            seeds.append(self.robot.named(name))
-        margin = 0.1
-        while len(seeds) < self.cfg.seeds + 1 + len(extra_seeds or []):
-            seeds.append(self.robot.random_configuration(rng, margin))
+            seed_list.append(self.robot.named(name))
+        while len(seed_list) < n_seeds:
+            seed_list.append(self.robot.random_configuration(rng, 0.1))
         found: list[np.ndarray] = []
-        for seed in seeds[: self.cfg.seeds + len(extra_seeds or [])]:
+        for seed in seed_list[:n_seeds]:
             r = self.solve_from(T, seed, axis_only)
             if not r.ok:
                 continue

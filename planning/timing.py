@@ -1,9 +1,9 @@
-"""Time parameterisation: jerk-limited point-to-point moves with ruckig."""
+"""Time parameterisation: toppra for planned paths, ruckig for jerk-limited point-to-point moves and stops."""
 
 from __future__ import annotations
 
 import numpy as np
-from ruckig import InputParameter, Result, Ruckig, Trajectory
+from ruckig import InputParameter, Result, Ruckig, Synchronization, Trajectory
 
 from planning.robot_model import RobotModel
 from planning.types import JointTrajectory
@@ -28,6 +28,7 @@ def ptp_trajectory(robot: RobotModel, q0: np.ndarray, q1: np.ndarray, dt: float 
     inp.max_velocity = (robot.vmax * velocity_scale).tolist()
     inp.max_acceleration = robot.amax.tolist()
     inp.max_jerk = robot.jmax.tolist()
+    inp.synchronization = Synchronization.Phase  # a straight line in joint space
     traj = Trajectory(7)
     result = Ruckig(7).calculate(inp, traj)
     if result not in (Result.Working, Result.Finished):
@@ -44,3 +45,115 @@ def ptp_trajectory(robot: RobotModel, q0: np.ndarray, q1: np.ndarray, dt: float 
     q[0], qd[0], qdd[0] = q0, 0.0, 0.0
     q[-1], qd[-1], qdd[-1] = q1, 0.0, 0.0
     return JointTrajectory(ts, q, qd, qdd)
+
+
+TOPPRA_MARGIN = 0.97  # toppra's constant-acceleration parametrisation may overshoot a limit by ~2 % off-grid
+
+
+def sampled_extremes(traj: JointTrajectory) -> tuple[np.ndarray, np.ndarray]:
+    """Largest |velocity| and |acceleration| per joint on the samples and on the finite differences between
+    them (the values a controller streaming the samples commands)."""
+    v = np.abs(traj.qd).max(axis=0)
+    a = np.abs(traj.qdd).max(axis=0)
+    if traj.t.size > 1:
+        dt = np.diff(traj.t)[:, None]
+        v = np.maximum(v, (np.abs(np.diff(traj.q, axis=0)) / dt).max(axis=0))
+        a = np.maximum(a, (np.abs(np.diff(traj.qd, axis=0)) / dt).max(axis=0))
+    return v, a
+
+
+def toppra_trajectory(robot: RobotModel, path: np.ndarray, dt: float = 0.01, velocity_scale: float = 1.0,
+                      margin: float = TOPPRA_MARGIN, check_samples: bool = True) -> JointTrajectory:
+    """Time-optimal parameterisation (toppra) of a joint path (N, 7) under the velocity and acceleration
+    limits, from rest to rest, sampled every dt.
+
+    The path is a cubic spline through the waypoints, gridded where it bends (toppra's
+    ``propose_gridpoints``). toppra enforces the limits at its grid points; the samples (and the finite
+    differences between them, what a controller streaming at 1/dt sees) are then checked and the margin
+    tightened until they hold.
+    """
+    import toppra
+
+    path = np.asarray(path, dtype=float)
+    if path.ndim != 2 or path.shape[1] != 7 or len(path) < 2:
+        raise ValueError(f"path: expected (N >= 2, 7) joint waypoints, got {path.shape}")
+    if not np.all(np.isfinite(path)):
+        raise ValueError("path: contains non-finite values")
+    keep = np.concatenate([[True], np.max(np.abs(np.diff(path, axis=0)), axis=1) > 1e-9])
+    path = path[keep]
+    if len(path) < 2:
+        return JointTrajectory.hold(path[0])
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    ss = np.concatenate([[0.0], np.cumsum(seg)]) / float(np.sum(seg))
+    if len(path) == 2:
+        spline = toppra.SplineInterpolator(ss, path)
+        grid = np.linspace(0.0, 1.0, 60)
+    else:
+        spline = toppra.SplineInterpolator(ss, path, bc_type="clamped")
+        proposed = np.asarray(toppra.interpolator.propose_gridpoints(
+            spline, max_err_threshold=1e-3, max_iteration=50, max_seg_length=0.02, min_nb_points=60))
+        # Curvature concentrates between waypoints: keep every knot and the middle of every interval too.
+        grid = np.unique(np.concatenate([proposed, ss, (ss[:-1] + ss[1:]) / 2.0]))
+    vlim, alim = robot.vmax * velocity_scale, robot.amax
+    for _ in range(5):
+        v, a = vlim * margin, alim * margin
+        constraints = [
+            toppra.constraint.JointVelocityConstraint(np.column_stack([-v, v])),
+            toppra.constraint.JointAccelerationConstraint(np.column_stack([-a, a])),
+        ]
+        algo = toppra.algorithm.TOPPRA(constraints, spline, gridpoints=grid, parametrizer="ParametrizeConstAccel")
+        traj = algo.compute_trajectory(0.0, 0.0)
+        if traj is None:
+            raise RuntimeError("toppra found no feasible parameterisation")
+        duration = float(traj.duration)
+        ts = np.arange(0.0, duration, dt)  # on the dt grid, so a controller ticking at dt meets every sample
+        if duration - ts[-1] > 1e-6 or len(ts) < 2:
+            ts = np.append(ts, duration)
+        else:
+            ts[-1] = duration
+        q, qd, qdd = traj(ts), traj(ts, 1), traj(ts, 2)
+        q[0], q[-1] = path[0], path[-1]
+        qd[0] = qd[-1] = 0.0
+        out = JointTrajectory(ts, q, qd, qdd)
+        if not check_samples:
+            break
+        vs, as_ = sampled_extremes(out)
+        ratio = max(float(np.max(vs / vlim)), float(np.max(as_ / alim)))
+        if ratio <= 1.0:
+            break
+        margin *= 0.995 / ratio
+    return out
+
+
+def toppra_optimal_duration(robot: RobotModel, path: np.ndarray) -> float:
+    """The toppra optimum for the path at the full limits (the reference for duration-over-optimal)."""
+    return toppra_trajectory(robot, path, dt=0.01, margin=1.0, check_samples=False).duration
+
+
+def smooth_stop(robot: RobotModel, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None = None,
+                dt: float = 0.01) -> JointTrajectory:
+    """A jerk-limited stop from any state (ruckig, velocity interface), sampled every dt."""
+    from ruckig import ControlInterface
+
+    q = robot.check_q(q, "q")
+    qd = np.asarray(qd, float)
+    qdd = np.zeros(7) if qdd is None else np.clip(np.asarray(qdd, float), -robot.amax, robot.amax)
+    inp = InputParameter(7)
+    inp.control_interface = ControlInterface.Velocity
+    inp.current_position = q.tolist()
+    inp.current_velocity = qd.tolist()
+    inp.current_acceleration = qdd.tolist()
+    inp.target_velocity = [0.0] * 7
+    inp.target_acceleration = [0.0] * 7
+    inp.max_velocity = (np.maximum(robot.vmax, np.abs(qd))).tolist()
+    inp.max_acceleration = robot.amax.tolist()
+    inp.max_jerk = robot.jmax.tolist()
+    traj = Trajectory(7)
+    result = Ruckig(7).calculate(inp, traj)
+    if result not in (Result.Working, Result.Finished):
+        raise RuntimeError(f"ruckig could not compute a stop: {result}")
+    duration = max(float(traj.duration), dt)
+    n = max(2, int(np.ceil(duration / dt)) + 1)
+    ts = np.linspace(0.0, duration, n)
+    s = [traj.at_time(float(t)) for t in ts]
+    return JointTrajectory(ts, np.array([x[0] for x in s]), np.array([x[1] for x in s]), np.array([x[2] for x in s]))

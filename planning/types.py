@@ -15,7 +15,7 @@ class JointTrajectory:
     """A timed joint trajectory: samples at times ``t`` (s, from 0, strictly increasing) with positions
     ``q`` (rad), velocities ``qd`` (rad/s) and accelerations ``qdd`` (rad/s^2), each of shape (N, 7).
 
-    Between samples it is a cubic Hermite spline on (q, qd). Construction validates shapes, order and
+    Between samples: cubic Hermite on (q, qd), acceleration linear (see ``sample``). Construction validates shapes, order and
     finiteness and raises ValueError naming the field.
     """
 
@@ -62,12 +62,14 @@ class JointTrajectory:
         return cls(np.zeros(1), q, z, z.copy())
 
     def sample(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q, qd, qdd) at ``time`` (clamped to [0, duration]); cubic Hermite on (q, qd)."""
-        t, q, qd = self.t, self.q, self.qd
+        """(q, qd, qdd) at ``time`` (clamped to [0, duration]): position and velocity from the cubic Hermite
+        on (q, qd) of the interval, acceleration linear between the samples' (the samples are dense, 10 ms,
+        so this follows what a controller streaming them commands)."""
+        t, q, qd, qdd = self.t, self.q, self.qd, self.qdd
         if time <= 0.0 or t.size == 1:
-            return q[0].copy(), qd[0].copy(), self.qdd[0].copy()
+            return q[0].copy(), qd[0].copy(), qdd[0].copy()
         if time >= t[-1]:
-            return q[-1].copy(), qd[-1].copy(), self.qdd[-1].copy()
+            return q[-1].copy(), qd[-1].copy(), qdd[-1].copy()
         i = int(np.searchsorted(t, time, side="right") - 1)
         h = t[i + 1] - t[i]
         s = (time - t[i]) / h
@@ -75,7 +77,7 @@ class JointTrajectory:
         s2, s3 = s * s, s * s * s
         pos = (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * m1
         vel = ((6 * s2 - 6 * s) * p0 + (3 * s2 - 4 * s + 1) * m0 + (-6 * s2 + 6 * s) * p1 + (3 * s2 - 2 * s) * m1) / h
-        acc = ((12 * s - 6) * p0 + (6 * s - 4) * m0 + (-12 * s + 6) * p1 + (6 * s - 2) * m1) / (h * h)
+        acc = (1 - s) * qdd[i] + s * qdd[i + 1]
         return pos, vel, acc
 
 
@@ -89,10 +91,12 @@ class FailureReason(StrEnum):
 
 @dataclass
 class PlanResult:
-    """Either a trajectory (success) or a failure reason with a message."""
+    """Either a path and its trajectory (success; planners inside a task may leave the timing to the task)
+    or a failure reason with a message."""
 
     trajectory: JointTrajectory | None = None
     reason: FailureReason | None = None
+    path: np.ndarray | None = None  # the geometric path (N, 7) the trajectory times
     message: str = ""
     planner: str = ""
     cost: float = float("inf")
@@ -100,4 +104,4 @@ class PlanResult:
 
     @property
     def ok(self) -> bool:
-        return self.trajectory is not None
+        return self.reason is None and (self.trajectory is not None or self.path is not None)

@@ -69,6 +69,16 @@ def base_transform(cfg: BaseConfig) -> np.ndarray:
     return T
 
 
+def platform_box(T_world_base: np.ndarray) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """The platform the arm stands on: (T_world_box, size). Its top is 1 cm under base_link, it reaches
+    0.2 m in front of the base and 0.5 m behind it, 0.6 m wide, down to the ground."""
+    height = max(float(T_world_base[2, 3]) - 0.01, 0.01)
+    T = T_world_base.copy()
+    T[:3, 3] = T_world_base[:3, 3] - T_world_base[:3, :3] @ np.array([0.15, 0.0, 0.0])
+    T[2, 3] = height / 2
+    return T, (0.7, 0.6, height)
+
+
 def _fcl_tf(T: np.ndarray) -> fcl.Transform:
     return fcl.Transform(T[:3, :3], T[:3, 3])
 
@@ -144,10 +154,8 @@ class SimWorld:
         Tg = np.eye(4)
         Tg[2, 3] = -0.05
         add(fcl.Box(20.0, 20.0, 0.1), Tg, "ground")
-        Tpl = self.T_world_base.copy()
-        Tpl[:3, 3] = self.T_world_base[:3, 3] - self.T_world_base[:3, :3] @ np.array([0.15, 0.0, 0.0])
-        Tpl[2, 3] = self.T_world_base[2, 3] / 2 - 0.005
-        add(fcl.Box(0.7, 0.6, max(self.T_world_base[2, 3] - 0.01, 0.01)), Tpl, "platform")
+        Tpl, size = platform_box(self.T_world_base)
+        add(fcl.Box(*size), Tpl, "platform")
         self._obstacles = fcl.DynamicAABBTreeCollisionManager()
         self._obstacles.registerObjects(objs)
         self._obstacles.setup()

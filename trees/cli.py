@@ -233,6 +233,24 @@ def bench_render_cmd(
     typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
 
 
+@bench_app.command("planning")
+def bench_planning_cmd(
+    cases: Annotated[int, typer.Option("--cases", help="Cut targets to plan.")] = 200,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the vines and base placements.")] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="One JSON line.")] = False,
+    execute: Annotated[bool, typer.Option("--execute/--no-execute", help="Also run each plan on the fake referee.")] = True,
+    config: ConfigOpt = None,
+) -> None:
+    """plan_to_cut on ground-truth cut targets of procedural vines (half on spurs and arms near the cordon)."""
+    from trees.bench_planning import bench_planning
+
+    cfg = _load(config)
+    if cases < 2:
+        raise _fail(f"--cases: expected at least 2, got {cases}")
+    res = bench_planning(cases=cases, seed=seed, execute=execute, robot_cfg=cfg.robot, planning_cfg=cfg.planning)
+    typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
+
+
 # ---------------------------------------------------------------------------------------------- config / robot
 @config_app.command("defaults")
 def config_defaults() -> None:

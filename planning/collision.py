@@ -1,0 +1,264 @@
+"""The planning collision world (python-fcl): the arm and the shears against the ground, the trellis, an
+optional plane in front of the vine, and the vine itself as voxel boxes built from a point cloud.
+
+Everything is expressed in ``base_link``. The organ being cut may touch the shears' jaws: contacts of
+the jaws with vine boxes within ``allowed_radius_m`` of the allowed point are ignored; every other
+contact counts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+
+from planning.config import CollisionConfig
+from planning.robot_model import ARM_LINKS, RobotModel
+
+JAWS = ("shears_jaw_a", "shears_jaw_b")
+_CHAIN = {name: i for i, name in enumerate(ARM_LINKS)}
+
+
+def _tf(T: np.ndarray) -> fcl.Transform:
+    return fcl.Transform(T[:3, :3], T[:3, 3])
+
+
+def _chain_index(frame: str) -> int:
+    return _CHAIN.get(frame, len(ARM_LINKS))  # tool frames sit after the bracelet
+
+
+@dataclass
+class Obstacle:
+    name: str
+    kind: str  # vine / ground / wire / post / plane / box
+    center: np.ndarray
+
+
+class CollisionWorld:
+    """Collision checks and clearance for configurations of the arm."""
+
+    def __init__(self, robot: RobotModel, cfg: CollisionConfig | None = None) -> None:
+        self.robot = robot
+        self.cfg = cfg or CollisionConfig()
+        self._bodies = list(robot.collision_bodies)
+        self._arm_geoms: list[fcl.CollisionGeometry] = []
+        self._arm_objs: list[fcl.CollisionObject] = []
+        self._arm_index: dict[int, int] = {}
+        for i, b in enumerate(self._bodies):
+            g = fcl.Capsule(*b.dims) if b.shape == "capsule" else fcl.Box(*b.dims)
+            o = fcl.CollisionObject(g, fcl.Transform())
+            self._arm_geoms.append(g)
+            self._arm_objs.append(o)
+            self._arm_index[id(g)] = i
+        self._jaw_idx = [i for i, b in enumerate(self._bodies) if b.name in JAWS]
+        # base_link and shoulder_link cannot move into the world (joint_1 only spins the shoulder about the
+        # base axis); they are checked for self-collision only.
+        fixed = ("base_link", "shoulder_link")
+        self._other_idx = [i for i, b in enumerate(self._bodies) if b.name not in JAWS and b.frame not in fixed]
+        self._arm_manager = fcl.DynamicAABBTreeCollisionManager()
+        self._arm_manager.registerObjects(self._arm_objs)
+        self._arm_manager.setup()
+        self._moving_manager = fcl.DynamicAABBTreeCollisionManager()
+        self._moving_manager.registerObjects([self._arm_objs[i] for i in self._other_idx])
+        self._moving_manager.setup()
+        self._req1 = fcl.CollisionRequest()
+        self._self_pairs_ok = self._compute_allowed_self_pairs()
+        n = len(self._bodies)
+        self._self_pairs = [(i, j) for i in range(n) for j in range(i + 1, n) if (i, j) not in self._self_pairs_ok]
+        self._static: list[tuple[fcl.CollisionGeometry, fcl.CollisionObject, Obstacle]] = []
+        self._vine_centers = np.zeros((0, 3))
+        self._vine_geoms: list[fcl.CollisionGeometry] = []
+        self._vine_objs: list[fcl.CollisionObject] = []
+        self._obstacle_of: dict[int, Obstacle] = {}
+        self._vine_index: dict[int, int] = {}
+        self._manager = fcl.DynamicAABBTreeCollisionManager()
+        self._dirty = True
+        self.allowed_points = np.zeros((0, 3))
+        self.checks = 0
+
+    # ------------------------------------------------------------------ building the world
+    def _compute_allowed_self_pairs(self) -> set[tuple[int, int]]:
+        """Pairs never checked: same or adjacent links in the chain, and pairs touching at q = 0 (designed
+        contact at the joints)."""
+        ok: set[tuple[int, int]] = set()
+        n = len(self._bodies)
+        for i in range(n):
+            for j in range(i + 1, n):
+                if abs(_chain_index(self._bodies[i].frame) - _chain_index(self._bodies[j].frame)) <= 1:
+                    ok.add((i, j))
+        self._place(np.zeros(7))
+        for i in range(n):
+            for j in range(i + 1, n):
+                if (i, j) in ok:
+                    continue
+                res = fcl.CollisionResult()
+                if fcl.collide(self._arm_objs[i], self._arm_objs[j], fcl.CollisionRequest(), res):
+                    ok.add((i, j))
+        return ok
+
+    def _add_static(self, geom: fcl.CollisionGeometry, T: np.ndarray, name: str, kind: str) -> None:
+        obj = fcl.CollisionObject(geom, _tf(T))
+        self._static.append((geom, obj, Obstacle(name, kind, T[:3, 3].copy())))
+        self._dirty = True
+
+    def add_box(self, name: str, T_base_box: np.ndarray, size: tuple[float, float, float], kind: str = "box") -> None:
+        self._add_static(fcl.Box(*size), np.asarray(T_base_box, float), name, kind)
+
+    def add_ground(self, z_base: float) -> None:
+        """The ground plane at height z (base frame), plus the configured margin."""
+        T = np.eye(4)
+        T[2, 3] = z_base + self.cfg.ground_margin_m - 0.5
+        self._add_static(fcl.Box(20.0, 20.0, 1.0), T, "ground", "ground")
+
+    def add_wire(self, p0: np.ndarray, p1: np.ndarray, radius: float) -> None:
+        p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+        d = p1 - p0
+        length = float(np.linalg.norm(d))
+        z = d / length
+        x = np.cross(z, [0.0, 0.0, 1.0] if abs(z[2]) < 0.9 else [1.0, 0.0, 0.0])
+        x /= np.linalg.norm(x)
+        T = np.eye(4)
+        T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+        T[:3, 3] = (p0 + p1) / 2
+        self._add_static(fcl.Capsule(radius, length), T, "wire", "wire")
+
+    def add_front_plane(self, point: np.ndarray, normal: np.ndarray, half_size: float = 2.0) -> None:
+        """The thesis' green plane: a thin wall at ``point`` facing ``normal`` (towards the robot)."""
+        n = np.asarray(normal, float) / np.linalg.norm(normal)
+        x = np.cross([0.0, 0.0, 1.0], n) if abs(n[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        x /= np.linalg.norm(x)
+        T = np.eye(4)
+        T[:3, :3] = np.column_stack([x, np.cross(n, x), n])
+        T[:3, 3] = np.asarray(point, float) - n * 0.005
+        self._add_static(fcl.Box(2 * half_size, 2 * half_size, 0.01), T, "front_plane", "plane")
+
+    def set_vine_points(self, points_base: np.ndarray) -> int:
+        """Model the vine as boxes on a voxel grid from a point cloud (base frame); returns the box count."""
+        pts = np.asarray(points_base, float).reshape(-1, 3)
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        pts = pts[np.linalg.norm(pts, axis=1) <= self.cfg.local_radius_m]
+        v = self.cfg.voxel_m
+        keys = np.unique(np.floor(pts / v).astype(np.int64), axis=0) if len(pts) else np.zeros((0, 3), np.int64)
+        centers = (keys + 0.5) * v
+        size = v + 2 * self.cfg.vine_padding_m
+        self._vine_geoms = [fcl.Box(size, size, size) for _ in range(len(centers))]
+        self._vine_objs = [fcl.CollisionObject(g, fcl.Transform(c)) for g, c in zip(self._vine_geoms, centers, strict=True)]
+        self._vine_centers = centers
+        self._vine_index = {id(g): i for i, g in enumerate(self._vine_geoms)}
+        self._dirty = True
+        return len(centers)
+
+    def set_allowed(self, points: np.ndarray | list | None) -> None:
+        """Let the jaws touch the vine near these points (the organs being cut); None forbids all contact."""
+        self.allowed_points = np.zeros((0, 3)) if points is None else np.asarray(points, float).reshape(-1, 3).copy()
+
+    def _rebuild(self) -> None:
+        if not self._dirty:
+            return
+        self._manager = fcl.DynamicAABBTreeCollisionManager()
+        objs = [o for _, o, _ in self._static] + self._vine_objs
+        self._obstacle_of = {id(g): ob for g, _, ob in self._static}
+        if objs:
+            self._manager.registerObjects(objs)
+        self._manager.setup()
+        self._dirty = False
+
+    # ------------------------------------------------------------------ queries
+    def _place(self, q: np.ndarray) -> None:
+        for (_, T), o in zip(self.robot.body_poses(q), self._arm_objs, strict=True):
+            o.setTransform(_tf(T))
+
+    def _name(self, geom_id: int) -> str | None:
+        if geom_id in self._vine_index:
+            return f"vine:{self._vine_index[geom_id]}"
+        ob = self._obstacle_of.get(geom_id)
+        return ob.name if ob else None
+
+    def contacts(self, q: np.ndarray, first_only: bool = False) -> list[tuple[str, str]]:
+        """(body, obstacle) pairs in contact at q, self-collisions included, allowed contacts excluded."""
+        q = self.robot.check_q(q)
+        self._rebuild()
+        self.checks += 1
+        self._place(q)
+        self._arm_manager.update()
+        self._moving_manager.update()
+        out: list[tuple[str, str]] = []
+        # Arm and tool bodies (but the jaws) against the world: any contact counts.
+        data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=1 if first_only else 50))
+        self._moving_manager.collide(self._manager, data, fcl.defaultCollisionCallback)
+        for c in data.result.contacts:
+            a, b = id(c.o1), id(c.o2)
+            i = self._arm_index.get(a, self._arm_index.get(b))
+            name = self._name(b) or self._name(a)
+            if i is not None and name:
+                out.append((self._bodies[i].name, name))
+        if out and first_only:
+            return out
+        # The jaws: vine boxes near the allowed points may be touched.
+        for i in self._jaw_idx:
+            data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=400))
+            self._manager.collide(self._arm_objs[i], data, fcl.defaultCollisionCallback)
+            for c in data.result.contacts:
+                gid = id(c.o2) if id(c.o2) not in self._arm_index else id(c.o1)
+                if gid in self._vine_index and len(self.allowed_points):
+                    center = self._vine_centers[self._vine_index[gid]]
+                    if np.min(np.linalg.norm(self.allowed_points - center, axis=1)) <= self.cfg.allowed_radius_m:
+                        continue
+                name = self._name(gid)
+                if name:
+                    out.append((self._bodies[i].name, name))
+                    if first_only:
+                        return out
+        # Self-collision: only the pairs that are checked.
+        for i, j in self._self_pairs:
+            if fcl.collide(self._arm_objs[i], self._arm_objs[j], self._req1, fcl.CollisionResult()):
+                out.append((self._bodies[i].name, self._bodies[j].name))
+                if first_only:
+                    return out
+        return out
+
+    def in_collision(self, q: np.ndarray) -> bool:
+        return bool(self.contacts(q, first_only=True))
+
+    def is_valid(self, q: np.ndarray) -> bool:
+        """Within joint limits and collision-free."""
+        return self.robot.within_limits(q) and not self.in_collision(q)
+
+    def clearance(self, q: np.ndarray) -> float:
+        """Smallest distance (m) from any arm or tool body (jaws excepted) to the world; <= 0 in contact."""
+        q = self.robot.check_q(q)
+        self._rebuild()
+        self._place(q)
+        best = np.inf
+        for i in self._other_idx:
+            data = fcl.DistanceData(request=fcl.DistanceRequest())
+            self._manager.distance(self._arm_objs[i], data, fcl.defaultDistanceCallback)
+            best = min(best, float(data.result.min_distance))
+        return best
+
+    def segment_valid(self, qa: np.ndarray, qb: np.ndarray, resolution: float) -> bool:
+        """Joint-space straight segment collision-free at the given resolution (bisection order)."""
+        n = max(1, int(np.ceil(np.max(np.abs(qb - qa)) / resolution)))
+        return all(self.is_valid(qa + (qb - qa) * (k / n)) for k in _bisection_order(n))
+
+    @property
+    def vine_box_count(self) -> int:
+        return len(self._vine_objs)
+
+
+def _bisection_order(n: int) -> list[int]:
+    """Indices 1..n in an order that samples the middle first (collisions are found sooner)."""
+    out: list[int] = [n]
+    seen = {0, n}
+    step = n
+    while step > 1:
+        half = step // 2 if step % 2 == 0 else (step + 1) // 2
+        for start in range(0, n, step):
+            k = start + half
+            if k < n and k not in seen:
+                out.append(k)
+                seen.add(k)
+        step = half
+    out.extend(k for k in range(1, n) if k not in seen)
+    return out

@@ -1,0 +1,384 @@
+"""The four pruning tasks of thesis chapter 6: plan to scan, plan to cut, plan back, plan to cut sequential.
+
+Each returns a ``PlanResult`` whose trajectory is validated (limits, continuity, collisions at fine
+resolution) and starts at the given configuration. ``info["segments"]`` names the parts
+(transit / approach / retreat / scan) with their start and end times. Ordinary failures return a
+reason and never raise; non-finite inputs raise ValueError.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planning.collision import CollisionWorld
+from planning.config import PlanningConfig
+from planning.cut_poses import CutPose, iter_cut_pose_candidates, translate_along_tool
+from planning.planners import (
+    CartesianPlanner,
+    Goal,
+    JointInterpolationPlanner,
+    PlanContext,
+    SamplingPlanner,
+    alternatives,
+    fallbacks,
+)
+from planning.robot_model import RobotModel
+from planning.types import FailureReason, PlanResult
+from planning.validate import densify, validate_trajectory
+
+SHOULDER = np.array([0.0, -0.00538, 0.28481])  # joint_2 axis at q = 0 (base_link)
+WRIST_REACH_M = 0.75  # joint_2 axis to the joint_6 centre, arm stretched, plus a little
+
+
+@dataclass
+class CutTarget:
+    """A pruning point (base_link, m) and the organ axis there; ``name`` like ``P.R.C``."""
+
+    point: np.ndarray
+    axis: np.ndarray
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        self.point = np.asarray(self.point, float)
+        self.axis = np.asarray(self.axis, float)
+        for n, v in (("point", self.point), ("axis", self.axis)):
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise ValueError(f"cut target {self.name or ''} {n}: expected 3 finite numbers, got {v!r}")
+        if np.linalg.norm(self.axis) < 1e-9:
+            raise ValueError(f"cut target {self.name or ''} axis: must not be zero")
+
+
+@dataclass
+class _Segment:
+    name: str
+    result: PlanResult
+
+
+@dataclass
+class TaskStats:
+    ik_candidates: int = 0
+    valid_cut_poses: int = 0
+    planners: list[str] = field(default_factory=list)
+
+
+def _fail(reason: FailureReason, message: str, **info) -> PlanResult:
+    return PlanResult(reason=reason, message=message, planner="task", info=info)
+
+
+class MotionPlanner:
+    """Plans the pruning tasks for one robot in one collision world."""
+
+    def __init__(self, robot: RobotModel, world: CollisionWorld, cfg: PlanningConfig | None = None,
+                 rng: np.random.Generator | None = None, into_row: np.ndarray | None = None) -> None:
+        self.robot = robot
+        self.world = world
+        self.cfg = cfg or PlanningConfig()
+        self.ctx = PlanContext(robot, world, self.cfg, rng or np.random.default_rng(0),
+                               velocity_scale=self.cfg.tasks.velocity_scale, time_results=False)
+        self.into_row = np.array([1.0, 0.0, 0.0]) if into_row is None else np.asarray(into_row, float)
+        self.cartesian = CartesianPlanner()
+        self.joint = JointInterpolationPlanner()
+        self.sampling = SamplingPlanner()
+        self.approach_planner = fallbacks([self.cartesian, self.joint])
+        self.transit_planner = fallbacks([self.joint, self.sampling])
+
+    # ------------------------------------------------------------------ helpers
+    def _finish(self, q_start: np.ndarray, segments: list[_Segment], **info) -> PlanResult:
+        """Join the segments' paths into one path, time it once with toppra (no stop between segments: the
+        spline rounds the junction and toppra slows down there), and validate it."""
+        parts, bounds = [], []
+        n = 0
+        for s in segments:
+            p = densify(np.asarray(s.result.path), 0.05)
+            p = p if not parts else p[1:]
+            parts.append(p)
+            n += len(p)
+            bounds.append(n - 1)
+        path = np.vstack(parts)
+        timed = self.ctx.time_path(path, force=True)
+        if not timed.ok:
+            return _fail(timed.reason, timed.message)
+        traj = timed.trajectory
+        report = validate_trajectory(self.robot, traj, q_start, self.world, self.cfg.planners.validate_resolution_rad)
+        if not report.ok:
+            return _fail(report.reason, f"validator: {report.message}", contacts=report.contacts)
+        # Segment times: when the trajectory passes each segment's last waypoint.
+        times, t_prev = [], 0.0
+        for s, b in zip(segments, bounds, strict=True):
+            d = np.max(np.abs(traj.q - path[b]), axis=1)
+            t_end = float(traj.t[int(np.argmin(np.where(traj.t >= t_prev, d, np.inf)))])
+            times.append((s.name, s.result.planner, round(t_prev, 4), round(t_end, 4)))
+            t_prev = t_end
+        return PlanResult(trajectory=traj, planner="+".join(s.result.planner for s in segments),
+                          info={"segments": times, "path": path, "validated_configurations": report.checked_configurations,
+                                **info})
+
+    def _reachable(self, T_tcp: np.ndarray) -> bool:
+        back = self.robot.config.shears.tcp_offset_m + 0.061525 + 0.10593
+        wrist = T_tcp[:3, 3] - back * T_tcp[:3, 2]
+        return bool(np.linalg.norm(wrist - SHOULDER) <= WRIST_REACH_M)
+
+    def iter_cut_poses(self, q_start: np.ndarray, target: CutTarget, max_candidates: int = 150,
+                       seeds: int = 3, stats: dict | None = None):
+        """Collision-free, reachable cut poses with their IK solution, best first (a generator: the caller
+        stops as soon as one leads to a plan). ``stats`` counts candidates with any IK solution."""
+        q_start = self.robot.check_q(q_start, "q_start")
+        ik = self.ctx.ik("shears_tcp")
+        tried = 0
+        near: np.ndarray | None = None  # the last IK solution, valid or not: neighbouring candidates are close
+        stats = stats if stats is not None else {}
+        stats.setdefault("ik", 0)
+        for cand in iter_cut_pose_candidates(target.point, target.axis, self.into_row, self.cfg.tasks):
+            if tried >= max_candidates:
+                return
+            if not self._reachable(cand.T):
+                continue
+            tried += 1
+            hit: list[np.ndarray] = []
+
+            def accept(q: np.ndarray, hit: list[np.ndarray] = hit) -> bool:
+                hit.append(q)  # any IK solution, valid or not
+                return self.world.is_valid(q)
+
+            extra = [near] if near is not None else []
+            sols = ik.solve(cand.T, q_start, rng=self.ctx.rng, extra_seeds=extra, seeds=seeds, accept=accept)
+            if hit:
+                stats["ik"] += 1
+                near = hit[0]
+            if sols:
+                cand.q = sols[0]
+                yield cand
+
+    def cut_poses(self, q_start: np.ndarray, target: CutTarget, limit: int | None = None,
+                  max_candidates: int = 150, seeds: int = 3) -> tuple[list[CutPose], FailureReason | None]:
+        """Up to ``limit`` collision-free cut poses, best first; or the reason there is none."""
+        limit = limit or self.cfg.tasks.max_cut_poses
+        stats: dict = {}
+        found = []
+        for pose in self.iter_cut_poses(q_start, target, max_candidates, seeds, stats):
+            found.append(pose)
+            if len(found) >= limit:
+                break
+        if found:
+            return found, None
+        return [], FailureReason.COLLISION if stats.get("ik") else FailureReason.IK
+
+    def _retreat(self, q_start: np.ndarray) -> tuple[_Segment | None, PlanResult | None]:
+        """Back off along the tool axis (5-15 cm), Cartesian first, joint interpolation as fallback."""
+        T = self.robot.fk(q_start, "shears_tcp")
+        failures = []
+        for d in self.cfg.tasks.approach_distances_m:
+            r = self.approach_planner.plan(self.ctx, q_start, Goal(T=translate_along_tool(T, -d)))
+            if r.ok:
+                return _Segment("retreat", r), None
+            failures.append(r)
+        return None, failures[0]
+
+    def _approach_from(self, q_from: np.ndarray, poses: list[CutPose], with_sampling: bool) -> tuple[
+            list[_Segment] | None, PlanResult | None, CutPose | None]:
+        ik = self.ctx.ik("shears_tcp")
+        transit = self.transit_planner if with_sampling else self.joint
+        last: PlanResult | None = None
+        for pose in poses:
+            for d in self.cfg.tasks.approach_distances_m:
+                T_app = translate_along_tool(pose.T, -d)
+                r = ik.solve_from(T_app, pose.q)
+                q_app = r.q if r.ok and self.world.is_valid(r.q) else None
+                if q_app is None:
+                    sols = ik.solve(T_app, pose.q, rng=self.ctx.rng, seeds=2, accept=self.world.is_valid)
+                    q_app = sols[0] if sols else None
+                if q_app is None:
+                    last = last or _fail(FailureReason.IK, "no collision-free approach pose")
+                    continue
+                engage = self.approach_planner.plan(self.ctx, q_app, Goal(T=pose.T))
+                if not engage.ok:
+                    last = engage
+                    continue
+                move = transit.plan(self.ctx, q_from, Goal(q=q_app))
+                if not move.ok:
+                    last = move
+                    break  # another distance changes little for the transit: next pose
+                return [_Segment("transit", move), _Segment("approach", engage)], None, pose
+        return None, last, None
+
+    def _engage(self, q_from: np.ndarray, target: CutTarget):
+        """Transit + approach to the best cut pose that leads to a plan: joint-interpolation transits for the
+        ranked poses first, then sampling for the two best. Returns (segments, failure, pose, rank)."""
+        poses: list[CutPose] = []
+        stats: dict = {}
+        last: PlanResult | None = None
+        for pose in self.iter_cut_poses(q_from, target, stats=stats):
+            poses.append(pose)
+            segs, fail, used = self._approach_from(q_from, [pose], with_sampling=False)
+            if segs is not None:
+                return segs, None, used, len(poses) - 1
+            last = fail or last
+            if len(poses) >= self.cfg.tasks.max_cut_poses:
+                break
+        if not poses:
+            reason = FailureReason.COLLISION if stats.get("ik") else FailureReason.IK
+            what = "IK solution" if reason == FailureReason.IK else "collision-free pose"
+            return None, _fail(reason, f"no {what} for cut {target.name}"), None, -1
+        segs, fail, used = self._approach_from(q_from, poses[:2], with_sampling=True)
+        if segs is not None:
+            return segs, None, used, next(i for i, p in enumerate(poses) if p is used)
+        last = fail or last
+        assert last is not None
+        return None, _fail(last.reason, f"cut {target.name}: {last.message}"), None, -1
+
+    # ------------------------------------------------------------------ tasks
+    def plan_to_cut(self, q_start: np.ndarray, target: CutTarget, allowed_extra: list[np.ndarray] | None = None
+                    ) -> PlanResult:
+        """Aim at the pruning point and engage the shears on it: transit to an approach pose 5-15 cm back
+        along the tool axis (joint interpolation, then sampling), then a Cartesian approach (joint
+        interpolation as fallback)."""
+        q_start = self.robot.check_q(q_start, "q_start")
+        self.world.set_allowed([target.point, *(allowed_extra or [])])
+        try:
+            segs, last, pose, rank = self._engage(q_start, target)
+            if segs is None:
+                return last
+            res = self._finish(q_start, segs, cut_pose=pose.T, cut_pose_rank=rank)
+            if res.ok:
+                res.info["cut_q"] = res.trajectory.q[-1]
+            return res
+        finally:
+            self.world.set_allowed(None)
+
+    def plan_back(self, q_start: np.ndarray, named: str = "detect", cut_point: np.ndarray | None = None
+                  ) -> PlanResult:
+        """Retreat 5-15 cm along the tool axis, then go to a named configuration (detect or fold)."""
+        q_start = self.robot.check_q(q_start, "q_start")
+        q_goal = self.robot.named(named)
+        self.world.set_allowed(None if cut_point is None else [cut_point])
+        try:
+            segs: list[_Segment] = []
+            q = q_start
+            if cut_point is not None:
+                seg, err = self._retreat(q_start)
+                if seg is None:
+                    return _fail(err.reason, f"retreat: {err.message}")
+                segs.append(seg)
+                q = seg.result.path[-1]
+            move = self.transit_planner.plan(self.ctx, q, Goal(q=q_goal))
+            if not move.ok:
+                return _fail(move.reason, f"to {named}: {move.message}", **move.info)
+            segs.append(_Segment("transit", move))
+            return self._finish(q_start, segs)
+        finally:
+            self.world.set_allowed(None)
+
+    def plan_to_cut_sequential(self, q_start: np.ndarray, current_point: np.ndarray, target: CutTarget
+                               ) -> PlanResult:
+        """From an engaged cut: disengage (retreat along the tool axis), re-aim and re-engage the next cut,
+        without going back to the detect pose."""
+        q_start = self.robot.check_q(q_start, "q_start")
+        current_point = np.asarray(current_point, float)
+        self.world.set_allowed([current_point, target.point])
+        try:
+            seg, err = self._retreat(q_start)
+            if seg is None:
+                return _fail(err.reason, f"disengage: {err.message}")
+            q_ret = seg.result.path[-1]
+            segs, last, pose, rank = self._engage(q_ret, target)
+            if segs is None:
+                return last
+            segs[0].name = "re-aim"
+            res = self._finish(q_start, [seg, *segs], cut_pose=pose.T, cut_pose_rank=rank)
+            if res.ok:
+                res.info["cut_q"] = res.trajectory.q[-1]
+            return res
+        finally:
+            self.world.set_allowed(None)
+
+    def scan_poses(self, target: np.ndarray, yaw_deg: float | None = None, pitch_deg: float | None = None,
+                   distance_m: float | None = None) -> list[np.ndarray]:
+        """Camera poses (T_base_camera) on the square pattern around the target: the corners
+        (+yaw, +pitch), (-yaw, +pitch), (-yaw, -pitch), (+yaw, -pitch), back to the first; the camera
+        orbits the target at the given distance, looking at it, image upright."""
+        t = self.cfg.tasks
+        yaw = np.radians(t.scan_yaw_deg if yaw_deg is None else yaw_deg)
+        pitch = np.radians(t.scan_pitch_deg if pitch_deg is None else pitch_deg)
+        dist = t.scan_distance_m if distance_m is None else distance_m
+        target = np.asarray(target, float)
+        if target.shape != (3,) or not np.all(np.isfinite(target)):
+            raise ValueError(f"scan target: expected 3 finite numbers, got {target!r}")
+        fwd = self.into_row - np.array([0.0, 0.0, self.into_row[2]])
+        fwd /= np.linalg.norm(fwd)
+        corners = [(yaw, pitch), (-yaw, pitch), (-yaw, -pitch), (yaw, -pitch), (yaw, pitch)]
+        out = []
+        for y, p in corners:
+            d = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]]) @ fwd
+            side = np.cross([0.0, 0.0, 1.0], d)
+            side /= np.linalg.norm(side)
+            c, s = np.cos(p), np.sin(p)
+            z = c * d - s * np.array([0.0, 0.0, 1.0])  # pitch > 0 looks down from above
+            x = np.cross(z, [0.0, 0.0, -1.0])
+            x /= np.linalg.norm(x)
+            yv = np.cross(z, x)
+            T = np.eye(4)
+            T[:3, :3] = np.column_stack([x, yv, z])
+            T[:3, 3] = target - dist * z
+            out.append(T)
+        return out
+
+    def plan_to_scan(self, q_start: np.ndarray, target: np.ndarray, yaw_deg: float | None = None,
+                     pitch_deg: float | None = None, distance_m: float | None = None) -> PlanResult:
+        """Aim at the target and run the square pattern; ``info["capture_times"]`` are the trajectory times
+        (s) where frames are captured and ``info["capture_poses"]`` the camera poses there. The camera's roll
+        about its optical axis is left free; when the configured distance cannot be planned, 5 cm closer
+        and farther are tried."""
+        q_start = self.robot.check_q(q_start, "q_start")
+        base = self.cfg.tasks.scan_distance_m if distance_m is None else distance_m
+        last: PlanResult | None = None
+        for d in (base, base + 0.05, base - 0.05):
+            if d < 0.1:
+                continue
+            res = self._scan_at(q_start, target, yaw_deg, pitch_deg, d)
+            if res.ok:
+                res.info["scan_distance_m"] = d
+                return res
+            last = last or res
+        assert last is not None
+        return last
+
+    def _scan_at(self, q_start: np.ndarray, target: np.ndarray, yaw_deg: float | None, pitch_deg: float | None,
+                 distance_m: float) -> PlanResult:
+        corners = self.scan_poses(target, yaw_deg, pitch_deg, distance_m)
+        cam = "camera_color_optical_frame"
+        ik = self.ctx.ik(cam)
+        sols = ik.solve(corners[0], q_start, rng=self.ctx.rng, axis_only=True, accept=self.world.is_valid)
+        if not sols:
+            any_sol = ik.solve(corners[0], q_start, rng=self.ctx.rng, axis_only=True)
+            return _fail(FailureReason.COLLISION if any_sol else FailureReason.IK, "no pose to start the scan")
+        q0 = sols[0]
+        transit = alternatives([self.joint, self.sampling], cost=self.cfg.cost).plan(self.ctx, q_start, Goal(q=q0))
+        if not transit.ok:
+            return _fail(transit.reason, f"to the scan start: {transit.message}")
+        edge_planner = fallbacks([self.cartesian, self.joint])
+        q = q0
+        path = [q0]
+        for T in corners[1:]:
+            r = edge_planner.plan(self.ctx, q, Goal(T=T, frame=cam, axis_only=True))
+            if not r.ok:
+                return _fail(r.reason, f"scan edge: {r.message}")
+            path.extend(r.path[1:])
+            q = r.path[-1]
+        scan = PlanResult(path=np.array(path), planner="cartesian")
+        res = self._finish(q_start, [_Segment("transit", transit), _Segment("scan", scan)])
+        if not res.ok:
+            return res
+        tr = res.trajectory
+        t0 = res.info["segments"][1][2]
+        i0 = int(np.searchsorted(tr.t, t0))
+        cams = np.array([self.robot.fk(qq, "camera_color_optical_frame")[:3, 3] for qq in tr.q[i0:]])
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(cams, axis=0), axis=1))])
+        n = self.cfg.tasks.scan_views
+        fr = (np.arange(n) + 0.5) / n * arc[-1] if arc[-1] > 0 else np.zeros(n)
+        idx = i0 + np.searchsorted(arc, fr).clip(0, len(cams) - 1)
+        res.info["capture_times"] = [float(tr.t[i]) for i in idx]
+        res.info["capture_poses"] = [self.robot.fk(tr.q[i], "camera_color_optical_frame") for i in idx]
+        res.info["scan_start_time"] = t0
+        return res

@@ -1,0 +1,70 @@
+"""The planning scene of the simulated world as the robot could know it: trellis, ground and a vine cloud.
+
+``truth_cloud`` samples the true organ surfaces (what a perfect perception would see); the mission
+replaces it with the fused cloud once perception provides one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planning.collision import CollisionWorld
+from planning.config import CollisionConfig
+from planning.robot_model import RobotModel
+from sim_hw.geometry import arc_lengths
+from sim_hw.vine import Vine
+from sim_hw.world import SimWorld, platform_box
+
+
+def organ_surface_points(vine: Vine, spacing: float = 0.004, kinds: tuple[str, ...] | None = None) -> np.ndarray:
+    """Points on every organ's surface (world frame), about ``spacing`` apart."""
+    out = []
+    for o in vine.organs.values():
+        if kinds is not None and o.kind not in kinds:
+            continue
+        cum = arc_lengths(o.points)
+        ss = np.arange(0.0, cum[-1] + 1e-9, spacing)
+        axis = np.column_stack([np.interp(ss, cum, o.points[:, k]) for k in range(3)])
+        r = np.interp(ss, cum, o.radii)
+        t = np.gradient(axis, axis=0) if len(axis) > 1 else np.array([[0.0, 0.0, 1.0]])
+        t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
+        ref = np.where(np.abs(t[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+        u = np.cross(t, ref)
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        w = np.cross(t, u)
+        n_ang = max(6, int(np.ceil(2 * np.pi * r.max() / spacing)))
+        ang = np.linspace(0, 2 * np.pi, n_ang, endpoint=False)
+        ring = (np.cos(ang)[None, :, None] * u[:, None, :] + np.sin(ang)[None, :, None] * w[:, None, :]) * r[:, None, None]
+        out.append((axis[:, None, :] + ring).reshape(-1, 3))
+    return np.vstack(out) if out else np.zeros((0, 3))
+
+
+def to_base(world: SimWorld, points_world: np.ndarray) -> np.ndarray:
+    T = np.linalg.inv(world.T_world_base)
+    return points_world @ T[:3, :3].T + T[:3, 3]
+
+
+def planning_world(world: SimWorld, robot: RobotModel, cfg: CollisionConfig | None = None,
+                   vine_points_world: np.ndarray | None = None) -> CollisionWorld:
+    """A CollisionWorld in base_link with the ground, the wire, the posts and the vine cloud."""
+    cw = CollisionWorld(robot, cfg)
+    Tb = np.linalg.inv(world.T_world_base)
+    cw.add_ground(float((Tb @ np.array([0.0, 0.0, 0.0, 1.0]))[2]))
+    s = world.vine.structures
+    p0 = (Tb @ np.array([s.wire_x[0], 0.0, s.wire_height, 1.0]))[:3]
+    p1 = (Tb @ np.array([s.wire_x[1], 0.0, s.wire_height, 1.0]))[:3]
+    cw.add_wire(p0, p1, max(s.wire_radius, 0.002))
+    for x in s.post_x:
+        T = np.eye(4)
+        T[:3, 3] = [x, 0.0, s.post_height / 2]
+        cw.add_box("post", Tb @ T, (s.post_size, s.post_size, s.post_height), kind="post")
+    # The platform under the base (the arm must not hit it either; base_link and the shoulder sit on it and
+    # are not checked against the world).
+    T_box, size = platform_box(world.T_world_base)
+    cw.add_box("platform", Tb @ T_box, size, kind="box")
+    if cw.cfg.front_plane:
+        y_front = -cw.cfg.front_plane_offset_m
+        cw.add_front_plane(to_base(world, np.array([[0.0, y_front, 1.0]]))[0], Tb[:3, :3] @ np.array([0.0, -1.0, 0.0]))
+    pts = organ_surface_points(world.vine) if vine_points_world is None else vine_points_world
+    cw.set_vine_points(to_base(world, pts))
+    return cw

@@ -1,0 +1,87 @@
+from __future__ import annotations
+
+import numpy as np
+
+from hardware.interfaces import MotionStatus
+from planning.types import FailureReason
+from tests.planning_fixtures import example_sim, planner_for, target_on
+from tests.simtools import run_until_done
+
+
+def test_plan_to_cut_engages_and_the_fake_cuts() -> None:
+    sim = example_sim()
+    mp = planner_for(sim)
+    q0 = sim.robot.named("detect")
+    sim.arm.q = q0.copy()
+    nodes = sim.vine.nodes_of(3)
+    target = target_on(sim, 3, (nodes[1].parent_s + nodes[2].parent_s) / 2, "1.1.1")
+    res = mp.plan_to_cut(q0, target)
+    assert res.ok, res.message
+    assert [s[0] for s in res.info["segments"]] == ["transit", "approach"]
+    T = sim.robot.fk(res.trajectory.q[-1], "shears_tcp")
+    assert np.linalg.norm(T[:3, 3] - target.point) < 2e-3
+    assert abs(T[:3, 1] @ (target.axis / np.linalg.norm(target.axis))) > np.cos(np.radians(50))
+    run_until_done(sim, sim.arm.execute(res.trajectory))
+    assert sim.world.collisions == [] and sim.arm.violations == []
+    a = sim.shears.close()
+    run_until_done(sim, a)
+    assert a.cut.outcome == "cut" and a.cut.organ == 3
+    assert [n.id for n in sim.vine.nodes_of(3)] == [4, 5]  # two count nodes kept
+    run_until_done(sim, sim.shears.open())
+    back = mp.plan_back(sim.arm.q, "detect", cut_point=target.point)
+    assert back.ok, back.message
+    assert [s[0] for s in back.info["segments"]] == ["retreat", "transit"]
+    m = sim.arm.execute(back.trajectory)
+    run_until_done(sim, m)
+    assert m.status() == MotionStatus.SUCCEEDED and np.allclose(sim.arm.q, q0, atol=1e-6)
+    assert sim.world.collisions == []
+
+
+def test_plan_to_cut_sequential_goes_from_cut_to_cut() -> None:
+    sim = example_sim()
+    mp = planner_for(sim)
+    q0 = sim.robot.named("detect")
+    first = target_on(sim, 3, 0.12, "1.1.1")
+    r1 = mp.plan_to_cut(q0, first)
+    assert r1.ok, r1.message
+    second = target_on(sim, 2, 0.055, "1.1.2")  # on the spur, above the basal cane
+    r2 = mp.plan_to_cut_sequential(r1.trajectory.q[-1], first.point, second)
+    assert r2.ok, r2.message
+    assert [s[0] for s in r2.info["segments"]] == ["retreat", "re-aim", "approach"]
+    T = sim.robot.fk(r2.trajectory.q[-1], "shears_tcp")
+    assert np.linalg.norm(T[:3, 3] - second.point) < 2e-3
+    sim.arm.q = q0.copy()
+    run_until_done(sim, sim.arm.execute(r1.trajectory))
+    run_until_done(sim, sim.arm.execute(r2.trajectory))
+    assert sim.world.collisions == [] and sim.arm.violations == []
+
+
+def test_unreachable_cut_fails_with_a_reason() -> None:
+    sim = example_sim()
+    mp = planner_for(sim)
+    target = target_on(sim, 1, 0.05, "far")  # on the trunk, 0.9 m away and inside the cordon
+    target.point = target.point + np.array([0.0, 0.0, -0.6])
+    res = mp.plan_to_cut(sim.robot.named("detect"), target)
+    assert not res.ok and res.reason in (FailureReason.IK, FailureReason.COLLISION) and res.trajectory is None
+
+
+def test_plan_to_scan_runs_the_square_pattern_around_the_target() -> None:
+    sim = example_sim()
+    mp = planner_for(sim)
+    target = target_on(sim, 2, 0.04).point
+    res = mp.plan_to_scan(sim.robot.named("detect"), target)
+    assert res.ok, res.message
+    times, poses = res.info["capture_times"], res.info["capture_poses"]
+    assert len(times) == 12 == len(poses) and times == sorted(times)
+    assert res.info["scan_start_time"] < times[0] < times[-1] <= res.trajectory.duration
+    yaws = []
+    for T in poses:
+        to_target = target - T[:3, 3]
+        assert abs(np.linalg.norm(to_target) - res.info["scan_distance_m"]) < 0.02
+        off_axis = np.linalg.norm(np.cross(T[:3, 2], to_target / np.linalg.norm(to_target)))
+        assert off_axis < 0.03  # the target stays in the middle of the image
+        yaws.append(np.degrees(np.arctan2(-to_target[1], to_target[0])))
+    assert max(yaws) - min(yaws) > 15.0  # the square spans +-10 deg of yaw
+    sim.arm.q = sim.robot.named("detect")
+    run_until_done(sim, sim.arm.execute(res.trajectory))
+    assert sim.world.collisions == [] and sim.arm.violations == []
