@@ -58,6 +58,58 @@ planning:  # Motion planning for the Gen3 and the shears.
     scan_views: 12  # frames captured along the square pattern
     velocity_scale: 1.0  # fraction of the joint velocity limits used by the tasks
   cost: path_length  # cost of alternatives(): path_length (of the shears), duration or clearance
+perception:  # Perception: segmentation, fusion, plant graph.
+  fusion:  # Multi-view fusion of segmented RGB-D views of a pruning region into one instance-labelled cloud.
+    voxel_size_m: 0.0025  # the one scale: merged cloud keeps one point per voxel; every distance below is a multiple (m)
+    view:  # Per-view processing of the segmenter's masks and the depth image (thesis 5.1.2).
+      merge_overlap: 0.5  # same-class masks overlapping by this fraction of the smaller one are merged into one (fraction)
+      min_mask_area_px: 20  # masks smaller than this after merging are dropped (px)
+      erode_px: 1  # pixels peeled off every mask boundary before back-projection: drops mixed and flying pixels (px)
+      min_depth_m: 0.07  # closest depth kept; the D405 starts at 7 cm (m)
+      max_depth_m: 0.5  # farthest depth kept; the D405 ends at 50 cm (m)
+    registration:  # ICP between views and pose-graph optimisation (thesis 5.1.3); distances in voxels.
+      strategy: chain_loop  # chain_loop: ICP between consecutive accepted views plus one loop closure (O(n)); pairwise: every pair, as in Open3D's multiway tutorial (O(n^2))
+      min_fitness: 0.5  # a view joins the pose graph only if ICP overlaps this fraction of its points
+      points: scene  # scene: register on every valid depth pixel in range (geometry does not depend on what the segmenter found); masked: only on the segmented points, as the thesis did
+      edge_jump_voxels: 4.0  # scene points: pixels with a depth step larger than this to a neighbour are left out (voxels)
+      min_points: 50  # views with fewer fine registration points are rejected (points)
+      coarse_voxels: 6.0  # voxel of the coarse ICP stage (voxels)
+      coarse_distance_voxels: 8.0  # max correspondence distance of the coarse ICP stage (voxels)
+      fine_voxels: 3.0  # voxel of the fine ICP stage (voxels)
+      fine_distance_voxels: 3.0  # max correspondence distance of the fine stage, also that of fitness (voxels)
+      normal_radius_factor: 2.0  # radius of the normal estimate, in voxels of its ICP stage (factor)
+      normal_max_nn: 30  # most neighbours used for one normal (points)
+      coarse_iterations: 20  # ICP iterations at the coarse stage
+      fine_iterations: 15  # ICP iterations at the fine stage
+      loop_closure: true  # close the chain with an edge from the last accepted view to the first
+      edge_prune_threshold: 0.25  # line-process weight below which Open3D prunes an uncertain edge
+      max_correction_voxels: 8.0  # views whose points the optimised pose moved farther than this from the arm's pose are dropped (voxels)
+      anchor: measured  # measured: place the registered views where the arm's poses put them on average (least squares); root: keep the first accepted view where the arm put it
+    clustering:  # Instances across views (thesis 5.3) and the density fallback (5.1.5); distances in voxels.
+      association_voxels: 4.0  # voxel of the occupancy grids compared by 3D IoU (voxels)
+      iou_threshold: 0.3  # a view's instance joins a global one of its class at this 3D IoU (fraction)
+      containment_threshold: 0.6  # ... or when this fraction of the smaller of the two lies inside the other, e.g. a partial view (fraction)
+      min_instance_points: 5  # a view's instance with fewer points is treated as having no instance evidence (points)
+      dbscan_eps_voxels: 3.0  # DBSCAN neighbourhood for points without instance evidence (voxels)
+      dbscan_min_points: 5  # DBSCAN core-point neighbours (points)
+      min_cluster_points: 5  # fallback clusters smaller than this, not touching an instance, stay unassigned (points)
+      min_instance_views: 1  # global instances seen in fewer views are dropped (their points become unassigned)
+mission:  # How the mission tree sequences and recovers.
+  tick_s: 0.05  # time between ticks of the tree (s, robot time)
+  timeout_s: 900.0  # robot time after which the mission is stopped (s)
+  detect_yaw_offsets_rad: [0.0, 0.45, -0.45]  # detect poses: joint_1 offsets from the named detect configuration (rad)
+  region_merge_m: 0.05  # detections closer than this are one region (m)
+  max_region_distance_m: 0.85  # regions farther from the base are out of reach (m)
+  fused_replaces_m: 0.25  # a region's fused cloud replaces the detect depth this close to it (m)
+  min_fused_views: 6  # fusion must accept this many views, else rescan
+  max_rescans: 1  # rescans with a wider pattern before the region is given up
+  rescan_scale: 1.6  # pattern scale factor of each rescan
+  max_plan_attempts: 3  # plan a cut: best pose, next pose, sampling transits
+  max_exec_replans: 2  # re-plans after an aborted execution
+  max_jam_retries: 1  # retract and retry after a shears jam before skipping
+  max_region_attempts: 2  # attempts of a region before it is skipped
+  sequential_cuts: true  # go cut to cut (plan_to_cut_sequential); false: back to detect after each cut, as the thesis ran it
+  segmentation_noise: thesis  # the simulator's oracle segmenter: perfect or thesis-level noise
 sim:  # The simulated vineyard and the kinematic fake.
   seed: 0  # seed of the procedural vine and of every random choice
   vine: null  # path of a YAML vine; null for a procedural vine

@@ -203,15 +203,20 @@ class MotionPlanner:
                 return [_Segment("transit", move), _Segment("approach", engage)], None, pose
         return None, last, None
 
-    def _engage(self, q_from: np.ndarray, target: CutTarget):
+    def _engage(self, q_from: np.ndarray, target: CutTarget, skip_poses: int = 0, sampling: bool = False):
         """Transit + approach to the best cut pose that leads to a plan: joint-interpolation transits for the
-        ranked poses first, then sampling for the two best. Returns (segments, failure, pose, rank)."""
+        ranked poses first (``sampling``: sampling transits from the start), then sampling for the two best;
+        the first ``skip_poses`` valid poses are passed over. Returns (segments, failure, pose, rank)."""
         poses: list[CutPose] = []
         stats: dict = {}
         last: PlanResult | None = None
+        skipped = 0
         for pose in self.iter_cut_poses(q_from, target, stats=stats):
+            if skipped < skip_poses:
+                skipped += 1
+                continue
             poses.append(pose)
-            segs, fail, used = self._approach_from(q_from, [pose], with_sampling=False)
+            segs, fail, used = self._approach_from(q_from, [pose], with_sampling=sampling)
             if segs is not None:
                 return segs, None, used, len(poses) - 1
             last = fail or last
@@ -229,29 +234,30 @@ class MotionPlanner:
         return None, _fail(last.reason, f"cut {target.name}: {last.message}"), None, -1
 
     # ------------------------------------------------------------------ tasks
-    def plan_to_cut(self, q_start: np.ndarray, target: CutTarget, allowed_extra: list[np.ndarray] | None = None
-                    ) -> PlanResult:
+    def plan_to_cut(self, q_start: np.ndarray, target: CutTarget, allowed_extra: list[np.ndarray] | None = None,
+                    skip_poses: int = 0, sampling: bool = False) -> PlanResult:
         """Aim at the pruning point and engage the shears on it: transit to an approach pose 5-15 cm back
         along the tool axis (joint interpolation, then sampling), then a Cartesian approach (joint
         interpolation as fallback)."""
         q_start = self.robot.check_q(q_start, "q_start")
         self.world.set_allowed([target.point, *(allowed_extra or [])])
         try:
-            segs, last, pose, rank = self._engage(q_start, target)
+            segs, last, pose, rank = self._engage(q_start, target, skip_poses, sampling)
             if segs is None:
                 return last
-            res = self._finish(q_start, segs, cut_pose=pose.T, cut_pose_rank=rank)
+            res = self._finish(q_start, segs, cut_pose=pose.T, cut_pose_rank=rank + skip_poses)
             if res.ok:
                 res.info["cut_q"] = res.trajectory.q[-1]
             return res
         finally:
             self.world.set_allowed(None)
 
-    def plan_back(self, q_start: np.ndarray, named: str = "detect", cut_point: np.ndarray | None = None
-                  ) -> PlanResult:
-        """Retreat 5-15 cm along the tool axis, then go to a named configuration (detect or fold)."""
+    def plan_back(self, q_start: np.ndarray, named: str = "detect", cut_point: np.ndarray | None = None,
+                  goal: np.ndarray | None = None) -> PlanResult:
+        """Retreat 5-15 cm along the tool axis when engaged on ``cut_point``, then go to a named configuration
+        (detect or fold), or to the joint configuration ``goal``."""
         q_start = self.robot.check_q(q_start, "q_start")
-        q_goal = self.robot.named(named)
+        q_goal = self.robot.named(named) if goal is None else self.robot.check_q(goal, "goal")
         self.world.set_allowed(None if cut_point is None else [cut_point])
         try:
             segs: list[_Segment] = []
@@ -270,8 +276,20 @@ class MotionPlanner:
         finally:
             self.world.set_allowed(None)
 
-    def plan_to_cut_sequential(self, q_start: np.ndarray, current_point: np.ndarray, target: CutTarget
-                               ) -> PlanResult:
+    def plan_retreat(self, q_start: np.ndarray, cut_point: np.ndarray | None = None) -> PlanResult:
+        """Only back off 5-15 cm along the tool axis (used to clear a jam or to leave the canopy safely)."""
+        q_start = self.robot.check_q(q_start, "q_start")
+        self.world.set_allowed(None if cut_point is None else [cut_point])
+        try:
+            seg, err = self._retreat(q_start)
+            if seg is None:
+                return _fail(err.reason, f"retreat: {err.message}")
+            return self._finish(q_start, [seg])
+        finally:
+            self.world.set_allowed(None)
+
+    def plan_to_cut_sequential(self, q_start: np.ndarray, current_point: np.ndarray, target: CutTarget,
+                               skip_poses: int = 0, sampling: bool = False) -> PlanResult:
         """From an engaged cut: disengage (retreat along the tool axis), re-aim and re-engage the next cut,
         without going back to the detect pose."""
         q_start = self.robot.check_q(q_start, "q_start")
@@ -282,11 +300,11 @@ class MotionPlanner:
             if seg is None:
                 return _fail(err.reason, f"disengage: {err.message}")
             q_ret = seg.result.path[-1]
-            segs, last, pose, rank = self._engage(q_ret, target)
+            segs, last, pose, rank = self._engage(q_ret, target, skip_poses, sampling)
             if segs is None:
                 return last
             segs[0].name = "re-aim"
-            res = self._finish(q_start, [seg, *segs], cut_pose=pose.T, cut_pose_rank=rank)
+            res = self._finish(q_start, [seg, *segs], cut_pose=pose.T, cut_pose_rank=rank + skip_poses)
             if res.ok:
                 res.info["cut_q"] = res.trajectory.q[-1]
             return res
@@ -294,10 +312,11 @@ class MotionPlanner:
             self.world.set_allowed(None)
 
     def scan_poses(self, target: np.ndarray, yaw_deg: float | None = None, pitch_deg: float | None = None,
-                   distance_m: float | None = None) -> list[np.ndarray]:
+                   distance_m: float | None = None, pitch_offset_deg: float = 0.0) -> list[np.ndarray]:
         """Camera poses (T_base_camera) on the square pattern around the target: the corners
         (+yaw, +pitch), (-yaw, +pitch), (-yaw, -pitch), (+yaw, -pitch), back to the first; the camera
-        orbits the target at the given distance, looking at it, image upright."""
+        orbits the target at the given distance, looking at it, image upright; ``pitch_offset_deg`` centres
+        the square on a view from above (positive) instead of a level one."""
         t = self.cfg.tasks
         yaw = np.radians(t.scan_yaw_deg if yaw_deg is None else yaw_deg)
         pitch = np.radians(t.scan_pitch_deg if pitch_deg is None else pitch_deg)
@@ -307,7 +326,8 @@ class MotionPlanner:
             raise ValueError(f"scan target: expected 3 finite numbers, got {target!r}")
         fwd = self.into_row - np.array([0.0, 0.0, self.into_row[2]])
         fwd /= np.linalg.norm(fwd)
-        corners = [(yaw, pitch), (-yaw, pitch), (-yaw, -pitch), (yaw, -pitch), (yaw, pitch)]
+        off = np.radians(pitch_offset_deg)
+        corners = [(yaw, off + pitch), (-yaw, off + pitch), (-yaw, off - pitch), (yaw, off - pitch), (yaw, off + pitch)]
         out = []
         for y, p in corners:
             d = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]]) @ fwd
@@ -328,25 +348,27 @@ class MotionPlanner:
                      pitch_deg: float | None = None, distance_m: float | None = None) -> PlanResult:
         """Aim at the target and run the square pattern; ``info["capture_times"]`` are the trajectory times
         (s) where frames are captured and ``info["capture_poses"]`` the camera poses there. The camera's roll
-        about its optical axis is left free; when the configured distance cannot be planned, 5 cm closer
-        and farther are tried."""
+        about its optical axis is left free; when the pattern cannot be planned level at the configured
+        distance, it is tried 5 cm farther and closer, then centred on views from 20 and 40 deg above."""
         q_start = self.robot.check_q(q_start, "q_start")
         base = self.cfg.tasks.scan_distance_m if distance_m is None else distance_m
         last: PlanResult | None = None
-        for d in (base, base + 0.05, base - 0.05):
-            if d < 0.1:
-                continue
-            res = self._scan_at(q_start, target, yaw_deg, pitch_deg, d)
-            if res.ok:
-                res.info["scan_distance_m"] = d
-                return res
-            last = last or res
+        for offset in (0.0, 20.0, 40.0):
+            for d in (base, base + 0.05, base - 0.05):
+                if d < 0.1:
+                    continue
+                res = self._scan_at(q_start, target, yaw_deg, pitch_deg, d, offset)
+                if res.ok:
+                    res.info["scan_distance_m"] = d
+                    res.info["scan_pitch_offset_deg"] = offset
+                    return res
+                last = last or res
         assert last is not None
         return last
 
     def _scan_at(self, q_start: np.ndarray, target: np.ndarray, yaw_deg: float | None, pitch_deg: float | None,
-                 distance_m: float) -> PlanResult:
-        corners = self.scan_poses(target, yaw_deg, pitch_deg, distance_m)
+                 distance_m: float, pitch_offset_deg: float = 0.0) -> PlanResult:
+        corners = self.scan_poses(target, yaw_deg, pitch_deg, distance_m, pitch_offset_deg)
         cam = "camera_color_optical_frame"
         ik = self.ctx.ik(cam)
         sols = ik.solve(corners[0], q_start, rng=self.ctx.rng, axis_only=True, accept=self.world.is_valid)

@@ -114,7 +114,7 @@ class FakeArm(Arm):
         if self.motion is not None and not self.motion.status().done:
             raise HardwareError("another motion is still running; cancel it first")
         now = self.clock.now()
-        spec = self.faults.opportunity("exec_abort", now)
+        spec = self.faults.opportunity("exec_abort", now, toward_cut=self.world.near_vine(trajectory.q[-1]))
         abort_at = None if spec is None else now + spec.at * trajectory.duration
         m = FakeMotion(trajectory, now, abort_at)
         self.motion = m

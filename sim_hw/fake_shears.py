@@ -26,6 +26,9 @@ class FakeShearsAction(ShearsAction):
 
 
 class FakeShears(Shears):
+    """Shears on their own I/O: an e-stop stops a close where it is (fault ``estop``); ``open()`` still
+    works, so the blades never have to stay closed on the vine."""
+
     def __init__(self, world: SimWorld, arm: FakeArm, clock: SimClock, faults: FaultPlan | None = None,
                  actuation_s: float = 0.4) -> None:
         self.world = world
@@ -73,7 +76,15 @@ class FakeShears(Shears):
 
     def _step(self, now: float) -> None:
         a = self._action
-        if a is None or a.status().done or now < a.t_end - 1e-9:
+        if a is None or a.status().done:
+            return
+        if a.kind == "close" and self.arm.health().estop:  # the e-stop stops the blades where they are
+            a._status = MotionStatus.ABORTED
+            a._error = "estop"
+            self._fault = "estop"
+            self._state = ShearsState.FAULT
+            return
+        if now < a.t_end - 1e-9:
             return
         if a.kind == "open":
             self._state = ShearsState.OPEN

@@ -5,9 +5,9 @@ Grammar: ``KIND@TRIGGER[,TRIGGER...]`` where each trigger is ``key=value``:
 - ``p=P``   each opportunity fails with probability P (seeded, so a run is reproducible);
 - ``n=N``   the N-th opportunity fails (1-based), once;
 - ``t=T``   the first opportunity at or after robot time T s fails, once (``estop`` trips at T);
-- ``cut=K`` the opportunity that belongs to cut K fails, once: for ``exec_abort`` the first motion
-  started after K-1 shears closes; for ``shears_jam`` the K-th close; for ``camera_drop`` the first
-  capture after K-1 closes.
+- ``cut=K`` the opportunity that belongs to cut K fails, once: for ``exec_abort`` the first motion toward
+  a cut (it ends with the blades on the vine) started after K-1 shears closes; for ``shears_jam`` the
+  K-th close; for ``camera_drop`` the first capture after K-1 closes; for ``estop`` the K-th close.
 - ``at=F``  (``exec_abort`` only) abort after fraction F of the motion's duration (default 0.5).
 
 Kinds and the opportunity each one counts:
@@ -17,7 +17,7 @@ Kinds and the opportunity each one counts:
 | ``exec_abort`` | ``Arm.execute`` | the motion stops smoothly part-way and ends ABORTED (``injected abort``) |
 | ``shears_jam`` | ``Shears.close`` | blades stop half-closed without cutting, the shears report ``jammed`` |
 | ``camera_drop`` | ``Camera.capture`` | no frame: ``CameraError('frame dropped')`` |
-| ``estop`` | robot time | the arm halts at once, health reports e-stop, every command is refused |
+| ``estop`` | robot time, or close K (``cut=K``) | the arm halts at once, health reports e-stop, commands are refused |
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ TRIGGERS = {
     "exec_abort": ("p", "n", "t", "cut", "at"),
     "shears_jam": ("p", "n", "t", "cut"),
     "camera_drop": ("p", "n", "t", "cut"),
-    "estop": ("t",),
+    "estop": ("t", "cut"),
 }
 
 
@@ -107,6 +107,7 @@ class FaultPlan:
     seed: int = 0
     counts: dict[str, int] = field(default_factory=lambda: {k: 0 for k in KINDS})
     closes: int = 0
+    closing: int = 0
     fired: list[FaultEvent] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -116,8 +117,9 @@ class FaultPlan:
     def parse(cls, texts: list[str] | tuple[str, ...], seed: int = 0) -> FaultPlan:
         return cls([parse_fault(t) for t in texts], seed)
 
-    def opportunity(self, kind: str, stamp: float) -> FaultSpec | None:
-        """Count one opportunity for ``kind`` at robot time ``stamp``; return the spec that fires, if any."""
+    def opportunity(self, kind: str, stamp: float, toward_cut: bool = True) -> FaultSpec | None:
+        """Count one opportunity for ``kind`` at robot time ``stamp``; return the spec that fires, if any.
+        ``toward_cut``: for motions, whether this one ends on the vine (``cut=K`` triggers only fire on those)."""
         self.counts[kind] = self.counts.get(kind, 0) + 1
         n = self.counts[kind]
         for spec in self.specs:
@@ -131,7 +133,10 @@ class FaultPlan:
             elif spec.t is not None:
                 fire = stamp >= spec.t
             elif spec.cut is not None:
-                fire = (self.closes + 1 == spec.cut) if kind == "shears_jam" else (self.closes == spec.cut - 1)
+                if kind == "shears_jam":
+                    fire = self.closes + 1 == spec.cut
+                else:
+                    fire = self.closes == spec.cut - 1 and (kind != "exec_abort" or toward_cut)
             if fire:
                 spec.fired += 1
                 self.fired.append(FaultEvent(kind, stamp, spec.text))
@@ -140,7 +145,10 @@ class FaultPlan:
 
     def estop_due(self, stamp: float) -> FaultSpec | None:
         for spec in self.specs:
-            if spec.kind == "estop" and not spec.fired and spec.t is not None and stamp >= spec.t:
+            if spec.kind != "estop" or spec.fired:
+                continue
+            due = (spec.t is not None and stamp >= spec.t) or (spec.cut is not None and self.closing == spec.cut)
+            if due:
                 spec.fired += 1
                 self.fired.append(FaultEvent("estop", stamp, spec.text))
                 return spec
@@ -148,3 +156,4 @@ class FaultPlan:
 
     def note_close(self) -> None:
         self.closes += 1
+        self.closing = self.closes  # an estop@cut=K trips while close K is under way

@@ -202,6 +202,17 @@ class SimWorld:
             new.append(ev)
         return new
 
+    def near_vine(self, q: np.ndarray, within_m: float = 0.02) -> bool:
+        """Whether the blade centre at q is within ``within_m`` of an organ's surface (a motion to a cut)."""
+        p = self.T_world(q, "shears_tcp")[:3, 3]
+        for o in self.vine.organs.values():
+            if o.kind == "node":
+                continue
+            s, d, _ = closest_on_polyline(o.points, p)
+            if d - value_at(o.points, o.radii, s) <= within_m:
+                return True
+        return False
+
     # ------------------------------------------------------------------ cutting
     def close_shears(self, q: np.ndarray, stamp: float) -> CutEvent:
         """Evaluate a close of the blades at q, cut the vine if an organ is between them, record it."""

@@ -55,12 +55,14 @@ def test_exec_abort_on_the_nth_motion_stops_smoothly_part_way() -> None:
     assert [f.kind for f in sim.faults.fired] == ["exec_abort"]
 
 
-def test_exec_abort_at_cut_k_hits_the_motion_after_k_minus_1_closes() -> None:
-    sim = small_sim(faults=["exec_abort@cut=2"])
-    assert _go(sim, "detect").status() == MotionStatus.SUCCEEDED  # before any close: cut 1's approach
-    run_until_done(sim, sim.shears.close())
+def test_exec_abort_at_cut_k_hits_the_motion_toward_cut_k() -> None:
+    sim = _probe_sim(["exec_abort@cut=2"])  # the arm starts with the blades on the probe cane
+    run_until_done(sim, sim.shears.close())  # cut 1
     run_until_done(sim, sim.shears.open())
-    assert _go(sim, "fold").status() == MotionStatus.ABORTED  # the approach to cut 2
+    assert _go(sim, "detect").status() == MotionStatus.SUCCEEDED  # not toward a cut: untouched
+    back = sim.arm.execute(ptp_trajectory(sim.robot, sim.arm.q, Q_WORK))  # toward cut 2
+    run_until_done(sim, back)
+    assert back.status() == MotionStatus.ABORTED and back.error == "injected abort"
 
 
 def _probe_sim(faults: list[str] | None = None, seed: int = 0):

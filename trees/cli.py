@@ -10,7 +10,6 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
-from rich.table import Table
 
 from hardware.interfaces import HardwareError
 
@@ -88,39 +87,89 @@ def mission(
     fault: Annotated[list[str] | None, typer.Option("--fault", help="Inject a fault, e.g. shears_jam@p=0.2 (repeatable).")] = None,
     report: Annotated[Path | None, typer.Option("--report", help="Directory for the event log and summary.")] = None,
     realtime: Annotated[bool, typer.Option("--realtime", help="Pace robot time to wall time.")] = False,
+    live: Annotated[bool, typer.Option("--live/--no-live", help="Live progress display.")] = True,
 ) -> None:
-    """Run a whole-vine mission on the kinematic fake (the default hardware)."""
-    from sim_hw.sim import build_sim
+    """Run a whole-vine mission on the kinematic fake (the default hardware).
+
+    Exit code 0 when the mission completed; 1 with a one-line reason otherwise; 2 for bad input.
+    Send SIGUSR1 to pause or resume at the next safe point, SIGINT to stop (the arm stops smoothly).
+    """
+    import signal
+
     from sim_hw.vine import VineError
-    from trees.world_run import run_world
+    from trees.sim_mission import build_sim_mission
+    from trees.summary import print_summary, write_summary
 
     cfg = _load(config, seed, vine, fault)
     if realtime:
         cfg.sim.realtime = True
+    report_dir = report or (Path(cfg.report_dir) if cfg.report_dir else None)
     try:
-        sim = build_sim(cfg.sim, cfg.robot, faults=fault)
+        runner, sim, log = build_sim_mission(cfg, faults=fault, report_dir=report_dir)
     except VineError as e:
         raise _fail(str(e)) from None
-    report_dir = report or (Path(cfg.report_dir) if cfg.report_dir else None)
-    res = run_world(cfg, sim, report_dir)
-    table = Table(title=f"{sim.vine.name}: {len(res.regions)} pruning regions (ground truth)")
-    for col in ("region", "root", "location", "canes", "basal cane", "vigour mm", "vertical", "growth"):
-        table.add_column(col)
-    for r in res.regions:
-        root = sim.vine.organs[r["root"]].kind if r["root"] in sim.vine.organs else "?"
-        table.add_row(str(r["index"]), f"{root} {r['root']}", r["location"], str(len(r["canes"])),
-                      str(r["basal_cane"]), f"{r['vigour_mm']:.1f}" if r["vigour_mm"] else "-",
-                      str(r["vertical"]), str(r["growth"]))
-    console.print(table)
-    console.print(
-        f"outcome: {res.outcome}  robot time {res.robot_time_s:.2f} s  compute {res.compute_time_s:.2f} s  "
-        f"collisions {len(res.referee['collisions'])}  limit violations {len(res.referee['limit_violations'])}"
-        + (f"  report: {report_dir}" if report_dir else "")
-    )
-    console.print("[dim]The pruning mission tree is not built yet: this run deploys the arm, captures the "
-                  "vine and folds back.[/]")
-    if res.outcome != "completed":
-        raise _fail(f"mission failed: {res.reason}", code=1)
+    log.emit("mission_start", 0.0, vine=sim.vine.name, seed=cfg.sim.seed, faults=[s.text for s in sim.faults.specs])
+
+    def toggle(_sig, _frame) -> None:
+        (runner.resume if runner.bb.get("/operator/paused") else runner.pause)()
+
+    signal.signal(signal.SIGUSR1, toggle)
+    signal.signal(signal.SIGINT, lambda _s, _f: runner.request_stop())
+    if live and sys.stdout.isatty():
+        from rich.live import Live
+
+        with Live(console=console, refresh_per_second=4) as display:
+            result = runner.run(on_tick=lambda r: display.update(_progress(r)))
+    else:
+        result = runner.run()
+    summary = write_summary(result, sim, cfg, log)
+    print_summary(console, summary)
+    if report_dir:
+        console.print(f"report: {report_dir}/events.jsonl, {report_dir}/summary.json")
+    if not result.ok:
+        raise _fail(f"mission {result.outcome}: {result.reason or 'see the report'}", code=1)
+
+
+def _progress(runner):
+    rec = runner.record
+    done = sum(r.status != "pending" for r in rec.regions)
+    cuts = sum(c.status == "executed" for r in rec.regions for c in r.cuts)
+    return (f"robot time {runner.hardware.clock.now():6.1f} s | regions {done}/{len(rec.regions)} | "
+            f"cuts {cuts} | {runner.current_step()}")
+
+
+@app.command()
+def tree(
+    format: Annotated[str, typer.Option("--format", help="ascii, unicode, dot, svg or png.")] = "unicode",
+    out: Annotated[Path | None, typer.Option("--out", help="Output file name without extension (dot/svg/png).")] = None,
+    config: ConfigOpt = None,
+) -> None:
+    """Render the mission tree offline."""
+    import py_trees
+
+    from trees.mission_tree import create_mission_tree
+
+    cfg = _load(config)
+    root = create_mission_tree(cfg.mission)
+    if format == "ascii":
+        typer.echo(py_trees.display.ascii_tree(root))
+    elif format == "unicode":
+        typer.echo(py_trees.display.unicode_tree(root))
+    elif format in ("dot", "svg", "png"):
+        target = out or Path("mission_tree")
+        graph = py_trees.display.dot_tree(root)
+        path = target.with_suffix(f".{format}")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if format == "dot":
+            path.write_text(graph.to_string())
+        else:
+            try:
+                getattr(graph, f"write_{format}")(str(path))
+            except (FileNotFoundError, OSError) as e:
+                raise _fail(f"rendering {format} needs graphviz's `dot` (apt-get install graphviz): {e}") from None
+        typer.echo(f"wrote {path}")
+    else:
+        raise _fail(f"--format: expected ascii, unicode, dot, svg or png, got {format!r}")
 
 
 # ---------------------------------------------------------------------------------------------- sim

@@ -13,6 +13,8 @@ from typing import Any
 import yaml
 from pydantic import Field, ValidationError
 
+from behaviours.config import MissionConfig
+from perception.config import PerceptionConfig
 from planning.config import PlanningConfig, RobotConfig, Strict
 from sim_hw.config import SimConfig
 
@@ -24,6 +26,8 @@ class Config(Strict):
 
     robot: RobotConfig = RobotConfig()
     planning: PlanningConfig = PlanningConfig()
+    perception: PerceptionConfig = PerceptionConfig()
+    mission: MissionConfig = MissionConfig()
     sim: SimConfig = SimConfig()
     report_dir: str | None = Field(None, description="where missions write their report (null: none)")
 

@@ -1,0 +1,45 @@
+from __future__ import annotations
+
+from py_trees.common import Status
+
+from behaviours import keys
+from behaviours.base import MissionBehaviour
+
+
+class ApplyRules(MissionBehaviour):
+    """Build the plant model of the fused cloud and apply the agronomic rules: the region's decision and its
+    ordered cuts (``Plant.Region.Order``) go to CUTS and the record.
+
+    SUCCESS with the cuts (possibly none: a region with no valid cut is recorded and left as it is);
+    FAILURE ``no_valid_cut`` only when the rules stage itself fails on the cloud. RUNNING while the job runs.
+    Reads FUSION, REGION, REGIONS; writes CUTS, CUT_ATTEMPT.
+    """
+
+    reads = (keys.FUSION, keys.REGION, keys.REGIONS)
+    writes = (keys.CUTS, keys.CUT_ATTEMPT)
+
+    def __init__(self, name: str = "ApplyRules") -> None:
+        super().__init__(name)
+        self._job = None
+
+    def initialise(self) -> None:
+        fusion, region, regions = self.bb.get(keys.FUSION), self.bb.get(keys.REGION), self.bb.get(keys.REGIONS)
+        self._job = self.services.jobs.submit(lambda: self.services.rules(fusion, region, regions))
+
+    def update(self) -> Status:
+        if not self._job.done():
+            return Status.RUNNING
+        try:
+            decision, cuts = self._job.result()
+        except ValueError as e:
+            return self.fail(keys.NO_VALID_CUT, str(e))
+        rec = self.current_region()
+        if rec is not None:
+            rec.decision = decision
+            rec.cuts = list(cuts)
+            if not cuts:
+                rec.status, rec.reason = "no_cut", "no valid cut"
+        self.bb.set(keys.CUTS, list(cuts))
+        self.bb.set(keys.CUT_ATTEMPT, 0)
+        self.event("decision", decision=decision, cuts=[c.to_json() for c in cuts])
+        return self.ok(f"{decision}: {len(cuts)} cuts")

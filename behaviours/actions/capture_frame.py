@@ -1,0 +1,45 @@
+from __future__ import annotations
+
+from py_trees.common import Status
+
+from behaviours import keys
+from behaviours.base import MissionBehaviour
+from hardware.interfaces import CameraError
+from perception.regions import frame_points
+
+
+class CaptureDetectFrame(MissionBehaviour):
+    """Capture one frame at the current (detect) pose and segment it; appended to DETECT_FRAMES. Its depth
+    joins the planning scene (the whole vine as the camera sees it).
+
+    SUCCESS with the frame stored; FAILURE ``camera_failed`` when no frame could be had after
+    ``retries`` attempts (one a tick). Reads/writes DETECT_FRAMES.
+    """
+
+    reads = (keys.DETECT_FRAMES,)
+    writes = (keys.DETECT_FRAMES,)
+
+    def __init__(self, name: str = "CaptureDetectFrame", retries: int = 3) -> None:
+        super().__init__(name)
+        self.retries = retries
+        self._tries = 0
+
+    def initialise(self) -> None:
+        self._tries = 0
+
+    def update(self) -> Status:
+        self._tries += 1
+        try:
+            frame = self.hardware.camera.capture()
+        except CameraError as e:
+            if self._tries < self.retries:
+                self.feedback_message = f"camera: {e}, retrying"
+                return Status.RUNNING
+            return self.fail(keys.CAMERA_FAILED, str(e))
+        instances = self.services.segmenter.segment(frame)
+        self.services.scene.add_points(frame_points(frame), "detect")
+        frames = list(self.bb.get(keys.DETECT_FRAMES) or [])
+        frames.append((frame, instances))
+        self.bb.set(keys.DETECT_FRAMES, frames)
+        self.event("detect_frame", instances=len(instances))
+        return self.ok(f"{len(instances)} instances")

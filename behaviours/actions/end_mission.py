@@ -1,0 +1,31 @@
+from __future__ import annotations
+
+from py_trees.common import Status
+
+from behaviours import keys
+from behaviours.base import MissionBehaviour
+
+
+class EndMission(MissionBehaviour):
+    """Write the mission's outcome in the record. ``completed`` returns SUCCESS; ``aborted`` returns FAILURE
+    (the safe-stop branch ends the mission this way), with the hardware's reason."""
+
+    reads = (keys.ERROR,)
+
+    def __init__(self, name: str, outcome: str) -> None:
+        super().__init__(name)
+        self.outcome = outcome
+
+    def update(self) -> Status:
+        rec = self.record
+        rec.outcome = self.outcome
+        if self.outcome == "aborted":
+            h = self.hardware.arm.health()
+            if h.estop or h.fault:
+                rec.reason = "e-stop" if h.estop else f"arm fault: {h.fault}"
+            else:
+                rec.reason = f"a mission step failed ({self.bb.get(keys.ERROR) or 'unknown error'})"
+            self.event("mission_aborted", reason=rec.reason)
+            self.feedback_message = rec.reason
+            return Status.FAILURE
+        return Status.SUCCESS

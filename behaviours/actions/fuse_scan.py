@@ -1,0 +1,48 @@
+from __future__ import annotations
+
+from py_trees.common import Status
+
+from behaviours import keys
+from behaviours.base import MissionBehaviour
+from perception.fusion import fuse_views
+
+
+class FuseScan(MissionBehaviour):
+    """Segment the scan frames and fuse them into one instance-labelled cloud; the cloud joins the planning
+    scene. SUCCESS with FUSION; FAILURE ``too_few_views`` when registration accepted fewer than
+    ``mission.min_fused_views`` views. RUNNING while the job runs. Reads SCAN_FRAMES; writes FUSION.
+    """
+
+    reads = (keys.SCAN_FRAMES, keys.REGION)
+    writes = (keys.FUSION,)
+
+    def __init__(self, name: str = "FuseScan") -> None:
+        super().__init__(name)
+        self._job = None
+
+    def initialise(self) -> None:
+        sv = self.services
+        frames = list(self.bb.get(keys.SCAN_FRAMES) or [])
+
+        def job():
+            instances = [sv.segmenter.segment(f) for f in frames]
+            return fuse_views(frames, instances, sv.fusion) if frames else None
+
+        self._job = sv.jobs.submit(job)
+
+    def update(self) -> Status:
+        if not self._job.done():
+            return Status.RUNNING
+        res = self._job.result()
+        accepted = 0 if res is None else len(res.registration.accepted)
+        region = self.current_region()
+        if res is not None and region is not None:
+            region.fusion = {"points": len(res.cloud), "instances": len(res.instances), "accepted_views": accepted,
+                             "fuse_s": round(res.timings.get("total", 0.0), 3)}
+        if accepted < self.services.mission.min_fused_views:
+            return self.fail(keys.TOO_FEW_VIEWS, f"{accepted} views accepted (< {self.services.mission.min_fused_views})")
+        self.bb.set(keys.FUSION, res)
+        region_target = self.bb.get(keys.REGION).target
+        self.services.scene.add_fused(res.cloud.points, region_target, self.services.mission.fused_replaces_m)
+        self.event("fused", points=len(res.cloud), instances=len(res.instances), accepted_views=accepted)
+        return self.ok(f"{len(res.cloud)} points, {len(res.instances)} instances")

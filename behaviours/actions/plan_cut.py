@@ -1,0 +1,56 @@
+from __future__ import annotations
+
+from py_trees.common import Status
+
+from behaviours import keys
+from behaviours.base import MissionBehaviour
+from planning.tasks import CutTarget, MotionPlanner
+
+
+class PlanCut(MissionBehaviour):
+    """Plan to the current cut from where the arm is: ``plan_to_cut`` when the shears are free,
+    ``plan_to_cut_sequential`` (disengage, re-aim, re-engage) when they are on a previous cut and the
+    mission goes cut to cut. CUT_ATTEMPT picks the recovery level: 0 best pose, 1 the next ranked pose,
+    2 sampling transits.
+
+    SUCCESS with PLAN; FAILURE ``plan_failed``. RUNNING while the job runs.
+    Reads CUT, CUT_ATTEMPT, ENGAGED; writes PLAN.
+    """
+
+    reads = (keys.CUT, keys.CUT_ATTEMPT, keys.ENGAGED, keys.REGION)
+    writes = (keys.PLAN,)
+
+    def __init__(self, name: str = "PlanCut") -> None:
+        super().__init__(name)
+        self._job = None
+
+    def initialise(self) -> None:
+        sv = self.services
+        cut = self.bb.get(keys.CUT)
+        attempt = int(self.bb.get(keys.CUT_ATTEMPT) or 0)
+        engaged = self.bb.get(keys.ENGAGED)
+        q = self.hardware.arm.joint_state().q
+        target = CutTarget(cut.point, cut.axis, cut.designation)
+        skip, sampling = (1, False) if attempt == 1 else (0, attempt >= 2)
+
+        def job():
+            planner = MotionPlanner(sv.robot, sv.scene.world(), sv.planning)
+            if engaged is not None and sv.mission.sequential_cuts:
+                return planner.plan_to_cut_sequential(q, engaged, target, skip_poses=skip, sampling=sampling)
+            return planner.plan_to_cut(q, target, allowed_extra=None if engaged is None else [engaged],
+                                       skip_poses=skip, sampling=sampling)
+
+        self._job = sv.jobs.submit(job)
+
+    def update(self) -> Status:
+        if not self._job.done():
+            return Status.RUNNING
+        res = self._job.result()
+        cut = self.bb.get(keys.CUT)
+        if not res.ok:
+            cut.reason = f"{res.reason.value}: {res.message}"
+            return self.fail(keys.PLAN_FAILED, f"cut {cut.designation}: {cut.reason}")
+        res.info["engaged_after"] = cut.point
+        cut.planner = res.planner
+        self.bb.set(keys.PLAN, res)
+        return self.ok(f"cut {cut.designation}: {res.planner}, {res.trajectory.duration:.2f} s")

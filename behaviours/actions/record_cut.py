@@ -1,0 +1,51 @@
+from __future__ import annotations
+
+from py_trees.common import Status
+
+from behaviours import keys
+from behaviours.base import MissionBehaviour
+
+
+class RecordCut(MissionBehaviour):
+    """Record the outcome of the current cut: ``executed`` (the shears closed fully on it) or ``missed``
+    (after the recoveries gave up; the reason is the last error). Always SUCCESS. Reads CUT, ERROR.
+    """
+
+    reads = (keys.CUT, keys.ERROR, keys.REGION)
+    writes = (keys.CUT_ATTEMPT,)
+
+    def __init__(self, name: str, status: str) -> None:
+        super().__init__(name)
+        self.result = status
+
+    def update(self) -> Status:
+        cut = self.bb.get(keys.CUT)
+        cut.status = self.result
+        if self.result == "missed" and not cut.reason:
+            cut.reason = str(self.bb.get(keys.ERROR) or "failed")
+        self.bb.set(keys.CUT_ATTEMPT, 0)
+        self.event("cut", designation=cut.designation, status=self.result, reason=cut.reason, planner=cut.planner)
+        return self.ok(f"{cut.designation} {self.result}")
+
+
+class RecordRegion(MissionBehaviour):
+    """Record the end of the current region: ``done`` or ``skipped`` (with the last error). Always SUCCESS."""
+
+    reads = (keys.REGION, keys.ERROR)
+    writes = (keys.SCAN_SCALE,)
+
+    def __init__(self, name: str, status: str) -> None:
+        super().__init__(name)
+        self.result = status
+
+    def update(self) -> Status:
+        rec = self.current_region()
+        if rec is not None and rec.status in ("pending",):
+            rec.status = self.result
+            if self.result == "skipped":
+                rec.reason = str(self.bb.get(keys.ERROR) or "failed")
+        elif rec is not None and self.result == "skipped" and not rec.reason:
+            rec.reason = str(self.bb.get(keys.ERROR) or "failed")
+        self.bb.set(keys.SCAN_SCALE, 1.0)
+        self.event("region_end", region=None if rec is None else rec.id, status=self.result)
+        return self.ok(self.result)

@@ -1,0 +1,98 @@
+"""The base of the mission's leaves: blackboard access, injected hardware and services, error codes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import py_trees
+from py_trees.common import Access, Status
+
+from behaviours import keys
+from behaviours.config import MissionConfig
+from behaviours.jobs import InlineJobs
+from behaviours.record import MissionRecord
+from hardware.interfaces import Hardware
+
+
+@dataclass
+class MissionServices:
+    """What the mission's leaves need beyond the hardware; given to ``tree.setup(services=...)``.
+
+    ``robot``: RobotModel; ``planning``: PlanningConfig; ``scene``: PerceivedScene; ``segmenter``: a
+    perception Segmenter; ``fusion``: FusionConfig; ``rules``: the rules stage (a callable
+    ``(fusion, region, regions) -> (decision, [MissionCut])``); ``log``: the report's EventLog; ``jobs``:
+    InlineJobs or ThreadJobs; ``mission``: MissionConfig.
+    """
+
+    robot: Any
+    planning: Any
+    scene: Any
+    segmenter: Any
+    fusion: Any
+    rules: Any
+    log: Any
+    mission: MissionConfig
+    jobs: Any = None
+
+    def __post_init__(self) -> None:
+        self.jobs = self.jobs or InlineJobs()
+
+
+class MissionBehaviour(py_trees.behaviour.Behaviour):
+    """A leaf with declared blackboard keys; ``setup`` takes ``hardware=`` and ``services=``."""
+
+    reads: tuple[str, ...] = ()
+    writes: tuple[str, ...] = ()
+
+    def __init__(self, name: str) -> None:
+        super().__init__(name)
+        self.bb = self.attach_blackboard_client(name=name)
+        for k in set(self.reads) | {keys.RECORD}:
+            self.bb.register_key(key=k, access=Access.READ)
+        for k in set(self.writes) | {keys.ERROR}:
+            self.bb.register_key(key=k, access=Access.WRITE)
+        self.hardware: Hardware | None = None
+        self.services: MissionServices | None = None
+
+    def setup(self, **kwargs: Any) -> None:
+        hw, sv = kwargs.get("hardware"), kwargs.get("services")
+        if not isinstance(hw, Hardware):
+            raise KeyError(f"{self.name}: setup(hardware=...) must give the Arm/Shears/Camera/Clock bundle")
+        if not isinstance(sv, MissionServices):
+            raise KeyError(f"{self.name}: setup(services=...) must give MissionServices")
+        self.hardware, self.services = hw, sv
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def record(self) -> MissionRecord:
+        return self.bb.get(keys.RECORD)
+
+    def now(self) -> float:
+        assert self.hardware is not None
+        return self.hardware.clock.now()
+
+    def event(self, kind: str, **data: Any) -> None:
+        assert self.services is not None
+        self.services.log.emit(kind, self.now(), step=self.name, **data)
+
+    def fail(self, code: str, message: str) -> Status:
+        """Write the error code recovery branches are gated on, log it, return FAILURE."""
+        self.bb.set(keys.ERROR, code)
+        self.feedback_message = f"{code}: {message}"
+        self.event("failure", code=code, message=message)
+        return Status.FAILURE
+
+    def ok(self, message: str = "") -> Status:
+        self.bb.set(keys.ERROR, None)
+        self.feedback_message = message
+        return Status.SUCCESS
+
+    def current_region(self):  # RegionRecord of the current region, or None
+        region = self.bb.get(keys.REGION) if keys.REGION in self.reads else None
+        if region is None:
+            return None
+        try:
+            return self.record.region(region.id)
+        except KeyError:
+            return None

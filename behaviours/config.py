@@ -1,0 +1,33 @@
+"""Typed configuration of the mission tree (section ``mission``)."""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from planning.config import Strict
+
+
+class MissionConfig(Strict):
+    """How the mission tree sequences and recovers."""
+
+    tick_s: float = Field(0.05, gt=0.001, le=1.0, description="time between ticks of the tree (s, robot time)")
+    timeout_s: float = Field(900.0, gt=1.0, description="robot time after which the mission is stopped (s)")
+    detect_yaw_offsets_rad: tuple[float, ...] = Field(
+        (0.0, 0.45, -0.45), description="detect poses: joint_1 offsets from the named detect configuration (rad)"
+    )
+    region_merge_m: float = Field(0.05, gt=0.0, le=0.5, description="detections closer than this are one region (m)")
+    max_region_distance_m: float = Field(
+        0.85, gt=0.1, le=2.0, description="regions farther from the base are out of reach (m)")
+    fused_replaces_m: float = Field(
+        0.25, gt=0.0, le=2.0, description="a region's fused cloud replaces the detect depth this close to it (m)")
+    min_fused_views: int = Field(6, ge=1, le=100, description="fusion must accept this many views, else rescan")
+    max_rescans: int = Field(1, ge=0, le=5, description="rescans with a wider pattern before the region is given up")
+    rescan_scale: float = Field(1.6, gt=1.0, le=4.0, description="pattern scale factor of each rescan")
+    max_plan_attempts: int = Field(3, ge=1, le=3, description="plan a cut: best pose, next pose, sampling transits")
+    max_exec_replans: int = Field(2, ge=0, le=10, description="re-plans after an aborted execution")
+    max_jam_retries: int = Field(1, ge=0, le=5, description="retract and retry after a shears jam before skipping")
+    max_region_attempts: int = Field(2, ge=1, le=5, description="attempts of a region before it is skipped")
+    sequential_cuts: bool = Field(
+        True, description="go cut to cut (plan_to_cut_sequential); false: back to detect after every cut, as the thesis did")
+    segmentation_noise: str = Field("thesis", pattern="^(perfect|thesis)$",
+                                    description="the simulator's oracle segmenter: perfect or thesis-level noise")

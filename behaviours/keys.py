@@ -1,0 +1,33 @@
+"""Every blackboard key the mission tree uses, and the error codes recovery branches are gated on."""
+
+from __future__ import annotations
+
+# ---------------------------------------------------------------------------------------------- keys
+DETECT_FRAMES = "/mission/detect_frames"  # list[tuple[RGBDFrame, list[Instance]]]: what the detect poses saw
+REGIONS = "/mission/regions"  # list[RegionTarget], nearest first
+REGION = "/mission/region"  # RegionTarget being pruned
+SCAN_SCALE = "/mission/scan_scale"  # float: square-pattern scale (1 = thesis' +-10 / +-5 deg), widened on rescan
+PLAN = "/mission/plan"  # PlanResult to execute next
+CAPTURE_TIMES = "/mission/capture_times"  # list[float]: trajectory times (s) of the scan frames
+SCAN_FRAMES = "/mission/scan_frames"  # list[RGBDFrame] captured during the scan
+FUSION = "/mission/fusion"  # FusionResult of the current region
+CUTS = "/mission/cuts"  # list[MissionCut] ordered for the current region
+CUT = "/mission/cut"  # MissionCut being executed
+CUT_ATTEMPT = "/mission/cut_attempt"  # int: 0 best pose, 1 skip the first ranked pose, 2 sampling transits
+ENGAGED = "/mission/engaged"  # np.ndarray | None: the cut point the shears are on (base_link)
+ERROR = "/mission/error"  # str | None: the error code the last failing step wrote
+PAUSED = "/operator/paused"  # bool: the operator paused the mission
+RECORD = "/mission/record"  # MissionRecord: what happened, region by region
+
+ALL_KEYS = (DETECT_FRAMES, REGIONS, REGION, SCAN_SCALE, PLAN, CAPTURE_TIMES, SCAN_FRAMES, FUSION, CUTS, CUT,
+            CUT_ATTEMPT, ENGAGED, ERROR, PAUSED, RECORD)
+
+# ---------------------------------------------------------------------------------------------- error codes
+TOO_FEW_VIEWS = "too_few_views"  # fusion accepted fewer views than required
+PLAN_FAILED = "plan_failed"  # a planner found no trajectory
+EXEC_ABORTED = "exec_aborted"  # the arm aborted a motion (controller, tracking error)
+SHEARS_JAMMED = "shears_jammed"  # the shears reported a jam while closing
+SHEARS_FAULT = "shears_fault"  # the shears could not be opened or closed for another reason
+CAMERA_FAILED = "camera_failed"  # no frame could be captured
+NO_VALID_CUT = "no_valid_cut"  # the rules produced no cut that can be planned
+HARDWARE_FAULT = "hardware_fault"  # e-stop or arm fault

@@ -1,0 +1,72 @@
+"""What the mission records as it goes, region by region and cut by cut (written into the report)."""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class MissionCut:
+    """A cut to make: designation ``Plant.Region.Order``, kind, organ class, point and organ axis (base_link)."""
+
+    designation: str
+    kind: str
+    organ_class: str
+    point: np.ndarray
+    axis: np.ndarray
+    status: str = "planned"  # planned / executed / missed
+    planner: str = ""
+    reason: str = ""
+    recoveries: list[str] = field(default_factory=list)
+    extras: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        return {"designation": self.designation, "kind": self.kind, "organ_class": self.organ_class,
+                "point_m": [round(float(v), 4) for v in self.point], "status": self.status, "planner": self.planner,
+                "reason": self.reason, "recoveries": self.recoveries, **self.extras}
+
+
+@dataclass
+class RegionRecord:
+    id: int
+    class_name: str
+    origin: np.ndarray
+    status: str = "pending"  # pending / done / skipped / unreachable / no_cut
+    decision: str = ""
+    reason: str = ""
+    cuts: list[MissionCut] = field(default_factory=list)
+    recoveries: list[str] = field(default_factory=list)
+    fusion: dict = field(default_factory=dict)
+    attempts: int = 0
+
+    def to_json(self) -> dict:
+        return {"id": self.id, "class": self.class_name, "origin_m": [round(float(v), 4) for v in self.origin],
+                "status": self.status, "decision": self.decision, "reason": self.reason,
+                "cuts_planned": len(self.cuts), "cuts_executed": sum(c.status == "executed" for c in self.cuts),
+                "cuts_missed": sum(c.status == "missed" for c in self.cuts), "recoveries": self.recoveries,
+                "cuts": [c.to_json() for c in self.cuts], "fusion": self.fusion}
+
+
+@dataclass
+class MissionRecord:
+    regions: list[RegionRecord] = field(default_factory=list)
+    recoveries: Counter = field(default_factory=Counter)
+    outcome: str = "running"  # running / completed / aborted
+    reason: str = ""
+    detections: int = 0
+
+    def region(self, region_id: int) -> RegionRecord:
+        for r in self.regions:
+            if r.id == region_id:
+                return r
+        raise KeyError(region_id)
+
+    def note_recovery(self, region: RegionRecord | None, cut: MissionCut | None, name: str) -> None:
+        self.recoveries[name] += 1
+        if region is not None:
+            region.recoveries.append(name)
+        if cut is not None:
+            cut.recoveries.append(name)

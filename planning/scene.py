@@ -1,0 +1,63 @@
+"""The planning scene a mission builds up: static obstacles plus what perception has seen.
+
+Two layers of perceived voxels: ``detect`` (the depth of the detect frames: coarse and noisy, but it covers
+the whole vine) and ``fused`` (the registered cloud of each scanned region). When a region's fused cloud
+arrives, the detect voxels around that region are replaced by it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from planning.collision import CollisionWorld
+
+
+class PerceivedScene:
+    def __init__(self, static_world: Callable[[], CollisionWorld], voxel_m: float = 0.006,
+                 min_z: float = -np.inf, max_range_m: float = 1.2) -> None:
+        self._static = static_world
+        self._voxel = voxel_m
+        self.min_z = min_z
+        self.max_range_m = max_range_m
+        self._layers: dict[str, np.ndarray] = {"detect": np.zeros((0, 3), np.int64), "fused": np.zeros((0, 3), np.int64)}
+        self._world: CollisionWorld | None = None
+
+    def _keys(self, points: np.ndarray) -> np.ndarray:
+        pts = np.asarray(points, float).reshape(-1, 3)
+        ok = np.all(np.isfinite(pts), axis=1) & (pts[:, 2] >= self.min_z) & (np.linalg.norm(pts, axis=1) <= self.max_range_m)
+        pts = pts[ok]
+        return np.unique(np.floor(pts / self._voxel).astype(np.int64), axis=0) if len(pts) else np.zeros((0, 3), np.int64)
+
+    def add_points(self, points: np.ndarray, layer: str = "detect") -> int:
+        """Add points (N, 3, base_link) to a layer; returns how many new voxels they filled."""
+        if layer not in self._layers:
+            raise ValueError(f"layer: expected one of {sorted(self._layers)}, got {layer!r}")
+        keys = self._keys(points)
+        before = len(self._layers[layer])
+        self._layers[layer] = np.unique(np.vstack([self._layers[layer], keys]), axis=0)
+        if len(self._layers[layer]) != before:
+            self._world = None
+        return len(self._layers[layer]) - before
+
+    def add_fused(self, points: np.ndarray, center: np.ndarray, radius_m: float) -> int:
+        """A region's fused cloud: drop the detect voxels within ``radius_m`` of ``center``, add the cloud."""
+        det = self._layers["detect"]
+        if len(det):
+            centers = (det + 0.5) * self._voxel
+            self._layers["detect"] = det[np.linalg.norm(centers - np.asarray(center, float), axis=1) > radius_m]
+        self._world = None
+        return self.add_points(points, "fused")
+
+    @property
+    def points(self) -> np.ndarray:
+        keys = np.unique(np.vstack(list(self._layers.values())), axis=0)
+        return (keys + 0.5) * self._voxel
+
+    def world(self) -> CollisionWorld:
+        if self._world is None:
+            w = self._static()
+            w.set_vine_points(self.points)
+            self._world = w
+        return self._world

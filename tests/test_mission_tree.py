@@ -1,0 +1,161 @@
+from __future__ import annotations
+
+import numpy as np
+import py_trees
+import pytest
+
+from behaviours.record import MissionCut
+from hardware.interfaces import ShearsState
+from sim_hw.faults import parse_fault
+from sim_hw.vine_yaml import vine_from_dict
+from tests.mission_helpers import run_mission, simple_rules, small_config
+from trees.mission_tree import create_mission_tree
+from trees.summary import build_summary
+
+
+def _recoveries(result) -> set[str]:
+    return set(result.record.recoveries)
+
+
+def test_clean_mission_completes_without_collisions_and_is_reproducible() -> None:
+    r1, sim1, _ = run_mission()
+    assert r1.outcome == "completed", r1.reason
+    s1 = build_summary(r1, sim1)
+    assert s1["collisions"] == 0 and s1["limit_violations"] == 0
+    assert s1["cuts_executed"] >= 1 and all(c == "cut" for c in s1["shears_closes"])
+    assert {r["status"] for r in s1["regions"]} <= {"done", "no_cut"}
+    assert np.allclose(sim1.arm.q, sim1.robot.named("fold"), atol=1e-3)  # folded at the end
+    assert sim1.shears.state() == ShearsState.OPEN
+    r2, sim2, _ = run_mission()
+    s2 = build_summary(r2, sim2)
+    assert r2.robot_time_s == r1.robot_time_s
+    assert [(r["id"], r["status"], r["cuts_executed"]) for r in s2["regions"]] == [
+        (r["id"], r["status"], r["cuts_executed"]) for r in s1["regions"]]
+    assert [c["point_m"] for r in s2["regions"] for c in r["cuts"]] == [c["point_m"] for r in s1["regions"] for c in r["cuts"]]
+
+
+def test_too_few_views_triggers_a_wider_rescan() -> None:
+    result, sim, _ = run_mission(faults=["camera_drop@p=0.55"])
+    assert result.outcome == "completed", result.reason
+    assert "rescan_wider" in _recoveries(result)
+    assert result.record.recoveries["rescan_wider"] <= len(result.record.regions)  # bounded: one per region
+
+
+def test_unplannable_cut_tries_next_pose_then_sampling_then_is_missed() -> None:
+    def rules(fusion, region, regions):
+        decision, cuts = simple_rules(fusion, region, regions)
+        far = MissionCut(f"1.{region.id}.9", "spur", "cane", np.array([0.3, 0.0, 1.4]), np.array([0.0, 0.0, 1.0]))
+        return decision, [far, *cuts]
+
+    result, sim, _ = run_mission(rules=rules)
+    assert result.outcome == "completed"
+    assert {"next_cut_pose", "sampling_planner"} <= _recoveries(result)
+    cuts = [c for r in result.record.regions for c in r.cuts]
+    assert all(c.status == "missed" for c in cuts if c.designation.endswith(".9"))
+    assert any(c.status == "executed" for c in cuts if not c.designation.endswith(".9"))
+
+
+def test_aborted_execution_stops_and_replans_from_where_the_arm_is() -> None:
+    result, sim, _ = run_mission(faults=["exec_abort@cut=1"])
+    assert result.outcome == "completed"
+    assert "replan_after_abort" in _recoveries(result)
+    first = next(c for r in result.record.regions for c in r.cuts)
+    assert first.status == "executed" and "replan_after_abort" in first.recoveries
+    assert sim.world.collisions == []
+
+
+def test_jammed_shears_retract_and_retry_then_skip() -> None:
+    result, sim, _ = run_mission(faults=["shears_jam@n=1"])
+    assert result.outcome == "completed"
+    first = next(c for r in result.record.regions for c in r.cuts)
+    assert first.status == "executed" and "retract_retry_after_jam" in first.recoveries
+    result, sim, _ = run_mission(faults=["shears_jam@p=1.0"])
+    assert result.outcome == "completed"
+    cuts = [c for r in result.record.regions for c in r.cuts]
+    assert cuts and all(c.status == "missed" for c in cuts)
+    assert sim.shears.state() == ShearsState.OPEN  # never left closed on the vine
+    assert all(c.outcome == "jam" for c in sim.world.cuts)
+
+
+def test_region_is_skipped_after_bounded_failures() -> None:
+    def blind_after_detection(runner) -> None:
+        faults = runner.hardware.extras["sim"].faults
+        if runner.record.detections and not any(s.text == "camera_drop@p=1.0" for s in faults.specs):
+            faults.specs.append(parse_fault("camera_drop@p=1.0"))
+
+    result, sim, _ = run_mission(on_tick=blind_after_detection)
+    assert result.outcome == "completed"
+    assert result.record.regions and all(r.status == "skipped" for r in result.record.regions)
+    assert result.record.recoveries["rescan_wider"] <= 2 * len(result.record.regions)  # max_rescans x attempts
+
+
+def test_estop_in_the_middle_of_a_cut_ends_safely() -> None:
+    result, sim, runner = run_mission(faults=["estop@cut=1"])
+    assert result.outcome == "aborted" and result.reason == "e-stop"
+    assert sim.arm.health().estop
+    assert sim.shears.state() == ShearsState.OPEN  # blades opened, not left on the vine
+    assert [c.outcome for c in sim.world.cuts] == []  # the close was stopped before it cut
+    assert np.all(sim.arm.qd == 0)
+
+
+def test_region_with_no_valid_cut_is_recorded_and_left() -> None:
+    result, sim, _ = run_mission(rules=lambda f, r, rs: ("clean cut", []))
+    assert result.outcome == "completed"
+    assert result.record.regions and all(r.status == "no_cut" for r in result.record.regions)
+    assert sim.world.cuts == []
+
+
+def test_vine_with_no_regions() -> None:
+    vine = vine_from_dict({"name": "bare", "organs": [
+        {"id": 1, "class": "cordon", "points": [[-0.5, 0, 0.0], [-0.5, 0, 0.9], [0.5, 0, 0.92]], "radius_mm": 22}]})
+    result, sim, _ = run_mission(vine=vine)
+    assert result.outcome == "completed" and result.record.regions == []
+    assert np.allclose(sim.arm.q, sim.robot.named("fold"), atol=1e-3)
+
+
+def test_pause_holds_the_mission_at_a_safe_point_and_resume_finishes_it() -> None:
+    state = {"paused_at": None, "q": None}
+
+    def operator(runner) -> None:
+        rec = runner.record
+        if state["paused_at"] is None and rec.detections:
+            runner.pause()
+            state["paused_at"] = runner.hardware.clock.now()
+        elif state["paused_at"] is not None and state["q"] is None and runner.hardware.clock.now() - state["paused_at"] > 3.0:
+            state["q"] = runner.hardware.arm.joint_state().q
+            runner.resume()
+
+    result, sim, _ = run_mission(on_tick=operator)
+    assert result.outcome == "completed"
+    assert state["q"] is not None
+
+
+def test_every_tree_factory_builds_without_io_and_renders() -> None:
+    from behaviours.config import MissionConfig
+    from trees import mission_tree as mt
+
+    cfg = MissionConfig()
+    for factory in (mt.create_mission_tree, mt.create_region_subtree, mt.create_cut_subtree, mt.create_scan_subtree,
+                    mt.create_deploy_subtree):
+        root = factory(cfg)
+        assert py_trees.display.unicode_tree(root)
+        assert py_trees.display.dot_tree(root).to_string().startswith("digraph")
+    assert "SafeStop" in py_trees.display.ascii_tree(mt.create_safe_stop_subtree())
+    baseline = MissionConfig(sequential_cuts=False)
+    assert "BackAfterCut" in py_trees.display.ascii_tree(create_mission_tree(baseline))
+
+
+def test_setup_without_hardware_says_what_is_missing() -> None:
+    py_trees.blackboard.Blackboard.clear()
+    tree = py_trees.trees.BehaviourTree(create_mission_tree())
+    with pytest.raises(KeyError, match="hardware"):
+        tree.setup()
+
+
+def test_bad_mission_config_is_refused() -> None:
+    from trees.config import ConfigError, load_config
+
+    with pytest.raises(ConfigError, match="mission.max_plan_attempts"):
+        load_config(None, {"mission.max_plan_attempts": 9})
+    cfg = small_config()
+    assert cfg.mission.sequential_cuts

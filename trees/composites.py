@@ -1,0 +1,104 @@
+"""Control-flow nodes the mission needs beyond py_trees': a Nav2-style RecoveryNode and a ForEach loop."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import py_trees
+from py_trees.common import Access, Status
+
+
+class RecoveryNode(py_trees.composites.Composite):
+    """Children ``[task, recovery]`` (Nav2's RecoveryNode). The task is ticked; on SUCCESS the node
+    succeeds. On FAILURE the recovery is ticked, if fewer than ``max_retries`` recoveries were made: when it
+    succeeds the task is run again, when it fails (e.g. its gate does not match the error) the node fails.
+    Nothing is retried without a bound."""
+
+    def __init__(self, name: str, task: py_trees.behaviour.Behaviour, recovery: py_trees.behaviour.Behaviour,
+                 max_retries: int) -> None:
+        super().__init__(name, [task, recovery])
+        self.max_retries = max_retries
+        self.retries = 0
+        self._recovering = False
+
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        if self.status != Status.RUNNING:
+            for child in self.children:
+                if child.status != Status.INVALID:
+                    child.stop(Status.INVALID)
+            self.retries, self._recovering = 0, False
+            self.current_child = self.children[0]
+        while True:
+            child = self.children[1] if self._recovering else self.children[0]
+            self.current_child = child
+            yield from child.tick()
+            if child.status == Status.RUNNING:
+                self.status = Status.RUNNING
+                yield self
+                return
+            if not self._recovering:
+                if child.status == Status.SUCCESS:
+                    self.stop(Status.SUCCESS)
+                    yield self
+                    return
+                if self.retries >= self.max_retries:
+                    self.feedback_message = f"gave up after {self.retries} recoveries"
+                    self.stop(Status.FAILURE)
+                    yield self
+                    return
+                self._recovering = True
+                self.retries += 1
+                continue
+            # the recovery finished
+            self._recovering = False
+            if child.status == Status.FAILURE:
+                self.stop(Status.FAILURE)
+                yield self
+                return
+            self.children[0].stop(Status.INVALID)  # run the task afresh
+
+    def stop(self, new_status: Status = Status.INVALID) -> None:
+        for child in self.children:
+            if child.status != Status.INVALID:
+                child.stop(Status.INVALID)
+        super().stop(new_status)
+
+
+class ForEach(py_trees.composites.Composite):
+    """Run the single child once for each item of the list at ``items_key``, writing the item to
+    ``item_key`` first. The child's SUCCESS or FAILURE both move on (its own branches record what
+    happened); the loop succeeds when the list is exhausted (an empty list succeeds at once)."""
+
+    def __init__(self, name: str, child: py_trees.behaviour.Behaviour, items_key: str, item_key: str) -> None:
+        super().__init__(name, [child])
+        self.items_key, self.item_key = items_key, item_key
+        self.bb = self.attach_blackboard_client(name=name)
+        self.bb.register_key(key=items_key, access=Access.READ)
+        self.bb.register_key(key=item_key, access=Access.WRITE)
+        self.index = 0
+        self.items: list = []
+
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        child = self.children[0]
+        if self.status != Status.RUNNING:
+            if child.status != Status.INVALID:
+                child.stop(Status.INVALID)
+            self.items = list(self.bb.get(self.items_key) or [])
+            self.index = 0
+            if self.items:
+                self.bb.set(self.item_key, self.items[0])
+        while self.index < len(self.items):
+            self.current_child = child
+            yield from child.tick()
+            if child.status == Status.RUNNING:
+                self.status = Status.RUNNING
+                self.feedback_message = f"{self.index + 1}/{len(self.items)}"
+                yield self
+                return
+            child.stop(Status.INVALID)
+            self.index += 1
+            if self.index < len(self.items):
+                self.bb.set(self.item_key, self.items[self.index])
+        self.bb.set(self.item_key, None)
+        self.stop(Status.SUCCESS)
+        yield self

@@ -1,0 +1,186 @@
+"""Factories of the mission tree (no I/O: every tree renders offline with ``vineprune tree``).
+
+    Mission (root, Sequence, memory off: the hardware is checked every tick)
+    ├── MonitorHardware                    writes /hardware/ok
+    └── MissionOrSafeStop (Selector)
+        ├── HardwareGuard (EternalGuard on /hardware/ok)
+        │   └── Pruning (Sequence): deploy → detect → for each region → fold → completed
+        └── SafeStop: stop, open the shears, back out of the canopy when possible, aborted
+"""
+
+from __future__ import annotations
+
+import py_trees
+from py_trees.common import Access, Status
+from py_trees.composites import Parallel, Selector, Sequence
+from py_trees.decorators import EternalGuard, FailureIsSuccess, Retry
+
+from behaviours import keys
+from behaviours.actions.apply_rules import ApplyRules
+from behaviours.actions.capture_frame import CaptureDetectFrame
+from behaviours.actions.capture_scan_frames import CaptureScanFrames
+from behaviours.actions.detect_regions import DetectRegions
+from behaviours.actions.end_mission import EndMission
+from behaviours.actions.execute_trajectory import ExecuteTrajectory
+from behaviours.actions.fuse_scan import FuseScan
+from behaviours.actions.next_cut_attempt import NextCutAttempt
+from behaviours.actions.note_recovery import NoteRecovery
+from behaviours.actions.operate_shears import CloseShears, OpenShears
+from behaviours.actions.plan_cut import PlanCut
+from behaviours.actions.plan_move import PlanMove
+from behaviours.actions.plan_retreat import PlanRetreat
+from behaviours.actions.plan_scan import PlanScan
+from behaviours.actions.record_cut import RecordCut, RecordRegion
+from behaviours.actions.stop_arm import StopArm
+from behaviours.actions.wait_while_paused import WaitWhilePaused
+from behaviours.actions.widen_scan import WidenScan
+from behaviours.base import MissionBehaviour
+from behaviours.conditions.is_engaged import IsEngaged
+from behaviours.conditions.is_error import IsError
+from behaviours.config import MissionConfig
+from trees.composites import ForEach, RecoveryNode
+
+HARDWARE_OK = "/hardware/ok"
+
+
+class MonitorHardware(MissionBehaviour):
+    """Every tick: write whether the arm is free of e-stop and faults to /hardware/ok. Always SUCCESS."""
+
+    writes = (HARDWARE_OK,)
+
+    def update(self) -> Status:
+        h = self.hardware.arm.health()
+        self.bb.set(HARDWARE_OK, h.ok)
+        self.feedback_message = "ok" if h.ok else ("e-stop" if h.estop else f"fault: {h.fault}")
+        return Status.SUCCESS
+
+
+def _hardware_ok(blackboard: py_trees.blackboard.Blackboard) -> bool:
+    return bool(blackboard.get(HARDWARE_OK))
+
+
+def _move(name: str, target: str = "detect", joint_1_offset: float = 0.0,
+          replans: int = 2) -> py_trees.behaviour.Behaviour:
+    """Plan and execute a move to a named configuration; an aborted motion stops and is re-planned."""
+    move = Sequence(name=name, memory=True, children=[
+        PlanMove(f"Plan{name}", target, joint_1_offset), ExecuteTrajectory(f"Execute{name}")])
+    replan = Sequence(name=f"Replan{name}", memory=True, children=[
+        IsError(f"{name}Aborted?", (keys.EXEC_ABORTED,)), NoteRecovery(f"Note{name}Replan", "replan_after_abort"),
+        StopArm(f"Stop{name}")])
+    return RecoveryNode(f"{name}WithReplan", move, replan, max_retries=replans)
+
+
+def create_deploy_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
+    """Move to each detect pose and capture (and segment) a frame there."""
+    children: list[py_trees.behaviour.Behaviour] = []
+    for i, off in enumerate(config.detect_yaw_offsets_rad):
+        children.append(_move(f"ToDetect{i}", "detect", off))
+        children.append(FailureIsSuccess(f"TolerateCamera{i}", CaptureDetectFrame(f"CaptureDetect{i}")))
+    children.append(DetectRegions("DetectRegions"))
+    return Sequence(name="DeployAndDetect", memory=True, children=children)
+
+
+def create_scan_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
+    """Plan the scan, run it while capturing frames, fuse; rescan wider when too few views were accepted."""
+    scan = Sequence(name="ScanAndFuse", memory=True, children=[
+        PlanScan("PlanScan"),
+        Parallel(name="ScanWhileCapturing", policy=py_trees.common.ParallelPolicy.SuccessOnAll(synchronise=True),
+                 children=[ExecuteTrajectory("ExecuteScan"), CaptureScanFrames("CaptureScanFrames")]),
+        FuseScan("FuseScan"),
+    ])
+    rescan = Sequence(name="RescanWider", memory=True, children=[
+        IsError("TooFewViews?", (keys.TOO_FEW_VIEWS,)), WidenScan("WidenScan")])
+    return RecoveryNode("ScanWithRescan", scan, rescan, max_retries=config.max_rescans)
+
+
+def create_cut_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
+    """One cut: plan (next pose, then sampling, on failure), execute (stop and re-plan on an abort), close
+    (retract and retry on a jam), open, record; a cut that still fails is recorded as missed."""
+    plan = RecoveryNode("PlanCutWithRecovery", PlanCut("PlanCut"), Sequence(name="NextPlanAttempt", memory=True, children=[
+        IsError("PlanFailed?", (keys.PLAN_FAILED,)), NextCutAttempt("NextCutAttempt")]),
+        max_retries=config.max_plan_attempts - 1)
+    execute = RecoveryNode("ExecuteWithReplan", ExecuteTrajectory("ExecuteCut"), Sequence(name="Replan", memory=True, children=[
+        IsError("Aborted?", (keys.EXEC_ABORTED,)), NoteRecovery("NoteReplan", "replan_after_abort"), StopArm("StopArm"),
+        PlanCut("ReplanCut")]),
+        max_retries=config.max_exec_replans)
+    close = RecoveryNode("CloseWithJamRecovery", CloseShears("CloseShears"), Sequence(name="ClearJam", memory=True, children=[
+        IsError("Jammed?", (keys.SHEARS_JAMMED,)), NoteRecovery("NoteJam", "retract_retry_after_jam"),
+        OpenShears("OpenJammed"), PlanRetreat("PlanJamRetreat"),
+        ExecuteTrajectory("ExecuteJamRetreat"), PlanCut("ReplanAfterJam"), ExecuteTrajectory("ReengageAfterJam")]),
+        max_retries=config.max_jam_retries)
+    steps: list[py_trees.behaviour.Behaviour] = [WaitWhilePaused("PausePoint"), plan, execute, close,
+                                                 OpenShears("OpenAfterCut"), RecordCut("CutDone", "executed")]
+    if not config.sequential_cuts:  # the thesis' way: back to the detect pose after every cut
+        steps.append(_move("BackAfterCut", "detect"))
+    attempt = Sequence(name="Cut", memory=True, children=steps)
+    missed = Sequence(name="MissCut", memory=True, children=[
+        FailureIsSuccess("TolerateOpen", OpenShears("OpenAfterMiss")), RecordCut("CutMissed", "missed")])
+    return Selector(name="CutOrMiss", memory=True, children=[attempt, missed])
+
+
+def create_region_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
+    """One region, nearest first: scan and fuse, plant model and rules, the cuts in order, plan back."""
+    work = Sequence(name="Region", memory=True, children=[
+        WaitWhilePaused("RegionPausePoint"),
+        create_scan_subtree(config),
+        ApplyRules("ApplyRules"),
+        ForEach("ForEachCut", create_cut_subtree(config), keys.CUTS, keys.CUT),
+        _move("BackToDetect", "detect"),
+        RecordRegion("RegionDone", "done"),
+    ])
+    skip = Sequence(name="SkipRegion", memory=True, children=[
+        FailureIsSuccess("TolerateOpenOnSkip", OpenShears("OpenOnSkip")),
+        FailureIsSuccess("TolerateBackOnSkip", _move("BackOnSkip", "detect")),
+        RecordRegion("RegionSkipped", "skipped")])
+    return Selector(name="RegionOrSkip", memory=True, children=[
+        Retry("RegionAttempts", work, num_failures=config.max_region_attempts), skip])
+
+
+def create_safe_stop_subtree() -> py_trees.behaviour.Behaviour:
+    """E-stop or arm fault: stop, open the shears, back out along the tool axis when that is
+    collision-free, end the mission aborted (FAILURE)."""
+    back_out = Selector(name="BackOutIfEngaged", memory=True, children=[
+        Sequence(name="BackOut", memory=True, children=[
+            IsEngaged("Engaged?"), PlanRetreat("PlanSafeRetreat"), ExecuteTrajectory("ExecuteSafeRetreat")]),
+        py_trees.behaviours.Success("StayPut")])
+    return Sequence(name="SafeStop", memory=True, children=[
+        StopArm("SafeStopArm"),
+        FailureIsSuccess("TolerateSafeOpen", OpenShears("SafeOpenShears")),
+        FailureIsSuccess("TolerateBackOut", back_out),
+        EndMission("Aborted", "aborted")])
+
+
+def create_mission_tree(config: MissionConfig | None = None) -> py_trees.behaviour.Behaviour:
+    """The whole-vine mission: deploy, detect, every region, fold; guarded by the hardware monitor."""
+    config = config or MissionConfig()
+    pruning = Sequence(name="Pruning", memory=True, children=[
+        create_deploy_subtree(config),
+        ForEach("ForEachRegion", create_region_subtree(config), keys.REGIONS, keys.REGION),
+        _move("Fold", "fold"),
+        EndMission("Completed", "completed"),
+    ])
+    guard = EternalGuard(name="HardwareGuard", child=pruning, condition=_hardware_ok, blackboard_keys=[HARDWARE_OK])
+    return Sequence(name="Mission", memory=False, children=[
+        MonitorHardware("MonitorHardware"),
+        Selector(name="MissionOrSafeStop", memory=False, children=[guard, create_safe_stop_subtree()]),
+    ])
+
+
+def initialise_blackboard() -> py_trees.blackboard.Client:
+    """A client that owns every key, with the initial values (the runner calls this before setup)."""
+    from behaviours.record import MissionRecord
+
+    c = py_trees.blackboard.Client(name="MissionInit")
+    for k in (*keys.ALL_KEYS, HARDWARE_OK):
+        c.register_key(key=k, access=Access.WRITE)
+    for k in keys.ALL_KEYS:
+        c.set(k, None)
+    c.set(keys.DETECT_FRAMES, [])
+    c.set(keys.REGIONS, [])
+    c.set(keys.CUTS, [])
+    c.set(keys.SCAN_SCALE, 1.0)
+    c.set(keys.CUT_ATTEMPT, 0)
+    c.set(keys.PAUSED, False)
+    c.set(keys.RECORD, MissionRecord())
+    c.set(HARDWARE_OK, True)
+    return c

@@ -1,0 +1,123 @@
+"""The tick loop: sets the tree up on the hardware, ticks it, advances the simulated clock (on the fake),
+logs every step's transitions to the report, and builds the summary."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import py_trees
+from py_trees.common import Status
+
+from behaviours import keys
+from behaviours.base import MissionServices
+from behaviours.record import MissionRecord
+from hardware.interfaces import Hardware
+from trees.mission_tree import create_mission_tree, initialise_blackboard
+
+
+@dataclass
+class MissionResult:
+    outcome: str  # completed / aborted / timeout / stopped
+    reason: str
+    robot_time_s: float
+    compute_time_s: float
+    record: MissionRecord
+    ticks: int
+    summary: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.outcome == "completed"
+
+
+class MissionRunner:
+    """Runs the mission tree to its end on any ``Hardware``.
+
+    ``advance``: called after every tick with the tick period; on the fake it advances the simulated clock,
+    on the robot it sleeps. ``sim_time``: a callable giving the seconds the simulator itself spent
+    (rendering, refereeing), subtracted from the compute time.
+    """
+
+    def __init__(self, hardware: Hardware, services: MissionServices, advance: Callable[[float], None],
+                 sim_time: Callable[[], float] | None = None) -> None:
+        py_trees.blackboard.Blackboard.clear()
+        self.hardware = hardware
+        self.services = services
+        self.advance = advance
+        self.sim_time = sim_time or (lambda: 0.0)
+        self.bb = initialise_blackboard()
+        self.tree = py_trees.trees.BehaviourTree(create_mission_tree(services.mission))
+        self.tree.setup(hardware=hardware, services=services)
+        self._stop_requested = False
+        self._last_status: dict[str, Status] = {}
+        self.tree.add_post_tick_handler(self._log_transitions)
+
+    # ------------------------------------------------------------------ operator
+    def pause(self) -> None:
+        self.bb.set(keys.PAUSED, True)
+        self.services.log.emit("operator", self.hardware.clock.now(), action="pause")
+
+    def resume(self) -> None:
+        self.bb.set(keys.PAUSED, False)
+        self.services.log.emit("operator", self.hardware.clock.now(), action="resume")
+
+    def request_stop(self) -> None:
+        self._stop_requested = True
+
+    @property
+    def record(self) -> MissionRecord:
+        return self.bb.get(keys.RECORD)
+
+    def current_step(self) -> str:
+        tip = self.tree.tip()
+        return "" if tip is None else f"{tip.name}: {tip.feedback_message}" if tip.feedback_message else tip.name
+
+    # ------------------------------------------------------------------ loop
+    def _log_transitions(self, tree: py_trees.trees.BehaviourTree) -> None:
+        log, now = self.services.log, self.hardware.clock.now()
+        for node in tree.root.iterate():
+            prev = self._last_status.get(node.name)
+            finished = node.status in (Status.SUCCESS, Status.FAILURE)
+            if node.status != prev and finished and not node.children:
+                log.emit("step", now, step=node.name, status=node.status.value, message=node.feedback_message)
+            self._last_status[node.name] = node.status
+
+    def run(self, on_tick: Callable[[MissionRunner], None] | None = None) -> MissionResult:
+        cfg = self.services.mission
+        t_start = time.perf_counter()
+        sim0 = self.sim_time()
+        ticks = 0
+        outcome, reason = "stopped", ""
+        try:
+            while True:
+                self.tree.tick()
+                ticks += 1
+                status = self.tree.root.status
+                if on_tick is not None:
+                    on_tick(self)
+                if status != Status.RUNNING:
+                    rec = self.record
+                    outcome = rec.outcome if rec.outcome != "running" else ("completed" if status == Status.SUCCESS
+                                                                           else "failed")
+                    reason = rec.reason
+                    break
+                if self._stop_requested:
+                    outcome, reason = "stopped", "stopped by the operator"
+                    break
+                if self.hardware.clock.now() > cfg.timeout_s:
+                    outcome, reason = "timeout", f"robot time beyond {cfg.timeout_s:.0f} s"
+                    break
+                self.advance(cfg.tick_s)
+        finally:
+            if outcome in ("stopped", "timeout"):
+                self.tree.interrupt()
+                self.hardware.arm.stop()
+            self.services.jobs.shutdown()
+        wall = time.perf_counter() - t_start
+        compute = max(0.0, wall - (self.sim_time() - sim0))
+        rec = self.record
+        rec.outcome = outcome
+        rec.reason = reason
+        return MissionResult(outcome, reason, self.hardware.clock.now(), compute, rec, ticks)

@@ -1,0 +1,71 @@
+"""Assembling a mission on the kinematic fake: the simulated robot, the oracle segmenter, the planning scene
+(trellis, ground and platform known; the vine only as perceived), the rules stage and the report."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from behaviours.base import MissionServices
+from planning.scene import PerceivedScene
+from sim_hw.oracle_segmenter import OracleSegmenter
+from sim_hw.planning_scene import planning_world
+from sim_hw.sim import SimRobot, build_sim
+from sim_hw.vine import Vine
+from trees.config import Config
+from trees.report import EventLog
+from trees.runner import MissionRunner
+from trees.stages import RulesStage
+
+
+class _TimedCamera:
+    """Wraps the fake camera to count the time spent rendering (simulator time, not mission compute)."""
+
+    def __init__(self, camera) -> None:
+        self._camera = camera
+        self.seconds = 0.0
+
+    def capture(self):
+        t = time.perf_counter()
+        try:
+            return self._camera.capture()
+        finally:
+            self.seconds += time.perf_counter() - t
+
+    def __getattr__(self, name):
+        return getattr(self._camera, name)
+
+
+def build_sim_mission(config: Config, vine: Vine | None = None, faults: list[str] | None = None,
+                      report_dir: str | Path | None = None, rules=None) -> tuple[MissionRunner, SimRobot, EventLog]:
+    """The runner, the simulated robot and the report of a mission on the fake. ``rules`` replaces the rules
+    stage (tests)."""
+    sim = build_sim(config.sim, config.robot, vine=vine, faults=faults)
+    log = EventLog(report_dir)
+    ground_z = float(np.linalg.inv(sim.world.T_world_base)[2, 3])
+
+    def static_world():
+        return planning_world(sim.world, sim.robot, config.planning.collision, vine_points_world=np.zeros((0, 3)))
+
+    scene = PerceivedScene(static_world, config.planning.collision.voxel_m, min_z=ground_z + 0.1,
+                           max_range_m=config.planning.collision.local_radius_m)
+    services = MissionServices(
+        robot=sim.robot, planning=config.planning, scene=scene,
+        segmenter=OracleSegmenter(config.mission.segmentation_noise, seed=config.sim.seed),
+        fusion=config.perception.fusion, rules=rules or RulesStage(config, sim.vine.name), log=log,
+        mission=config.mission)
+    camera = _TimedCamera(sim.camera)
+    hardware = sim.hardware
+    hardware.camera = camera
+    advance_s = [0.0]
+
+    def advance(dt: float) -> None:
+        t = time.perf_counter()
+        sim.clock.advance(dt)
+        advance_s[0] += time.perf_counter() - t
+
+    runner = MissionRunner(hardware, services, advance, sim_time=lambda: camera.seconds + advance_s[0])
+    sim.original_vine = sim.vine.copy()
+    return runner, sim, log

@@ -1,0 +1,69 @@
+"""The mission summary (``summary.json``) and its table on the console."""
+
+from __future__ import annotations
+
+from rich.console import Console
+from rich.table import Table
+
+from trees.report import EventLog
+from trees.runner import MissionResult
+
+
+def build_summary(result: MissionResult, sim=None, extra: dict | None = None) -> dict:
+    rec = result.record
+    regions = [r.to_json() for r in rec.regions]
+    summary = {
+        "outcome": result.outcome,
+        "reason": result.reason,
+        "robot_time_s": round(result.robot_time_s, 3),
+        "compute_time_s": round(result.compute_time_s, 3),
+        "ticks": result.ticks,
+        "regions_detected": rec.detections,
+        "regions": regions,
+        "cuts_planned": sum(r["cuts_planned"] for r in regions),
+        "cuts_executed": sum(r["cuts_executed"] for r in regions),
+        "cuts_missed": sum(r["cuts_missed"] for r in regions),
+        "recoveries": dict(rec.recoveries),
+    }
+    if sim is not None:
+        ref = sim.report()
+        summary.update({
+            "collisions": len(ref["collisions"]),
+            "limit_violations": len(ref["limit_violations"]),
+            "shears_closes": [c["outcome"] for c in ref["cuts"]],
+            "faults_fired": ref["faults_fired"],
+            "referee": ref,
+        })
+    summary.update(extra or {})
+    return summary
+
+
+def write_summary(result: MissionResult, sim, cfg, log: EventLog, extra: dict | None = None) -> dict:
+    from trees.evaluation import evaluate_mission
+
+    extra = dict(extra or {})
+    if sim is not None:
+        extra.update(evaluate_mission(result, sim, cfg))
+    summary = build_summary(result, sim, extra)
+    log.emit("mission_end", result.robot_time_s, outcome=result.outcome, reason=result.reason)
+    log.write_json("summary.json", summary)
+    log.close()
+    return summary
+
+
+def print_summary(console: Console, summary: dict) -> None:
+    table = Table(title=f"mission {summary['outcome']}: robot time {summary['robot_time_s']:.1f} s, "
+                        f"compute {summary['compute_time_s']:.1f} s")
+    for col in ("region", "class", "status", "decision", "planned", "executed", "missed", "recoveries"):
+        table.add_column(col)
+    for r in summary["regions"]:
+        table.add_row(str(r["id"]), r["class"], r["status"], r["decision"] or "-", str(r["cuts_planned"]),
+                      str(r["cuts_executed"]), str(r["cuts_missed"]), ", ".join(r["recoveries"]) or "-")
+    console.print(table)
+    parts = [f"cuts {summary['cuts_executed']}/{summary['cuts_planned']}"]
+    for k in ("correct_rate", "collisions", "limit_violations"):
+        if k in summary:
+            parts.append(f"{k} {summary[k]}")
+    if summary.get("reason"):
+        parts.append(f"reason: {summary['reason']}")
+    console.print("  ".join(parts))
