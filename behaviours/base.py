@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import py_trees
 from py_trees.common import Access, Status
 
@@ -13,6 +14,7 @@ from behaviours.config import MissionConfig
 from behaviours.jobs import InlineJobs
 from behaviours.record import MissionRecord
 from hardware.interfaces import Hardware
+from perception.types import CLASS_IDS
 
 
 @dataclass
@@ -75,6 +77,29 @@ class MissionBehaviour(py_trees.behaviour.Behaviour):
     def event(self, kind: str, **data: Any) -> None:
         assert self.services is not None
         self.services.log.emit(kind, self.now(), step=self.name, **data)
+
+    def emit_plan(self, res: Any, what: str) -> None:
+        """Log a plan with the tool path it makes the blade centre follow (for the recorder and replay)."""
+        q = res.trajectory.q
+        idx = np.linspace(0, len(q) - 1, min(len(q), 60)).astype(int)
+        path = [self.services.robot.fk(q[i], "shears_tcp")[:3, 3].round(4).tolist() for i in idx]
+        self.event("plan", what=what, planner=res.planner, duration_s=round(res.trajectory.duration, 3), tool_path=path)
+
+    def emit_frame(self, frame: Any, instances: list | None, role: str) -> None:
+        """Log a frame (pose, intrinsics; the images too when the report keeps media or a recorder listens)."""
+        log = self.services.log
+        media = None
+        if log.wants_media:
+            arrays = {"rgb": frame.rgb, "depth_m": frame.depth_m}
+            if instances is not None:
+                seg = np.zeros(frame.depth_m.shape, np.uint8)
+                for inst in sorted(instances, key=lambda i: i.score):
+                    seg[inst.mask] = CLASS_IDS[inst.class_name]
+                arrays["segmentation"] = seg
+            media = log.save_arrays(f"frame_{log.count + 1:06d}", **arrays)
+        K = frame.intrinsics
+        self.event("frame", role=role, K=K.K.tolist(), width=K.width, height=K.height,
+                   T_base_camera=np.round(frame.T_base_camera, 6).tolist(), stamp=frame.stamp, media=media)
 
     def fail(self, code: str, message: str) -> Status:
         """Write the error code recovery branches are gated on, log it, return FAILURE."""

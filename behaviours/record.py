@@ -25,7 +25,8 @@ class MissionCut:
 
     def to_json(self) -> dict:
         return {"designation": self.designation, "kind": self.kind, "organ_class": self.organ_class,
-                "point_m": [round(float(v), 4) for v in self.point], "status": self.status, "planner": self.planner,
+                "point_m": [round(float(v), 4) for v in self.point], "axis": [round(float(v), 4) for v in self.axis],
+                "status": self.status, "planner": self.planner,
                 "reason": self.reason, "recoveries": self.recoveries, **self.extras}
 
 

@@ -69,7 +69,7 @@ perception:  # Perception: segmentation, fusion, plant graph.
       max_depth_m: 0.5  # farthest depth kept; the D405 ends at 50 cm (m)
     registration:  # ICP between views and pose-graph optimisation (thesis 5.1.3); distances in voxels.
       strategy: chain_loop  # chain_loop: ICP between consecutive accepted views plus one loop closure (O(n)); pairwise: every pair, as in Open3D's multiway tutorial (O(n^2))
-      min_fitness: 0.5  # a view joins the pose graph only if ICP overlaps this fraction of its points
+      min_fitness: 0.5  # a view joins the pose graph only if ICP overlaps this fraction of its points (fraction)
       points: scene  # scene: register on every valid depth pixel in range (geometry does not depend on what the segmenter found); masked: only on the segmented points, as the thesis did
       edge_jump_voxels: 4.0  # scene points: pixels with a depth step larger than this to a neighbour are left out (voxels)
       min_points: 50  # views with fewer fine registration points are rejected (points)
@@ -79,10 +79,10 @@ perception:  # Perception: segmentation, fusion, plant graph.
       fine_distance_voxels: 3.0  # max correspondence distance of the fine stage, also that of fitness (voxels)
       normal_radius_factor: 2.0  # radius of the normal estimate, in voxels of its ICP stage (factor)
       normal_max_nn: 30  # most neighbours used for one normal (points)
-      coarse_iterations: 20  # ICP iterations at the coarse stage
-      fine_iterations: 15  # ICP iterations at the fine stage
-      loop_closure: true  # close the chain with an edge from the last accepted view to the first
-      edge_prune_threshold: 0.25  # line-process weight below which Open3D prunes an uncertain edge
+      coarse_iterations: 20  # most ICP iterations at the coarse stage (iterations)
+      fine_iterations: 15  # most ICP iterations at the fine stage (iterations)
+      loop_closure: true  # close the chain with an edge from the last accepted view to the first (on / off)
+      edge_prune_threshold: 0.25  # line-process weight below which Open3D prunes an uncertain edge (weight, 0-1)
       max_correction_voxels: 8.0  # views whose points the optimised pose moved farther than this from the arm's pose are dropped (voxels)
       anchor: measured  # measured: place the registered views where the arm's poses put them on average (least squares); root: keep the first accepted view where the arm put it
     clustering:  # Instances across views (thesis 5.3) and the density fallback (5.1.5); distances in voxels.
@@ -93,7 +93,7 @@ perception:  # Perception: segmentation, fusion, plant graph.
       dbscan_eps_voxels: 3.0  # DBSCAN neighbourhood for points without instance evidence (voxels)
       dbscan_min_points: 5  # DBSCAN core-point neighbours (points)
       min_cluster_points: 5  # fallback clusters smaller than this, not touching an instance, stay unassigned (points)
-      min_instance_views: 1  # global instances seen in fewer views are dropped (their points become unassigned)
+      min_instance_views: 1  # global instances seen in fewer views are dropped, their points left unassigned (views)
 mission:  # How the mission tree sequences and recovers.
   tick_s: 0.05  # time between ticks of the tree (s, robot time)
   timeout_s: 900.0  # robot time after which the mission is stopped (s)
@@ -108,7 +108,7 @@ mission:  # How the mission tree sequences and recovers.
   max_exec_replans: 2  # re-plans after an aborted execution
   max_jam_retries: 1  # retract and retry after a shears jam before skipping
   max_region_attempts: 2  # attempts of a region before it is skipped
-  sequential_cuts: true  # go cut to cut (plan_to_cut_sequential); false: back to detect after each cut, as the thesis ran it
+  sequential_cuts: true  # go cut to cut (plan_to_cut_sequential); false: back to detect after every cut, as the thesis did
   segmentation_noise: thesis  # the simulator's oracle segmenter: perfect or thesis-level noise
 sim:  # The simulated vineyard and the kinematic fake.
   seed: 0  # seed of the procedural vine and of every random choice

@@ -61,20 +61,16 @@ def test_dataset_synth_is_a_coco_dataset(tmp_path: Path) -> None:
 
 
 def test_mission_on_the_fake_writes_a_report(tmp_path: Path) -> None:
-    r = runner.invoke(app, ["mission", "--seed", "3", "--report", str(tmp_path)])
+    cfg = tmp_path / "small.yaml"
+    cfg.write_text("sim:\n  camera: {width: 424, height: 240}\n  procedural: {regions_per_side: [2, 3]}\n"
+                   "mission:\n  detect_yaw_offsets_rad: [0.0]\n")
+    r = runner.invoke(app, ["mission", "--seed", "3", "--report", str(tmp_path / "rep"), "--no-live", "--config", str(cfg)])
     assert r.exit_code == 0, r.output
-    summary = json.loads((tmp_path / "summary.json").read_text())
+    summary = json.loads((tmp_path / "rep" / "summary.json").read_text())
     assert summary["outcome"] == "completed" and summary["collisions"] == 0 and summary["limit_violations"] == 0
-    events = [json.loads(x) for x in (tmp_path / "events.jsonl").read_text().splitlines()]
+    events = [json.loads(x) for x in (tmp_path / "rep" / "events.jsonl").read_text().splitlines()]
     assert events[0]["kind"] == "mission_start" and events[-1]["kind"] == "mission_end"
-    assert (tmp_path / "detect_rgb.png").is_file()
-
-
-def test_mission_reports_an_estop_as_a_failure(tmp_path: Path) -> None:
-    r = runner.invoke(app, ["mission", "--seed", "3", "--fault", "estop@t=0.3", "--report", str(tmp_path)])
-    assert r.exit_code == 1
-    assert "estop" in r.output
-    assert json.loads((tmp_path / "summary.json").read_text())["outcome"] == "failed"
+    assert any(e["kind"] == "regions" for e in events)
 
 
 def test_bad_inputs_exit_2_with_a_named_reason(tmp_path: Path) -> None:

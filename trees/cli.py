@@ -88,6 +88,8 @@ def mission(
     report: Annotated[Path | None, typer.Option("--report", help="Directory for the event log and summary.")] = None,
     realtime: Annotated[bool, typer.Option("--realtime", help="Pace robot time to wall time.")] = False,
     live: Annotated[bool, typer.Option("--live/--no-live", help="Live progress display.")] = True,
+    rerun: Annotated[str | None, typer.Option("--rerun", help="Record in rerun: save:FILE.rrd, spawn or connect:URL.")] = None,
+    report_media: Annotated[bool, typer.Option("--report-media", help="Keep frames and clouds in the report (replay).")] = False,
 ) -> None:
     """Run a whole-vine mission on the kinematic fake (the default hardware).
 
@@ -104,11 +106,19 @@ def mission(
     if realtime:
         cfg.sim.realtime = True
     report_dir = report or (Path(cfg.report_dir) if cfg.report_dir else None)
+    stream = None
+    if rerun:
+        from trees.recorder import open_stream
+
+        try:
+            stream = open_stream(rerun)
+        except ValueError as e:
+            raise _fail(str(e)) from None
     try:
-        runner, sim, log = build_sim_mission(cfg, faults=fault, report_dir=report_dir)
+        runner, sim, log = build_sim_mission(cfg, faults=fault, report_dir=report_dir, media=report_media,
+                                             recorder_stream=stream)
     except VineError as e:
         raise _fail(str(e)) from None
-    log.emit("mission_start", 0.0, vine=sim.vine.name, seed=cfg.sim.seed, faults=[s.text for s in sim.faults.specs])
 
     def toggle(_sig, _frame) -> None:
         (runner.resume if runner.bb.get("/operator/paused") else runner.pause)()
@@ -123,6 +133,9 @@ def mission(
     else:
         result = runner.run()
     summary = write_summary(result, sim, cfg, log)
+    if stream is not None:
+        stream.flush()
+        stream.disconnect()
     print_summary(console, summary)
     if report_dir:
         console.print(f"report: {report_dir}/events.jsonl, {report_dir}/summary.json")
@@ -136,6 +149,25 @@ def _progress(runner):
     cuts = sum(c.status == "executed" for r in rec.regions for c in r.cuts)
     return (f"robot time {runner.hardware.clock.now():6.1f} s | regions {done}/{len(rec.regions)} | "
             f"cuts {cuts} | {runner.current_step()}")
+
+
+@app.command()
+def replay(
+    report: Annotated[Path, typer.Argument(help="A mission's report directory (finished or killed).")],
+    rerun: Annotated[str | None, typer.Option(
+        "--rerun", help="save:FILE.rrd, spawn or connect:URL (default: save:REPORT/replay.rrd).")] = None,
+) -> None:
+    """Rebuild the rerun recording of a mission from its JSONL event log (and its media, when kept)."""
+    from trees.recorder import replay as do_replay
+
+    if not (report / "events.jsonl").is_file():
+        raise _fail(f"{report}: no events.jsonl (not a mission report)")
+    sink = rerun or f"save:{report / 'replay.rrd'}"
+    try:
+        n = do_replay(report, sink)
+    except ValueError as e:
+        raise _fail(str(e)) from None
+    console.print(f"replayed {n} events to {sink}")
 
 
 @app.command()
@@ -279,6 +311,37 @@ def bench_render_cmd(
 
     cfg = _load(config)
     res = bench_render(cfg.sim, frames=frames, seed=seed)
+    typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
+
+
+@bench_app.command("recorder")
+def bench_recorder_cmd(
+    runs: Annotated[int, typer.Option("--runs", help="Missions with and without the recorder each.")] = 3,
+    seed: Annotated[int, typer.Option("--seed", help="Vine seed.")] = 1,
+    json_out: Annotated[bool, typer.Option("--json", help="One JSON line.")] = False,
+    config: ConfigOpt = None,
+) -> None:
+    """The rerun recorder's cost: the same mission off and on, alternately (target: compute +25 % at most)."""
+    from trees.bench import bench_recorder
+
+    cfg = _load(config)
+    res = bench_recorder(runs=runs, seed=seed, config=cfg)
+    typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
+
+
+@bench_app.command("mission")
+def bench_mission_cmd(
+    vines: Annotated[int, typer.Option("--vines", help="Procedural vines (seeds S+1 ... S+N).")] = 10,
+    seed: Annotated[int, typer.Option("--seed", help="Seed.")] = 0,
+    baseline: Annotated[bool, typer.Option("--baseline/--no-baseline", help="Also run the thesis' way.")] = True,
+    json_out: Annotated[bool, typer.Option("--json", help="One JSON line.")] = False,
+    config: ConfigOpt = None,
+) -> None:
+    """Whole-vine missions with thesis-level perception noise, against the thesis' way (back to detect)."""
+    from trees.bench_mission import bench_mission
+
+    cfg = _load(config)
+    res = bench_mission(vines=vines, seed=seed, config=cfg, baseline=baseline)
     typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
 
 

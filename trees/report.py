@@ -24,25 +24,69 @@ def _jsonable(v: Any) -> Any:
 
 
 class EventLog:
-    """Append-only JSONL: each event is one line, flushed and fsynced, so a killed run keeps them all."""
+    """Append-only JSONL: each event is one line, flushed at once (a killed run keeps every event) and
+    fsynced (tree ticks excepted, they are many), so it survives the machine too."""
 
-    def __init__(self, directory: str | Path | None) -> None:
+    def __init__(self, directory: str | Path | None, media: bool = False) -> None:
         self.directory = Path(directory) if directory is not None else None
         self._fh = None
         self.count = 0
+        self.media = media and self.directory is not None  # also write frames and clouds (for replay)
+        self._subscribers: list = []
+        self._memory: dict[str, dict] = {}
         if self.directory is not None:
             self.directory.mkdir(parents=True, exist_ok=True)
             self._fh = open(self.directory / "events.jsonl", "a", encoding="utf-8")  # noqa: SIM115
 
+    def subscribe(self, fn) -> None:
+        """Call ``fn(event)`` with every event as it is emitted (the live rerun recorder)."""
+        self._subscribers.append(fn)
+
+    @property
+    def active(self) -> bool:
+        """Whether events go anywhere (a file or a listener)."""
+        return self._fh is not None or bool(self._subscribers)
+
+    @property
+    def wants_media(self) -> bool:
+        """Whether frames and clouds should be kept: for the report (media on) or a live recorder."""
+        return self.media or bool(self._subscribers)
+
     def emit(self, kind: str, robot_time: float, **data: Any) -> None:
         self.count += 1
-        if self._fh is None:
+        if self._fh is None and not self._subscribers:
             return
         rec = {"seq": self.count, "kind": kind, "robot_time": round(float(robot_time), 4),
                "wall_time": round(time.time(), 4), **_jsonable(data)}
+        for fn in self._subscribers:
+            fn(rec)
+        if self._fh is None:
+            return
         self._fh.write(json.dumps(rec) + "\n")
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
+        self._fh.flush()  # in the OS's hands: a killed process loses nothing
+        if kind != "tick":  # and on disk for every event that is not a tree tick
+            os.fsync(self._fh.fileno())
+
+    def save_arrays(self, name: str, **arrays: np.ndarray) -> str | None:
+        """Keep bulky data beside the log (``media/NAME.npz``) when media is on; returns the relative path.
+        A live recorder without a report directory gets the arrays in memory instead (``memory:`` names)."""
+        if self.directory is not None and self.media:
+            rel = f"media/{name}.npz"
+            (self.directory / "media").mkdir(exist_ok=True)
+            np.savez(self.directory / rel, **arrays)
+            return rel
+        if self._subscribers:
+            self._memory[name] = arrays
+            return f"memory:{name}"
+        return None
+
+    def load_arrays(self, ref: str) -> dict[str, np.ndarray] | None:
+        if ref.startswith("memory:"):
+            return self._memory.pop(ref[7:], None)
+        if self.directory is None or not (self.directory / ref).is_file():
+            return None
+        with np.load(self.directory / ref) as data:
+            return {k: data[k] for k in data.files}
 
     def write_json(self, name: str, data: dict) -> None:
         if self.directory is None:

@@ -16,6 +16,9 @@ from behaviours.record import MissionRecord
 from hardware.interfaces import Hardware
 from trees.mission_tree import create_mission_tree, initialise_blackboard
 
+_LINK_FRAMES = ("base_link", "shoulder_link", "half_arm_1_link", "half_arm_2_link", "forearm_link",
+                "spherical_wrist_1_link", "spherical_wrist_2_link", "bracelet_link", "end_effector_link", "shears_tcp")
+
 
 @dataclass
 class MissionResult:
@@ -41,7 +44,7 @@ class MissionRunner:
     """
 
     def __init__(self, hardware: Hardware, services: MissionServices, advance: Callable[[float], None],
-                 sim_time: Callable[[], float] | None = None) -> None:
+                 sim_time: Callable[[], float] | None = None, recorder: Callable[[dict], None] | None = None) -> None:
         py_trees.blackboard.Blackboard.clear()
         self.hardware = hardware
         self.services = services
@@ -49,8 +52,13 @@ class MissionRunner:
         self.sim_time = sim_time or (lambda: 0.0)
         self.bb = initialise_blackboard()
         self.tree = py_trees.trees.BehaviourTree(create_mission_tree(services.mission))
-        self.tree.setup(hardware=hardware, services=services)
+        self.recorder = recorder
+        if recorder is not None:
+            services.log.subscribe(recorder)
+        self.tree.setup(hardware=hardware, services=services, recorder=recorder)
         self._stop_requested = False
+        self._ticks = 0
+        self._emit_structure()
         self._last_status: dict[str, Status] = {}
         self.tree.add_post_tick_handler(self._log_transitions)
 
@@ -75,14 +83,33 @@ class MissionRunner:
         return "" if tip is None else f"{tip.name}: {tip.feedback_message}" if tip.feedback_message else tip.name
 
     # ------------------------------------------------------------------ loop
+    def _emit_structure(self) -> None:
+        nodes, edges = [], []
+        for node in self.tree.root.iterate():
+            nodes.append({"id": str(node.id), "name": node.name, "type": type(node).__name__})
+            edges.extend((str(node.id), str(c.id)) for c in node.children)
+        self.services.log.emit("tree", self.hardware.clock.now(), nodes=nodes, edges=edges)
+
     def _log_transitions(self, tree: py_trees.trees.BehaviourTree) -> None:
+        """Per tick: the leaves that finished (``step`` events) and every status change (a ``tick`` event
+        the recorder draws the tree from), with the arm's link positions."""
         log, now = self.services.log, self.hardware.clock.now()
+        self._ticks += 1
+        if not log.active:
+            return
+        changed = []
         for node in tree.root.iterate():
-            prev = self._last_status.get(node.name)
-            finished = node.status in (Status.SUCCESS, Status.FAILURE)
-            if node.status != prev and finished and not node.children:
-                log.emit("step", now, step=node.name, status=node.status.value, message=node.feedback_message)
-            self._last_status[node.name] = node.status
+            key = str(node.id)
+            prev = self._last_status.get(key)
+            if node.status != prev:
+                changed.append((key, node.status.value, node.feedback_message))
+                if node.status in (Status.SUCCESS, Status.FAILURE) and not node.children:
+                    log.emit("step", now, step=node.name, status=node.status.value, message=node.feedback_message)
+            self._last_status[key] = node.status
+        q = self.hardware.arm.joint_state().q
+        frames = self.services.robot.fk_frames(q, _LINK_FRAMES)
+        links = [frames[f][:3, 3].round(4).tolist() for f in _LINK_FRAMES]
+        log.emit("tick", now, tick=self._ticks, changed=changed, q=q.round(5).tolist(), links=links)
 
     def run(self, on_tick: Callable[[MissionRunner], None] | None = None) -> MissionResult:
         cfg = self.services.mission

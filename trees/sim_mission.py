@@ -20,6 +20,19 @@ from trees.runner import MissionRunner
 from trees.stages import RulesStage
 
 
+def truth_event(sim: SimRobot) -> dict:
+    """The simulated vine in base_link, for the recorder's ``truth/`` entities."""
+    Tb = np.linalg.inv(sim.world.T_world_base)
+    organs = [{"id": o.id, "class": o.kind, "points": (o.points @ Tb[:3, :3].T + Tb[:3, 3]).round(4).tolist()}
+              for o in sim.vine.organs.values() if o.kind != "node"]
+    return {"organs": organs, "expected_cuts": expected_cut_points(sim)}
+
+
+def expected_cut_points(sim: SimRobot) -> list[dict]:
+    """The expert's cuts on the simulated vine (filled in by the rules' expected-cut model)."""
+    return []
+
+
 class _TimedCamera:
     """Wraps the fake camera to count the time spent rendering (simulator time, not mission compute)."""
 
@@ -39,11 +52,13 @@ class _TimedCamera:
 
 
 def build_sim_mission(config: Config, vine: Vine | None = None, faults: list[str] | None = None,
-                      report_dir: str | Path | None = None, rules=None) -> tuple[MissionRunner, SimRobot, EventLog]:
+                      report_dir: str | Path | None = None, rules=None, media: bool = False,
+                      recorder_stream=None) -> tuple[MissionRunner, SimRobot, EventLog]:
     """The runner, the simulated robot and the report of a mission on the fake. ``rules`` replaces the rules
     stage (tests)."""
     sim = build_sim(config.sim, config.robot, vine=vine, faults=faults)
-    log = EventLog(report_dir)
+    log = EventLog(report_dir, media=media)
+    log.emit("mission_start", 0.0, vine=sim.vine.name, seed=config.sim.seed, faults=[s.text for s in sim.faults.specs])
     ground_z = float(np.linalg.inv(sim.world.T_world_base)[2, 3])
 
     def static_world():
@@ -66,6 +81,12 @@ def build_sim_mission(config: Config, vine: Vine | None = None, faults: list[str
         sim.clock.advance(dt)
         advance_s[0] += time.perf_counter() - t
 
-    runner = MissionRunner(hardware, services, advance, sim_time=lambda: camera.seconds + advance_s[0])
+    recorder = None
+    if recorder_stream is not None:
+        from trees.recorder import RerunRecorder
+
+        recorder = RerunRecorder(recorder_stream, log.load_arrays)
+    runner = MissionRunner(hardware, services, advance, sim_time=lambda: camera.seconds + advance_s[0], recorder=recorder)
     sim.original_vine = sim.vine.copy()
+    log.emit("truth", 0.0, **truth_event(sim))
     return runner, sim, log

@@ -41,5 +41,6 @@ class CaptureDetectFrame(MissionBehaviour):
         frames = list(self.bb.get(keys.DETECT_FRAMES) or [])
         frames.append((frame, instances))
         self.bb.set(keys.DETECT_FRAMES, frames)
+        self.emit_frame(frame, instances, "detect")
         self.event("detect_frame", instances=len(instances))
         return self.ok(f"{len(instances)} instances")

@@ -26,6 +26,8 @@ class FuseScan(MissionBehaviour):
 
         def job():
             instances = [sv.segmenter.segment(f) for f in frames]
+            for f, inst in zip(frames, instances, strict=True):
+                self.emit_frame(f, inst, "scan")
             return fuse_views(frames, instances, sv.fusion) if frames else None
 
         self._job = sv.jobs.submit(job)
@@ -44,5 +46,9 @@ class FuseScan(MissionBehaviour):
         self.bb.set(keys.FUSION, res)
         region_target = self.bb.get(keys.REGION).target
         self.services.scene.add_fused(res.cloud.points, region_target, self.services.mission.fused_replaces_m)
-        self.event("fused", points=len(res.cloud), instances=len(res.instances), accepted_views=accepted)
+        media = None
+        if self.services.log.wants_media:
+            media = self.services.log.save_arrays(f"fused_{self.services.log.count + 1:06d}", points=res.cloud.points,
+                                                  class_id=res.cloud.class_id, instance=res.cloud.instance)
+        self.event("fused", points=len(res.cloud), instances=len(res.instances), accepted_views=accepted, media=media)
         return self.ok(f"{len(res.cloud)} points, {len(res.instances)} instances")

@@ -53,4 +53,5 @@ class PlanCut(MissionBehaviour):
         res.info["engaged_after"] = cut.point
         cut.planner = res.planner
         self.bb.set(keys.PLAN, res)
+        self.emit_plan(res, "cut")
         return self.ok(f"cut {cut.designation}: {res.planner}, {res.trajectory.duration:.2f} s")

@@ -53,4 +53,5 @@ class PlanMove(MissionBehaviour):
         if not res.ok:
             return self.fail(keys.PLAN_FAILED, f"to {self.target}: {res.reason.value}: {res.message}")
         self.bb.set(keys.PLAN, res)
+        self.emit_plan(res, "move")
         return self.ok(f"to {self.target} ({res.planner}, {res.trajectory.duration:.2f} s)")

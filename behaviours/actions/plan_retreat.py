@@ -35,4 +35,5 @@ class PlanRetreat(MissionBehaviour):
             return self.fail(keys.PLAN_FAILED, f"retreat: {res.reason.value}: {res.message}")
         res.info["engaged_after"] = None
         self.bb.set(keys.PLAN, res)
+        self.emit_plan(res, "retreat")
         return self.ok("retreat planned")

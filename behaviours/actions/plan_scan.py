@@ -43,5 +43,6 @@ class PlanScan(MissionBehaviour):
             return self.fail(keys.PLAN_FAILED, f"scan: {res.reason.value}: {res.message}")
         res.info["engaged_after"] = None
         self.bb.set(keys.PLAN, res)
+        self.emit_plan(res, "scan")
         self.bb.set(keys.CAPTURE_TIMES, list(res.info["capture_times"]))
         return self.ok(f"scan {res.trajectory.duration:.2f} s, {len(res.info['capture_times'])} views")

@@ -1,0 +1,65 @@
+"""``vineprune bench mission``: whole-vine missions on procedural vines, ours against the thesis' way."""
+
+from __future__ import annotations
+
+import statistics
+
+from trees.config import Config
+from trees.sim_mission import build_sim_mission
+from trees.summary import build_summary
+
+
+def _run(cfg: Config, sequential: bool) -> dict:
+    c = cfg.model_copy(deep=True)
+    c.mission.sequential_cuts = sequential
+    runner, sim, log = build_sim_mission(c)
+    result = runner.run()
+    from trees.evaluation import evaluate_mission
+
+    summary = build_summary(result, sim, evaluate_mission(result, sim, c))
+    log.close()
+    return summary
+
+
+def bench_mission(vines: int = 10, seed: int = 0, config: Config | None = None, baseline: bool = True) -> dict:
+    """Run ``vines`` missions (seeds seed+1 ... seed+vines) with thesis-level perception noise; with
+    ``baseline``, run each again the thesis' way (back to the detect pose after every cut)."""
+    if vines < 1:
+        raise ValueError(f"vines: expected at least 1, got {vines}")
+    base = config.model_copy(deep=True) if config is not None else Config()
+    base.mission.segmentation_noise = "thesis"
+    ours, theirs = [], []
+    for k in range(vines):
+        cfg = base.model_copy(deep=True)
+        cfg.sim.seed = seed + k + 1
+        ours.append(_run(cfg, sequential=True))
+        if baseline:
+            theirs.append(_run(cfg, sequential=False))
+
+    def med(rows: list[dict], key: str) -> float | None:
+        vals = [r[key] for r in rows if r.get(key) is not None]
+        return round(statistics.median(vals), 3) if vals else None
+
+    rate_rows = [r for r in ours if r.get("correct_rate") is not None]
+    scored = sum(r["scored_regions"] for r in rate_rows)
+    correct = sum(r["correct_regions"] for r in rate_rows)
+    out = {
+        "bench": "mission",
+        "vines": vines,
+        "completed": sum(r["outcome"] == "completed" for r in ours),
+        "regions_per_vine_median": med([{"n": r["regions_detected"]} for r in ours], "n"),
+        "robot_time_per_vine_s_median": med(ours, "robot_time_s"),
+        "compute_time_per_vine_s_median": med(ours, "compute_time_s"),
+        "correct_rate": round(correct / scored, 4) if scored else None,
+        "cuts_per_vine_median": med([{"n": r["cuts_executed"]} for r in ours], "n"),
+        "collisions": sum(r["collisions"] for r in ours),
+        "limit_violations": sum(r["limit_violations"] for r in ours),
+        "seed": seed,
+        "targets": {"robot_time_per_vine_s_median": 120, "correct_rate": 0.85, "collisions": 0, "limit_violations": 0},
+    }
+    if baseline:
+        out["baseline_robot_time_per_vine_s_median"] = med(theirs, "robot_time_s")
+        out["speedup"] = (round(out["baseline_robot_time_per_vine_s_median"] / out["robot_time_per_vine_s_median"], 3)
+                          if out["robot_time_per_vine_s_median"] else None)
+        out["baseline_collisions"] = sum(r["collisions"] for r in theirs)
+    return out

@@ -1,0 +1,226 @@
+"""The rules evaluation: scan, fusion, plant graph and rules on every region of procedural vines, scored against
+the expert's expected cuts in the thesis' categories (Table 5.1).
+
+``eval_rules(vines, seed, noise) -> dict`` walks ``vines`` procedural vines (vine seeds ``seed * 1000 + k``). For
+every pruning region of a vine it:
+
+1. renders the thesis' square scan (``sim_hw.scan_views``: 12 views, yaw +-10 deg, pitch +-5 deg, 0.30 m from the
+   region target) at 848x480 (``SimConfig.camera``), with the D405 depth noise on for ``thesis`` and off for
+   ``perfect``, and segments each view with the oracle segmenter at the same preset (``perfect``: the true masks;
+   ``thesis``: thesis Tables 4.4 / 4.7);
+2. fuses the views (``perception.fusion.fuse_views``, default ``FusionConfig``), builds the plant graph and plans
+   the region (``perception.rules.plan_region``: the region is the one at the scan's target);
+3. scores the plan against the expected cuts (``sim_hw.expected_cuts.score_region``: a cut is placed right on the
+   right organ, between the right nodes, within ``tolerance_m`` of the expected point).
+
+The JSON: ``regions``, ``correct_rate`` (correct cuts over regions), ``counts`` per category, ``thickness_mae_mm``
+(the configured vigour estimator, default the silhouette one) and ``thickness_mae_mm_baseline`` (the thesis' 20
+segments), both over the regions whose basal cane was found (the perceived basal cane is one of the expected
+basal canes), against the true mean diameter over the vigour window; plus the run's context (vines, seed, noise,
+image size, wall time, how many regions had their thickness measured, the expected decisions).
+
+Vines are independent, so they are spread over ``workers`` processes (default: the machine's cores).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import time
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+
+from perception.config import FusionConfig
+from perception.fusion import fuse_views
+from perception.plant_types import CutPlan, PlantGraphError
+from perception.rules import RegionNotFoundError, plan_region
+from perception.rules_config import RulesConfig
+from perception.types import CameraIntrinsics, Instance, RGBDFrame
+from sim_hw.config import SimConfig
+from sim_hw.depth_noise import apply_depth_noise
+from sim_hw.expected_cuts import CATEGORIES, ExpectedRegion, expected_regions, nearest_organ, score_region
+from sim_hw.fake_camera import intrinsics_from_config
+from sim_hw.oracle_segmenter import OracleSegmenter
+from sim_hw.procedural import generate_vine
+from sim_hw.renderer import VineRenderer
+from sim_hw.scan_views import square_scan_views
+from sim_hw.vine import Vine
+from sim_hw.world import base_transform
+from trees.bench_fusion import pose_perturbation
+
+NOISE_PRESETS = ("perfect", "thesis")
+
+
+@dataclass
+class RegionResult:
+    """One scored region (JSON-ready through ``to_json``)."""
+
+    vine: int
+    region: int
+    expected: str
+    decision: str | None
+    category: str
+    vigour_true_mm: float | None
+    vigour_mm: float | None
+    vigour_baseline_mm: float | None
+    error: str | None
+    details: dict
+    seconds: float
+
+    def to_json(self) -> dict:
+        def r(v: float | None) -> float | None:
+            return None if v is None else round(float(v), 3)
+
+        return {"vine": self.vine, "region": self.region, "expected": self.expected, "decision": self.decision,
+                "category": self.category, "vigour_true_mm": r(self.vigour_true_mm), "vigour_mm": r(self.vigour_mm),
+                "vigour_baseline_mm": r(self.vigour_baseline_mm), "error": self.error, "details": self.details,
+                "seconds": round(self.seconds, 3)}
+
+
+def scan(vine: Vine, renderer: VineRenderer, target_world: np.ndarray, T_world_base: np.ndarray, K: CameraIntrinsics,
+         sim: SimConfig, segmenter: OracleSegmenter, rng: np.random.Generator, distance_m: float = 0.30,
+         n_views: int = 12, pose_error_mm: float = 0.0, pose_error_deg: float = 0.0) -> tuple[list[RGBDFrame],
+                                                                                                list[list[Instance]]]:
+    """The square scan of a target (world): rendered, noisy, segmented frames with poses in base_link (the true
+    pose, composed with an injected error when ``pose_error_*`` are set)."""
+    T_base_world = np.linalg.inv(T_world_base)
+    frames, instances = [], []
+    for k, T_world_camera in enumerate(square_scan_views(target_world, distance_m, n_views)):
+        res = renderer.render(T_world_camera, K, rng)
+        depth = apply_depth_noise(res.depth_m, res.cos_incidence, res.radius_m, K.fx, sim.depth_noise, rng)
+        T = T_base_world @ T_world_camera
+        if pose_error_mm or pose_error_deg:
+            T = T @ pose_perturbation(rng, pose_error_mm, pose_error_deg)
+        frame = RGBDFrame(res.rgb, depth, K, T, k * sim.camera.frame_period_s,
+                          extras={"class_ids": res.class_ids, "instance_ids": res.instance_ids})
+        frames.append(frame)
+        instances.append(segmenter.segment(frame))
+    return frames, instances
+
+
+def sim_for(noise: str, sim: SimConfig | None = None) -> SimConfig:
+    """The simulator configuration of a noise preset: ``perfect`` turns the depth noise off."""
+    if noise not in NOISE_PRESETS:
+        raise ValueError(f"noise: expected one of {', '.join(NOISE_PRESETS)}, got {noise!r}")
+    s = (sim or SimConfig()).model_copy(deep=True)
+    s.depth_noise.enabled = noise != "perfect"
+    return s
+
+
+def true_vigour_of_perceived(plan: CutPlan, expected: ExpectedRegion, vine: Vine, T_world_base: np.ndarray,
+                             rules: RulesConfig) -> float | None:
+    """The true vigour (mm) of the perceived basal cane when it is one of the expected basal canes, else None."""
+    p = plan.region.vigour_point
+    if p is None:
+        return None
+    organ, _, gap = nearest_organ(vine, p @ T_world_base[:3, :3].T + T_world_base[:3, 3])
+    if organ in {e.region.basal_cane for e in expected.plans} and gap < 0.01:
+        return 1000.0 * vine.organs[organ].mean_diameter(rules.vigour.from_m, rules.vigour.to_m)
+    return None
+
+
+def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, fusion: FusionConfig | None = None,
+                  rules: RulesConfig | None = None, distance_m: float = 0.30, n_views: int = 12,
+                  pose_error_mm: float = 0.0, pose_error_deg: float = 0.0, tolerance_m: float = 0.01,
+                  basal_tie_m: float = 0.005, target_above_m: float = 0.10) -> list[RegionResult]:
+    """Scan, plan and score every region of vine ``k`` (seed ``seed * 1000 + k``)."""
+    s = sim_for(noise, sim)
+    fcfg = fusion or FusionConfig()
+    rcfg = rules or RulesConfig()
+    vine_seed = seed * 1000 + k
+    vine = generate_vine(s.procedural, vine_seed)
+    T_world_base = base_transform(s.base)
+    T_base_world = np.linalg.inv(T_world_base)
+    K = intrinsics_from_config(s.camera)
+    renderer = VineRenderer(vine, s.camera.min_range_m, s.camera.max_range_m)
+    segmenter = OracleSegmenter(noise, seed=vine_seed)
+    rng = np.random.default_rng([seed, k, 0x5C])
+    expected = expected_regions(vine, T_world_base, rcfg, plant=k + 1, basal_tie_m=basal_tie_m)
+    out = []
+    for exp in expected:
+        t0 = time.perf_counter()
+        truth = exp.truth
+        target_world = truth.origin + np.array([0.0, 0.0, target_above_m])
+        frames, instances = scan(vine, renderer, target_world, T_world_base, K, s, segmenter, rng, distance_m, n_views,
+                                 pose_error_mm, pose_error_deg)
+        target = target_world @ T_base_world[:3, :3].T + T_base_world[:3, 3]
+        plan: CutPlan | None = None
+        error = None
+        try:
+            result = fuse_views(frames, instances, fcfg)
+            plan = plan_region(result, target, rcfg, plant=k + 1, number=truth.index + 1, intrinsics=K)
+        except (PlantGraphError, RegionNotFoundError) as e:
+            error = f"{type(e).__name__}: {e}"
+        category, details = score_region(exp, plan, vine, T_world_base, tolerance_m)
+        v_true = v_est = v_base = None
+        if plan is not None:
+            v_true = true_vigour_of_perceived(plan, exp, vine, T_world_base, rcfg)
+            if v_true is not None:
+                v_est, v_base = plan.region.vigour_mm, plan.region.vigour_mm_baseline
+        out.append(RegionResult(k, truth.index, exp.decision, None if plan is None else plan.decision, category,
+                                v_true, v_est, v_base, error, details, time.perf_counter() - t0))
+    return out
+
+
+def _worker(args: tuple) -> list[dict]:
+    k, kwargs = args
+    return [r.to_json() for r in evaluate_vine(k, **kwargs)]
+
+
+def summarise(records: list[dict], vines: int, seed: int, noise: str, sim: SimConfig, wall_s: float) -> dict:
+    """The evaluation's JSON from the per-region records."""
+    counts = Counter(r["category"] for r in records)
+    n = len(records)
+    err = [abs(r["vigour_mm"] - r["vigour_true_mm"]) for r in records
+           if r["vigour_true_mm"] is not None and r["vigour_mm"] is not None]
+    err_b = [abs(r["vigour_baseline_mm"] - r["vigour_true_mm"]) for r in records
+             if r["vigour_true_mm"] is not None and r["vigour_baseline_mm"] is not None]
+    return {
+        "eval": "rules",
+        "regions": n,
+        "correct_rate": round(counts["correct_cut"] / n, 4) if n else None,
+        "counts": {c: counts.get(c, 0) for c in CATEGORIES},
+        "thickness_mae_mm": round(float(np.mean(err)), 3) if err else None,
+        "thickness_mae_mm_baseline": round(float(np.mean(err_b)), 3) if err_b else None,
+        "thickness_regions": len(err),
+        "vines": vines,
+        "seed": seed,
+        "noise": noise,
+        "width": sim.camera.width,
+        "height": sim.camera.height,
+        "expected_decisions": dict(sorted(Counter(r["expected"] for r in records).items())),
+        "errors": sum(1 for r in records if r["error"]),
+        "wall_s": round(wall_s, 1),
+    }
+
+
+def eval_rules(vines: int = 40, seed: int = 0, noise: str = "thesis", sim: SimConfig | None = None,
+               fusion: FusionConfig | None = None, rules: RulesConfig | None = None, workers: int | None = None,
+               distance_m: float = 0.30, n_views: int = 12, pose_error_mm: float = 0.0, pose_error_deg: float = 0.0,
+               tolerance_m: float = 0.01, basal_tie_m: float = 0.005, target_above_m: float = 0.10,
+               records: list | None = None) -> dict:
+    """Evaluate the rules on ``vines`` procedural vines (module docstring) and return the JSON-ready summary.
+
+    ``records``, when given, receives the per-region records (dicts). Deterministic in its arguments except for
+    the timings; ``workers`` > 1 spreads the vines over processes.
+    """
+    if vines < 1:
+        raise ValueError(f"vines: expected at least 1, got {vines}")
+    s = sim_for(noise, sim)
+    kwargs = {"seed": seed, "noise": noise, "sim": s, "fusion": fusion, "rules": rules, "distance_m": distance_m,
+              "n_views": n_views, "pose_error_mm": pose_error_mm, "pose_error_deg": pose_error_deg,
+              "tolerance_m": tolerance_m, "basal_tie_m": basal_tie_m, "target_above_m": target_above_m}
+    workers = min(vines, workers or os.cpu_count() or 1)
+    t0 = time.perf_counter()
+    jobs = [(k, kwargs) for k in range(vines)]
+    if workers > 1:
+        with mp.get_context("spawn").Pool(workers) as pool:
+            per_vine = pool.map(_worker, jobs, chunksize=1)
+    else:
+        per_vine = [_worker(j) for j in jobs]
+    recs = [r for v in per_vine for r in v]
+    if records is not None:
+        records.extend(recs)
+    return summarise(recs, vines, seed, noise, s, time.perf_counter() - t0)
