@@ -28,6 +28,9 @@ test: system-deps $(STAMP)
 bench: system-deps $(STAMP)
 	$(VENV)/bin/vineprune bench render --json
 	$(VENV)/bin/vineprune bench planning --cases 200 --seed 0 --json
+	$(VENV)/bin/vineprune bench fusion --regions 20 --seed 0 --json
+	$(VENV)/bin/vineprune bench mission --vines 10 --seed 0 --json
+	$(VENV)/bin/vineprune bench recorder --runs 3 --json
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

@@ -94,6 +94,92 @@ perception:  # Perception: segmentation, fusion, plant graph.
       dbscan_min_points: 5  # DBSCAN core-point neighbours (points)
       min_cluster_points: 5  # fallback clusters smaller than this, not touching an instance, stay unassigned (points)
       min_instance_views: 1  # global instances seen in fewer views are dropped, their points left unassigned (views)
+rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.6).
+  plant:  # building the plant graph from the fused cloud
+    min_views: 3  # an arm, spur or cane instance seen in fewer views is a segmentation false positive and dropped (views)
+    min_node_views: 2  # the same for nodes (views)
+    min_points: 15  # instances with fewer fused points are dropped (points)
+    skeleton_voxel_m: 0.006  # grid of the coarse skeleton of canes, spurs and arms; the cordon uses twice the organ's width (m)
+    axis_step_m: 0.008  # spacing of the fitted axis vertices (m)
+    bandwidth_widths: 1.5  # axis smoothing bandwidth of arms, spurs and canes, in organ widths
+    cordon_bandwidth_widths: 3.0  # the same for the cordon, whose top the regions' roots hide (organ widths)
+    attach_tolerance_m: 0.02  # a child's origin may lie this far outside its parent's surface and still grow from it (m)
+    node_tolerance_m: 0.012  # a node's centre may lie this far outside its cane's surface (m)
+    node_merge_m: 0.015  # nodes closer than this along one cane are one node seen in pieces (m)
+    join_gap_m: 0.05  # a cane piece starting this close to the end of another, in line with it, continues it (m)
+    join_angle_deg: 35.0  # ... within this angle of its direction (deg)
+    depth_bias_correction: true  # the camera sees the front half of an organ: move its fitted axis back by pi/4 of its radius
+  vigour:  # the basal cane's vigour (diameter) estimation
+    estimator: mask_width  # mask_width: the median over the views of the cane's mask width across its axis times the axis' depth (needs the segmented views; falls back to silhouette without them); silhouette: the same width read on the fused points' rays; baseline: the thesis' 20 vertical segments with outlier removal
+    from_m: 0.01  # vigour is the mean diameter from here (m above where the cane leaves its parent)
+    to_m: 0.06  # ... to here (m above where the cane leaves its parent)
+    min_mask_views: 2  # mask_width: views that must measure the cane (views)
+    baseline_segments: 20  # vertical segments of the baseline estimator
+    baseline_outlier_iqr: 1.5  # baseline: segment widths beyond this many IQRs of the quartiles are outliers
+    slice_m: 0.01  # silhouette: length of the slices along the axis (m)
+    edge_loss_px: 1.0  # pixels each mask edge loses before back-projection (fusion's erode_px); added back to the width (px)
+    surface_tolerance_m: 0.012  # silhouette: points farther than this outside the organ are ignored (m)
+  assessment:  # thresholds of the per-region assessments
+    alpha_dorsal_deg: 120.0  # eq. 4.1: arc on top of the cordon that is dorsal (deg)
+    alpha_ventral_deg: 120.0  # eq. 4.1: arc under the cordon that is ventral (deg)
+    location_probe_m: 0.01  # eq. 4.1: the root's direction is read this far outside the cordon's surface (m)
+    alpha_lateral_deg: 30.0  # eq. 4.2: largest lean along the row of a vertical basal cane (deg)
+    alpha_cross_deg: 30.0  # eq. 4.2: largest lean across the row of a vertical basal cane (deg)
+    vigour_band_mm: [7.0, 18.0]  # basal canes with vigour inside [min, max] are kept (mm)
+    spacing_threshold_m: 0.075  # eq. 4.4: a new region closer than this to its neighbour is too close (m)
+    spacing_aggregate: min  # eq. 4.4 over the two adjacent regions: min (the text: closer than the threshold to a neighbour) or max (the thesis' formula)
+  placement:  # where the cuts go
+    count_nodes: 2  # count nodes kept on the kept cane (N)
+    cut_above_node_m: 0.025  # eq. 4.5's d: the cut goes this far above node N when node N + 1 is missing, and this far above the cane's base for a base-bud cut without a node (m)
+    base_margin_m: 0.005  # nodes inside the parent do not count; one this far below the cane's base still does (m)
+    min_parent_span_m: 0.02  # the second cut on the parent is made only when the parent extends this far above the kept cane's origin (the midpoint is then half of it from the kept cane) (m)
+    clean_cut_offset_m: 0.01  # a clean cut goes this far outside the cordon's surface, on the root (m)
+  decision_table:  # rows tried in order; the first whose conditions all hold decides; the last must have none
+    - when:
+        location: [ventral]
+        has_cane: null
+        new_region: null
+        too_close: null
+        vertical: null
+        vigour_in_band: null
+        basal_parent: null
+        growth: null
+      cut: clean_cut
+      reason: ventral region
+    - when: {location: null, has_cane: false, new_region: null, too_close: null, vertical: null, vigour_in_band: null,
+        basal_parent: null, growth: null}
+      cut: no_cut
+      reason: 'no cane seen in the region: left for a person (not in the thesis'' table)'
+    - when: {location: null, has_cane: null, new_region: true, too_close: true, vertical: null, vigour_in_band: null,
+        basal_parent: null, growth: null}
+      cut: clean_cut
+      reason: new region too close to its neighbour
+    - when:
+        location: null
+        has_cane: null
+        new_region: null
+        too_close: null
+        vertical: true
+        vigour_in_band: true
+        basal_parent: [spur, cordon]
+        growth: null
+      cut: spur_cut
+      reason: vertical basal cane of good vigour on a spur or the cordon
+    - when:
+        location: null
+        has_cane: null
+        new_region: null
+        too_close: null
+        vertical: true
+        vigour_in_band: true
+        basal_parent: [arm]
+        growth: null
+      cut: replacement_cut
+      reason: vertical basal cane of good vigour on an arm
+    - when: {location: null, has_cane: null, new_region: null, too_close: null, vertical: null, vigour_in_band: null,
+        basal_parent: null, growth: null}
+      cut: base_bud_cut
+      reason: basal cane not vertical or out of the vigour band
 mission:  # How the mission tree sequences and recovers.
   tick_s: 0.05  # time between ticks of the tree (s, robot time)
   timeout_s: 900.0  # robot time after which the mission is stopped (s)

@@ -75,6 +75,9 @@ class CollisionWorld:
         self._manager = fcl.DynamicAABBTreeCollisionManager()
         self._dirty = True
         self.allowed_points = np.zeros((0, 3))
+        self._start_q: np.ndarray | None = None
+        self._start_pairs: set[tuple[str, str]] = set()
+        self._start_radius = 0.0
         self.checks = 0
 
     # ------------------------------------------------------------------ building the world
@@ -153,6 +156,17 @@ class CollisionWorld:
         """Let the jaws touch the vine near these points (the organs being cut); None forbids all contact."""
         self.allowed_points = np.zeros((0, 3)) if points is None else np.asarray(points, float).reshape(-1, 3).copy()
 
+    def exempt_start(self, q_start: np.ndarray | None, radius_rad: float = 0.15) -> None:
+        """Contacts the arm already has at ``q_start`` (a stale or noisy perceived scene around where it
+        stands) are ignored within ``radius_rad`` (max joint distance) of it, so it can leave; every other
+        contact still counts. None clears the exemption."""
+        self._start_q, self._start_pairs = None, set()
+        if q_start is None:
+            return
+        q = self.robot.check_q(q_start, "q_start")
+        pairs = {_category(p) for p in self.contacts(q)}
+        self._start_q, self._start_pairs, self._start_radius = q.copy(), pairs, radius_rad
+
     def _rebuild(self) -> None:
         if not self._dirty:
             return
@@ -219,6 +233,8 @@ class CollisionWorld:
         return out
 
     def in_collision(self, q: np.ndarray) -> bool:
+        if self._start_pairs and np.max(np.abs(np.asarray(q, float) - self._start_q)) <= self._start_radius:
+            return bool({_category(p) for p in self.contacts(q)} - self._start_pairs)
         return bool(self.contacts(q, first_only=True))
 
     def is_valid(self, q: np.ndarray) -> bool:
@@ -245,6 +261,12 @@ class CollisionWorld:
     @property
     def vine_box_count(self) -> int:
         return len(self._vine_objs)
+
+
+def _category(pair: tuple[str, str]) -> tuple[str, str]:
+    """(body, obstacle kind): the vine's voxels count as one obstacle, "vine"."""
+    body, obstacle = pair
+    return body, obstacle.split(":")[0]
 
 
 def _bisection_order(n: int) -> list[int]:

@@ -16,25 +16,31 @@ from planning.collision import CollisionWorld
 
 class PerceivedScene:
     def __init__(self, static_world: Callable[[], CollisionWorld], voxel_m: float = 0.006,
-                 min_z: float = -np.inf, max_range_m: float = 1.2) -> None:
+                 min_z: float = -np.inf, max_range_m: float = 1.2, min_points: dict[str, int] | None = None) -> None:
         self._static = static_world
         self._voxel = voxel_m
+        # A voxel is an obstacle when at least this many points of one batch fall in it: real surfaces fill
+        # voxels densely, depth noise and flying pixels scatter single points into free space.
+        self.min_points = {"detect": 2, "fused": 3, **(min_points or {})}
         self.min_z = min_z
         self.max_range_m = max_range_m
         self._layers: dict[str, np.ndarray] = {"detect": np.zeros((0, 3), np.int64), "fused": np.zeros((0, 3), np.int64)}
         self._world: CollisionWorld | None = None
 
-    def _keys(self, points: np.ndarray) -> np.ndarray:
+    def _keys(self, points: np.ndarray, min_points: int = 1) -> np.ndarray:
         pts = np.asarray(points, float).reshape(-1, 3)
         ok = np.all(np.isfinite(pts), axis=1) & (pts[:, 2] >= self.min_z) & (np.linalg.norm(pts, axis=1) <= self.max_range_m)
         pts = pts[ok]
-        return np.unique(np.floor(pts / self._voxel).astype(np.int64), axis=0) if len(pts) else np.zeros((0, 3), np.int64)
+        if not len(pts):
+            return np.zeros((0, 3), np.int64)
+        keys, counts = np.unique(np.floor(pts / self._voxel).astype(np.int64), axis=0, return_counts=True)
+        return keys[counts >= min_points]
 
     def add_points(self, points: np.ndarray, layer: str = "detect") -> int:
         """Add points (N, 3, base_link) to a layer; returns how many new voxels they filled."""
         if layer not in self._layers:
             raise ValueError(f"layer: expected one of {sorted(self._layers)}, got {layer!r}")
-        keys = self._keys(points)
+        keys = self._keys(points, self.min_points.get(layer, 1))
         before = len(self._layers[layer])
         self._layers[layer] = np.unique(np.vstack([self._layers[layer], keys]), axis=0)
         if len(self._layers[layer]) != before:
@@ -49,6 +55,25 @@ class PerceivedScene:
             self._layers["detect"] = det[np.linalg.norm(centers - np.asarray(center, float), axis=1) > radius_m]
         self._world = None
         return self.add_points(points, "fused")
+
+    def clear_cut_part(self, point: np.ndarray, axis: np.ndarray, length_m: float = 0.6, radius_m: float = 0.025) -> int:
+        """After a cut, the part above it is gone: drop the voxels within ``radius_m`` of the organ axis from the
+        cut point ``length_m`` onwards (along ``axis``); returns how many were dropped."""
+        p = np.asarray(point, float)
+        a = np.asarray(axis, float) / max(np.linalg.norm(axis), 1e-12)
+        dropped = 0
+        for name, keys in self._layers.items():
+            if not len(keys):
+                continue
+            c = (keys + 0.5) * self._voxel - p
+            along = c @ a
+            off = np.linalg.norm(c - along[:, None] * a, axis=1)
+            gone = (along > 0.004) & (along < length_m) & (off < radius_m)
+            dropped += int(gone.sum())
+            self._layers[name] = keys[~gone]
+        if dropped:
+            self._world = None
+        return dropped
 
     @property
     def points(self) -> np.ndarray:

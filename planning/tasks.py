@@ -241,6 +241,7 @@ class MotionPlanner:
         interpolation as fallback)."""
         q_start = self.robot.check_q(q_start, "q_start")
         self.world.set_allowed([target.point, *(allowed_extra or [])])
+        self.world.exempt_start(q_start)
         try:
             segs, last, pose, rank = self._engage(q_start, target, skip_poses, sampling)
             if segs is None:
@@ -251,6 +252,7 @@ class MotionPlanner:
             return res
         finally:
             self.world.set_allowed(None)
+            self.world.exempt_start(None)
 
     def plan_back(self, q_start: np.ndarray, named: str = "detect", cut_point: np.ndarray | None = None,
                   goal: np.ndarray | None = None) -> PlanResult:
@@ -259,6 +261,7 @@ class MotionPlanner:
         q_start = self.robot.check_q(q_start, "q_start")
         q_goal = self.robot.named(named) if goal is None else self.robot.check_q(goal, "goal")
         self.world.set_allowed(None if cut_point is None else [cut_point])
+        self.world.exempt_start(q_start)
         try:
             segs: list[_Segment] = []
             q = q_start
@@ -275,11 +278,13 @@ class MotionPlanner:
             return self._finish(q_start, segs)
         finally:
             self.world.set_allowed(None)
+            self.world.exempt_start(None)
 
     def plan_retreat(self, q_start: np.ndarray, cut_point: np.ndarray | None = None) -> PlanResult:
         """Only back off 5-15 cm along the tool axis (used to clear a jam or to leave the canopy safely)."""
         q_start = self.robot.check_q(q_start, "q_start")
         self.world.set_allowed(None if cut_point is None else [cut_point])
+        self.world.exempt_start(q_start)
         try:
             seg, err = self._retreat(q_start)
             if seg is None:
@@ -287,6 +292,7 @@ class MotionPlanner:
             return self._finish(q_start, [seg])
         finally:
             self.world.set_allowed(None)
+            self.world.exempt_start(None)
 
     def plan_to_cut_sequential(self, q_start: np.ndarray, current_point: np.ndarray, target: CutTarget,
                                skip_poses: int = 0, sampling: bool = False) -> PlanResult:
@@ -295,6 +301,7 @@ class MotionPlanner:
         q_start = self.robot.check_q(q_start, "q_start")
         current_point = np.asarray(current_point, float)
         self.world.set_allowed([current_point, target.point])
+        self.world.exempt_start(q_start)
         try:
             seg, err = self._retreat(q_start)
             if seg is None:
@@ -310,6 +317,7 @@ class MotionPlanner:
             return res
         finally:
             self.world.set_allowed(None)
+            self.world.exempt_start(None)
 
     def scan_poses(self, target: np.ndarray, yaw_deg: float | None = None, pitch_deg: float | None = None,
                    distance_m: float | None = None, pitch_offset_deg: float = 0.0) -> list[np.ndarray]:
@@ -353,16 +361,20 @@ class MotionPlanner:
         q_start = self.robot.check_q(q_start, "q_start")
         base = self.cfg.tasks.scan_distance_m if distance_m is None else distance_m
         last: PlanResult | None = None
-        for offset in (0.0, 20.0, 40.0):
-            for d in (base, base + 0.05, base - 0.05):
-                if d < 0.1:
-                    continue
-                res = self._scan_at(q_start, target, yaw_deg, pitch_deg, d, offset)
-                if res.ok:
-                    res.info["scan_distance_m"] = d
-                    res.info["scan_pitch_offset_deg"] = offset
-                    return res
-                last = last or res
+        self.world.exempt_start(q_start)
+        try:
+            for offset in (0.0, 20.0, 40.0):
+                for d in (base, base + 0.05, base - 0.05):
+                    if d < 0.1:
+                        continue
+                    res = self._scan_at(q_start, target, yaw_deg, pitch_deg, d, offset)
+                    if res.ok:
+                        res.info["scan_distance_m"] = d
+                        res.info["scan_pitch_offset_deg"] = offset
+                        return res
+                    last = last or res
+        finally:
+            self.world.exempt_start(None)
         assert last is not None
         return last
 

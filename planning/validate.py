@@ -67,8 +67,8 @@ def validate_trajectory(robot: RobotModel, traj: JointTrajectory, q_start: np.nd
         qs = densify(traj.q, resolution_rad)
         for q in qs:
             checked += 1
-            c = world.contacts(q, first_only=True)
-            if c:
+            if world.in_collision(q):
+                c = world.contacts(q) or [("?", "?")]
                 return ValidationReport(False, FailureReason.COLLISION, f"{c[0][0]} touches {c[0][1]}", checked, c)
     return ValidationReport(True, checked_configurations=checked)
 

@@ -15,10 +15,19 @@ def test_default_yaml_is_generated_from_the_models() -> None:
 
 
 def test_every_parameter_has_a_comment() -> None:
-    for line in commented_defaults().splitlines():
+    lines = commented_defaults().splitlines()
+    block = None  # indentation of a key whose value is a list of mappings (a table): its rows are data
+    for i, line in enumerate(lines):
         if line.startswith("#") or not line.strip():
             continue
+        indent = len(line) - len(line.lstrip())
+        if block is not None and indent > block:
+            continue
+        block = None
         assert "#" in line, f"parameter without a description: {line!r}"
+        nxt = lines[i + 1] if i + 1 < len(lines) else ""
+        if line.split("#")[0].rstrip().endswith(":") and nxt.lstrip().startswith("- "):
+            block = indent
 
 
 def _write(tmp_path: Path, text: str) -> Path:

@@ -157,9 +157,9 @@ def test_sampling_goes_around_what_joint_interpolation_hits(robot: RobotModel) -
     assert r.ok
     rep = validate_trajectory(robot, r.trajectory, Q_A, w, 0.01)
     assert rep.ok, rep.message
-    ctx_short = _ctx(robot, w, sampling_time_s=1e-4)
-    enclosed = SamplingPlanner().plan(ctx_short, Q_A, Goal(q=q1))
-    assert enclosed.ok or enclosed.reason == FailureReason.TIMEOUT
+    ctx_short = _ctx(robot, w, sampling_time_s=1e-7)  # no time to go around the obstacle
+    starved = SamplingPlanner().plan(ctx_short, Q_A, Goal(q=q1))
+    assert not starved.ok and starved.reason == FailureReason.TIMEOUT
 
 
 def test_ik_failure_reason_for_unreachable_pose_goal(robot: RobotModel) -> None:

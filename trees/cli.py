@@ -314,6 +314,23 @@ def bench_render_cmd(
     typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
 
 
+@bench_app.command("fusion")
+def bench_fusion_cmd(
+    regions: Annotated[int, typer.Option("--regions", help="Pruning regions to scan and fuse.")] = 20,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the vines.")] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="One JSON line.")] = False,
+    config: ConfigOpt = None,
+) -> None:
+    """Scan and fuse pruning regions (oracle segmenter at thesis noise, depth noise, injected pose errors)."""
+    from trees.bench_fusion import bench_fusion
+
+    cfg = _load(config)
+    if regions < 1:
+        raise _fail(f"--regions: expected at least 1, got {regions}")
+    res = bench_fusion(regions=regions, seed=seed, sim=cfg.sim, fusion=cfg.perception.fusion)
+    typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
+
+
 @bench_app.command("recorder")
 def bench_recorder_cmd(
     runs: Annotated[int, typer.Option("--runs", help="Missions with and without the recorder each.")] = 3,

@@ -15,6 +15,7 @@ from pydantic import Field, ValidationError
 
 from behaviours.config import MissionConfig
 from perception.config import PerceptionConfig
+from perception.rules_config import RulesConfig
 from planning.config import PlanningConfig, RobotConfig, Strict
 from sim_hw.config import SimConfig
 
@@ -27,6 +28,7 @@ class Config(Strict):
     robot: RobotConfig = RobotConfig()
     planning: PlanningConfig = PlanningConfig()
     perception: PerceptionConfig = PerceptionConfig()
+    rules: RulesConfig = RulesConfig()
     mission: MissionConfig = MissionConfig()
     sim: SimConfig = SimConfig()
     report_dir: str | None = Field(None, description="where missions write their report (null: none)")
@@ -102,14 +104,15 @@ def _yaml_scalar(v: Any) -> str:
     return yaml.safe_dump(v, default_flow_style=True).strip().removesuffix("...").strip()
 
 
-def commented_defaults(model: type[Strict] = Config, indent: int = 0) -> str:
-    """YAML of every default with its description as a comment (the text of config/default.yaml)."""
+def commented_defaults(model: type[Strict] = Config, indent: int = 0, instance: Strict | None = None) -> str:
+    """YAML of every default with its description as a comment (the text of config/default.yaml). Nested
+    sections are written from the parent's default instance (a field ``x: Sub = Sub(a=2)`` gives ``a: 2``)."""
     out: list[str] = []
     pad = "  " * indent
     if indent == 0:
         out.append("# vineprune configuration: every parameter with its unit. Generated from the pydantic")
         out.append("# models by `vineprune config defaults`; a test keeps this file and the models in step.")
-    inst = model()
+    inst = instance if instance is not None else model()
     for name, field in model.model_fields.items():
         value = getattr(inst, name)
         desc = field.description or ""
@@ -118,8 +121,13 @@ def commented_defaults(model: type[Strict] = Config, indent: int = 0) -> str:
             desc = doc.splitlines()[0] if doc else ""
         if isinstance(value, Strict):
             out.append(f"{pad}{name}:" + (f"  # {desc}" if desc else ""))
-            out.append(commented_defaults(type(value), indent + 1))
+            out.append(commented_defaults(type(value), indent + 1, value))
         else:
-            dumped = value.model_dump(mode="json") if hasattr(value, "model_dump") else value
-            out.append(f"{pad}{name}: {_yaml_scalar(dumped)}" + (f"  # {desc}" if desc else ""))
+            dumped = inst.model_dump(mode="json")[name]
+            if isinstance(dumped, list) and any(isinstance(x, dict) for x in dumped):  # e.g. a decision table
+                out.append(f"{pad}{name}:" + (f"  # {desc}" if desc else ""))
+                block = yaml.safe_dump(dumped, default_flow_style=None, sort_keys=False, width=110)
+                out.extend(f"{pad}  {line}" for line in block.rstrip().splitlines())
+            else:
+                out.append(f"{pad}{name}: {_yaml_scalar(dumped)}" + (f"  # {desc}" if desc else ""))
     return "\n".join(out) + ("\n" if indent == 0 else "")

@@ -40,7 +40,15 @@ from perception.rules_config import RulesConfig
 from perception.types import CameraIntrinsics, Instance, RGBDFrame
 from sim_hw.config import SimConfig
 from sim_hw.depth_noise import apply_depth_noise
-from sim_hw.expected_cuts import CATEGORIES, ExpectedRegion, expected_regions, nearest_organ, score_region
+from sim_hw.expected_cuts import (
+    CATEGORIES,
+    ExpectedRegion,
+    expected_regions,
+    nearest_organ,
+    score_region,
+    true_vigour_mm,
+    truth_graph,
+)
 from sim_hw.fake_camera import intrinsics_from_config
 from sim_hw.oracle_segmenter import OracleSegmenter
 from sim_hw.procedural import generate_vine
@@ -117,7 +125,7 @@ def true_vigour_of_perceived(plan: CutPlan, expected: ExpectedRegion, vine: Vine
         return None
     organ, _, gap = nearest_organ(vine, p @ T_world_base[:3, :3].T + T_world_base[:3, 3])
     if organ in {e.region.basal_cane for e in expected.plans} and gap < 0.01:
-        return 1000.0 * vine.organs[organ].mean_diameter(rules.vigour.from_m, rules.vigour.to_m)
+        return true_vigour_mm(vine, truth_graph(vine, T_world_base), organ, rules)
     return None
 
 
@@ -150,7 +158,8 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
         error = None
         try:
             result = fuse_views(frames, instances, fcfg)
-            plan = plan_region(result, target, rcfg, plant=k + 1, number=truth.index + 1, intrinsics=K)
+            plan = plan_region(result, target, rcfg, plant=k + 1, number=truth.index + 1, frames=frames,
+                               instances_per_frame=instances)
         except (PlantGraphError, RegionNotFoundError) as e:
             error = f"{type(e).__name__}: {e}"
         category, details = score_region(exp, plan, vine, T_world_base, tolerance_m)

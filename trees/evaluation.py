@@ -1,10 +1,71 @@
-"""Scoring a mission on the fake against the simulated vine's expected pruning."""
+"""Scoring a mission on the fake against the simulated vine's expected pruning (thesis Table 5.1)."""
 
 from __future__ import annotations
 
+from collections import Counter
 
-def evaluate_mission(result, sim, cfg) -> dict:
-    """What the shears really did to the simulated vine (from the referee). The comparison with the expert
-    decisions comes with the rules issue."""
-    closes = sim.world.cuts
-    return {"organs_cut": sorted({c.organ for c in closes if c.outcome == "cut"})}
+import numpy as np
+
+from sim_hw.expected_cuts import CATEGORIES, expected_regions, score_region
+
+
+def _pruned(vine, cuts_by_organ: list[tuple[int, float]]):
+    v = vine.copy()
+    for organ, s in sorted(cuts_by_organ, key=lambda c: -c[1]):
+        if organ in v.organs:
+            v.cut(organ, s)
+    return v
+
+
+def compare_pruned(actual, expected) -> dict:
+    """Which canes are left and how many nodes each keeps: the pruned vine against the expected one."""
+    exp = {o.id: len(expected.nodes_of(o.id)) for o in expected.of_kind("cane")}
+    act = {o.id: len(actual.nodes_of(o.id)) for o in actual.of_kind("cane")}
+    return {
+        "canes_expected": len(exp),
+        "canes_left": len(act),
+        "canes_matching": sum(1 for c, n in exp.items() if act.get(c) == n),
+        "canes_kept_too_long": sorted(c for c, n in exp.items() if c in act and act[c] > n),
+        "canes_cut_too_short": sorted(c for c, n in exp.items() if c in act and act[c] < n),
+        "canes_removed_wrongly": sorted(c for c in exp if c not in act),
+        "canes_left_wrongly": sorted(c for c in act if c not in exp),
+    }
+
+
+def evaluate_mission(result, sim, cfg, match_m: float = 0.06) -> dict:
+    """Score every true region in reach: the perceived plan (the rules stage's) in the thesis' categories,
+    a region counting as correct only when its plan is right *and* every cut was executed; undetected or
+    skipped regions are incomplete pruning. Also compares the pruned vine with the expected pruned vine."""
+    original = getattr(sim, "original_vine", sim.vine)
+    rules = cfg.rules
+    expected = expected_regions(original, sim.world.T_world_base, rules)
+    plans = getattr(getattr(result, "rules", None), "plans", None) or getattr(sim, "rules_plans", {})
+    records = {r.id: r for r in result.record.regions}
+    Tb = np.linalg.inv(sim.world.T_world_base)
+    counts: Counter = Counter()
+    per_region = []
+    scored = 0
+    for exp in expected:
+        origin = (Tb @ np.append(exp.truth.origin, 1.0))[:3]
+        if np.linalg.norm(origin) > cfg.mission.max_region_distance_m:
+            continue
+        scored += 1
+        best = min(records.values(), key=lambda r: float(np.linalg.norm(r.origin - origin)), default=None)
+        rec = best if best is not None and np.linalg.norm(best.origin - origin) <= match_m else None
+        plan = plans.get(rec.id) if rec is not None else None
+        category, details = score_region(exp, plan, original, sim.world.T_world_base)
+        if category == "correct_cut" and rec is not None and any(c.status != "executed" for c in rec.cuts):
+            category = "incomplete_pruning"
+        counts[category] += 1
+        per_region.append({"expected_region": exp.index, "expected_decision": exp.decision,
+                           "detected_region": None if rec is None else rec.id,
+                           "decision": None if plan is None else plan.decision, "category": category})
+    exp_cuts = [(c.organ, c.s) for e in expected for c in e.plans[0].cuts]
+    return {
+        "scored_regions": scored,
+        "correct_regions": counts["correct_cut"],
+        "correct_rate": round(counts["correct_cut"] / scored, 4) if scored else None,
+        "categories": {c: counts[c] for c in CATEGORIES},
+        "expected_vs_mission": per_region,
+        "pruned_vine": compare_pruned(sim.vine, _pruned(original, exp_cuts)),
+    }

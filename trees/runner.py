@@ -29,6 +29,7 @@ class MissionResult:
     record: MissionRecord
     ticks: int
     summary: dict = field(default_factory=dict)
+    rules: object = None  # the rules stage (its per-region plans feed the evaluation)
 
     @property
     def ok(self) -> bool:
@@ -147,4 +148,6 @@ class MissionRunner:
         rec = self.record
         rec.outcome = outcome
         rec.reason = reason
-        return MissionResult(outcome, reason, self.hardware.clock.now(), compute, rec, ticks)
+        result = MissionResult(outcome, reason, self.hardware.clock.now(), compute, rec, ticks)
+        result.rules = self.services.rules
+        return result

@@ -20,17 +20,24 @@ from trees.runner import MissionRunner
 from trees.stages import RulesStage
 
 
-def truth_event(sim: SimRobot) -> dict:
+def truth_event(sim: SimRobot, config: Config | None = None) -> dict:
     """The simulated vine in base_link, for the recorder's ``truth/`` entities."""
     Tb = np.linalg.inv(sim.world.T_world_base)
     organs = [{"id": o.id, "class": o.kind, "points": (o.points @ Tb[:3, :3].T + Tb[:3, 3]).round(4).tolist()}
               for o in sim.vine.organs.values() if o.kind != "node"]
-    return {"organs": organs, "expected_cuts": expected_cut_points(sim)}
+    return {"organs": organs, "expected_cuts": expected_cut_points(sim, config)}
 
 
-def expected_cut_points(sim: SimRobot) -> list[dict]:
-    """The expert's cuts on the simulated vine (filled in by the rules' expected-cut model)."""
-    return []
+def expected_cut_points(sim: SimRobot, config: Config | None = None) -> list[dict]:
+    """The expert's cuts on the simulated vine (the primary expected plan of every region), in base_link."""
+    from sim_hw.expected_cuts import expected_regions
+
+    rules = (config or Config()).rules
+    out = []
+    for exp in expected_regions(sim.vine, sim.world.T_world_base, rules):
+        for c in exp.plans[0].cuts:
+            out.append({"point_m": c.point.round(4).tolist(), "label": f"{c.designation} {c.kind}"})
+    return out
 
 
 class _TimedCamera:
@@ -69,7 +76,7 @@ def build_sim_mission(config: Config, vine: Vine | None = None, faults: list[str
     services = MissionServices(
         robot=sim.robot, planning=config.planning, scene=scene,
         segmenter=OracleSegmenter(config.mission.segmentation_noise, seed=config.sim.seed),
-        fusion=config.perception.fusion, rules=rules or RulesStage(config, sim.vine.name), log=log,
+        fusion=config.perception.fusion, rules=rules or RulesStage(config, sim.camera.intrinsics), log=log,
         mission=config.mission)
     camera = _TimedCamera(sim.camera)
     hardware = sim.hardware
@@ -88,5 +95,5 @@ def build_sim_mission(config: Config, vine: Vine | None = None, faults: list[str
         recorder = RerunRecorder(recorder_stream, log.load_arrays)
     runner = MissionRunner(hardware, services, advance, sim_time=lambda: camera.seconds + advance_s[0], recorder=recorder)
     sim.original_vine = sim.vine.copy()
-    log.emit("truth", 0.0, **truth_event(sim))
+    log.emit("truth", 0.0, **truth_event(sim, config))
     return runner, sim, log

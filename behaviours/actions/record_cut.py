@@ -7,8 +7,9 @@ from behaviours.base import MissionBehaviour
 
 
 class RecordCut(MissionBehaviour):
-    """Record the outcome of the current cut: ``executed`` (the shears closed fully on it) or ``missed``
-    (after the recoveries gave up; the reason is the last error). Always SUCCESS. Reads CUT, ERROR.
+    """Record the outcome of the current cut: ``executed`` (the shears closed fully on it; the part above the
+    cut leaves the planning scene) or ``missed`` (after the recoveries gave up; the reason is the last error).
+    Always SUCCESS. Reads CUT, ERROR.
     """
 
     reads = (keys.CUT, keys.ERROR, keys.REGION)
@@ -21,6 +22,8 @@ class RecordCut(MissionBehaviour):
     def update(self) -> Status:
         cut = self.bb.get(keys.CUT)
         cut.status = self.result
+        if self.result == "executed":  # the part above the cut fell: the planning scene forgets it
+            self.services.scene.clear_cut_part(cut.point, cut.axis)
         if self.result == "missed" and not cut.reason:
             cut.reason = str(self.bb.get(keys.ERROR) or "failed")
         self.bb.set(keys.CUT_ATTEMPT, 0)

@@ -1,0 +1,365 @@
+"""Measurements on the plant graph (thesis 4.2.2 and 5.1.6), pure functions.
+
+- **Vigour** (diameter of the basal cane, mean over an arc-length window from its origin):
+  ``vigour_baseline`` is the thesis' estimator (5.1.6): the cane's points are cut into 20 vertical segments, each
+  segment's thickness is the distance between ``(mean_x, min_y, mean_z)`` and ``(mean_x, max_y, mean_z)`` (y: the
+  horizontal direction along the row), outliers are removed (Tukey's fences) and the rest averaged. Depth noise
+  moves points along the camera's rays, so the extent of a segment grows with it.
+  ``vigour_silhouette`` measures the cane's silhouette instead: every point is moved along the ray it was
+  measured on (its view's registered camera centre -> the point) onto the plane through the cane's axis facing
+  that camera. There a point's offset across the axis is fixed by its pixel alone, whatever its depth error, so
+  the spread of the offsets is the mask width times the depth of the axis (the "mask width x depth across views"
+  estimator, computed on the fused points of every view). The pixels each mask edge lost in fusion
+  (``edge_loss_px``) are added back. Points across the axis are close to uniformly spread over the silhouette, so
+  the width is read robustly from inner quantiles of the offsets: ``w = (q[1-p] - q[p]) / (1 - 2 p)``.
+- **Verticality** (eq. 4.2) from the cane's origin and end: lateral ratio ``|d . row| / |d . up|`` and cross ratio
+  ``|d . (up x row)| / |d . up|``, vertical when both are at most ``tan(alpha_L)``, ``tan(alpha_C)``.
+- **Location** (eq. 4.1 in 3D): the angle between the vertical and the root's direction, read just outside the
+  cordon's surface and projected across the cordon axis: dorsal within ``alpha_D / 2`` of the top, ventral within
+  ``alpha_V / 2`` of the bottom, intermediate otherwise.
+- **Spacing** (eq. 4.4): the distance from a region's origin to the origins of the previous and next regions along
+  the cordon, aggregated by ``min`` or ``max``.
+- **Distance to the cordon** along the plant: ``PlantGraph.plant_distance``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from perception import polyline as pl
+from perception.plant_types import Organ, PlantGraph
+from perception.rules_config import AssessmentConfig, VigourConfig
+from perception.types import Instance, RGBDFrame
+
+
+# ---------------------------------------------------------------------------------------------- points of a window
+def _radius_along(organ: Organ, s: np.ndarray) -> np.ndarray:
+    d = organ.diameters
+    ok = np.isfinite(d)
+    if not ok.any():
+        return np.full(len(s), np.nan)
+    return np.interp(s, pl.arc_lengths(organ.axis)[ok], d[ok]) / 2.0
+
+
+def window(organ: Organ, s0: float, s1: float, tolerance: float) -> np.ndarray:
+    """Indices of the organ's points whose projection on its axis falls in ``[s0, s1]`` and that lie within
+    ``tolerance`` of its surface (the distance to the axis minus the organ's radius there, or twice the median
+    distance when the radius is unknown)."""
+    if len(organ.points) == 0 or len(organ.axis) < 2:
+        return np.zeros(0, np.int64)
+    s, d, _ = pl.closest(organ.axis, organ.points)
+    inside = (s >= s0) & (s <= s1)
+    if not inside.any():
+        return np.zeros(0, np.int64)
+    radius = _radius_along(organ, s[inside])
+    fallback = 2.0 * float(np.median(d[inside]))
+    limit = np.where(np.isfinite(radius), radius, fallback) + tolerance
+    idx = np.flatnonzero(inside)
+    return idx[d[inside] <= limit]
+
+
+# ---------------------------------------------------------------------------------------------- vigour
+def silhouette_offsets(organ: Organ, graph: PlantGraph, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For the organ's points ``idx``: (arc length, offset across the axis on the plane facing the point's camera,
+    distance from that camera to the axis), all in m. Points of views without a known camera use the graph's mean
+    line of sight and their own position (no ray correction)."""
+    p = organ.points[idx]
+    s, _, _ = pl.closest(organ.axis, p)
+    a = pl.points_at(organ.axis, s)
+    t = pl.tangents_at(organ.axis, s, 0.005)
+    views = organ.point_views[idx] if len(organ.point_views) == len(organ.points) else np.full(len(idx), -1)
+    cams = np.full((len(idx), 3), np.nan)
+    for v in np.unique(views):
+        if int(v) in graph.cameras:
+            cams[views == v] = graph.cameras[int(v)][:3, 3]
+    known = np.all(np.isfinite(cams), axis=1)
+    c0 = np.where(known[:, None], cams, 0.0)
+    los = np.where(known[:, None], a - c0, graph.view[None, :])
+    los /= np.maximum(np.linalg.norm(los, axis=1, keepdims=True), 1e-12)
+    n = los - np.einsum("ij,ij->i", los, t)[:, None] * t  # the plane's normal: line of sight across the axis
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    ray = p - c0
+    denom = np.einsum("ij,ij->i", ray, n)
+    ok = known & (np.abs(denom) > 1e-9)
+    lam = np.where(ok, np.einsum("ij,ij->i", a - c0, n) / np.where(ok, denom, 1.0), 1.0)
+    x = np.where(ok[:, None], c0 + lam[:, None] * ray, p)
+    offset = np.einsum("ij,ij->i", x - a, np.cross(t, n))
+    dist = np.where(known, np.linalg.norm(a - c0, axis=1), np.nan)
+    return s, offset, dist
+
+
+def _silhouette_width(s: np.ndarray, off: np.ndarray, dist: np.ndarray, graph: PlantGraph, cfg: VigourConfig,
+                      s0: float, s1: float) -> float | None:
+    """Slice the offsets along the axis; a slice's width is the spread of its offsets without the most extreme
+    point on each side; the organ's is the 75th percentile over the slices (occluders narrow some slices)."""
+    sel = (s >= s0) & (s <= s1)
+    if sel.sum() < 8:
+        return None
+    s, off, dist = s[sel], off[sel], dist[sel]
+    edges = np.arange(s0, max(s1, s0 + cfg.slice_m) + 1e-9, cfg.slice_m)
+    which = np.clip(np.searchsorted(edges, s, side="right") - 1, 0, max(len(edges) - 2, 0))
+    widths = []
+    for k in np.unique(which):
+        v = np.sort(off[which == k])
+        if len(v) >= 6:
+            widths.append(float(v[-2] - v[1]))
+    if not widths:
+        v = np.sort(off)
+        widths = [float(v[-2] - v[1])]
+    width = float(np.percentile(widths, 75))
+    if graph.focal_px and np.isfinite(dist).any():
+        width += 2.0 * cfg.edge_loss_px * float(np.nanmedian(dist)) / graph.focal_px
+    return width
+
+
+def vigour_silhouette(organ: Organ, graph: PlantGraph, cfg: VigourConfig | None = None,
+                      s0: float | None = None, s1: float | None = None) -> float | None:
+    """Mean diameter (m) over ``[s0, s1]`` (default: the vigour window) by the silhouette estimator (module
+    docstring); None when fewer than 8 points fall in the window."""
+    cfg = cfg or VigourConfig()
+    if s0 is None or s1 is None:
+        s0, s1 = vigour_window(organ, cfg)
+    idx = window(organ, s0, min(s1, organ.length), cfg.surface_tolerance_m)
+    if len(idx) < 8:
+        return None
+    s, off, dist = silhouette_offsets(organ, graph, idx)
+    return _silhouette_width(s, off, dist, graph, cfg, s0, s1)
+
+
+@dataclass
+class MaskViews:
+    """The segmented views of a scan, for the mask-width vigour: frames, each frame's instances, and the camera
+    pose of each view in base_link (registered where fusion accepted the view, else the frame's own)."""
+
+    frames: Sequence[RGBDFrame]
+    instances: Sequence[Sequence[Instance]]
+    poses: dict[int, np.ndarray]
+
+    @classmethod
+    def of_scan(cls, frames: Sequence[RGBDFrame], instances: Sequence[Sequence[Instance]],
+                registered: dict[int, np.ndarray] | None = None) -> MaskViews:
+        if len(frames) != len(instances):
+            raise ValueError(f"mask views: {len(frames)} frames but {len(instances)} instance lists")
+        poses = {k: np.asarray((registered or {}).get(k, f.T_base_camera), float) for k, f in enumerate(frames)}
+        return cls(frames, instances, poses)
+
+
+def _run_length(mask: np.ndarray, u: float, v: float, du: float, dv: float, reach_px: float,
+                step_px: float = 0.25) -> float | None:
+    """Length (px) of the run of mask pixels crossed by the line through (u, v) along (du, dv) that contains
+    (u, v) or starts within 3 px of it; None when the run reaches ``reach_px`` or the image border (unbounded)."""
+    h, w = mask.shape
+    t = np.arange(-reach_px, reach_px + 1e-9, step_px)
+    uu = np.rint(u + t * du).astype(int)
+    vv = np.rint(v + t * dv).astype(int)
+    inside_img = (uu >= 0) & (uu < w) & (vv >= 0) & (vv < h)
+    inside = np.zeros(len(t), bool)
+    inside[inside_img] = mask[vv[inside_img], uu[inside_img]]
+    centre = len(t) // 2
+    near = np.flatnonzero(inside & (np.abs(t) <= 3.0))
+    if near.size == 0:
+        return None
+    k = int(near[np.argmin(np.abs(near - centre))])
+    lo = hi = k
+    while lo > 0 and inside[lo - 1]:
+        lo -= 1
+    while hi < len(t) - 1 and inside[hi + 1]:
+        hi += 1
+    if lo == 0 or hi == len(t) - 1 or not inside_img[lo - 1] or not inside_img[hi + 1]:
+        return None
+    return (hi - lo + 1) * step_px
+
+
+def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: float = 0.002,
+                reach_m: float = 0.04, min_coverage: float = 0.5) -> list[float]:
+    """Per view, the median width (m) of the organ's mask across its projected axis over ``[s0, s1]``.
+
+    In each view the mask of the organ's class covering most of the projected axis samples (at least
+    ``min_coverage`` of them) is the organ's; at each sample the run of mask pixels across the projected axis is
+    measured and scaled by the axis' depth in that camera over the focal length. Depth noise does not enter
+    (the depth is the fitted axis'), and a segmenter's boundary error, which differs from view to view, is
+    averaged out by the median over the views (``vigour_mask_width``)."""
+    ss = np.arange(s0, min(s1, organ.length) + 1e-9, sample_m)
+    if len(ss) < 2:
+        return []
+    P = pl.points_at(organ.axis, ss)
+    T = pl.tangents_at(organ.axis, ss, 0.005)
+    out = []
+    for k, frame in enumerate(views.frames):
+        K = frame.intrinsics
+        pose = views.poses.get(k, frame.T_base_camera)
+        R, t = pose[:3, :3], pose[:3, 3]
+        pc = (P - t) @ R
+        qc = (P + 0.002 * T - t) @ R
+        ok = (pc[:, 2] > 0.05) & (qc[:, 2] > 0.05)
+        if ok.sum() < 2:
+            continue
+        u = K.fx * pc[:, 0] / np.maximum(pc[:, 2], 1e-9) + K.cx
+        v = K.fy * pc[:, 1] / np.maximum(pc[:, 2], 1e-9) + K.cy
+        du = K.fx * qc[:, 0] / np.maximum(qc[:, 2], 1e-9) + K.cx - u
+        dv = K.fy * qc[:, 1] / np.maximum(qc[:, 2], 1e-9) + K.cy - v
+        n = np.hypot(du, dv)
+        ok &= (n > 1e-6) & (u >= 0) & (u < K.width) & (v >= 0) & (v < K.height)
+        if ok.sum() < 2:
+            continue
+        ui, vi = np.rint(u[ok]).astype(int), np.rint(v[ok]).astype(int)
+        best, cover = None, 0.0
+        for inst in views.instances[k]:
+            if inst.class_name != organ.class_name:
+                continue
+            c = float(np.mean(inst.mask[vi, ui]))
+            if c > cover:
+                best, cover = inst, c
+        if best is None or cover < min_coverage:
+            continue
+        widths = []
+        for i in np.flatnonzero(ok):
+            reach = reach_m * K.fx / pc[i, 2]
+            run = _run_length(best.mask, u[i], v[i], -dv[i] / n[i], du[i] / n[i], reach)
+            if run is not None:
+                widths.append(run * pc[i, 2] / K.fx)
+        if len(widths) >= 2:
+            out.append(float(np.median(widths)))
+    return out
+
+
+def vigour_mask_width(organ: Organ, views: MaskViews, cfg: VigourConfig | None = None,
+                      s0: float | None = None, s1: float | None = None) -> float | None:
+    """Mean diameter (m) over ``[s0, s1]`` (default: the vigour window from the cane's base) as the median over
+    the views of ``mask_widths``; None when fewer than ``min_mask_views`` views measured it."""
+    cfg = cfg or VigourConfig()
+    a, b = vigour_window(organ, cfg) if s0 is None or s1 is None else (s0, s1)
+    w = mask_widths(organ, views, a, b)
+    if len(w) < cfg.min_mask_views:
+        return None
+    return float(np.median(w))
+
+
+def vigour_profile(organ: Organ, cfg: VigourConfig | None = None) -> float | None:
+    """Mean diameter (m) of the organ's diameter profile over the vigour window (a graph built from known
+    geometry: no points to measure); None when the profile is unknown."""
+    cfg = cfg or VigourConfig()
+    a, b = vigour_window(organ, cfg)
+    d = [organ.diameter_at(v) for v in np.linspace(a, min(b, organ.length), 11)]
+    d = [v for v in d if np.isfinite(v)]
+    return float(np.mean(d)) if d else None
+
+
+def vigour_window(organ: Organ, cfg: VigourConfig) -> tuple[float, float]:
+    """The arc lengths of the vigour window: ``from_m`` .. ``to_m`` above where the cane leaves its parent."""
+    return organ.base_s + cfg.from_m, organ.base_s + cfg.to_m
+
+
+def vigour_baseline(organ: Organ, graph: PlantGraph, cfg: VigourConfig | None = None,
+                    s0: float | None = None, s1: float | None = None) -> float | None:
+    """Mean diameter (m) over ``[s0, s1]`` by the thesis' estimator (module docstring): ``baseline_segments``
+    vertical segments, thickness = extent along the row, outliers beyond ``baseline_outlier_iqr`` IQRs removed."""
+    cfg = cfg or VigourConfig()
+    if s0 is None or s1 is None:
+        s0, s1 = vigour_window(organ, cfg)
+    idx = window(organ, s0, min(s1, organ.length), cfg.surface_tolerance_m)
+    if len(idx) < 8:
+        return None
+    p = organ.points[idx]
+    z = p @ graph.up
+    y = p @ graph.row
+    edges = np.linspace(z.min(), z.max() + 1e-9, cfg.baseline_segments + 1)
+    which = np.clip(np.searchsorted(edges, z, side="right") - 1, 0, cfg.baseline_segments - 1)
+    widths = []
+    for k in range(cfg.baseline_segments):
+        sel = which == k
+        if sel.sum() >= 2:
+            widths.append(float(y[sel].max() - y[sel].min()))
+    if not widths:
+        return None
+    w = np.array(widths)
+    if len(w) >= 4:
+        q1, q3 = np.percentile(w, [25, 75])
+        k = cfg.baseline_outlier_iqr * (q3 - q1)
+        kept = w[(w >= q1 - k) & (w <= q3 + k)]
+        w = kept if kept.size else w
+    return float(np.mean(w))
+
+
+def diameter_profile(organ: Organ, graph: PlantGraph, cfg: VigourConfig | None = None) -> np.ndarray:
+    """Diameter (m) at each axis vertex by the silhouette estimator over +-2 axis steps (at least +-6 mm); gaps
+    are filled from the neighbouring vertices, all NaN when the organ has too few points."""
+    cfg = cfg or VigourConfig()
+    cum = pl.arc_lengths(organ.axis)
+    out = np.full(len(cum), np.nan)
+    idx = window(organ, -np.inf, np.inf, cfg.surface_tolerance_m)
+    if len(idx) < 8 or len(cum) < 2:
+        return out
+    s, off, dist = silhouette_offsets(organ, graph, idx)
+    half = max(2.0 * float(np.median(np.diff(cum))), 0.006)
+    for i, c in enumerate(cum):
+        d = _silhouette_width(s, off, dist, graph, cfg, c - half, c + half)
+        if d is not None and d > 0:
+            out[i] = d
+    if np.isfinite(out).any():
+        ok = np.isfinite(out)
+        out = np.interp(cum, cum[ok], out[ok])
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- direction, place
+def verticality(origin: np.ndarray, end: np.ndarray, up: np.ndarray, row: np.ndarray, alpha_lateral_deg: float,
+                alpha_cross_deg: float) -> tuple[bool, tuple[float, float]]:
+    """Eq. 4.2: (vertical, (lateral ratio, cross ratio)) of the chord from ``origin`` to ``end``."""
+    d = np.asarray(end, float) - np.asarray(origin, float)
+    up = pl.unit(up)
+    row = pl.unit(np.asarray(row, float) - up * float(np.dot(row, up)))
+    cross = np.cross(up, row)
+    dz = max(abs(float(d @ up)), 1e-9)
+    ratios = (abs(float(d @ row)) / dz, abs(float(d @ cross)) / dz)
+    vertical = ratios[0] <= np.tan(np.radians(alpha_lateral_deg)) and ratios[1] <= np.tan(np.radians(alpha_cross_deg))
+    return bool(vertical), ratios
+
+
+def location_angle(root: Organ, cordon: Organ, up: np.ndarray, probe_m: float) -> float:
+    """Angle (deg) between the vertical and the root's direction across the cordon axis (0: straight up)."""
+    axis_t = cordon.tangent_at(root.parent_s, span=0.02)
+    s_probe = min(root.length, root.base_s + probe_m) if root.base_s > 0 else min(root.length, 2.0 * probe_m)
+    d = root.point_at(s_probe) - root.origin
+    d = d - axis_t * float(d @ axis_t)
+    n = float(np.linalg.norm(d))
+    if n < 1e-9:
+        return 90.0
+    return float(np.degrees(np.arccos(np.clip(float(d @ pl.unit(up)) / n, -1.0, 1.0))))
+
+
+def location(root: Organ, cordon: Organ, up: np.ndarray, cfg: AssessmentConfig | None = None) -> str:
+    """Eq. 4.1 in 3D: dorsal, intermediate or ventral (module docstring)."""
+    cfg = cfg or AssessmentConfig()
+    angle = location_angle(root, cordon, up, cfg.location_probe_m)
+    if angle <= cfg.alpha_dorsal_deg / 2.0:
+        return "dorsal"
+    if angle >= 180.0 - cfg.alpha_ventral_deg / 2.0:
+        return "ventral"
+    return "intermediate"
+
+
+def spacing(origin: np.ndarray, neighbours: Sequence[np.ndarray], aggregate: str = "min") -> float | None:
+    """Eq. 4.4 over the given adjacent origins (at most the previous and the next region); None without any."""
+    if not neighbours:
+        return None
+    d = [float(np.linalg.norm(np.asarray(origin, float) - np.asarray(n, float))) for n in neighbours]
+    return min(d) if aggregate == "min" else max(d)
+
+
+def leave_s(axis: np.ndarray, parent_axis: np.ndarray, parent_radius: float | np.ndarray) -> float:
+    """Arc length along ``axis`` where it first lies outside the parent's surface (the organ's base); 0 when
+    the parent is unknown. ``parent_radius`` may be one value or one per parent vertex."""
+    a = np.asarray(axis, float)
+    if len(a) < 2:
+        return 0.0
+    dense = pl.resample(a, 0.001)
+    sp, d, _ = pl.closest(parent_axis, dense)
+    r = np.asarray(parent_radius, float)
+    rr = np.full(len(dense), float(r)) if r.ndim == 0 else np.interp(sp, pl.arc_lengths(parent_axis), r)
+    out = np.flatnonzero(d >= rr)
+    cum = pl.arc_lengths(dense)
+    return float(cum[out[0]]) if out.size else float(cum[-1])

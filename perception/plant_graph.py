@@ -1,0 +1,438 @@
+"""The plant graph from a fused cloud (thesis 4.2.1 in 3D): organs with axes, diameters and parentage.
+
+``build_plant_graph(fusion, config, intrinsics=None) -> PlantGraph``:
+
+1. **Instances** of the fused cloud become candidate organs; arms, spurs and canes seen in fewer than
+   ``min_views`` views, nodes in fewer than ``min_node_views``, or with fewer than ``min_points`` points are
+   segmentation false positives and are dropped (the oracle's, like the network's, do not repeat across views).
+2. **Axis** of each elongated organ (``fit_axis``): the points are averaged on a coarse grid, the grid cells are
+   joined by a minimum spanning tree, and the tree's longest path orders them from one end to the other (it
+   follows bends, and the trunk-to-cordon elbow); the points are then binned by their arc length along that path
+   and the bin centroids, lightly smoothed, are the axis. The camera only sees the front half of an organ, so the
+   centroids sit in front of the true axis: with ``depth_bias_correction`` the axis moves back along the line of
+   sight by pi/4 of the radius (the mean depth of a half-cylinder's visible surface seen frontally).
+3. **Diameters** along the axis by the silhouette estimator (``measurements``).
+4. **Parentage** (Table 4.2), growing up or down: arms, then spurs, then canes are attached to the allowed parent
+   whose surface is closest to one of their two ends; that end becomes the origin, and the axis is extended to
+   the parent's axis (the organ's origin is where it grows from, as in the simulated vine). A child farther than
+   ``attach_tolerance_m`` from every allowed parent stays unattached (``graph.unattached``). A cane piece that
+   starts within ``join_gap_m`` of the end of an attached cane, in line with it, continues that cane (a cane seen
+   in two pieces behind an occluder).
+5. **Nodes** go to the cane whose surface is closest to their centre (within ``node_tolerance_m``), sorted along
+   it; nodes closer than ``node_merge_m`` along one cane are merged.
+
+The graph is validated before it is returned; with no cordon instance at all ``PlantGraphError`` is raised.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import minimum_spanning_tree, shortest_path
+from scipy.spatial import cKDTree
+
+from perception import polyline as pl
+from perception.fusion import FusionResult
+from perception.measurements import diameter_profile, leave_s
+from perception.plant_types import ALLOWED_PARENTS, Organ, PlantGraph, PlantGraphError
+from perception.rules_config import PlantGraphConfig, VigourConfig
+from perception.types import CameraIntrinsics
+
+ELONGATED = ("cordon", "arm", "spur", "cane")
+MAX_SKELETON_CELLS = 1500
+
+
+# ---------------------------------------------------------------------------------------------- axis fitting
+def _cell_means(points: np.ndarray, voxel: float) -> np.ndarray:
+    keys = np.floor(points / voxel).astype(np.int64)
+    _, inv, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inv = inv.reshape(-1)
+    sums = np.zeros((len(counts), 3))
+    np.add.at(sums, inv, points)
+    return sums / counts[:, None]
+
+
+def _longest_path(nodes: np.ndarray) -> np.ndarray:
+    """Indices of the longest path of the Euclidean minimum spanning tree of ``nodes`` (in order)."""
+    n = len(nodes)
+    if n == 1:
+        return np.array([0])
+    d = np.linalg.norm(nodes[:, None, :] - nodes[None, :, :], axis=2)
+    mst = minimum_spanning_tree(csr_matrix(d + 1e-12 * (d == 0) - np.diag(np.full(n, 1e-12))))
+    tree = mst + mst.T
+    dist = shortest_path(tree, directed=False, indices=0)
+    a = int(np.argmax(np.where(np.isfinite(dist), dist, -1)))
+    dist_a, pred = shortest_path(tree, directed=False, indices=a, return_predecessors=True)
+    b = int(np.argmax(np.where(np.isfinite(dist_a), dist_a, -1)))
+    path = [b]
+    while path[-1] != a and pred[path[-1]] >= 0:
+        path.append(int(pred[path[-1]]))
+    return np.array(path[::-1])
+
+
+def thickness_hint(points: np.ndarray, samples: int = 40, radius: float = 0.03) -> float:
+    """A rough organ width (m) from local principal spreads: 2 sqrt(3) x the second local standard deviation."""
+    p = np.asarray(points, float)
+    if len(p) < 6:
+        return 0.0
+    tree = cKDTree(p)
+    pick = np.linspace(0, len(p) - 1, min(samples, len(p))).astype(int)
+    widths = []
+    for i in pick:
+        nb = tree.query_ball_point(p[i], radius)
+        if len(nb) < 6:
+            continue
+        q = p[nb] - p[nb].mean(axis=0)
+        ev = np.sort(np.linalg.eigvalsh(q.T @ q / len(q)))[::-1]
+        widths.append(2.0 * np.sqrt(3.0 * max(ev[1], 0.0)))
+    return float(np.median(widths)) if widths else 0.0
+
+
+def _local_linear(t: np.ndarray, p: np.ndarray, at: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Local linear regression of the points ``p`` on their parameter ``t`` at ``at`` (tricube weights of
+    bandwidth ``h``): (positions, slopes)."""
+    u = np.abs(at[:, None] - t[None, :]) / h
+    w = np.where(u < 1.0, (1.0 - u**3) ** 3, 0.0)  # (A, N)
+    empty = w.sum(axis=1) < 1e-9
+    w[empty] = 1.0 / np.maximum(1e-12, np.abs(at[empty, None] - t[None, :]))  # far from every point: nearest ones
+    sw = w.sum(axis=1)
+    mt = (w @ t) / sw
+    mp = (w @ p) / sw[:, None]
+    dt = t[None, :] - mt[:, None]
+    var = np.einsum("an,an->a", w, dt * dt) / sw
+    cov = np.einsum("an,and->ad", w * dt, p[None, :, :] - mp[:, None, :]) / sw[:, None]
+    slope = np.where(var[:, None] > 1e-12, cov / np.maximum(var, 1e-12)[:, None], 0.0)
+    return mp + slope * (at - mt)[:, None], slope
+
+
+def _smooth_axis(t: np.ndarray, p: np.ndarray, step: float, h: float) -> np.ndarray:
+    """The axis sampled every ``step`` over the points' parameter range. Within ``h`` of either end the local fit
+    is extrapolated from ``h`` inside: an organ's tips are partly hidden (by its parent, by the frame's edge), so
+    their cross-sections are one-sided and would pull a local fit sideways."""
+    lo, hi = float(t.min()), float(t.max())
+    n = max(2, int(np.ceil((hi - lo) / step)) + 1)
+    at = np.linspace(lo, hi, n)
+    if hi - lo <= 2.0 * h:  # short: one straight line through the points
+        c = p.mean(axis=0)
+        _, _, vt = np.linalg.svd(p - c, full_matrices=False)
+        d = vt[0] if float(np.dot(vt[0], p[np.argmax(t)] - p[np.argmin(t)])) >= 0 else -vt[0]
+        tm = float(np.mean(t))
+        return c[None, :] + d[None, :] * (at - tm)[:, None]
+    inner = np.clip(at, lo + h, hi - h)
+    pos, slope = _local_linear(t, p, inner, h)
+    return pos + slope * (at - inner)[:, None]
+
+
+def fit_axis(points: np.ndarray, voxel: float, step: float, bandwidth: float | None = None) -> np.ndarray:
+    """An axis polyline through an elongated point set (module docstring, step 2); at least 2 vertices.
+
+    The points are parametrised by their arc length along the longest path of the spanning tree of their grid
+    cells, then the axis is a local linear regression of the points on that parameter (bandwidth ``bandwidth``,
+    default ``2 step``), refined once on its own parametrisation. The direction of the result (which end comes
+    first) is arbitrary; parentage orients it.
+    """
+    p = np.asarray(points, float).reshape(-1, 3)
+    if len(p) < 2:
+        raise ValueError("fit_axis: needs at least 2 points")
+    cells = _cell_means(p, voxel)
+    while len(cells) > MAX_SKELETON_CELLS:
+        voxel *= 1.5
+        cells = _cell_means(p, voxel)
+    path = cells[_longest_path(cells)]
+    if len(path) < 2 or pl.length(path) < 1e-6:  # a blob: its principal direction
+        c = p.mean(axis=0)
+        _, _, vt = np.linalg.svd(p - c, full_matrices=False)
+        t = p @ vt[0] - c @ vt[0]
+        return np.array([c + vt[0] * t.min(), c + vt[0] * t.max()])
+    h = bandwidth or 2.0 * step
+    axis = path
+    for _ in range(2):
+        t, _, _ = pl.closest(axis, p)
+        new = _smooth_axis(t, p, step, h)
+        if pl.length(new) < 1e-6:
+            break
+        axis = new
+    return axis
+
+
+# ---------------------------------------------------------------------------------------------- helpers
+def _line_of_sight(fusion: FusionResult) -> tuple[dict[int, np.ndarray], np.ndarray]:
+    cams = {v.view: np.asarray(v.T_base_camera, float) for v in fusion.registration.views
+            if v.accepted and v.T_base_camera is not None}
+    if not cams:
+        return {}, np.array([1.0, 0.0, 0.0])
+    z = np.mean([T[:3, 2] for T in cams.values()], axis=0)
+    return cams, pl.unit(z)
+
+
+def _surface_gap(parent: Organ, p: np.ndarray) -> tuple[float, float]:
+    """(gap between ``p`` and the parent's surface, arc length of the closest axis point) (m)."""
+    s, d, _ = parent.closest(p)
+    r = parent.diameter_at(s) / 2.0
+    return d - (r if np.isfinite(r) else 0.0), s
+
+
+def origin_on_parent(axis: np.ndarray, parent: Organ, back_m: float = 0.04, min_angle_deg: float = 20.0,
+                     lead_m: float = 0.015) -> tuple[float, np.ndarray]:
+    """Where an organ whose visible axis is ``axis`` grows from ``parent``: (arc length along the parent, point).
+
+    The camera sees a child only once it leaves its parent's body, so its visible start lies above where it grows
+    from. Its first ``lead_m`` are extended backwards (up to ``back_m``) to the closest approach with the parent's
+    axis; when the child runs within ``min_angle_deg`` of the parent's direction that approach is ill-defined and
+    the visible start is projected on the parent's axis instead.
+    """
+    o = axis[0]
+    s_proj, _, c_proj = parent.closest(o)
+    t_in = pl.unit(pl.point_at(axis, min(lead_m, pl.length(axis))) - o)
+    t_par = parent.tangent_at(s_proj, span=0.01)
+    angle = np.degrees(np.arccos(np.clip(abs(float(t_in @ t_par)), 0.0, 1.0)))
+    if angle < min_angle_deg:
+        return s_proj, c_proj
+    line = o[None, :] - np.linspace(0.0, back_m, 41)[:, None] * t_in[None, :]
+    s, d, c = pl.closest(parent.axis, line)
+    k = int(np.argmin(d))
+    r = parent.diameter_at(float(s[k])) / 2.0
+    if not np.isfinite(r) or d[k] > r:
+        return s_proj, c_proj
+    return float(s[k]), c[k]
+
+
+def _attach(child: Organ, parent: Organ) -> None:
+    """Make ``child`` grow from ``parent``: origin on the parent's axis, ``parent_s`` and ``base_s`` set."""
+    s, c = origin_on_parent(child.axis, parent)
+    d = float(np.linalg.norm(c - child.origin))
+    if d > 1e-4:
+        child.axis = np.vstack([c, child.axis])
+        child.diameters = np.concatenate([[child.diameters[0]], child.diameters])
+    child.parent = parent.id
+    child.parent_s = s
+    r = np.where(np.isfinite(parent.diameters), parent.diameters / 2.0, parent.radius)
+    child.base_s = leave_s(child.axis, parent.axis, r)
+
+
+def _reverse(o: Organ) -> None:
+    o.axis = o.axis[::-1].copy()
+    o.diameters = o.diameters[::-1].copy()
+
+
+# ---------------------------------------------------------------------------------------------- the builder
+def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = None,
+                      intrinsics: CameraIntrinsics | None = None, vigour: VigourConfig | None = None,
+                      up: np.ndarray | None = None) -> PlantGraph:
+    """The plant graph of a fused scan (module docstring); ``intrinsics`` (the cameras') let diameters be measured
+    on the points' rays with the edge loss put back; ``up`` is base_link's z unless given."""
+    cfg = config or PlantGraphConfig()
+    vcfg = vigour or VigourConfig()
+    cams, view = _line_of_sight(fusion)
+    graph = PlantGraph({}, up=np.array([0.0, 0.0, 1.0]) if up is None else up, view=view, cameras=cams,
+                       focal_px=float(intrinsics.fx) if intrinsics is not None else None)
+    cloud = fusion.cloud
+    order = np.argsort(cloud.instance, kind="stable")
+    sorted_inst = cloud.instance[order]
+    candidates: dict[str, list[Organ]] = {c: [] for c in ALLOWED_PARENTS}
+    for inst in fusion.instances:
+        lo, hi = np.searchsorted(sorted_inst, [inst.id, inst.id + 1])
+        idx = order[lo:hi]
+        cls = inst.class_name
+        min_views = cfg.min_node_views if cls == "node" else cfg.min_views
+        min_points = max(3, cfg.min_points // 3) if cls == "node" else cfg.min_points
+        reason = None
+        if len(inst.views) < min_views and cls != "cordon":
+            reason = f"seen in {len(inst.views)} view(s), fewer than {min_views}"
+        elif len(idx) < min_points:
+            reason = f"{len(idx)} points, fewer than {min_points}"
+        if reason:
+            graph.unattached.append({"instance": inst.id, "class": cls, "reason": reason})
+            continue
+        pts = cloud.points[idx]
+        organ = Organ(inst.id, cls, np.zeros((1, 3)), points=pts, point_views=cloud.view[idx], instances=(inst.id,),
+                      score=float(inst.score), views=len(inst.views))
+        if cls == "node":
+            organ.axis = pts.mean(axis=0, keepdims=True)
+        else:
+            hint = thickness_hint(pts)
+            voxel = max(cfg.skeleton_voxel_m, 0.8 * hint)
+            step = max(cfg.axis_step_m, 0.5 * hint)
+            h = max(2.0 * step, (cfg.cordon_bandwidth_widths if cls == "cordon" else cfg.bandwidth_widths) * hint)
+            organ.axis = fit_axis(pts, voxel, step, h)
+        organ.diameters = np.full(len(organ.axis), np.nan)
+        candidates[cls].append(organ)
+    if not candidates["cordon"]:
+        raise PlantGraphError("plant graph: the fused cloud has no cordon instance (a pruning region grows from one)")
+
+    def finish_geometry(o: Organ) -> None:
+        o.diameters = diameter_profile(o, graph, vcfg)
+        if o.class_name == "cordon" and np.isfinite(o.diameters).any():  # roots hide its top: one robust width
+            o.diameters = np.full(len(o.diameters), float(np.nanmedian(o.diameters)))
+        if cfg.depth_bias_correction and np.isfinite(o.diameters).any():
+            o.axis = o.axis + view[None, :] * (np.pi / 4.0) * np.where(np.isfinite(o.diameters), o.diameters / 2.0,
+                                                                        0.0)[:, None]
+
+    for o in candidates["cordon"]:
+        finish_geometry(o)
+        if o.axis[-1] @ graph.row < o.axis[0] @ graph.row:
+            _reverse(o)
+        graph.organs[o.id] = o
+    # The row runs along the cordon(s): their mean horizontal direction.
+    dirs = [pl.unit(o.end - o.origin) for o in candidates["cordon"] if o.length > 0.05]
+    if dirs:
+        d = np.sum([v * np.sign(v @ dirs[0]) for v in dirs], axis=0)
+        d = d - graph.up * float(d @ graph.up)
+        if np.linalg.norm(d) > 1e-6:
+            graph.row = pl.unit(d)
+
+    for cls in ("arm", "spur", "cane"):
+        parents = [p for p in graph.organs.values() if p.class_name in ALLOWED_PARENTS[cls]]
+        pending = []
+        for o in candidates[cls]:
+            finish_geometry(o)
+            best = None
+            for end in (0, 1):
+                q = o.axis[0] if end == 0 else o.axis[-1]
+                for par in parents:
+                    gap, _ = _surface_gap(par, q)
+                    if best is None or gap < best[0]:
+                        best = (gap, end, par)
+            if best is None or best[0] > cfg.attach_tolerance_m:
+                pending.append((o, best))
+                continue
+            if best[1] == 1:
+                _reverse(o)
+            _attach(o, best[2])
+            graph.organs[o.id] = o
+        if cls == "cane":
+            pending = _join_pieces(graph, pending, cfg)
+        for o, best in pending:
+            why = "no allowed parent" if best is None else (
+                f"origin {best[0]:.3f} m from the surface of the nearest allowed parent ({best[2].class_name} {best[2].id})")
+            graph.unattached.append({"instance": o.id, "class": cls, "reason": why})
+
+    _place_nodes(graph, candidates["node"], cfg)
+    graph.validate()
+    return graph
+
+
+def _join_pieces(graph: PlantGraph, pending: list, cfg: PlantGraphConfig) -> list:
+    """Append unattached cane pieces to the attached cane they continue (module docstring, step 4)."""
+    changed = True
+    left = list(pending)
+    while changed and left:
+        changed = False
+        for item in list(left):
+            o = item[0]
+            for cane in [c for c in graph.organs.values() if c.class_name == "cane"]:
+                t_end = cane.tangent_at(cane.length, span=0.02)
+                for end in (0, 1):
+                    q = o.axis[0] if end == 0 else o.axis[-1]
+                    gap = q - cane.end
+                    if np.linalg.norm(gap) > cfg.join_gap_m:
+                        continue
+                    piece = o.axis if end == 0 else o.axis[::-1]
+                    t_piece = pl.unit(piece[min(len(piece) - 1, 2)] - piece[0])
+                    ang = np.degrees(np.arccos(np.clip(t_end @ t_piece, -1.0, 1.0)))
+                    ahead = float(gap @ t_end) > -0.01
+                    if ang > cfg.join_angle_deg or not ahead:
+                        continue
+                    diam = o.diameters if end == 0 else o.diameters[::-1]
+                    cane.axis = np.vstack([cane.axis, piece])
+                    cane.diameters = np.concatenate([cane.diameters, diam])
+                    cane.points = np.vstack([cane.points, o.points])
+                    cane.point_views = np.concatenate([cane.point_views, o.point_views])
+                    cane.instances = cane.instances + o.instances
+                    cane.views = max(cane.views, o.views)
+                    graph.warnings.append(f"cane instance {o.id} continues cane {cane.id} (joined)")
+                    left.remove(item)
+                    changed = True
+                    break
+                if changed:
+                    break
+            if changed:
+                break
+    return left
+
+
+def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig) -> None:
+    """Nodes onto canes (module docstring, step 5). A node is a swelling of its own cane's surface, so each of its
+    points votes for the cane owning the nearest cane point within ``node_tolerance_m``: where the canes of a
+    spur start side by side, this tells them apart better than the distance of the node's centre to their axes,
+    which decides only when no point votes."""
+    canes = [c for c in graph.organs.values() if c.class_name == "cane"]
+    per_cane: dict[int, list[tuple[float, Organ]]] = {}
+    with_points = [c for c in canes if len(c.points)]
+    tree = cKDTree(np.vstack([c.points for c in with_points])) if with_points else None
+    owner = np.concatenate([np.full(len(c.points), c.id) for c in with_points]) if with_points else np.zeros(0, int)
+    for n in nodes:
+        centre = n.axis[0]
+        gaps = {}
+        for c in canes:
+            gap, s = _surface_gap(c, centre)
+            if s < c.base_s - cfg.node_tolerance_m or s > c.length + cfg.node_tolerance_m:
+                continue
+            gaps[c.id] = (gap, s, c)
+        best = min(gaps.values(), key=lambda x: x[0]) if gaps else None
+        if tree is not None and len(n.points):
+            dist, idx = tree.query(n.points, distance_upper_bound=cfg.node_tolerance_m)
+            hit = np.isfinite(dist)
+            if hit.any():
+                votes = np.bincount(np.searchsorted(np.unique(owner), owner[idx[hit]]), minlength=len(np.unique(owner)))
+                ids = np.unique(owner)
+                ranked = [int(ids[k]) for k in np.argsort(votes)[::-1] if votes[k] > 0]
+                for cid in ranked:
+                    if cid in gaps and gaps[cid][0] <= cfg.node_tolerance_m:
+                        best = gaps[cid]
+                        break
+        if best is None or best[0] > cfg.node_tolerance_m:
+            graph.unattached.append({"instance": n.id, "class": "node", "reason": "no cane within node_tolerance_m"
+                                     if best is None else f"{best[0]:.3f} m from the surface of cane {best[2].id}"})
+            continue
+        per_cane.setdefault(best[2].id, []).append((best[1], n))
+    for cid, items in per_cane.items():
+        cane = graph.organs[cid]
+        items.sort(key=lambda x: x[0])
+        groups: list[list[tuple[float, Organ]]] = []
+        for s, n in items:
+            if groups and s - groups[-1][-1][0] < cfg.node_merge_m:
+                groups[-1].append((s, n))
+            else:
+                groups.append([(s, n)])
+        for g in groups:
+            s = float(np.average([x[0] for x in g], weights=[len(x[1].points) for x in g]))
+            keep = g[0][1]
+            if len(g) > 1:
+                keep.points = np.vstack([x[1].points for x in g])
+                keep.point_views = np.concatenate([x[1].point_views for x in g])
+                keep.instances = tuple(i for x in g for i in x[1].instances)
+                keep.views = max(x[1].views for x in g)
+                graph.warnings.append(f"node instances {list(keep.instances)} on cane {cid} merged (one node)")
+            t = cane.tangent_at(s)
+            c = cane.point_at(s)
+            keep.axis = np.array([c - 0.004 * t, c + 0.004 * t])
+            keep.diameters = np.full(2, cane.diameter_at(s) * 1.4 if np.isfinite(cane.diameter_at(s)) else np.nan)
+            keep.parent = cid
+            keep.parent_s = s
+            keep.base_s = 0.0
+            graph.organs[keep.id] = keep
+
+
+def graph_from_organs(organs: list[Organ] | dict[int, Organ], up: np.ndarray | None = None, row: np.ndarray | None = None,
+                      view: np.ndarray | None = None) -> PlantGraph:
+    """A validated ``PlantGraph`` from organs with known geometry (built by hand, or from a simulated vine's truth).
+
+    Every organ with a parent (except nodes) gets its ``base_s``: where its axis leaves the parent's surface
+    (the parent's diameters, or its median when unknown). Nodes keep their ``parent_s``.
+    """
+    items = organs.values() if isinstance(organs, dict) else organs
+    by_id: dict[int, Organ] = {}
+    for o in items:
+        if o.id in by_id:
+            raise PlantGraphError(f"organ {o.id}: the id is used twice")
+        by_id[o.id] = o
+    kwargs = {k: v for k, v in (("up", up), ("row", row), ("view", view)) if v is not None}
+    graph = PlantGraph(by_id, **kwargs)
+    graph.validate()
+    for o in by_id.values():
+        if o.parent is not None and o.class_name != "node":
+            par = by_id[o.parent]
+            r = np.where(np.isfinite(par.diameters), par.diameters / 2.0, par.radius)
+            o.base_s = leave_s(o.axis, par.axis, r)
+    return graph

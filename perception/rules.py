@@ -1,0 +1,370 @@
+"""Agronomic pruning rules (thesis 1.2, 4.2.2, 5.1.6): assessments per region, the decision table, cut placement.
+
+``assess_regions(graph, config) -> list[PruningRegion]`` measures every region of a plant graph: location (eq.
+4.1), canes (depth-first), basal cane (closest to the cordon *along the plant*), its parent (new region /
+replacement), growth direction, verticality (eq. 4.2), vigour (both estimators) and the spacing to the adjacent
+regions (eq. 4.4).
+
+``decide(region, config) -> (decision, row index, reason)`` walks the decision table (``RulesConfig.decision_table``,
+first matching row wins). The default table:
+
+| # | when | decision |
+|---|---|---|
+| 0 | the region is ventral | clean cut |
+| 1 | the region has no cane | no cut (left for a person) |
+| 2 | new region (basal cane on the cordon) and closer than the spacing threshold to a neighbour | clean cut |
+| 3 | basal cane vertical, vigour in the band, parent a spur or the cordon | spur cut |
+| 4 | basal cane vertical, vigour in the band, parent an arm | replacement cut |
+| 5 | otherwise | base-bud cut |
+
+``place_cuts(graph, region, decision, config, plant, number) -> (cuts, warnings)`` puts the cuts (eq. 4.5, Fig. 5.6):
+
+- **kept cane** (spur and replacement cuts): the first ``count_nodes`` (N) nodes of the basal cane are kept: the
+  cut is at the midpoint between node N and node N + 1, or ``cut_above_node_m`` (d) above node N when node N + 1
+  is missing (fewer than N nodes: d above the last one, with a warning);
+- **base bud** (base-bud cut): the basal cane is cut at the midpoint between its base (where it leaves its parent)
+  and its first node, or d above its base without a node;
+- **parent** (the second cut of spur, replacement and base-bud cuts, not when the parent is the cordon): on the
+  parent, at the midpoint between the origins of the kept cane and of the next organ up the parent (the parent's
+  end when there is none), when that span is at least ``min_parent_span_m``;
+- **clean** (clean cut): on the region's root, ``clean_cut_offset_m`` outside the cordon's surface.
+
+Each eq. 4.5 point is computed on the straight line between its two points and then moved onto the organ's
+axis (``Cut.moved_m`` says how far); the cut direction is across the organ's axis, facing the cameras (eq. 4.6
+in 3D). Cuts are ordered with the cut on the kept cane first, so a failed second cut leaves a plant a person can
+finish, and designated ``Plant.Region.Order``.
+
+``plan_region(fusion, target, config, ...) -> CutPlan`` is the whole stage for one scanned region.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from perception import polyline as pl
+from perception.fusion import FusionResult
+from perception.measurements import (
+    MaskViews,
+    leave_s,
+    location,
+    spacing,
+    verticality,
+    vigour_baseline,
+    vigour_mask_width,
+    vigour_profile,
+    vigour_silhouette,
+    vigour_window,
+)
+from perception.plant_graph import build_plant_graph
+from perception.plant_types import Cut, CutPlan, Organ, PlantGraph, PlantGraphError, PruningRegion
+from perception.rules_config import Conditions, RulesConfig
+from perception.types import CameraIntrinsics, Instance, RGBDFrame
+
+
+class RegionNotFoundError(LookupError):
+    """No pruning region of the plant graph grows near the scanned target."""
+
+
+# ---------------------------------------------------------------------------------------------- assessments
+def _basal(graph: PlantGraph, canes: list[int]) -> int | None:
+    if not canes:
+        return None
+    order = {c: k for k, c in enumerate(canes)}
+    return min(canes, key=lambda c: (graph.plant_distance(c), order[c]))
+
+
+def measure_vigour(cane: Organ, graph: PlantGraph, config: RulesConfig | None = None,
+                   views: MaskViews | None = None) -> tuple[float | None, float | None, str | None]:
+    """(vigour by the configured estimator, vigour by the thesis' baseline, the estimator used), in mm.
+
+    ``mask_width`` needs ``views`` and falls back to ``silhouette``; a cane without points (a graph built from
+    known geometry) is measured on its diameter profile (``profile``)."""
+    cfg = config or RulesConfig()
+    est = cfg.vigour.estimator
+    if len(cane.points) == 0:
+        v = vigour_profile(cane, cfg.vigour)
+        return (None, None, None) if v is None else (1000.0 * v, 1000.0 * v, "profile")
+    base = vigour_baseline(cane, graph, cfg.vigour)
+    base_mm = None if base is None else 1000.0 * base
+    if est == "baseline":
+        return base_mm, base_mm, "baseline"
+    if est == "mask_width" and views is not None:
+        m = vigour_mask_width(cane, views, cfg.vigour)
+        if m is not None:
+            return 1000.0 * m, base_mm, "mask_width"
+    sil = vigour_silhouette(cane, graph, cfg.vigour)
+    return (None if sil is None else 1000.0 * sil), base_mm, "silhouette"
+
+
+def assess_region(graph: PlantGraph, root: Organ, index: int, neighbours: Sequence[np.ndarray],
+                  config: RulesConfig | None = None, views: MaskViews | None = None) -> PruningRegion:
+    """The assessments of the region of ``root`` (module docstring); ``neighbours``: the origins of the adjacent
+    regions (at most one on each side along the cordon); ``views``: the segmented views, for the mask-width
+    vigour."""
+    cfg = config or RulesConfig()
+    a = cfg.assessment
+    if root.parent is None or graph.organs[root.parent].class_name != "cordon":
+        raise PlantGraphError(f"organ {root.id} ({root.class_name}): a region root must grow from the cordon")
+    cordon = graph.organs[root.parent]
+    sub = [root.id, *graph.descendants(root.id)]
+    canes = [i for i in sub if graph.organs[i].class_name == "cane"]
+    basal = _basal(graph, canes)
+    basal_parent = growth = vertical = ratios = vig = vig_b = vpoint = estimator = None
+    new = replacement = False
+    if basal is not None:
+        c = graph.organs[basal]
+        basal_parent = graph.organs[c.parent].class_name if c.parent is not None else None
+        new = basal_parent == "cordon"
+        replacement = basal_parent == "arm"
+        d = c.end - c.origin
+        growth = "up" if float(d @ graph.up) >= 0.0 else "down"
+        vertical, ratios = verticality(c.origin, c.end, graph.up, graph.row, a.alpha_lateral_deg, a.alpha_cross_deg)
+        vig, vig_b, estimator = measure_vigour(c, graph, cfg, views)
+        vpoint = c.point_at(float(np.mean(vigour_window(c, cfg.vigour))))
+    sp = spacing(root.origin, neighbours, a.spacing_aggregate)
+    in_band = None if vig is None else bool(a.vigour_band_mm[0] <= vig <= a.vigour_band_mm[1])
+    return PruningRegion(
+        index=index, root=root.id, root_class=root.class_name, cordon=cordon.id, origin=root.origin.copy(),
+        cordon_s=root.parent_s, location=location(root, cordon, graph.up, a), canes=canes, basal_cane=basal,
+        basal_parent=basal_parent, new=new, replacement=replacement, growth=growth, vertical=vertical,
+        verticality=ratios, vigour_mm=vig, vigour_mm_baseline=vig_b, spacing_m=sp, vigour_in_band=in_band,
+        too_close=bool(sp is not None and sp < a.spacing_threshold_m), vigour_point=vpoint, vigour_estimator=estimator,
+    )
+
+
+def adjacent_origins(graph: PlantGraph, root: Organ, extra: Sequence[np.ndarray] = ()) -> list[np.ndarray]:
+    """Origins of the previous and the next region along ``root``'s cordon, among the graph's region roots and
+    the ``extra`` origins (projected on the cordon); at most one on each side."""
+    cordon = graph.organs[root.parent]  # type: ignore[index]
+    here = root.parent_s
+    cands: list[tuple[float, np.ndarray]] = [(o.parent_s, o.origin) for o in graph.region_roots()
+                                             if o.parent == cordon.id and o.id != root.id]
+    for p in extra:
+        s, _, _ = cordon.closest(np.asarray(p, float))
+        cands.append((s, np.asarray(p, float)))
+    before = [c for c in cands if c[0] < here]
+    after = [c for c in cands if c[0] >= here]
+    out = []
+    if before:
+        out.append(max(before, key=lambda c: c[0])[1])
+    if after:
+        out.append(min(after, key=lambda c: c[0])[1])
+    return out
+
+
+def assess_regions(graph: PlantGraph, config: RulesConfig | None = None, extra_neighbours: Sequence[np.ndarray] = (),
+                   views: MaskViews | None = None) -> list[PruningRegion]:
+    """Every region of the graph, indexed along the cordon(s)."""
+    roots = graph.region_roots()
+    return [assess_region(graph, r, k, adjacent_origins(graph, r, extra_neighbours), config, views)
+            for k, r in enumerate(roots)]
+
+
+# ---------------------------------------------------------------------------------------------- decision
+def conditions_hold(when: Conditions, region: PruningRegion) -> bool:
+    """All the given conditions of a decision-table row hold for ``region`` (an unknown assessment fails)."""
+    if when.location is not None and region.location not in when.location:
+        return False
+    if when.has_cane is not None and (region.basal_cane is not None) != when.has_cane:
+        return False
+    if when.new_region is not None and (region.basal_cane is None or region.new != when.new_region):
+        return False
+    if when.too_close is not None and region.too_close != when.too_close:
+        return False
+    if when.vertical is not None and (region.vertical is None or region.vertical != when.vertical):
+        return False
+    if when.vigour_in_band is not None and (region.vigour_in_band is None or region.vigour_in_band != when.vigour_in_band):
+        return False
+    if when.growth is not None and region.growth not in when.growth:
+        return False
+    return not (when.basal_parent is not None and region.basal_parent not in when.basal_parent)
+
+
+def decide(region: PruningRegion, config: RulesConfig | None = None) -> tuple[str, int, str]:
+    """(decision, row index, reason) of the first decision-table row whose conditions hold."""
+    cfg = config or RulesConfig()
+    for k, row in enumerate(cfg.decision_table):
+        if conditions_hold(row.when, region):
+            return row.cut, k, row.reason or row.cut
+    raise AssertionError("the decision table ends with an unconditional row")  # pragma: no cover
+
+
+# ---------------------------------------------------------------------------------------------- placement
+def eq45_point(p1: np.ndarray, p2: np.ndarray, d: float) -> np.ndarray:
+    """Eq. 4.5: the point at distance ``d`` from ``p1`` towards ``p2`` (``d = D / 2``: the midpoint)."""
+    p1, p2 = np.asarray(p1, float), np.asarray(p2, float)
+    D = float(np.linalg.norm(p2 - p1))
+    if D < 1e-12:
+        return p1.copy()
+    w1 = abs(D - d) / D if d <= D else 0.0
+    return w1 * p1 + (1.0 - w1) * p2
+
+
+def _cut_on(organ: Organ, straight: np.ndarray, s_range: tuple[float, float], view: np.ndarray) -> tuple[float, np.ndarray,
+                                                                                                         np.ndarray, float]:
+    """Move a straight-line point onto the organ's axis, within ``s_range``: (s, point, axis, moved)."""
+    s, _, _ = organ.closest(straight)
+    s = float(np.clip(s, min(s_range), max(s_range)))
+    s = float(np.clip(s, 0.0, organ.length))
+    q = organ.point_at(s)
+    return s, q, organ.tangent_at(s), float(np.linalg.norm(q - straight))
+
+
+def count_nodes_of(graph: PlantGraph, cane: Organ, margin: float) -> list[float]:
+    """Arc lengths of the cane's nodes that count: those outside its parent (from ``margin`` before its base on)."""
+    return [n.parent_s for n in graph.nodes_of(cane.id) if n.parent_s >= cane.base_s - margin]
+
+
+def kept_cane_s(graph: PlantGraph, cane: Organ, count_nodes: int, d: float,
+                margin: float = 0.005) -> tuple[float, float, list[str]]:
+    """Arc lengths (p1, p2) along the cane of the two points eq. 4.5 places the kept-cane cut between; p2 is
+    ``p1 + d`` when node N + 1 is missing. The cut itself is the midpoint, or ``p2`` when it is the d-point."""
+    warnings: list[str] = []
+    s_nodes = count_nodes_of(graph, cane, margin)
+    n = count_nodes
+    if len(s_nodes) >= n + 1:
+        return s_nodes[n - 1], s_nodes[n], warnings
+    if len(s_nodes) == n:
+        warnings.append(f"cane {cane.id}: node {n + 1} not seen; cut {d:.3f} m above node {n}")
+        return s_nodes[n - 1], s_nodes[n - 1] + d, warnings
+    base = s_nodes[-1] if s_nodes else cane.base_s
+    warnings.append(f"cane {cane.id}: only {len(s_nodes)} of {n} count nodes seen; cut {d:.3f} m above "
+                    + ("the last one" if s_nodes else "its base"))
+    return base, base + d, warnings
+
+
+def base_bud_s(graph: PlantGraph, cane: Organ, d: float, margin: float = 0.005) -> tuple[float, float, bool]:
+    """(p1, p2, midpoint?) of the base-bud cut: the cane's base and its first node (or the base + d)."""
+    s_nodes = [s for s in count_nodes_of(graph, cane, margin) if s > cane.base_s]
+    if s_nodes:
+        return cane.base_s, s_nodes[0], True
+    return cane.base_s, cane.base_s + d, False
+
+
+def parent_span(graph: PlantGraph, cane: Organ) -> tuple[float, float]:
+    """(origin of the kept cane, origin of the next organ up the parent or the parent's end) along the parent."""
+    parent = graph.organs[cane.parent]  # type: ignore[index]
+    above = [c.parent_s for c in graph.children(parent.id) if c.class_name != "node" and c.id != cane.id
+             and c.parent_s > cane.parent_s]
+    return cane.parent_s, (min(above) if above else parent.length)
+
+
+def clean_cut_limit(graph: PlantGraph, root: Organ, margin: float) -> float:
+    """How far up the root a clean cut may go and still remove the whole region: below its first branch and,
+    for a cane, below its first node."""
+    ups = [c.parent_s for c in graph.children(root.id) if c.class_name != "node"]
+    if root.class_name == "cane":
+        ups += count_nodes_of(graph, root, margin)[:1]
+    return min([root.length, *ups])
+
+
+def clean_cut_s(graph: PlantGraph, root: Organ, offset: float) -> float:
+    """Arc length along the root ``offset`` outside the cordon's surface."""
+    cordon = graph.organs[root.parent]  # type: ignore[index]
+    r = np.where(np.isfinite(cordon.diameters), cordon.diameters / 2.0, cordon.radius) + offset
+    return min(leave_s(root.axis, cordon.axis, r), root.length)
+
+
+def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: RulesConfig | None = None,
+               plant: int = 1, number: int | None = None) -> tuple[list[Cut], list[str]]:
+    """The ordered cuts of a decision (module docstring) and the placement warnings."""
+    cfg = config or RulesConfig()
+    p = cfg.placement
+    number = region.index + 1 if number is None else number
+    specs: list[tuple[Organ, np.ndarray, tuple[float, float], str]] = []  # organ, straight point, range, role
+    warnings: list[str] = []
+    root = graph.organs[region.root]
+    if decision == "clean_cut":
+        s = clean_cut_s(graph, root, p.clean_cut_offset_m)
+        specs.append((root, root.point_at(s), (min(root.base_s, s), max(clean_cut_limit(graph, root, p.base_margin_m), s)),
+                      "clean"))
+    elif decision in ("spur_cut", "replacement_cut", "base_bud_cut"):
+        if region.basal_cane is None:
+            warnings.append(f"region {number}: {decision} needs a basal cane and none was seen; no cut placed")
+        else:
+            cane = graph.organs[region.basal_cane]
+            if decision == "base_bud_cut":
+                s1, s2, mid = base_bud_s(graph, cane, p.cut_above_node_m, p.base_margin_m)
+                if not mid:
+                    warnings.append(f"cane {cane.id}: no node seen; base-bud cut {p.cut_above_node_m:.3f} m above its base")
+                straight = eq45_point(cane.point_at(s1), cane.point_at(s2), (s2 - s1) / 2.0 if mid else p.cut_above_node_m)
+                specs.append((cane, straight, (s1, s2), "base_bud"))
+            else:
+                s1, s2, w = kept_cane_s(graph, cane, p.count_nodes, p.cut_above_node_m, p.base_margin_m)
+                warnings.extend(w)
+                d = (s2 - s1) / 2.0 if not w else p.cut_above_node_m
+                straight = eq45_point(cane.point_at(s1), cane.point_at(s2), d)
+                if s2 > cane.length:
+                    warnings.append(f"cane {cane.id}: the cut falls beyond the seen end of the cane; placed at its end")
+                specs.append((cane, straight, (s1, s2), "kept_cane"))
+            parent = graph.organs[cane.parent]  # type: ignore[index]
+            if parent.class_name != "cordon":
+                a, b = parent_span(graph, cane)
+                if b - a >= p.min_parent_span_m:
+                    specs.append((parent, eq45_point(parent.point_at(a), parent.point_at(b),
+                                                     float(np.linalg.norm(parent.point_at(b) - parent.point_at(a))) / 2.0),
+                                  (a, b), "parent"))
+                else:
+                    warnings.append(f"{parent.class_name} {parent.id}: extends {b - a:.3f} m above the kept cane, less than "
+                                    f"min_parent_span_m ({p.min_parent_span_m} m); no second cut")
+    cuts = []
+    for k, (organ, straight, rng, role) in enumerate(specs):
+        s, q, t, moved = _cut_on(organ, straight, rng, graph.view)
+        cuts.append(Cut(point=q, axis=t, direction=pl.across(t, graph.view), kind=decision, role=role,
+                        designation=f"{plant}.{number}.{k + 1}", organ=organ.id, organ_class=organ.class_name, s=s,
+                        between=(float(rng[0]), float(rng[1])), order=k + 1, moved_m=moved))
+    return cuts, warnings
+
+
+def plan_cuts(graph: PlantGraph, region: PruningRegion, config: RulesConfig | None = None, plant: int = 1,
+              number: int | None = None) -> CutPlan:
+    """Decide and place the cuts of one assessed region."""
+    decision, row, reason = decide(region, config)
+    cuts, warnings = place_cuts(graph, region, decision, config, plant, number)
+    return CutPlan(plant, region, decision, row, reason, cuts, warnings)
+
+
+# ---------------------------------------------------------------------------------------------- the stage
+def region_at(graph: PlantGraph, target: np.ndarray, tolerance: float) -> Organ:
+    """The region root whose origin is closest to the target along the row (the cordon's direction)."""
+    target = np.asarray(target, float)
+    best = None
+    for root in graph.region_roots():
+        d = abs(float((target - root.origin) @ graph.row))
+        if best is None or d < best[0]:
+            best = (d, root)
+    if best is None:
+        raise RegionNotFoundError("no pruning region (arm, spur or cane on the cordon) in the plant graph")
+    if best[0] > tolerance:
+        raise RegionNotFoundError(f"the closest pruning region (organ {best[1].id}) grows {best[0]:.3f} m along the cordon "
+                                  f"from the target, more than {tolerance} m")
+    return best[1]
+
+
+def plan_region(fusion: FusionResult, target: np.ndarray, config: RulesConfig | None = None, *, plant: int = 1,
+                number: int | None = None, neighbour_origins: Sequence[np.ndarray] = (),
+                frames: Sequence[RGBDFrame] | None = None, instances_per_frame: Sequence[Sequence[Instance]] | None = None,
+                intrinsics: CameraIntrinsics | None = None, target_tolerance_m: float = 0.04,
+                graph: PlantGraph | None = None) -> CutPlan:
+    """The rules stage for one scanned region: plant graph, assessments, decision and ordered cuts.
+
+    ``target``: the scanned region's target point (base_link, m; the region whose origin is closest to it along
+    the row is planned); ``neighbour_origins``: origins of regions known from elsewhere (e.g. the detection), used
+    with those of the graph for the spacing; ``frames`` and ``instances_per_frame``: the scan's segmented views as
+    given to ``fuse_views`` (for the mask-width vigour; without them the silhouette estimator is used);
+    ``intrinsics``: the cameras' (default: the frames'); ``graph``: a graph already built from ``fusion``.
+    Raises ``PlantGraphError`` (no cordon ...) or ``RegionNotFoundError``.
+    """
+    cfg = config or RulesConfig()
+    if intrinsics is None and frames:
+        intrinsics = frames[0].intrinsics
+    g = graph if graph is not None else build_plant_graph(fusion, cfg.plant, intrinsics, cfg.vigour)
+    views = None
+    if frames is not None and instances_per_frame is not None:
+        views = MaskViews.of_scan(frames, instances_per_frame, g.cameras)
+    root = region_at(g, target, target_tolerance_m)
+    roots = g.region_roots()
+    region = assess_region(g, root, roots.index(root), adjacent_origins(g, root, neighbour_origins), cfg, views)
+    return plan_cuts(g, region, cfg, plant, number)

@@ -1,0 +1,210 @@
+"""Typed configuration of the plant model and the agronomic pruning rules (section ``rules`` of the root config).
+
+Agronomic parameters are first-class (architecture convention 8): count nodes, the vigour band (mm), the angles
+of eqs. 4.1 / 4.2 (deg), the spacing threshold of eq. 4.4 (m), the distance ``d`` of eq. 4.5 (m), and the
+decision table itself (``decision_table``: rows tried in order, the first whose conditions all hold decides).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from planning.config import Strict
+
+Decision = Literal["clean_cut", "base_bud_cut", "spur_cut", "replacement_cut", "no_cut"]
+Location = Literal["dorsal", "intermediate", "ventral"]
+ParentClass = Literal["cordon", "arm", "spur"]
+
+
+class PlantGraphConfig(Strict):
+    """Building the plant graph from the fused instances (thesis 4.2.1, in 3D)."""
+
+    min_views: int = Field(
+        3, ge=1, le=100,
+        description="an arm, spur or cane instance seen in fewer views is a segmentation false positive and dropped (views)",
+    )
+    min_node_views: int = Field(2, ge=1, le=100, description="the same for nodes (views)")
+    min_points: int = Field(15, ge=3, description="instances with fewer fused points are dropped (points)")
+    skeleton_voxel_m: float = Field(
+        0.006, gt=0.0005, le=0.05,
+        description="grid of the coarse skeleton of canes, spurs and arms; the cordon uses twice the organ's width (m)",
+    )
+    axis_step_m: float = Field(0.008, gt=0.001, le=0.05, description="spacing of the fitted axis vertices (m)")
+    bandwidth_widths: float = Field(
+        1.5, gt=0.1, le=20.0, description="axis smoothing bandwidth of arms, spurs and canes, in organ widths"
+    )
+    cordon_bandwidth_widths: float = Field(
+        3.0, gt=0.1, le=50.0, description="the same for the cordon, whose top the regions' roots hide (organ widths)"
+    )
+    attach_tolerance_m: float = Field(
+        0.02, gt=0.0, le=0.2,
+        description="a child's origin may lie this far outside its parent's surface and still grow from it (m)",
+    )
+    node_tolerance_m: float = Field(
+        0.012, gt=0.0, le=0.1, description="a node's centre may lie this far outside its cane's surface (m)"
+    )
+    node_merge_m: float = Field(
+        0.015, gt=0.0, le=0.1, description="nodes closer than this along one cane are one node seen in pieces (m)"
+    )
+    join_gap_m: float = Field(
+        0.05, ge=0.0, le=0.3,
+        description="a cane piece starting this close to the end of another, in line with it, continues it (m)",
+    )
+    join_angle_deg: float = Field(35.0, gt=0.0, le=90.0, description="... within this angle of its direction (deg)")
+    depth_bias_correction: bool = Field(
+        True,
+        description="the camera sees the front half of an organ: move its fitted axis back by pi/4 of its radius",
+    )
+
+
+class VigourConfig(Strict):
+    """Vigour (basal cane diameter) estimation (thesis eq. 4.3 / 5.1.6)."""
+
+    estimator: Literal["mask_width", "silhouette", "baseline"] = Field(
+        "mask_width",
+        description="mask_width: the median over the views of the cane's mask width across its axis times the "
+        "axis' depth (needs the segmented views; falls back to silhouette without them); silhouette: the same "
+        "width read on the fused points' rays; baseline: the thesis' 20 vertical segments with outlier removal",
+    )
+    from_m: float = Field(
+        0.01, ge=0.0, le=0.2, description="vigour is the mean diameter from here (m above where the cane leaves its parent)"
+    )
+    to_m: float = Field(0.06, gt=0.0, le=0.3, description="... to here (m above where the cane leaves its parent)")
+    min_mask_views: int = Field(2, ge=1, le=100, description="mask_width: views that must measure the cane (views)")
+    baseline_segments: int = Field(20, ge=2, le=200, description="vertical segments of the baseline estimator")
+    baseline_outlier_iqr: float = Field(
+        1.5, gt=0.0, le=10.0, description="baseline: segment widths beyond this many IQRs of the quartiles are outliers"
+    )
+    slice_m: float = Field(0.01, gt=0.0005, le=0.05, description="silhouette: length of the slices along the axis (m)")
+    edge_loss_px: float = Field(
+        1.0, ge=0.0, le=10.0,
+        description="pixels each mask edge loses before back-projection (fusion's erode_px); added back to the width (px)",
+    )
+    surface_tolerance_m: float = Field(
+        0.012, gt=0.0, le=0.1, description="silhouette: points farther than this outside the organ are ignored (m)"
+    )
+
+    @model_validator(mode="after")
+    def _window(self) -> VigourConfig:
+        if self.from_m >= self.to_m:
+            raise ValueError(f"from_m ({self.from_m}) must be below to_m ({self.to_m})")
+        return self
+
+
+class AssessmentConfig(Strict):
+    """Thresholds of the per-region assessments (thesis 4.2.2)."""
+
+    alpha_dorsal_deg: float = Field(120.0, gt=0.0, lt=180.0, description="eq. 4.1: arc on top of the cordon that is dorsal (deg)")
+    alpha_ventral_deg: float = Field(
+        120.0, gt=0.0, lt=180.0, description="eq. 4.1: arc under the cordon that is ventral (deg)"
+    )
+    location_probe_m: float = Field(
+        0.01, ge=0.0, le=0.1,
+        description="eq. 4.1: the root's direction is read this far outside the cordon's surface (m)",
+    )
+    alpha_lateral_deg: float = Field(
+        30.0, gt=0.0, lt=90.0, description="eq. 4.2: largest lean along the row of a vertical basal cane (deg)"
+    )
+    alpha_cross_deg: float = Field(
+        30.0, gt=0.0, lt=90.0, description="eq. 4.2: largest lean across the row of a vertical basal cane (deg)"
+    )
+    vigour_band_mm: tuple[float, float] = Field(
+        (7.0, 18.0), description="basal canes with vigour inside [min, max] are kept (mm)"
+    )
+    spacing_threshold_m: float = Field(
+        0.075, ge=0.0, le=1.0, description="eq. 4.4: a new region closer than this to its neighbour is too close (m)"
+    )
+    spacing_aggregate: Literal["min", "max"] = Field(
+        "min",
+        description="eq. 4.4 over the two adjacent regions: min (the text: closer than the threshold to a neighbour) "
+        "or max (the thesis' formula)",
+    )
+
+    @model_validator(mode="after")
+    def _band(self) -> AssessmentConfig:
+        lo, hi = self.vigour_band_mm
+        if not 0.0 <= lo < hi:
+            raise ValueError(f"vigour_band_mm: expected 0 <= min < max, got {[lo, hi]}")
+        return self
+
+
+class PlacementConfig(Strict):
+    """Where the cuts go (thesis eq. 4.5 and Fig. 5.6)."""
+
+    count_nodes: int = Field(2, ge=1, le=10, description="count nodes kept on the kept cane (N)")
+    cut_above_node_m: float = Field(
+        0.025, gt=0.0, le=0.2,
+        description="eq. 4.5's d: the cut goes this far above node N when node N + 1 is missing, and this far above "
+        "the cane's base for a base-bud cut without a node (m)",
+    )
+    base_margin_m: float = Field(
+        0.005, ge=0.0, le=0.05,
+        description="nodes inside the parent do not count; one this far below the cane's base still does (m)",
+    )
+    min_parent_span_m: float = Field(
+        0.02, ge=0.0, le=0.2,
+        description="the second cut on the parent is made only when the parent extends this far above the kept "
+        "cane's origin (the midpoint is then half of it from the kept cane) (m)",
+    )
+    clean_cut_offset_m: float = Field(
+        0.01, ge=0.0, le=0.1, description="a clean cut goes this far outside the cordon's surface, on the root (m)"
+    )
+
+
+class Conditions(Strict):
+    """Conditions of one decision-table row; a condition left out (null) always holds, all given must hold."""
+
+    location: list[Location] | None = Field(None, description="the region's location is one of these (eq. 4.1)")
+    has_cane: bool | None = Field(None, description="the region has (true) or has no (false) cane")
+    new_region: bool | None = Field(None, description="the basal cane grows on the cordon (a new region)")
+    too_close: bool | None = Field(None, description="eq. 4.4 spacing below the threshold")
+    vertical: bool | None = Field(None, description="the basal cane is vertical (eq. 4.2)")
+    vigour_in_band: bool | None = Field(None, description="the basal cane's vigour is inside vigour_band_mm")
+    basal_parent: list[ParentClass] | None = Field(None, description="the basal cane's parent class is one of these")
+    growth: list[Literal["up", "down"]] | None = Field(None, description="the basal cane grows up or down")
+
+
+class DecisionRow(Strict):
+    """One row of the decision table."""
+
+    when: Conditions = Field(Conditions(), description="conditions that must all hold (none: always)")
+    cut: Decision = Field(..., description="the decision when they do")
+    reason: str = Field("", description="why, in the agronomist's words (reported with the decision)")
+
+
+DEFAULT_TABLE: tuple[DecisionRow, ...] = (
+    DecisionRow(when=Conditions(location=["ventral"]), cut="clean_cut", reason="ventral region"),
+    DecisionRow(when=Conditions(has_cane=False), cut="no_cut",
+                reason="no cane seen in the region: left for a person (not in the thesis' table)"),
+    DecisionRow(when=Conditions(new_region=True, too_close=True), cut="clean_cut",
+                reason="new region too close to its neighbour"),
+    DecisionRow(when=Conditions(vertical=True, vigour_in_band=True, basal_parent=["spur", "cordon"]), cut="spur_cut",
+                reason="vertical basal cane of good vigour on a spur or the cordon"),
+    DecisionRow(when=Conditions(vertical=True, vigour_in_band=True, basal_parent=["arm"]), cut="replacement_cut",
+                reason="vertical basal cane of good vigour on an arm"),
+    DecisionRow(when=Conditions(), cut="base_bud_cut", reason="basal cane not vertical or out of the vigour band"),
+)
+
+
+class RulesConfig(Strict):
+    """The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.6)."""
+
+    plant: PlantGraphConfig = Field(PlantGraphConfig(), description="building the plant graph from the fused cloud")
+    vigour: VigourConfig = Field(VigourConfig(), description="the basal cane's vigour (diameter) estimation")
+    assessment: AssessmentConfig = Field(AssessmentConfig(), description="thresholds of the per-region assessments")
+    placement: PlacementConfig = Field(PlacementConfig(), description="where the cuts go")
+    decision_table: list[DecisionRow] = Field(
+        list(DEFAULT_TABLE),
+        description="rows tried in order; the first whose conditions all hold decides; the last must have none",
+    )
+
+    @model_validator(mode="after")
+    def _table(self) -> RulesConfig:
+        if not self.decision_table:
+            raise ValueError("decision_table: needs at least one row")
+        last = self.decision_table[-1].when
+        if any(getattr(last, name) is not None for name in type(last).model_fields):
+            raise ValueError("decision_table: the last row must have no conditions, so that every region gets a decision")
+        return self

@@ -1,0 +1,372 @@
+"""The expert's decision and expected cuts for every pruning region of a simulated vine, and the scoring of a
+perceived plan against them in the thesis' categories (Table 5.1).
+
+**Expected decisions** are derived from the *true* geometry by the same documented decision table and placement
+rules as perception (``perception.rules``): the true vine becomes a ``PlantGraph`` (true axes, radii, parentage,
+nodes) in ``base_link``, each region is assessed from the truth (``Vine.region_truth``: location eq. 4.1, basal
+cane by distance along the plant, vigour = mean true diameter over the vigour window, verticality eq. 4.2 on the
+whole cane), and ``perception.rules.plan_cuts`` decides and places the cuts. Canes growing within ``basal_tie_m``
+(along the plant) of the closest one are equally basal to an expert: each gives an alternative expected plan,
+and a perceived plan may match any of them.
+
+**YAML vines may state the expert's decision** (``regions:``, documented in ``examples/vines/README.md``); a
+stated decision, basal cane or list of cuts overrides the derived one for that region.
+
+**Scoring** (``score_region``): a perceived cut is *placed right* when the true organ nearest to it is the expected
+organ, its arc length along that organ lies between the expected bounds (for the kept cane: between node N and
+node N + 1), and it is within ``tolerance_m`` (10 mm) of the expected point. Then, per region:
+
+- ``correct_cut``: the decision is the expected one and every expected cut is matched, in order, by a cut placed
+  right (an *optional* second cut, on a parent that extends less than ``min_parent_span_m`` above the kept cane,
+  may be made or not);
+- ``incorrect_case``: a different decision (the system cut something else);
+- ``incorrect_cane``: the decision is right, the first cut is on another organ (the wrong cane is kept);
+- ``incorrect_length``: the decision is right, the first cut is on the right organ but not between the right
+  nodes or too far from the expected point;
+- ``incomplete_pruning``: no plan, no cut, or the first cut right but a second cut missing, misplaced or extra
+  (a person can finish the region).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from perception import polyline as pl
+from perception.measurements import verticality
+from perception.plant_graph import graph_from_organs
+from perception.plant_types import DECISIONS, Cut, CutPlan, Organ, PlantGraph, PruningRegion
+from perception.rules import adjacent_origins, decide, parent_span, place_cuts
+from perception.rules_config import RulesConfig
+from sim_hw.vine import RegionTruth, TruthParams, Vine, VineError
+
+CATEGORIES: tuple[str, ...] = ("correct_cut", "incorrect_length", "incorrect_cane", "incorrect_case", "incomplete_pruning")
+
+
+def truth_params_for(rules: RulesConfig) -> TruthParams:
+    """The simulator's truth thresholds taken from the rules' (the expert uses the same angles and window)."""
+    a, v = rules.assessment, rules.vigour
+    return TruthParams(a.alpha_dorsal_deg, a.alpha_ventral_deg, a.alpha_lateral_deg, a.alpha_cross_deg, v.from_m, v.to_m)
+
+
+def _apply(T: np.ndarray, p: np.ndarray) -> np.ndarray:
+    return np.asarray(p, float) @ T[:3, :3].T + T[:3, 3]
+
+
+def truth_graph(vine: Vine, T_world_base: np.ndarray) -> PlantGraph:
+    """The true vine as a ``PlantGraph`` in ``base_link`` (no points: measurements come from the truth)."""
+    T = np.linalg.inv(np.asarray(T_world_base, float))
+    organs = [Organ(o.id, o.kind, _apply(T, o.points), 2.0 * o.radii, o.parent, float(o.parent_s))
+              for o in vine.organs.values()]
+    R = T[:3, :3]
+    return graph_from_organs(organs, up=R @ np.array([0.0, 0.0, 1.0]), row=R @ np.array([1.0, 0.0, 0.0]),
+                             view=R @ np.array([0.0, 1.0, 0.0]))
+
+
+# ---------------------------------------------------------------------------------------------- expected plans
+@dataclass
+class ExpectedRegion:
+    """The expert's view of one region: alternative plans (the first is the primary), optional cuts, the truth."""
+
+    index: int
+    root: int
+    truth: RegionTruth
+    plans: list[CutPlan]
+    optional: list[Cut] = field(default_factory=list)
+    source: str = "table"  # table / yaml
+
+    @property
+    def decision(self) -> str:
+        return self.plans[0].decision
+
+    def to_json(self) -> dict:
+        return {"index": self.index, "root": self.root, "source": self.source, "decision": self.decision,
+                "alternatives": [{"basal_cane": p.region.basal_cane, "decision": p.decision,
+                                  "cuts": [c.to_json() for c in p.cuts]} for p in self.plans],
+                "optional": [c.to_json() for c in self.optional]}
+
+
+def true_vigour_mm(vine: Vine, graph: PlantGraph, cane: int, cfg: RulesConfig) -> float:
+    """True mean diameter (mm) of a cane over the vigour window (from where it leaves its parent)."""
+    b = graph.organs[cane].base_s
+    return 1000.0 * vine.organs[cane].mean_diameter(b + cfg.vigour.from_m, b + cfg.vigour.to_m)
+
+
+def _true_region(vine: Vine, graph: PlantGraph, truth: RegionTruth, basal: int | None, neighbours: list[np.ndarray],
+                 cfg: RulesConfig) -> PruningRegion:
+    a = cfg.assessment
+    root = graph.organs[truth.root]
+    parent = vertical = ratios = vig = growth = None
+    if basal is not None:
+        c = graph.organs[basal]
+        parent = graph.organs[c.parent].class_name  # type: ignore[index]
+        vertical, ratios = verticality(c.origin, c.end, graph.up, graph.row, a.alpha_lateral_deg, a.alpha_cross_deg)
+        vig = true_vigour_mm(vine, graph, basal, cfg)
+        growth = "up" if float((c.end - c.origin) @ graph.up) >= 0 else "down"
+    sp = None
+    if neighbours:
+        d = [float(np.linalg.norm(root.origin - n)) for n in neighbours]
+        sp = min(d) if a.spacing_aggregate == "min" else max(d)
+    return PruningRegion(
+        index=truth.index, root=truth.root, root_class=root.class_name, cordon=truth.cordon, origin=root.origin.copy(),
+        cordon_s=root.parent_s, location=truth.location, canes=list(truth.canes), basal_cane=basal, basal_parent=parent,
+        new=parent == "cordon", replacement=parent == "arm", growth=growth, vertical=vertical, verticality=ratios,
+        vigour_mm=vig, vigour_mm_baseline=vig, spacing_m=sp, vigour_estimator="truth",
+        vigour_in_band=None if vig is None else bool(a.vigour_band_mm[0] <= vig <= a.vigour_band_mm[1]),
+        too_close=bool(sp is not None and sp < a.spacing_threshold_m))
+
+
+def _optional_parent_cut(graph: PlantGraph, plan: CutPlan, cfg: RulesConfig, plant: int, number: int) -> list[Cut]:
+    """The second cut the rules skipped because the parent extends too little above the kept cane."""
+    if plan.decision not in ("spur_cut", "replacement_cut", "base_bud_cut") or plan.region.basal_cane is None:
+        return []
+    cane = graph.organs[plan.region.basal_cane]
+    parent = graph.organs[cane.parent]  # type: ignore[index]
+    if parent.class_name == "cordon" or any(c.role == "parent" for c in plan.cuts):
+        return []
+    a, b = parent_span(graph, cane)
+    if b - a <= 1e-4:
+        return []
+    s = (a + b) / 2.0
+    t = parent.tangent_at(s)
+    return [Cut(parent.point_at(s), t, pl.across(t, graph.view), plan.decision, "parent", f"{plant}.{number}.opt",
+                parent.id, parent.class_name, s, (a, b), len(plan.cuts) + 1)]
+
+
+def expected_regions(vine: Vine, T_world_base: np.ndarray, config: RulesConfig | None = None, plant: int = 1,
+                     basal_tie_m: float = 0.005, overrides: dict[int, dict] | None = None) -> list[ExpectedRegion]:
+    """The expected decision and cuts of every region of ``vine`` (module docstring); positions in base_link.
+
+    ``overrides``: per region root id, the expert's statement read from a YAML vine (``read_regions``).
+    """
+    cfg = config or RulesConfig()
+    graph = truth_graph(vine, T_world_base)
+    truths = vine.region_truth(truth_params_for(cfg))
+    out = []
+    for t in truths:
+        root = graph.organs[t.root]
+        neighbours = adjacent_origins(graph, root)
+        number = t.index + 1
+        ov = (overrides or {}).get(t.root, {})
+        if "basal_cane" in ov:
+            cands = [ov["basal_cane"]]
+        elif t.canes:
+            dist = {c: vine.plant_distance(c) for c in t.canes}
+            lo = min(dist.values())
+            cands = [c for c in t.canes if dist[c] <= lo + basal_tie_m]
+            cands.sort(key=lambda c: (dist[c], c))
+        else:
+            cands = [None]
+        plans = []
+        for basal in cands:
+            region = _true_region(vine, graph, t, basal, neighbours, cfg)
+            decision, row, reason = decide(region, cfg)
+            if "decision" in ov:
+                decision, row, reason = ov["decision"], -1, "stated in the vine file"
+            cuts, warnings = place_cuts(graph, region, decision, cfg, plant, number)
+            if "cuts" in ov:
+                cuts = _stated_cuts(graph, ov["cuts"], decision, plant, number)
+            plans.append(CutPlan(plant, region, decision, row, reason, cuts, warnings))
+        optional = [] if "cuts" in ov else _optional_parent_cut(graph, plans[0], cfg, plant, number)
+        out.append(ExpectedRegion(t.index, t.root, t, plans, optional, "yaml" if ov else "table"))
+    return out
+
+
+def _stated_cuts(graph: PlantGraph, stated: list[dict], decision: str, plant: int, number: int) -> list[Cut]:
+    cuts = []
+    for k, c in enumerate(stated):
+        o = graph.organs[c["organ"]]
+        s = float(c["at_m"])
+        lo, hi = c.get("between_m", (s, s))
+        t = o.tangent_at(s)
+        role = c.get("role") or ("clean" if decision == "clean_cut" else "parent" if k > 0 else
+                                 "base_bud" if decision == "base_bud_cut" else "kept_cane")
+        cuts.append(Cut(o.point_at(s), t, pl.across(t, graph.view), decision, role, f"{plant}.{number}.{k + 1}", o.id,
+                        o.class_name, s, (float(lo), float(hi)), k + 1))
+    return cuts
+
+
+# ---------------------------------------------------------------------------------------------- YAML statements
+def read_regions(data: Any, vine: Vine, name: str = "vine") -> dict[int, dict]:
+    """Validate the optional ``regions:`` list of a YAML vine (format in ``examples/vines/README.md``) against the
+    vine; returns the statements by region root id. Errors name the entry and the field."""
+    raw = (data or {}).get("regions") if isinstance(data, dict) else None
+    if raw is None:
+        return {}
+    if not isinstance(raw, list):
+        raise VineError(f"{name}.regions: expected a list of regions")
+    roots = {r.id for r in vine.region_roots()}
+    out: dict[int, dict] = {}
+    for i, entry in enumerate(raw):
+        where = f"{name}.regions[{i}]"
+        if not isinstance(entry, dict):
+            raise VineError(f"{where}: expected a mapping with root and decision, basal_cane or cuts")
+        unknown = set(entry) - {"root", "decision", "basal_cane", "cuts", "note"}
+        if unknown:
+            raise VineError(f"{where}: unknown key(s) {sorted(unknown)}")
+        root = entry.get("root")
+        if root not in roots:
+            raise VineError(f"{where}.root: {root!r} is not the id of a region root (an arm, spur or cane on the cordon; "
+                            f"this vine has {sorted(roots)})")
+        if root in out:
+            raise VineError(f"{where}.root: region {root} is stated twice")
+        st: dict = {}
+        if "decision" in entry:
+            if entry["decision"] not in DECISIONS:
+                raise VineError(f"{where}.decision: expected one of {', '.join(DECISIONS)}, got {entry['decision']!r}")
+            st["decision"] = entry["decision"]
+        sub = {root, *vine.descendants(root)}
+        if "basal_cane" in entry:
+            b = entry["basal_cane"]
+            if b not in sub or vine.organs[b].kind != "cane":
+                raise VineError(f"{where}.basal_cane: {b!r} is not a cane of region {root}")
+            st["basal_cane"] = b
+        if "cuts" in entry:
+            cuts = entry["cuts"]
+            if not isinstance(cuts, list):
+                raise VineError(f"{where}.cuts: expected a list of {{organ, at_m}} in cut order")
+            parsed = []
+            for k, c in enumerate(cuts):
+                w = f"{where}.cuts[{k}]"
+                if not isinstance(c, dict) or set(c) - {"organ", "at_m", "between_m", "role"}:
+                    raise VineError(f"{w}: expected a mapping with organ, at_m and optionally between_m, role")
+                o = c.get("organ")
+                if o not in sub or vine.organs[o].kind == "node":
+                    raise VineError(f"{w}.organ: {o!r} is not an arm, spur or cane of region {root}")
+                at = c.get("at_m")
+                length = vine.organs[o].length
+                if not isinstance(at, int | float) or isinstance(at, bool) or not 0.0 <= at <= length:
+                    raise VineError(f"{w}.at_m: expected an arc length in [0, {length:.3f}] m, got {at!r}")
+                item = {"organ": o, "at_m": float(at)}
+                if "between_m" in c:
+                    b = c["between_m"]
+                    if (not isinstance(b, list) or len(b) != 2 or not all(isinstance(v, int | float) for v in b)
+                            or not b[0] <= at <= b[1]):
+                        raise VineError(f"{w}.between_m: expected [lo, hi] (m) around at_m, got {b!r}")
+                    item["between_m"] = (float(b[0]), float(b[1]))
+                if "role" in c:
+                    if c["role"] not in ("kept_cane", "base_bud", "parent", "clean"):
+                        raise VineError(f"{w}.role: expected kept_cane, base_bud, parent or clean, got {c['role']!r}")
+                    item["role"] = c["role"]
+                parsed.append(item)
+            if not parsed and st.get("decision") not in ("no_cut", None):
+                raise VineError(f"{where}.cuts: a {st.get('decision')} needs at least one cut")
+            st["cuts"] = parsed
+        out[root] = st
+    return out
+
+
+def expected_for_file(path: str | Path, vine: Vine, T_world_base: np.ndarray, config: RulesConfig | None = None,
+                      plant: int = 1) -> list[ExpectedRegion]:
+    """Expected regions of a YAML vine file, with its ``regions:`` statements applied."""
+    p = Path(path)
+    data = yaml.safe_load(p.read_text())
+    return expected_regions(vine, T_world_base, config, plant, overrides=read_regions(data, vine, p.stem))
+
+
+# ---------------------------------------------------------------------------------------------- scoring
+@dataclass
+class CutCheck:
+    """Where a perceived cut landed on the true vine, against one expected cut."""
+
+    organ: int | None  # nearest true organ (a node counts as its cane)
+    s: float
+    error_m: float
+    right_organ: bool
+    between: bool
+    tolerance_m: float = 0.01
+
+    @property
+    def placed_right(self) -> bool:
+        return self.right_organ and self.between and self.error_m <= self.tolerance_m
+
+    def to_json(self) -> dict:
+        return {"organ": self.organ, "s_m": round(self.s, 4), "error_mm": round(1000.0 * self.error_m, 2),
+                "right_organ": self.right_organ, "between": self.between, "placed_right": self.placed_right}
+
+
+def nearest_organ(vine: Vine, point_world: np.ndarray) -> tuple[int | None, float, float]:
+    """(organ id, arc length along it, distance from its surface) of the true organ nearest to a point."""
+    best: tuple[int | None, float, float] = (None, 0.0, np.inf)
+    for o in vine.organs.values():
+        if o.kind == "node":
+            continue
+        s, d, _ = pl.closest_one(o.points, point_world)
+        gap = d - float(np.interp(s, pl.arc_lengths(o.points), o.radii))
+        if gap < best[2]:
+            best = (o.id, s, gap)
+    return best
+
+
+def check_cut(vine: Vine, T_world_base: np.ndarray, perceived: Cut, expected: Cut, tolerance_m: float = 0.01,
+              slack_m: float = 0.0) -> CutCheck:
+    """Where ``perceived`` landed, judged against ``expected`` (module docstring); ``slack_m`` widens the bounds."""
+    p = _apply(np.asarray(T_world_base, float), perceived.point)
+    organ, _, _ = nearest_organ(vine, p)
+    e = _apply(np.asarray(T_world_base, float), expected.point)
+    s = pl.closest_one(vine.organs[organ].points, p)[0] if organ is not None else 0.0
+    lo, hi = min(expected.between), max(expected.between)
+    return CutCheck(organ, s, float(np.linalg.norm(p - e)), organ == expected.organ, lo - slack_m <= s <= hi + slack_m,
+                    tolerance_m)
+
+
+def _score_against(plan: CutPlan, exp: CutPlan, optional: list[Cut], vine: Vine, T: np.ndarray,
+                   tol: float) -> tuple[str, list[dict]]:
+    checks: list[dict] = []
+    if plan.decision != exp.decision:
+        return "incorrect_case", checks
+    if not exp.cuts:
+        return ("correct_cut" if not plan.cuts else "incomplete_pruning"), checks
+    if not plan.cuts:
+        return "incomplete_pruning", checks
+    first = check_cut(vine, T, plan.cuts[0], exp.cuts[0], tol)
+    checks.append(first.to_json())
+    if not first.right_organ:
+        return "incorrect_cane", checks
+    if not first.placed_right:
+        return "incorrect_length", checks
+    rest_p, rest_e = plan.cuts[1:], exp.cuts[1:]
+    ok = True
+    for k, e in enumerate(rest_e):
+        if k >= len(rest_p):
+            ok = False
+            break
+        c = check_cut(vine, T, rest_p[k], e, tol)
+        checks.append(c.to_json())
+        ok &= c.placed_right
+    extra = rest_p[len(rest_e):]
+    for k, p in enumerate(extra):
+        if k < len(optional):
+            c = check_cut(vine, T, p, optional[k], tol)
+            checks.append(c.to_json())
+            ok &= c.right_organ and c.between
+        else:
+            ok = False
+    return ("correct_cut" if ok else "incomplete_pruning"), checks
+
+
+def score_region(expected: ExpectedRegion, plan: CutPlan | None, vine: Vine, T_world_base: np.ndarray,
+                 tolerance_m: float = 0.01) -> tuple[str, dict]:
+    """The Table 5.1 category of a perceived plan (None: no plan) and the details of the judgement."""
+    if plan is None or plan.decision == "no_cut" and expected.decision != "no_cut" or (
+            not plan.cuts and expected.plans[0].cuts):
+        return "incomplete_pruning", {"alternative": 0, "checks": []}
+    best: tuple[str, int, list[dict]] | None = None
+    for k, exp in enumerate(expected.plans):
+        cat, checks = _score_against(plan, exp, expected.optional if k == 0 else [], vine, T_world_base, tolerance_m)
+        if best is None or (cat == "correct_cut" and best[0] != "correct_cut"):
+            best = (cat, k, checks)
+    assert best is not None
+    # Among alternatives, report the one whose kept cane the plan chose when none is correct.
+    if best[0] != "correct_cut" and len(expected.plans) > 1 and plan.cuts:
+        organ, _, _ = nearest_organ(vine, _apply(np.asarray(T_world_base, float), plan.cuts[0].point))
+        for k, exp in enumerate(expected.plans):
+            if exp.cuts and exp.cuts[0].organ == organ:
+                cat, checks = _score_against(plan, exp, [], vine, T_world_base, tolerance_m)
+                best = (cat, k, checks)
+                break
+    return best[0], {"alternative": best[1], "checks": best[2]}
