@@ -121,3 +121,47 @@ class MissionBehaviour(py_trees.behaviour.Behaviour):
             return self.record.region(region.id)
         except KeyError:
             return None
+
+
+class JobBehaviour(MissionBehaviour):
+    """A leaf whose work runs as a job (planning, fusion, rules): ``start()`` reads the blackboard and the
+    hardware at ``initialise`` and returns the work as a callable; ``finish(result)`` turns the result into
+    a status. RUNNING while the job runs; a job that raises ValueError or RuntimeError fails with
+    ``error_code``."""
+
+    error_code: str = keys.PLAN_FAILED
+
+    def __init__(self, name: str) -> None:
+        super().__init__(name)
+        self._job: Any = None
+
+    def start(self) -> Any:  # pragma: no cover - every subclass defines it
+        raise NotImplementedError
+
+    def finish(self, result: Any) -> Status:  # pragma: no cover - every subclass defines it
+        raise NotImplementedError
+
+    def initialise(self) -> None:
+        self._job = self.services.jobs.submit(self.start())
+
+    def update(self) -> Status:
+        if not self._job.done():
+            return Status.RUNNING
+        try:
+            result = self._job.result()
+        except (ValueError, RuntimeError) as e:
+            return self.fail(self.error_code, str(e))
+        return self.finish(result)
+
+    def accept_plan(self, res: Any, what: str, engaged_after: Any, message: str) -> Status:
+        """A successful plan: note where it leaves the shears, store it in PLAN, log it."""
+        res.info["engaged_after"] = engaged_after
+        self.bb.set(keys.PLAN, res)
+        self.emit_plan(res, what)
+        return self.ok(message)
+
+    def planner(self) -> Any:
+        from planning.tasks import MotionPlanner
+
+        sv = self.services
+        return MotionPlanner(sv.robot, sv.scene.world(), sv.planning)

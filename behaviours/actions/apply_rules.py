@@ -3,10 +3,10 @@ from __future__ import annotations
 from py_trees.common import Status
 
 from behaviours import keys
-from behaviours.base import MissionBehaviour
+from behaviours.base import JobBehaviour
 
 
-class ApplyRules(MissionBehaviour):
+class ApplyRules(JobBehaviour):
     """Build the plant model of the fused cloud and apply the agronomic rules: the region's decision and its
     ordered cuts (``Plant.Region.Order``) go to CUTS and the record.
 
@@ -17,22 +17,14 @@ class ApplyRules(MissionBehaviour):
 
     reads = (keys.FUSION, keys.REGION, keys.REGIONS)
     writes = (keys.CUTS, keys.CUT_ATTEMPT)
+    error_code = keys.NO_VALID_CUT
 
-    def __init__(self, name: str = "ApplyRules") -> None:
-        super().__init__(name)
-        self._job = None
-
-    def initialise(self) -> None:
+    def start(self):
         fusion, region, regions = self.bb.get(keys.FUSION), self.bb.get(keys.REGION), self.bb.get(keys.REGIONS)
-        self._job = self.services.jobs.submit(lambda: self.services.rules(fusion, region, regions))
+        return lambda: self.services.rules(fusion, region, regions)
 
-    def update(self) -> Status:
-        if not self._job.done():
-            return Status.RUNNING
-        try:
-            decision, cuts = self._job.result()
-        except ValueError as e:
-            return self.fail(keys.NO_VALID_CUT, str(e))
+    def finish(self, result) -> Status:
+        decision, cuts = result
         rec = self.current_region()
         if rec is not None:
             rec.decision = decision

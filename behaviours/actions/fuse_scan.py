@@ -3,11 +3,11 @@ from __future__ import annotations
 from py_trees.common import Status
 
 from behaviours import keys
-from behaviours.base import MissionBehaviour
+from behaviours.base import JobBehaviour
 from perception.fusion import fuse_views
 
 
-class FuseScan(MissionBehaviour):
+class FuseScan(JobBehaviour):
     """Segment the scan frames and fuse them into one instance-labelled cloud; the cloud joins the planning
     scene. SUCCESS with FUSION; FAILURE ``too_few_views`` when registration accepted fewer than
     ``mission.min_fused_views`` views. RUNNING while the job runs. Reads SCAN_FRAMES; writes FUSION.
@@ -15,12 +15,9 @@ class FuseScan(MissionBehaviour):
 
     reads = (keys.SCAN_FRAMES, keys.REGION)
     writes = (keys.FUSION,)
+    error_code = keys.TOO_FEW_VIEWS
 
-    def __init__(self, name: str = "FuseScan") -> None:
-        super().__init__(name)
-        self._job = None
-
-    def initialise(self) -> None:
+    def start(self):
         sv = self.services
         frames = list(self.bb.get(keys.SCAN_FRAMES) or [])
 
@@ -30,12 +27,9 @@ class FuseScan(MissionBehaviour):
                 self.emit_frame(f, inst, "scan")
             return fuse_views(frames, instances, sv.fusion) if frames else None
 
-        self._job = sv.jobs.submit(job)
+        return job
 
-    def update(self) -> Status:
-        if not self._job.done():
-            return Status.RUNNING
-        res = self._job.result()
+    def finish(self, res) -> Status:
         accepted = 0 if res is None else len(res.registration.accepted)
         region = self.current_region()
         if res is not None and region is not None:

@@ -3,11 +3,11 @@ from __future__ import annotations
 from py_trees.common import Status
 
 from behaviours import keys
-from behaviours.base import MissionBehaviour
-from planning.tasks import CutTarget, MotionPlanner
+from behaviours.base import JobBehaviour
+from planning.tasks import CutTarget
 
 
-class PlanCut(MissionBehaviour):
+class PlanCut(JobBehaviour):
     """Plan to the current cut from where the arm is: ``plan_to_cut`` when the shears are free,
     ``plan_to_cut_sequential`` (disengage, re-aim, re-engage) when they are on a previous cut and the
     mission goes cut to cut. CUT_ATTEMPT picks the recovery level: 0 best pose, 1 the next ranked pose,
@@ -20,38 +20,29 @@ class PlanCut(MissionBehaviour):
     reads = (keys.CUT, keys.CUT_ATTEMPT, keys.ENGAGED, keys.REGION)
     writes = (keys.PLAN,)
 
-    def __init__(self, name: str = "PlanCut") -> None:
-        super().__init__(name)
-        self._job = None
-
-    def initialise(self) -> None:
-        sv = self.services
+    def start(self):
         cut = self.bb.get(keys.CUT)
         attempt = int(self.bb.get(keys.CUT_ATTEMPT) or 0)
         engaged = self.bb.get(keys.ENGAGED)
         q = self.hardware.arm.joint_state().q
         target = CutTarget(cut.point, cut.axis, cut.designation)
         skip, sampling = (1, False) if attempt == 1 else (0, attempt >= 2)
+        sequential = engaged is not None and self.services.mission.sequential_cuts
 
         def job():
-            planner = MotionPlanner(sv.robot, sv.scene.world(), sv.planning)
-            if engaged is not None and sv.mission.sequential_cuts:
+            planner = self.planner()
+            if sequential:
                 return planner.plan_to_cut_sequential(q, engaged, target, skip_poses=skip, sampling=sampling)
             return planner.plan_to_cut(q, target, allowed_extra=None if engaged is None else [engaged],
                                        skip_poses=skip, sampling=sampling)
 
-        self._job = sv.jobs.submit(job)
+        return job
 
-    def update(self) -> Status:
-        if not self._job.done():
-            return Status.RUNNING
-        res = self._job.result()
+    def finish(self, res) -> Status:
         cut = self.bb.get(keys.CUT)
         if not res.ok:
             cut.reason = f"{res.reason.value}: {res.message}"
             return self.fail(keys.PLAN_FAILED, f"cut {cut.designation}: {cut.reason}")
-        res.info["engaged_after"] = cut.point
         cut.planner = res.planner
-        self.bb.set(keys.PLAN, res)
-        self.emit_plan(res, "cut")
-        return self.ok(f"cut {cut.designation}: {res.planner}, {res.trajectory.duration:.2f} s")
+        return self.accept_plan(res, "cut", cut.point,
+                                f"cut {cut.designation}: {res.planner}, {res.trajectory.duration:.2f} s")
