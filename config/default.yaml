@@ -104,6 +104,7 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     bandwidth_widths: 1.5  # axis smoothing bandwidth of arms, spurs and canes, in organ widths
     cordon_bandwidth_widths: 3.0  # the same for the cordon, whose top the regions' roots hide (organ widths)
     attach_tolerance_m: 0.02  # a child's origin may lie this far outside its parent's surface and still grow from it (m)
+    tip_extension_m: 0.03  # canes hide the tip of the arm or spur they grow from: its axis may go on this far past its seen end to meet them (m)
     node_tolerance_m: 0.012  # a node's centre may lie this far outside its cane's surface (m)
     node_merge_m: 0.015  # nodes closer than this along one cane are one node seen in pieces (m)
     join_gap_m: 0.05  # a cane piece starting this close to the end of another, in line with it, continues it (m)
@@ -130,9 +131,10 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     spacing_aggregate: min  # eq. 4.4 over the two adjacent regions: min (the text: closer than the threshold to a neighbour) or max (the thesis' formula)
   placement:  # where the cuts go
     count_nodes: 2  # count nodes kept on the kept cane (N)
-    cut_above_node_m: 0.025  # eq. 4.5's d: the cut goes this far above node N when node N + 1 is missing, and this far above the cane's base for a base-bud cut without a node (m)
+    cut_above_node_m: 0.035  # eq. 4.5's d: the cut goes this far above node N when node N + 1 is missing, and this far above the cane's base for a base-bud cut without a node (m)
     base_margin_m: 0.005  # nodes inside the parent do not count; one this far below the cane's base still does (m)
     min_parent_span_m: 0.02  # the second cut on the parent is made only when the parent extends this far above the kept cane's origin (the midpoint is then half of it from the kept cane) (m)
+    kept_clearance_m: 0.002  # the second cut is not made when the parent's surface there comes closer than this to the kept cane: the blades would hit it (m)
     clean_cut_offset_m: 0.01  # a clean cut goes this far outside the cordon's surface, on the root (m)
   decision_table:  # rows tried in order; the first whose conditions all hold decides; the last must have none
     - when:

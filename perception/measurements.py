@@ -28,12 +28,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import trim_mean
 
 from perception import polyline as pl
 from perception.plant_types import Organ, PlantGraph
 from perception.rules_config import AssessmentConfig, VigourConfig
 from perception.types import Instance, RGBDFrame
 
+
+PROFILE_POINTS = 6000
 
 # ---------------------------------------------------------------------------------------------- points of a window
 def _radius_along(organ: Organ, s: np.ndarray) -> np.ndarray:
@@ -111,6 +114,9 @@ def _silhouette_width(s: np.ndarray, off: np.ndarray, dist: np.ndarray, graph: P
         widths = [float(v[-2] - v[1])]
     width = float(np.percentile(widths, 75))
     if graph.focal_px and np.isfinite(dist).any():
+        # Put back the pixels fusion peeled off each edge. (Within one view the outermost pixel centres also lie half
+        # a pixel inside the silhouette, but the views' pixel grids fall differently on the cane: their union
+        # reaches the silhouette.)
         width += 2.0 * cfg.edge_loss_px * float(np.nanmedian(dist)) / graph.focal_px
     return width
 
@@ -175,7 +181,8 @@ def _run_length(mask: np.ndarray, u: float, v: float, du: float, dv: float, reac
 
 def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: float = 0.002,
                 reach_m: float = 0.04, min_coverage: float = 0.5) -> list[float]:
-    """Per view, the median width (m) of the organ's mask across its projected axis over ``[s0, s1]``.
+    """Per view, the width (m) of the organ's mask across its projected axis over ``[s0, s1]`` (the 75th
+    percentile of the samples: another organ in front only ever narrows it).
 
     In each view the mask of the organ's class covering most of the projected axis samples (at least
     ``min_coverage`` of them) is the organ's; at each sample the run of mask pixels across the projected axis is
@@ -202,7 +209,7 @@ def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: 
         du = K.fx * qc[:, 0] / np.maximum(qc[:, 2], 1e-9) + K.cx - u
         dv = K.fy * qc[:, 1] / np.maximum(qc[:, 2], 1e-9) + K.cy - v
         n = np.hypot(du, dv)
-        ok &= (n > 1e-6) & (u >= 0) & (u < K.width) & (v >= 0) & (v < K.height)
+        ok &= (n > 1e-6) & (u > -0.5) & (u < K.width - 0.5) & (v > -0.5) & (v < K.height - 0.5)
         if ok.sum() < 2:
             continue
         ui, vi = np.rint(u[ok]).astype(int), np.rint(v[ok]).astype(int)
@@ -222,20 +229,22 @@ def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: 
             if run is not None:
                 widths.append(run * pc[i, 2] / K.fx)
         if len(widths) >= 2:
-            out.append(float(np.median(widths)))
+            out.append(float(np.percentile(widths, 75)))  # occluders only narrow a mask: lean to the wider samples
     return out
 
 
 def vigour_mask_width(organ: Organ, views: MaskViews, cfg: VigourConfig | None = None,
                       s0: float | None = None, s1: float | None = None) -> float | None:
-    """Mean diameter (m) over ``[s0, s1]`` (default: the vigour window from the cane's base) as the median over
-    the views of ``mask_widths``; None when fewer than ``min_mask_views`` views measured it."""
+    """Mean diameter (m) over ``[s0, s1]`` (default: the vigour window from the cane's base): the mean over the
+    views of ``mask_widths``, the lowest and highest 10 % left out. A segmenter's boundary error (a mask a pixel
+    or two too wide or too narrow) changes from view to view: the mean over the views averages it out. None when
+    fewer than ``min_mask_views`` views measured it."""
     cfg = cfg or VigourConfig()
     a, b = vigour_window(organ, cfg) if s0 is None or s1 is None else (s0, s1)
     w = mask_widths(organ, views, a, b)
     if len(w) < cfg.min_mask_views:
         return None
-    return float(np.median(w))
+    return float(trim_mean(np.asarray(w), 0.1))
 
 
 def vigour_profile(organ: Organ, cfg: VigourConfig | None = None) -> float | None:
@@ -290,6 +299,10 @@ def diameter_profile(organ: Organ, graph: PlantGraph, cfg: VigourConfig | None =
     cfg = cfg or VigourConfig()
     cum = pl.arc_lengths(organ.axis)
     out = np.full(len(cum), np.nan)
+    if len(organ.points) > PROFILE_POINTS:  # an even subsample is plenty for a profile (the cordon has ~10^4)
+        keep = np.linspace(0, len(organ.points) - 1, PROFILE_POINTS).astype(int)
+        organ = Organ(organ.id, organ.class_name, organ.axis, organ.diameters, points=organ.points[keep],
+                      point_views=organ.point_views[keep] if len(organ.point_views) == len(organ.points) else [])
     idx = window(organ, -np.inf, np.inf, cfg.surface_tolerance_m)
     if len(idx) < 8 or len(cum) < 2:
         return out

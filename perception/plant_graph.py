@@ -40,6 +40,7 @@ from perception.types import CameraIntrinsics
 
 ELONGATED = ("cordon", "arm", "spur", "cane")
 MAX_SKELETON_CELLS = 1500
+MAX_FIT_POINTS = 4000  # the axis is fitted on an even subsample of at most this many points
 
 
 # ---------------------------------------------------------------------------------------------- axis fitting
@@ -134,6 +135,8 @@ def fit_axis(points: np.ndarray, voxel: float, step: float, bandwidth: float | N
     p = np.asarray(points, float).reshape(-1, 3)
     if len(p) < 2:
         raise ValueError("fit_axis: needs at least 2 points")
+    if len(p) > MAX_FIT_POINTS:
+        p = p[np.linspace(0, len(p) - 1, MAX_FIT_POINTS).astype(int)]
     cells = _cell_means(p, voxel)
     while len(cells) > MAX_SKELETON_CELLS:
         voxel *= 1.5
@@ -172,7 +175,7 @@ def _surface_gap(parent: Organ, p: np.ndarray) -> tuple[float, float]:
     return d - (r if np.isfinite(r) else 0.0), s
 
 
-def origin_on_parent(axis: np.ndarray, parent: Organ, back_m: float = 0.04, min_angle_deg: float = 20.0,
+def origin_on_parent(axis: np.ndarray, parent: Organ, back_m: float = 0.06, min_angle_deg: float = 15.0,
                      lead_m: float = 0.015) -> tuple[float, np.ndarray]:
     """Where an organ whose visible axis is ``axis`` grows from ``parent``: (arc length along the parent, point).
 
@@ -197,17 +200,40 @@ def origin_on_parent(axis: np.ndarray, parent: Organ, back_m: float = 0.04, min_
     return float(s[k]), c[k]
 
 
-def _attach(child: Organ, parent: Organ) -> None:
-    """Make ``child`` grow from ``parent``: origin on the parent's axis, ``parent_s`` and ``base_s`` set."""
-    s, c = origin_on_parent(child.axis, parent)
+def extended(parent: Organ, length_m: float) -> Organ:
+    """A copy of an arm or spur whose axis goes on ``length_m`` past its seen end, along its end direction: the
+    canes growing at its tip hide the tip, so the seen axis stops short of where they grow from."""
+    if parent.class_name not in ("arm", "spur") or length_m <= 0.0 or len(parent.axis) < 2:
+        return parent
+    t = parent.tangent_at(parent.length, span=0.01)
+    axis = np.vstack([parent.axis, parent.end + t * length_m])
+    return Organ(parent.id, parent.class_name, axis, np.concatenate([parent.diameters, parent.diameters[-1:]]),
+                 parent.parent, parent.parent_s, parent.base_s)
+
+
+def _attach(child: Organ, parent: Organ, extension_m: float = 0.0) -> None:
+    """Make ``child`` grow from ``parent``: origin on the parent's axis, ``parent_s`` and ``base_s`` set. A child
+    growing past the seen end of its parent (within ``extension_m``) extends the parent to where it grows."""
+    s, c = origin_on_parent(child.axis, extended(parent, extension_m))
+    if s > parent.length + 1e-4:
+        parent.axis = np.vstack([parent.axis, c])
+        parent.diameters = np.concatenate([parent.diameters, parent.diameters[-1:]])
+        s = parent.length
     d = float(np.linalg.norm(c - child.origin))
     if d > 1e-4:
         child.axis = np.vstack([c, child.axis])
         child.diameters = np.concatenate([[child.diameters[0]], child.diameters])
     child.parent = parent.id
     child.parent_s = s
+    set_base(child, parent)
+
+
+def set_base(child: Organ, parent: Organ) -> None:
+    """``base_s`` (where the child leaves the parent's surface, along the child) and ``emerge_s`` (that point's
+    place along the parent)."""
     r = np.where(np.isfinite(parent.diameters), parent.diameters / 2.0, parent.radius)
     child.base_s = leave_s(child.axis, parent.axis, r)
+    child.emerge_s = max(child.parent_s, parent.closest(child.point_at(child.base_s))[0])
 
 
 def _reverse(o: Organ) -> None:
@@ -290,7 +316,7 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
             for end in (0, 1):
                 q = o.axis[0] if end == 0 else o.axis[-1]
                 for par in parents:
-                    gap, _ = _surface_gap(par, q)
+                    gap, _ = _surface_gap(extended(par, cfg.tip_extension_m), q)
                     if best is None or gap < best[0]:
                         best = (gap, end, par)
             if best is None or best[0] > cfg.attach_tolerance_m:
@@ -298,7 +324,7 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
                 continue
             if best[1] == 1:
                 _reverse(o)
-            _attach(o, best[2])
+            _attach(o, best[2], cfg.tip_extension_m)
             graph.organs[o.id] = o
         if cls == "cane":
             pending = _join_pieces(graph, pending, cfg)
@@ -432,7 +458,5 @@ def graph_from_organs(organs: list[Organ] | dict[int, Organ], up: np.ndarray | N
     graph.validate()
     for o in by_id.values():
         if o.parent is not None and o.class_name != "node":
-            par = by_id[o.parent]
-            r = np.where(np.isfinite(par.diameters), par.diameters / 2.0, par.radius)
-            o.base_s = leave_s(o.axis, par.axis, r)
+            set_base(o, by_id[o.parent])
     return graph

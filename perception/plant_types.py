@@ -40,8 +40,11 @@ class Organ:
     ``axis``: (M, 3) polyline from the origin to the end (m); ``diameters``: (M,) diameter at each vertex (m, NaN
     where unknown). ``parent_s``: arc length along the parent's axis where the organ grows from (m; for a node, its
     centre's position along its cane). ``base_s``: arc length along this organ's own axis where it leaves its
-    parent's surface (m; 0 for a cordon or a node). ``points``: the cloud points of the organ (N, 3), kept for
-    the measurements (may be empty for a hand-built organ). ``instances``: the fused instance ids it was made from.
+    parent's surface (m; 0 for a cordon or a node); ``emerge_s``: where along the parent that is, the point
+    projected on the parent's axis (m; None: ``parent_s``). A cane can start inside its spur's wood and run in it
+    for centimetres; what an agronomist (and a camera) sees is where it emerges. ``points``: the cloud points of
+    the organ (N, 3), kept for the measurements (may be empty for a hand-built organ). ``instances``: the fused
+    instance ids it was made from.
     """
 
     id: int
@@ -51,6 +54,7 @@ class Organ:
     parent: int | None = None
     parent_s: float = 0.0
     base_s: float = 0.0
+    emerge_s: float | None = None
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     point_views: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
     instances: tuple[int, ...] = ()
@@ -66,6 +70,11 @@ class Organ:
         self.point_views = np.asarray(self.point_views, np.int32).reshape(-1)
 
     # ----------------------------------------------------------------- geometry
+    @property
+    def along(self) -> float:
+        """Where along its parent the organ emerges (m): ``emerge_s``, or ``parent_s`` when unknown."""
+        return self.parent_s if self.emerge_s is None else self.emerge_s
+
     @property
     def origin(self) -> np.ndarray:
         return self.axis[0]
@@ -138,8 +147,8 @@ class PlantGraph:
 
     # ----------------------------------------------------------------- structure
     def children(self, organ_id: int) -> list[Organ]:
-        """The organs growing from ``organ_id``, in order along it (by ``parent_s``)."""
-        return sorted((o for o in self.organs.values() if o.parent == organ_id), key=lambda o: (o.parent_s, o.id))
+        """The organs growing from ``organ_id``, in order along it (by where they emerge, ``Organ.along``)."""
+        return sorted((o for o in self.organs.values() if o.parent == organ_id), key=lambda o: (o.along, o.id))
 
     def nodes_of(self, cane_id: int) -> list[Organ]:
         """The nodes of a cane sorted along it from its origin."""
@@ -186,15 +195,15 @@ class PlantGraph:
         return None
 
     def plant_distance(self, organ_id: int) -> float:
-        """Distance from the cordon to this organ's origin measured along the plant, not as height (m).
+        """Distance from the cordon to where this organ emerges, measured along the plant, not as height (m).
 
-        The sum of the ``parent_s`` of the organ and of each ancestor up to (not including) the region root: a
-        cane growing 3 cm up a spur that stands on the cordon is 0.03 m from the cordon whatever the spur's angle.
+        The sum of ``Organ.along`` of the organ and of each ancestor up to (not including) the region root: a
+        cane emerging 3 cm up a spur that stands on the cordon is 0.03 m from the cordon whatever the spur's angle.
         """
         d = 0.0
         o = self.organs[organ_id]
         while o.parent is not None and self.organs[o.parent].class_name != "cordon":
-            d += o.parent_s
+            d += o.along
             o = self.organs[o.parent]
         return d
 

@@ -112,7 +112,7 @@ def resample(points: np.ndarray, step: float) -> np.ndarray:
     if total <= 0.0 or len(p) < 2:
         return p.copy()
     n = max(1, int(np.ceil(total / step)))
-    return np.array([point_at(p, s) for s in np.linspace(0.0, total, n + 1)])
+    return points_at(p, np.linspace(0.0, total, n + 1))
 
 
 def unit(v: np.ndarray, fallback: np.ndarray | None = None) -> np.ndarray:

@@ -244,27 +244,31 @@ def base_bud_s(graph: PlantGraph, cane: Organ, d: float, margin: float = 0.005) 
 
 
 def parent_span(graph: PlantGraph, cane: Organ) -> tuple[float, float]:
-    """(origin of the kept cane, origin of the next organ up the parent or the parent's end) along the parent."""
+    """(where the kept cane emerges, where the next organ up the parent emerges or the parent's end), along the
+    parent (Fig. 5.6's lower extremities of the two canes)."""
     parent = graph.organs[cane.parent]  # type: ignore[index]
-    above = [c.parent_s for c in graph.children(parent.id) if c.class_name != "node" and c.id != cane.id
-             and c.parent_s > cane.parent_s]
-    return cane.parent_s, (min(above) if above else parent.length)
+    above = [c.along for c in graph.children(parent.id) if c.class_name != "node" and c.id != cane.id
+             and c.along > cane.along]
+    return cane.along, (min(above) if above else parent.length)
 
 
 def clean_cut_limit(graph: PlantGraph, root: Organ, margin: float) -> float:
     """How far up the root a clean cut may go and still remove the whole region: below its first branch and,
     for a cane, below its first node."""
-    ups = [c.parent_s for c in graph.children(root.id) if c.class_name != "node"]
+    ups = [c.along for c in graph.children(root.id) if c.class_name != "node"]
     if root.class_name == "cane":
         ups += count_nodes_of(graph, root, margin)[:1]
     return min([root.length, *ups])
 
 
-def clean_cut_s(graph: PlantGraph, root: Organ, offset: float) -> float:
-    """Arc length along the root ``offset`` outside the cordon's surface."""
+def clean_cut_s(graph: PlantGraph, root: Organ, offset: float, margin: float = 0.005) -> float:
+    """Arc length along the root ``offset`` outside the cordon's surface, and below the root's first branch or
+    node (half way to it when that is closer)."""
     cordon = graph.organs[root.parent]  # type: ignore[index]
     r = np.where(np.isfinite(cordon.diameters), cordon.diameters / 2.0, cordon.radius) + offset
-    return min(leave_s(root.axis, cordon.axis, r), root.length)
+    s = min(leave_s(root.axis, cordon.axis, r), root.length)
+    limit = clean_cut_limit(graph, root, margin)
+    return min(s, (root.base_s + limit) / 2.0) if limit > root.base_s else s
 
 
 def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: RulesConfig | None = None,
@@ -277,7 +281,7 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
     warnings: list[str] = []
     root = graph.organs[region.root]
     if decision == "clean_cut":
-        s = clean_cut_s(graph, root, p.clean_cut_offset_m)
+        s = clean_cut_s(graph, root, p.clean_cut_offset_m, p.base_margin_m)
         specs.append((root, root.point_at(s), (min(root.base_s, s), max(clean_cut_limit(graph, root, p.base_margin_m), s)),
                       "clean"))
     elif decision in ("spur_cut", "replacement_cut", "base_bud_cut"):
@@ -302,13 +306,17 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
             parent = graph.organs[cane.parent]  # type: ignore[index]
             if parent.class_name != "cordon":
                 a, b = parent_span(graph, cane)
-                if b - a >= p.min_parent_span_m:
-                    specs.append((parent, eq45_point(parent.point_at(a), parent.point_at(b),
-                                                     float(np.linalg.norm(parent.point_at(b) - parent.point_at(a))) / 2.0),
-                                  (a, b), "parent"))
-                else:
+                mid = eq45_point(parent.point_at(a), parent.point_at(b),
+                                 float(np.linalg.norm(parent.point_at(b) - parent.point_at(a))) / 2.0)
+                clear = clearance(cane, mid) - parent.diameter_at(parent.closest(mid)[0]) / 2.0
+                if b - a < p.min_parent_span_m:
                     warnings.append(f"{parent.class_name} {parent.id}: extends {b - a:.3f} m above the kept cane, less than "
                                     f"min_parent_span_m ({p.min_parent_span_m} m); no second cut")
+                elif np.isfinite(clear) and clear < p.kept_clearance_m:
+                    warnings.append(f"{parent.class_name} {parent.id}: the second cut would pass {max(clear, 0.0):.3f} m from "
+                                    f"the kept cane, less than kept_clearance_m ({p.kept_clearance_m} m); no second cut")
+                else:
+                    specs.append((parent, mid, (a, b), "parent"))
     cuts = []
     for k, (organ, straight, rng, role) in enumerate(specs):
         s, q, t, moved = _cut_on(organ, straight, rng, graph.view)
@@ -316,6 +324,16 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
                         designation=f"{plant}.{number}.{k + 1}", organ=organ.id, organ_class=organ.class_name, s=s,
                         between=(float(rng[0]), float(rng[1])), order=k + 1, moved_m=moved))
     return cuts, warnings
+
+
+def clearance(cane: Organ, p: np.ndarray) -> float:
+    """Distance (m) from ``p`` to the surface of the kept cane, over the part of it outside its parent."""
+    part = cane.axis[pl.arc_lengths(cane.axis) >= cane.base_s]
+    if len(part) < 2:
+        part = cane.axis
+    _, d, _ = pl.closest_one(part, p)
+    r = cane.radius
+    return d - r
 
 
 def plan_cuts(graph: PlantGraph, region: PruningRegion, config: RulesConfig | None = None, plant: int = 1,

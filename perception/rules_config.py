@@ -42,6 +42,11 @@ class PlantGraphConfig(Strict):
         0.02, gt=0.0, le=0.2,
         description="a child's origin may lie this far outside its parent's surface and still grow from it (m)",
     )
+    tip_extension_m: float = Field(
+        0.03, ge=0.0, le=0.2,
+        description="canes hide the tip of the arm or spur they grow from: its axis may go on this far past its seen "
+        "end to meet them (m)",
+    )
     node_tolerance_m: float = Field(
         0.012, gt=0.0, le=0.1, description="a node's centre may lie this far outside its cane's surface (m)"
     )
@@ -135,7 +140,7 @@ class PlacementConfig(Strict):
 
     count_nodes: int = Field(2, ge=1, le=10, description="count nodes kept on the kept cane (N)")
     cut_above_node_m: float = Field(
-        0.025, gt=0.0, le=0.2,
+        0.035, gt=0.0, le=0.2,
         description="eq. 4.5's d: the cut goes this far above node N when node N + 1 is missing, and this far above "
         "the cane's base for a base-bud cut without a node (m)",
     )
@@ -147,6 +152,11 @@ class PlacementConfig(Strict):
         0.02, ge=0.0, le=0.2,
         description="the second cut on the parent is made only when the parent extends this far above the kept "
         "cane's origin (the midpoint is then half of it from the kept cane) (m)",
+    )
+    kept_clearance_m: float = Field(
+        0.002, ge=0.0, le=0.05,
+        description="the second cut is not made when the parent's surface there comes closer than this to the kept "
+        "cane: the blades would hit it (m)",
     )
     clean_cut_offset_m: float = Field(
         0.01, ge=0.0, le=0.1, description="a clean cut goes this far outside the cordon's surface, on the root (m)"

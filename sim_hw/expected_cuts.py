@@ -57,11 +57,31 @@ def _apply(T: np.ndarray, p: np.ndarray) -> np.ndarray:
     return np.asarray(p, float) @ T[:3, :3].T + T[:3, 3]
 
 
+def buried_nodes(vine: Vine, poke_m: float = 0.002) -> set[int]:
+    """Nodes whose swelling does not come out of the wood of their cane's parent by ``poke_m``: where the
+    generator starts a cane inside its spur, its first nodes can lie inside the spur. No one can see or keep
+    them; they are not count nodes."""
+    out = set()
+    for n in vine.of_kind("node"):
+        cane = vine.organs[n.parent]  # type: ignore[index]
+        if cane.parent is None:
+            continue
+        par = vine.organs[cane.parent]
+        centre = n.points[len(n.points) // 2]
+        s, d, _ = pl.closest_one(par.points, centre)
+        r_par = float(np.interp(s, pl.arc_lengths(par.points), par.radii))
+        if d + float(np.max(n.radii)) < r_par + poke_m:
+            out.add(n.id)
+    return out
+
+
 def truth_graph(vine: Vine, T_world_base: np.ndarray) -> PlantGraph:
-    """The true vine as a ``PlantGraph`` in ``base_link`` (no points: measurements come from the truth)."""
+    """The true vine as a ``PlantGraph`` in ``base_link`` (no points: measurements come from the truth), without
+    its buried nodes (``buried_nodes``)."""
     T = np.linalg.inv(np.asarray(T_world_base, float))
+    hidden = buried_nodes(vine)
     organs = [Organ(o.id, o.kind, _apply(T, o.points), 2.0 * o.radii, o.parent, float(o.parent_s))
-              for o in vine.organs.values()]
+              for o in vine.organs.values() if o.id not in hidden]
     R = T[:3, :3]
     return graph_from_organs(organs, up=R @ np.array([0.0, 0.0, 1.0]), row=R @ np.array([1.0, 0.0, 0.0]),
                              view=R @ np.array([0.0, 1.0, 0.0]))
@@ -155,7 +175,7 @@ def expected_regions(vine: Vine, T_world_base: np.ndarray, config: RulesConfig |
         if "basal_cane" in ov:
             cands = [ov["basal_cane"]]
         elif t.canes:
-            dist = {c: vine.plant_distance(c) for c in t.canes}
+            dist = {c: graph.plant_distance(c) for c in t.canes}
             lo = min(dist.values())
             cands = [c for c in t.canes if dist[c] <= lo + basal_tie_m]
             cands.sort(key=lambda c: (dist[c], c))

@@ -27,11 +27,13 @@ dataset_app = typer.Typer(help="Synthetic datasets for segmentation.", no_args_i
 bench_app = typer.Typer(help="Benchmarks (not part of the test suite).", no_args_is_help=True)
 config_app = typer.Typer(help="The configuration file.", no_args_is_help=True)
 robot_app = typer.Typer(help="The robot model.", no_args_is_help=True)
+ros_app = typer.Typer(help="ROS 2 Jazzy: run the mission on the robot.", no_args_is_help=True)
 app.add_typer(sim_app, name="sim")
 app.add_typer(dataset_app, name="dataset")
 app.add_typer(bench_app, name="bench")
 app.add_typer(config_app, name="config")
 app.add_typer(robot_app, name="robot")
+app.add_typer(ros_app, name="ros")
 
 console = Console(stderr=False)
 err_console = Console(stderr=True)
@@ -90,6 +92,7 @@ def mission(
     live: Annotated[bool, typer.Option("--live/--no-live", help="Live progress display.")] = True,
     rerun: Annotated[str | None, typer.Option("--rerun", help="Record in rerun: save:FILE.rrd, spawn or connect:URL.")] = None,
     report_media: Annotated[bool, typer.Option("--report-media", help="Keep frames and clouds in the report (replay).")] = False,
+    via_ros: Annotated[bool, typer.Option("--via-ros", help="Serve the fake as ROS 2 nodes and run through the adapters.")] = False,
 ) -> None:
     """Run a whole-vine mission on the kinematic fake (the default hardware).
 
@@ -106,6 +109,16 @@ def mission(
     if realtime:
         cfg.sim.realtime = True
     report_dir = report or (Path(cfg.report_dir) if cfg.report_dir else None)
+    if via_ros:
+        from trees.ros_mission import run_mission_via_ros
+
+        summary = run_mission_via_ros(cfg, report_dir=report_dir, faults=fault, realtime=realtime)
+        from trees.summary import print_summary
+
+        print_summary(console, summary)
+        if summary.get("outcome") != "completed":
+            raise _fail(f"mission {summary.get('outcome')}: {summary.get('reason') or 'see the report'}", code=1)
+        return
     stream = None
     if rerun:
         from trees.recorder import open_stream
@@ -257,6 +270,18 @@ def sim_render(
                   f"({len(truth['visible_organs'])} organs visible)")
 
 
+@sim_app.command("serve-ros")
+def sim_serve_ros(vine: VineOpt = None, seed: SeedOpt = None, config: ConfigOpt = None,
+                  fault: Annotated[list[str] | None, typer.Option("--fault", help="Inject a fault (repeatable).")] = None,
+                  domain_id: Annotated[int | None, typer.Option("--domain-id", help="ROS_DOMAIN_ID to serve on.")] = None) -> None:
+    """Serve the kinematic fake as ROS 2 nodes shaped like the real ones (joint trajectory controller,
+    /joint_states, shears service, RealSense-like camera), until Ctrl-C."""
+    from sim_hw.ros_nodes import serve_sim
+
+    cfg = _load(config, seed, vine, fault)
+    serve_sim(cfg, faults=fault, domain_id=domain_id)
+
+
 @sim_app.command("vine")
 def sim_vine(vine: VineOpt = None, seed: SeedOpt = None, config: ConfigOpt = None,
              json_out: Annotated[bool, typer.Option("--json", help="Print the vine and truth as JSON.")] = False) -> None:
@@ -331,6 +356,21 @@ def bench_fusion_cmd(
     typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
 
 
+@bench_app.command("ros")
+def bench_ros_cmd(
+    seed: Annotated[int, typer.Option("--seed", help="Vine seed.")] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="One JSON line.")] = False,
+    config: ConfigOpt = None,
+) -> None:
+    """ROS 2 over Fast DDS on loopback: command-to-motion latency, joint-state rate, dropped frames, and the
+    mission's robot time over ROS against in process."""
+    from trees.ros_mission import bench_ros
+
+    cfg = _load(config)
+    res = bench_ros(cfg, seed=seed)
+    typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
+
+
 @bench_app.command("recorder")
 def bench_recorder_cmd(
     runs: Annotated[int, typer.Option("--runs", help="Missions with and without the recorder each.")] = 3,
@@ -378,6 +418,24 @@ def bench_planning_cmd(
         raise _fail(f"--cases: expected at least 2, got {cases}")
     res = bench_planning(cases=cases, seed=seed, execute=execute, robot_cfg=cfg.robot, planning_cfg=cfg.planning)
     typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
+
+
+@ros_app.command("run")
+def ros_run(
+    config: Annotated[Path, typer.Option("--config", "-c", help="Robot config with a ros2 section (config/robot.yaml).")],
+    report: Annotated[Path | None, typer.Option("--report", help="Directory for the event log and summary.")] = None,
+) -> None:
+    """Run the mission tree on the real Gen3, shears and D405 through ROS 2 (start/pause/resume/stop services)."""
+    from trees.config import ConfigError
+    from trees.ros_mission import load_robot_config, run_ros_mission
+
+    try:
+        cfg, ros_cfg = load_robot_config(config)
+    except ConfigError as e:
+        raise _fail(str(e)) from None
+    summary = run_ros_mission(cfg, ros_cfg, report_dir=report)
+    if summary.get("outcome") != "completed":
+        raise _fail(f"mission {summary.get('outcome')}: {summary.get('reason') or 'see the report'}", code=1)
 
 
 # ---------------------------------------------------------------------------------------------- config / robot

@@ -34,7 +34,7 @@ import numpy as np
 
 from perception.config import FusionConfig
 from perception.fusion import fuse_views
-from perception.plant_types import CutPlan, PlantGraphError
+from perception.plant_types import CutPlan, PlantGraph, PlantGraphError
 from perception.rules import RegionNotFoundError, plan_region
 from perception.rules_config import RulesConfig
 from perception.types import CameraIntrinsics, Instance, RGBDFrame
@@ -118,14 +118,15 @@ def sim_for(noise: str, sim: SimConfig | None = None) -> SimConfig:
 
 
 def true_vigour_of_perceived(plan: CutPlan, expected: ExpectedRegion, vine: Vine, T_world_base: np.ndarray,
-                             rules: RulesConfig) -> float | None:
-    """The true vigour (mm) of the perceived basal cane when it is one of the expected basal canes, else None."""
+                             rules: RulesConfig, graph: PlantGraph | None = None) -> float | None:
+    """The true vigour (mm) of the perceived basal cane when it is one of the expected basal canes, else None
+    (``graph``: the vine's ``truth_graph``, computed when not given)."""
     p = plan.region.vigour_point
     if p is None:
         return None
     organ, _, gap = nearest_organ(vine, p @ T_world_base[:3, :3].T + T_world_base[:3, 3])
     if organ in {e.region.basal_cane for e in expected.plans} and gap < 0.01:
-        return true_vigour_mm(vine, truth_graph(vine, T_world_base), organ, rules)
+        return true_vigour_mm(vine, graph if graph is not None else truth_graph(vine, T_world_base), organ, rules)
     return None
 
 
@@ -146,6 +147,7 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
     segmenter = OracleSegmenter(noise, seed=vine_seed)
     rng = np.random.default_rng([seed, k, 0x5C])
     expected = expected_regions(vine, T_world_base, rcfg, plant=k + 1, basal_tie_m=basal_tie_m)
+    tgraph = truth_graph(vine, T_world_base)
     out = []
     for exp in expected:
         t0 = time.perf_counter()
@@ -165,7 +167,7 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
         category, details = score_region(exp, plan, vine, T_world_base, tolerance_m)
         v_true = v_est = v_base = None
         if plan is not None:
-            v_true = true_vigour_of_perceived(plan, exp, vine, T_world_base, rcfg)
+            v_true = true_vigour_of_perceived(plan, exp, vine, T_world_base, rcfg, tgraph)
             if v_true is not None:
                 v_est, v_base = plan.region.vigour_mm, plan.region.vigour_mm_baseline
         out.append(RegionResult(k, truth.index, exp.decision, None if plan is None else plan.decision, category,

@@ -1,0 +1,245 @@
+"""The decision table and cut placement on small plant graphs built by hand (every row, every cut type)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from perception.rules import assess_regions, decide, eq45_point, plan_cuts
+from perception.rules_config import Conditions, DecisionRow, RulesConfig
+from tests.rules_helpers import CORDON_X, CORDON_Z, UP, Builder, spur_region, unit
+
+
+def plan_of(builder: Builder, root: int, config: RulesConfig | None = None, plant: int = 1):
+    g = builder.graph()
+    regions = assess_regions(g, config)
+    region = next(r for r in regions if r.root == root)
+    return plan_cuts(g, region, config, plant=plant), region, g
+
+
+def near(a, b, tol=1e-3) -> bool:
+    return float(np.linalg.norm(np.asarray(a) - np.asarray(b))) <= tol
+
+
+# ---------------------------------------------------------------------------------------------- table rows
+def test_spur_cut_on_a_spur_keeps_two_count_nodes_and_cuts_the_spur_above_the_cane():
+    b, ids = spur_region()
+    plan, region, _ = plan_of(b, ids["spur"])
+    assert region.location == "dorsal" and region.basal_cane == ids["cane"] and region.basal_parent == "spur"
+    assert region.vertical and region.vigour_in_band and not region.new
+    assert plan.decision == "spur_cut" and plan.rule == 3
+    d = unit((0.0, 0.5, 1.0))
+    origin = np.array([CORDON_X, 0.0, CORDON_Z + 0.03])
+    first, second = plan.cuts
+    assert first.role == "kept_cane" and first.organ == ids["cane"] and first.designation == "1.1.1"
+    assert near(first.point, origin + 0.125 * d)  # midpoint of node 2 (0.09) and node 3 (0.16)
+    assert first.between == pytest.approx((0.09, 0.16))
+    assert second.role == "parent" and second.organ == ids["spur"] and second.designation == "1.1.2"
+    # Half way between where the two canes emerge from the spur (Fig. 5.6): 0.03 + 0.0134 cos(26.6) and 0.08 + 0.012.
+    emerge = (0.03 + 0.006 / np.sin(np.arctan(0.5)) * np.cos(np.arctan(0.5)), 0.08 + 0.006 / np.tan(np.arctan(0.5)))
+    assert second.between == pytest.approx(emerge, abs=1e-3)
+    assert near(second.point, [CORDON_X, 0.0, CORDON_Z + sum(emerge) / 2.0], 1.5e-3)
+    assert first.moved_m == pytest.approx(0.0, abs=1e-6)
+
+
+def test_spur_cut_on_a_new_region_is_one_cut_on_the_cane():
+    b = Builder()
+    cane = b.on_cordon("cane", 0.0, (0.0, 0.2, 1.0), 0.30, 0.009)
+    b.nodes(cane, [0.04, 0.10, 0.17])
+    plan, region, _ = plan_of(b, cane)
+    assert region.new and region.basal_parent == "cordon" and region.spacing_m is None
+    assert plan.decision == "spur_cut"
+    assert len(plan.cuts) == 1 and plan.cuts[0].role == "kept_cane"
+    assert plan.cuts[0].s == pytest.approx(0.135, abs=1e-3)
+
+
+def test_replacement_cut_on_an_arm():
+    b = Builder()
+    arm = b.on_cordon("arm", 0.0, UP, 0.12, 0.020)
+    cane = b.on(arm, "cane", 0.06, (0.0, 0.55, 1.0), 0.30, 0.011)  # 28.8 deg: vertical
+    b.nodes(cane, [0.03, 0.08, 0.14])
+    spur = b.on(arm, "spur", 0.11, UP, 0.03, 0.012)
+    b.on(spur, "cane", 0.02, (0.0, -0.2, 1.0), 0.2, 0.008)
+    plan, region, _ = plan_of(b, arm)
+    assert region.basal_cane == cane and region.replacement and region.basal_parent == "arm"
+    assert plan.decision == "replacement_cut" and plan.rule == 4
+    first, second = plan.cuts
+    assert first.organ == cane and first.s == pytest.approx(0.11, abs=1e-3)
+    # Half way up the arm between where the cane emerges (0.06 + 0.01 / tan(28.8 deg)) and the spur at its tip.
+    assert second.organ == arm and second.s == pytest.approx((0.06 + 0.01 / 0.55 + 0.12) / 2.0, abs=1.5e-3)
+
+
+def test_ventral_region_gets_a_clean_cut_outside_the_cordon():
+    b = Builder()
+    spur = b.on_cordon("spur", 0.0, -UP, 0.06, 0.012)
+    cane = b.on(spur, "cane", 0.05, (0.0, 0.3, -1.0), 0.2, 0.01)
+    b.nodes(cane, [0.03, 0.08])
+    plan, region, _ = plan_of(b, spur)
+    assert region.location == "ventral" and region.growth == "down"
+    assert plan.decision == "clean_cut" and plan.rule == 0
+    (cut,) = plan.cuts
+    assert cut.role == "clean" and cut.organ == spur
+    assert near(cut.point, [CORDON_X, 0.0, CORDON_Z - 0.035], 1.5e-3)  # 25 mm radius + 10 mm offset
+
+
+def test_region_without_cane_is_left_for_a_person():
+    b = Builder()
+    spur = b.on_cordon("spur", 0.0, UP, 0.05, 0.012)
+    plan, region, _ = plan_of(b, spur)
+    assert region.basal_cane is None and region.canes == []
+    assert plan.decision == "no_cut" and plan.cuts == []
+
+
+def test_new_region_too_close_to_its_neighbour_is_removed():
+    b = Builder()
+    cane = b.on_cordon("cane", 0.0, (0.0, 0.1, 1.0), 0.3, 0.009)
+    b.nodes(cane, [0.04, 0.1, 0.16])
+    spur = b.on_cordon("spur", 0.05, UP, 0.05, 0.012)
+    c2 = b.on(spur, "cane", 0.03, (0.0, 0.4, 1.0), 0.3, 0.01)
+    b.nodes(c2, [0.03, 0.09, 0.15])
+    plan, region, _ = plan_of(b, cane)
+    assert region.spacing_m == pytest.approx(0.05) and region.too_close
+    assert plan.decision == "clean_cut" and plan.rule == 2
+    # The older neighbour is not new: closeness does not remove it.
+    plan2, region2, _ = plan_of(b, spur)
+    assert region2.too_close and not region2.new and plan2.decision == "spur_cut"
+    # Far enough: the new region is kept.
+    far = RulesConfig()
+    far.assessment.spacing_threshold_m = 0.04
+    assert plan_of(b, cane, far)[0].decision == "spur_cut"
+
+
+@pytest.mark.parametrize(("lean", "diameter", "why"), [
+    ((0.0, 1.0, 1.0), 0.010, "leans 45 deg along the row"),
+    ((1.0, 0.0, 1.0), 0.010, "leans 45 deg across the row"),
+    ((0.0, 0.5, 1.0), 0.005, "too thin"),
+    ((0.0, 0.5, 1.0), 0.020, "too thick"),
+])
+def test_base_bud_cut_keeps_the_base_buds_and_cuts_the_spur(lean, diameter, why):
+    b, ids = spur_region(lean=lean, cane_d=diameter)
+    plan, region, g = plan_of(b, ids["spur"])
+    assert plan.decision == "base_bud_cut", why
+    cane = g.organs[ids["cane"]]
+    first = plan.cuts[0]
+    assert first.role == "base_bud" and first.organ == ids["cane"]
+    assert first.s == pytest.approx((cane.base_s + 0.03) / 2.0, abs=1e-3)  # between the base and node 1
+    if diameter < 0.02:
+        assert [c.role for c in plan.cuts] == ["base_bud", "parent"] and plan.cuts[1].organ == ids["spur"]
+    else:  # a 20 mm cane fills the spur's top: cutting the spur above it would cut into it
+        assert [c.role for c in plan.cuts] == ["base_bud"] and any("kept_clearance_m" in w for w in plan.warnings)
+
+
+def test_verticality_and_vigour_band_edges():
+    b, ids = spur_region(lean=(0.0, np.tan(np.radians(29.0)), 1.0))
+    assert plan_of(b, ids["spur"])[0].decision == "spur_cut"
+    b, ids = spur_region(lean=(0.0, np.tan(np.radians(31.0)), 1.0))
+    assert plan_of(b, ids["spur"])[0].decision == "base_bud_cut"
+    cfg = RulesConfig()
+    cfg.assessment.vigour_band_mm = (11.0, 18.0)
+    b, ids = spur_region(cane_d=0.010)
+    assert plan_of(b, ids["spur"], cfg)[0].decision == "base_bud_cut"
+
+
+# ---------------------------------------------------------------------------------------------- placement
+def test_missing_node_n_plus_1_cuts_d_above_node_n():
+    b, ids = spur_region(nodes=(0.03, 0.09))
+    plan, _, _ = plan_of(b, ids["spur"])
+    assert plan.cuts[0].s == pytest.approx(0.09 + 0.035, abs=1e-3)  # d = cut_above_node_m
+    assert any("node 3 not seen" in w for w in plan.warnings)
+
+
+def test_fewer_nodes_than_count_nodes_cuts_d_above_the_last_and_warns():
+    b, ids = spur_region(nodes=(0.03,))
+    plan, _, _ = plan_of(b, ids["spur"])
+    assert plan.cuts[0].s == pytest.approx(0.03 + 0.035, abs=1e-3)
+    assert any("only 1 of 2" in w for w in plan.warnings)
+
+
+def test_count_nodes_is_configurable():
+    cfg = RulesConfig()
+    cfg.placement.count_nodes = 3
+    b, ids = spur_region()
+    assert plan_of(b, ids["spur"], cfg)[0].cuts[0].s == pytest.approx(0.20, abs=1e-3)
+
+
+def test_second_cut_skipped_when_the_parent_barely_extends_above_the_kept_cane():
+    b, ids = spur_region(second_cane_s=None, spur_length=0.04)
+    plan, _, _ = plan_of(b, ids["spur"])
+    assert [c.role for c in plan.cuts] == ["kept_cane"]
+    assert any("min_parent_span_m" in w for w in plan.warnings)
+    b, ids = spur_region(second_cane_s=None, spur_length=0.08)  # 3.8 cm above where the cane emerges: cut half way
+    plan, _, _ = plan_of(b, ids["spur"])
+    assert [c.role for c in plan.cuts] == ["kept_cane", "parent"] and plan.cuts[1].s == pytest.approx(0.061, abs=1e-3)
+
+
+def test_designation_order_axis_and_direction():
+    b, ids = spur_region()
+    g = b.graph()
+    region = next(r for r in assess_regions(g) if r.root == ids["spur"])
+    plan = plan_cuts(g, region, plant=7, number=3)
+    assert [c.designation for c in plan.cuts] == ["7.3.1", "7.3.2"]
+    assert [c.order for c in plan.cuts] == [1, 2]
+    for c in plan.cuts:
+        assert np.linalg.norm(c.axis) == pytest.approx(1.0) and np.linalg.norm(c.direction) == pytest.approx(1.0)
+        assert abs(float(c.axis @ c.direction)) < 1e-9
+        assert abs(float(c.direction @ g.view)) < 1e-6  # across the organ, in the plane facing the camera
+    assert plan.cuts[0].axis == pytest.approx(unit((0.0, 0.5, 1.0)), abs=1e-6)
+    assert plan.cuts[1].axis == pytest.approx(UP, abs=1e-6)
+
+
+def test_eq45_point():
+    p1, p2 = np.zeros(3), np.array([0.0, 0.0, 0.1])
+    assert eq45_point(p1, p2, 0.05) == pytest.approx([0, 0, 0.05])
+    assert eq45_point(p1, p2, 0.0) == pytest.approx(p1)
+    assert eq45_point(p1, p2, 0.1) == pytest.approx(p2)
+    assert eq45_point(p1, p2, 0.02) == pytest.approx([0, 0, 0.02])
+
+
+def test_curved_cane_point_is_moved_onto_the_organ():
+    b = Builder()
+    spur = b.on_cordon("spur", 0.0, UP, 0.06, 0.012)
+    origin = b.organs[spur].point_at(0.03)
+    t = np.linspace(0.0, 1.0, 61)
+    arc = origin + np.column_stack([np.zeros_like(t), 0.125 * t - 0.06 * t**2, 0.25 * t])  # bends back to vertical
+    cane = b.add("cane", arc, 0.01, spur, 0.03)
+    b.nodes(cane, [0.03, 0.07, 0.17])
+    plan, _, g = plan_of(b, spur)
+    c = plan.cuts[0]
+    assert g.organs[cane].closest(c.point)[1] < 1e-6  # on the axis
+    assert c.moved_m > 0.0
+
+
+# ---------------------------------------------------------------------------------------------- configuration
+def test_decision_table_is_configurable():
+    cfg = RulesConfig(decision_table=[
+        DecisionRow(when=Conditions(growth=["up"], basal_parent=["spur"]), cut="clean_cut", reason="no spurs here"),
+        DecisionRow(cut="base_bud_cut"),
+    ])
+    b, ids = spur_region()
+    plan, region, _ = plan_of(b, ids["spur"], cfg)
+    assert region.growth == "up" and plan.decision == "clean_cut" and plan.reason == "no spurs here"
+    g = b.graph()
+    assert decide(assess_regions(g, cfg)[0], cfg)[0] == "clean_cut"
+
+
+def test_decision_table_must_end_with_a_catch_all_row():
+    with pytest.raises(ValidationError, match="last row must have no conditions"):
+        RulesConfig(decision_table=[DecisionRow(when=Conditions(location=["ventral"]), cut="clean_cut")])
+    with pytest.raises(ValidationError, match="vigour_band_mm"):
+        RulesConfig.model_validate({"assessment": {"vigour_band_mm": [18, 7]}})
+    with pytest.raises(ValidationError):
+        RulesConfig.model_validate({"placement": {"count_nodes": 0}})
+    with pytest.raises(ValidationError):
+        RulesConfig.model_validate({"vigour": {"from_m": 0.05, "to_m": 0.01}})
+
+
+def test_every_field_is_documented():
+    def walk(model):
+        for name, f in type(model).model_fields.items():
+            assert f.description, f"{type(model).__name__}.{name} has no description"
+            v = getattr(model, name)
+            if hasattr(v, "model_fields"):
+                walk(v)
+
+    walk(RulesConfig())

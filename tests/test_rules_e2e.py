@@ -1,0 +1,160 @@
+"""The expected cuts of simulated vines, the YAML ``regions:`` statements, and the rules stage end to end on a
+rendered, fused scan (low resolution to stay fast)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from perception.config import FusionConfig
+from perception.fusion import fuse_views
+from perception.rules import RegionNotFoundError, plan_region
+from perception.rules_config import RulesConfig
+from sim_hw.config import SimConfig
+from sim_hw.expected_cuts import (
+    CATEGORIES,
+    buried_nodes,
+    expected_for_file,
+    expected_regions,
+    read_regions,
+    score_region,
+    truth_graph,
+)
+from sim_hw.fake_camera import intrinsics_from_config
+from sim_hw.oracle_segmenter import OracleSegmenter
+from sim_hw.procedural import generate_vine
+from sim_hw.renderer import VineRenderer
+from sim_hw.vine import VineError
+from sim_hw.vine_yaml import load_vine_file, vine_from_dict
+from sim_hw.world import base_transform
+from trees.eval_rules import eval_rules, scan, sim_for
+
+VINE = Path(__file__).resolve().parents[1] / "examples" / "vines" / "two_regions.yaml"
+T_WB = base_transform(SimConfig().base)
+
+
+def to_base(p: np.ndarray) -> np.ndarray:
+    T = np.linalg.inv(T_WB)
+    return np.asarray(p) @ T[:3, :3].T + T[:3, 3]
+
+
+# ---------------------------------------------------------------------------------------------- expected cuts
+def test_expected_cuts_of_the_two_region_vine():
+    vine = load_vine_file(VINE)
+    spur, new = expected_for_file(VINE, vine, T_WB)
+    assert spur.root == 2 and spur.decision == "spur_cut" and spur.source == "table"
+    plan = spur.plans[0]
+    assert plan.region.basal_cane == 3 and plan.region.vertical and plan.region.vigour_in_band
+    first = plan.cuts[0]
+    assert first.role == "kept_cane" and first.organ == 3 and first.designation == "1.1.1"
+    assert first.between == pytest.approx((0.09, 0.16))  # node 2 and node 3 of cane 3 (YAML at_m)
+    assert np.linalg.norm(first.point - to_base(vine.organs[3].points[0])) > 0.05
+    assert new.root == 11 and new.decision == "spur_cut" and [c.organ for c in new.plans[0].cuts] == [11]
+    assert new.plans[0].region.new and new.plans[0].region.spacing_m == pytest.approx(0.25, abs=0.01)
+
+
+def test_yaml_regions_override_the_derived_decision():
+    data = yaml.safe_load(VINE.read_text())
+    data["regions"] = [{"root": 11, "decision": "clean_cut", "note": "the expert removes it"},
+                       {"root": 2, "basal_cane": 8, "cuts": [{"organ": 8, "at_m": 0.075, "between_m": [0.04, 0.11]}]}]
+    vine = vine_from_dict(data)
+    stated = read_regions(data, vine)
+    spur, new = expected_regions(vine, T_WB, overrides=stated)
+    assert new.decision == "clean_cut" and new.source == "yaml" and new.plans[0].cuts[0].role == "clean"
+    assert spur.plans[0].region.basal_cane == 8
+    (cut,) = spur.plans[0].cuts
+    assert cut.organ == 8 and cut.s == pytest.approx(0.075) and cut.between == (0.04, 0.11)
+
+
+@pytest.mark.parametrize(("entry", "msg"), [
+    ({"root": 3}, r"regions\[0\]\.root: 3 is not the id of a region root"),
+    ({"root": 2, "decision": "prune"}, r"regions\[0\]\.decision: expected one of"),
+    ({"root": 2, "basal_cane": 11}, r"regions\[0\]\.basal_cane: 11 is not a cane of region 2"),
+    ({"root": 2, "cuts": [{"organ": 4, "at_m": 0.01}]}, r"cuts\[0\]\.organ: 4 is not an arm, spur or cane"),
+    ({"root": 2, "cuts": [{"organ": 3, "at_m": 2.0}]}, r"cuts\[0\]\.at_m: expected an arc length in \[0, "),
+    ({"root": 2, "cuts": [{"organ": 3, "at_m": 0.1, "between_m": [0.2, 0.3]}]}, r"between_m: expected \[lo, hi\]"),
+    ({"root": 2, "colour": "red"}, r"unknown key\(s\) \['colour'\]"),
+])
+def test_yaml_region_statements_are_validated(entry, msg):
+    data = yaml.safe_load(VINE.read_text())
+    vine = vine_from_dict(data)
+    data["regions"] = [entry]
+    with pytest.raises(VineError, match=msg):
+        read_regions(data, vine, "two_regions")
+
+
+def test_procedural_vines_have_an_expected_decision_for_every_region():
+    vine = generate_vine(SimConfig().procedural, 3)
+    exp = expected_regions(vine, T_WB)
+    assert len(exp) == len(vine.region_roots())
+    for e in exp:
+        for plan in e.plans:
+            assert plan.decision in ("clean_cut", "base_bud_cut", "spur_cut", "replacement_cut", "no_cut")
+            if plan.decision != "no_cut":
+                assert plan.cuts and plan.cuts[0].role in ("kept_cane", "base_bud", "clean")
+                assert [c.designation for c in plan.cuts] == [f"1.{e.index + 1}.{k + 1}" for k in range(len(plan.cuts))]
+    g = truth_graph(vine, T_WB)
+    assert not set(g.organs) & buried_nodes(vine)
+
+
+def test_scoring_categories():
+    vine = load_vine_file(VINE)
+    spur, new = expected_regions(vine, T_WB)
+    assert score_region(spur, spur.plans[0], vine, T_WB)[0] == "correct_cut"
+    assert score_region(spur, None, vine, T_WB)[0] == "incomplete_pruning"
+    other = expected_regions(vine, T_WB, overrides={2: {"decision": "base_bud_cut"}})[0].plans[0]
+    assert score_region(spur, other, vine, T_WB)[0] == "incorrect_case"
+    wrong_cane = expected_regions(vine, T_WB, overrides={2: {"basal_cane": 8}})[0].plans[0]
+    assert score_region(spur, wrong_cane, vine, T_WB)[0] == "incorrect_cane"
+    longer = RulesConfig()
+    longer.placement.count_nodes = 3
+    too_long = expected_regions(vine, T_WB, longer)[0].plans[0]
+    assert score_region(spur, too_long, vine, T_WB)[0] == "incorrect_length"
+    assert set(CATEGORIES) == {"correct_cut", "incorrect_length", "incorrect_cane", "incorrect_case", "incomplete_pruning"}
+
+
+# ---------------------------------------------------------------------------------------------- end to end
+def low_res_sim() -> SimConfig:
+    sim = sim_for("perfect")
+    sim.camera.width, sim.camera.height = 424, 240
+    return sim
+
+
+def test_rules_stage_on_a_rendered_scan_of_the_two_region_vine():
+    sim = low_res_sim()
+    vine = load_vine_file(VINE)
+    K = intrinsics_from_config(sim.camera)
+    renderer = VineRenderer(vine, sim.camera.min_range_m, sim.camera.max_range_m)
+    segmenter = OracleSegmenter("perfect", seed=1)
+    rng = np.random.default_rng(0)
+    results = []
+    for exp in expected_regions(vine, T_WB):
+        target = exp.truth.origin + np.array([0.0, 0.0, 0.10])
+        frames, instances = scan(vine, renderer, target, T_WB, K, sim, segmenter, rng)
+        fusion = fuse_views(frames, instances, FusionConfig())
+        plan = plan_region(fusion, to_base(target), number=exp.index + 1, frames=frames, instances_per_frame=instances)
+        results.append(score_region(exp, plan, vine, T_WB)[0])
+        assert plan.region.root_class == vine.organs[exp.root].kind
+        assert plan.region.vigour_mm == pytest.approx(exp.plans[0].region.vigour_mm, abs=1.0)
+        assert plan.region.vigour_estimator == "mask_width"
+        with pytest.raises(RegionNotFoundError):
+            plan_region(fusion, to_base(target + np.array([0.6, 0.0, 0.0])))
+    assert results == ["correct_cut", "correct_cut"]
+
+
+@pytest.mark.slow
+def test_eval_rules_json():
+    sim = low_res_sim()
+    records: list = []
+    res = eval_rules(vines=1, seed=2, noise="perfect", sim=sim, workers=1, records=records)
+    for key in ("regions", "correct_rate", "counts", "thickness_mae_mm", "thickness_mae_mm_baseline"):
+        assert key in res
+    assert res["regions"] == len(records) == len(generate_vine(SimConfig().procedural, 2000).region_roots())
+    assert sum(res["counts"].values()) == res["regions"] and set(res["counts"]) == set(CATEGORIES)
+    assert res["correct_rate"] == pytest.approx(res["counts"]["correct_cut"] / res["regions"])
+    assert (res["width"], res["height"], res["noise"]) == (424, 240, "perfect")
+    with pytest.raises(ValueError, match="noise"):
+        eval_rules(vines=1, noise="fog")

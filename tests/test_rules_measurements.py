@@ -1,0 +1,256 @@
+"""Measurements (vigour estimators, eq. 4.1 / 4.2 / 4.4) and the plant graph builder on synthetic clouds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from perception.clustering import UNASSIGNED
+from perception.fusion import FusedInstance, FusionResult, VineCloud
+from perception.measurements import (
+    MaskViews,
+    leave_s,
+    location,
+    mask_widths,
+    spacing,
+    verticality,
+    vigour_baseline,
+    vigour_mask_width,
+    vigour_silhouette,
+)
+from perception.plant_graph import build_plant_graph, fit_axis
+from perception.plant_types import Organ, PlantGraph, PlantGraphError
+from perception.polyline import arc_lengths, closest, length
+from perception.registration import RegistrationReport, ViewRegistration
+from perception.rules_config import AssessmentConfig, VigourConfig
+from perception.types import CLASS_IDS, CameraIntrinsics, Instance, RGBDFrame
+
+K = CameraIntrinsics.from_hfov(848, 480, 87.0)
+
+
+def look_at(eye, target, roll_deg: float = 0.0) -> np.ndarray:
+    """T_base_camera of an optical frame at ``eye`` looking at ``target`` (z forward, x right, y down), rolled
+    about its optical axis by ``roll_deg``."""
+    eye, target = np.asarray(eye, float), np.asarray(target, float)
+    z = (target - eye) / np.linalg.norm(target - eye)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, eye
+    c, s = np.cos(np.radians(roll_deg)), np.sin(np.radians(roll_deg))
+    T[:3, :3] = T[:3, :3] @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return T
+
+
+def ray_cast_cylinder(T: np.ndarray, centre_xy, radius: float, z_range, depth_sigma: float = 0.0, erode_px: int = 1,
+                      rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Points (base_link) and the hit mask of a vertical cylinder seen by the camera T (pixel-exact), the mask
+    eroded by ``erode_px`` as fusion does, depth noise along the rays."""
+    rng = rng or np.random.default_rng(0)
+    v, u = np.mgrid[0:K.height, 0:K.width]
+    d_cam = np.stack([(u - K.cx) / K.fx, (v - K.cy) / K.fy, np.ones_like(u, float)], axis=-1)
+    d = d_cam @ T[:3, :3].T
+    o = T[:3, 3]
+    c = np.asarray(centre_xy, float)
+    a = d[..., 0] ** 2 + d[..., 1] ** 2
+    b = 2 * ((o[0] - c[0]) * d[..., 0] + (o[1] - c[1]) * d[..., 1])
+    cc = (o[0] - c[0]) ** 2 + (o[1] - c[1]) ** 2 - radius**2
+    disc = b * b - 4 * a * cc
+    hit = disc >= 0
+    t = np.where(hit, (-b - np.sqrt(np.maximum(disc, 0))) / (2 * a), np.nan)
+    p = o + t[..., None] * d
+    hit &= (p[..., 2] >= z_range[0]) & (p[..., 2] <= z_range[1])
+    mask = hit.copy()
+    kept = hit.copy()
+    for _ in range(erode_px):
+        kept = kept & np.roll(kept, 1, 1) & np.roll(kept, -1, 1) & np.roll(kept, 1, 0) & np.roll(kept, -1, 0)
+    z = t[kept] + rng.normal(0.0, depth_sigma, int(kept.sum()))  # depth along the optical axis ~ t (d_cam z = 1)
+    pts = o + z[:, None] * d[kept]
+    return pts, mask
+
+
+def cane_organ(points: np.ndarray, centre_xy, z0: float, z1: float, views: np.ndarray) -> Organ:
+    axis = np.array([[centre_xy[0], centre_xy[1], z] for z in np.linspace(z0, z1, 21)])
+    return Organ(5, "cane", axis, np.full(21, np.nan), points=points, point_views=views)
+
+
+# ---------------------------------------------------------------------------------------------- vigour
+@pytest.mark.parametrize("sigma", [0.0, 0.0036])
+def test_silhouette_vigour_is_accurate_and_ignores_depth_noise(sigma):
+    rng = np.random.default_rng(3)
+    centre, r = (0.40, 0.0), 0.005
+    # 12 views around the cane, slightly rolled: the pixel grid falls differently on the silhouette row by row.
+    cams = {k: look_at([0.10, rng.uniform(-0.05, 0.05), rng.uniform(0.48, 0.52)], [0.40, 0.0, 0.50],
+                       rng.uniform(-6.0, 6.0)) for k in range(12)}
+    pts, views = [], []
+    for k, T in cams.items():
+        p, _ = ray_cast_cylinder(T, centre, r, (0.47, 0.53), sigma, rng=rng)
+        keep = rng.uniform(size=len(p)) < 0.08  # fusion keeps one point per voxel, from any view
+        pts.append(p[keep])
+        views.append(np.full(int(keep.sum()), k))
+    cane = cane_organ(np.vstack(pts), centre, 0.46, 0.54, np.concatenate(views))
+    g = PlantGraph({}, view=np.array([1.0, 0.0, 0.0]), cameras=cams, focal_px=K.fx)
+    d = vigour_silhouette(cane, g, VigourConfig(), 0.015, 0.075)
+    assert d == pytest.approx(2 * r, abs=0.5e-3)
+
+
+def test_baseline_vigour_follows_the_thesis_segments_and_drops_outliers():
+    rng = np.random.default_rng(1)
+    t = rng.uniform(0.0, 0.06, 4000)
+    phi = rng.uniform(-np.pi / 2, np.pi / 2, 4000)  # the front half, seen from -x
+    r = 0.006
+    pts = np.column_stack([0.40 - r * np.cos(phi), r * np.sin(phi), 0.46 + t])
+    cane = cane_organ(pts, (0.40, 0.0), 0.45, 0.55, np.zeros(len(pts), int))
+    g = PlantGraph({}, row=np.array([0.0, 1.0, 0.0]))
+    clean = vigour_baseline(cane, g, VigourConfig(), 0.01, 0.08)
+    assert clean == pytest.approx(2 * r, rel=0.05)
+    spikes = np.array([[0.40, 0.05, 0.50], [0.40, -0.05, 0.5005]])  # one segment 10 cm wide: an outlier
+    cane.points = np.vstack([pts, spikes])
+    cane.point_views = np.zeros(len(cane.points), int)
+    cfg = VigourConfig(surface_tolerance_m=0.1)
+    assert vigour_baseline(cane, g, cfg, 0.01, 0.08) == pytest.approx(clean, abs=0.5e-3)
+
+
+def frame_with(mask: np.ndarray, T: np.ndarray) -> RGBDFrame:
+    return RGBDFrame(np.zeros((K.height, K.width, 3), np.uint8), np.zeros((K.height, K.width), np.float32), K, T, 0.0)
+
+
+def grow(mask: np.ndarray, k: int) -> np.ndarray:
+    m = mask.copy()
+    for _ in range(abs(k)):
+        nb = np.roll(m, 1, 1), np.roll(m, -1, 1), np.roll(m, 1, 0), np.roll(m, -1, 0)
+        m = (m | nb[0] | nb[1] | nb[2] | nb[3]) if k > 0 else (m & nb[0] & nb[1] & nb[2] & nb[3])
+    return m
+
+
+def test_mask_width_vigour_is_median_over_views_of_width_times_depth():
+    centre, r = (0.40, 0.02), 0.0045
+    cams = [look_at([0.12, 0.02 + 0.03 * np.sin(k), 0.52], [0.40, 0.02, 0.50]) for k in range(9)]
+    frames, instances = [], []
+    for k, T in enumerate(cams):
+        _, mask = ray_cast_cylinder(T, centre, r, (0.44, 0.56), erode_px=0)
+        noisy = grow(mask, [-2, -1, 0, 1, 2, 1, -1, 0, 2][k])  # the segmenter's boundary error of each view
+        frames.append(frame_with(noisy, T))
+        instances.append([Instance("cane", noisy, 0.9, 1), Instance("node", np.zeros_like(mask), 0.9, 2)])
+    cane = cane_organ(np.zeros((0, 3)), centre, 0.45, 0.55, np.zeros(0, int))
+    views = MaskViews.of_scan(frames, instances)
+    per_view = mask_widths(cane, views, 0.01, 0.08)
+    assert len(per_view) == 9 and max(per_view) - min(per_view) > 1e-3  # +-2 px of boundary error is +-1.3 mm
+    assert vigour_mask_width(cane, views, VigourConfig(), 0.01, 0.08) == pytest.approx(2 * r, abs=0.35e-3)
+    # A view whose mask is another cane's (no coverage of the axis) is not used.
+    instances[0] = [Instance("cane", np.roll(instances[0][0].mask, 200, axis=1), 0.9, 1)]
+    assert len(mask_widths(cane, MaskViews.of_scan(frames, instances), 0.01, 0.08)) == 8
+    with pytest.raises(ValueError, match="frames but"):
+        MaskViews.of_scan(frames, instances[:3])
+
+
+# ---------------------------------------------------------------------------------------------- eqs 4.1 / 4.2 / 4.4
+def test_verticality_eq_4_2():
+    up, row = np.array([0, 0, 1.0]), np.array([0, 1.0, 0])
+    v, (lat, cross) = verticality([0, 0, 0], [0.01, 0.05, 0.10], up, row, 30.0, 30.0)
+    assert (lat, cross) == pytest.approx((0.5, 0.1)) and v
+    assert not verticality([0, 0, 0], [0.0, 0.06, 0.10], up, row, 30.0, 30.0)[0]  # 31 deg along the row
+    assert not verticality([0, 0, 0], [0.06, 0.0, 0.10], up, row, 30.0, 30.0)[0]  # 31 deg across it
+    assert verticality([0, 0, 0], [0.0, 0.01, -0.10], up, row, 30.0, 30.0)[0]  # |dz|: straight down counts too
+
+
+@pytest.mark.parametrize(("deg", "expected"), [(0, "dorsal"), (55, "dorsal"), (65, "intermediate"), (90, "intermediate"),
+                                               (-115, "intermediate"), (125, "ventral"), (180, "ventral")])
+def test_location_eq_4_1_in_3d(deg, expected):
+    cordon = Organ(1, "cordon", np.array([[0.4, -0.3, 0.45], [0.4, 0.3, 0.45]]), np.full(2, 0.05))
+    a = np.radians(deg)
+    d = np.array([-np.sin(a), 0.0, np.cos(a)])  # around the cordon axis (y), 0 = up
+    root = Organ(2, "spur", np.array([[0.4, 0.0, 0.45]]) + np.linspace(0, 0.06, 13)[:, None] * d, np.full(13, 0.012),
+                 parent=1, parent_s=0.3)
+    root.base_s = leave_s(root.axis, cordon.axis, 0.025)
+    assert location(root, cordon, np.array([0, 0, 1.0]), AssessmentConfig()) == expected
+
+
+def test_spacing_eq_4_4_min_and_max():
+    assert spacing([0, 0, 0], [[0.05, 0, 0], [-0.12, 0, 0]], "min") == pytest.approx(0.05)
+    assert spacing([0, 0, 0], [[0.05, 0, 0], [-0.12, 0, 0]], "max") == pytest.approx(0.12)
+    assert spacing([0, 0, 0], []) is None
+
+
+# ---------------------------------------------------------------------------------------------- axis and graph
+def front(rng, a, b, r: float, n: int, view=(1.0, 0.0, 0.0)) -> np.ndarray:
+    """Points on the camera-facing half of a cylinder from a to b, uniform across its silhouette."""
+    a, b, view = np.asarray(a, float), np.asarray(b, float), np.asarray(view, float)
+    t = (b - a) / np.linalg.norm(b - a)
+    vp = view - t * (view @ t)
+    vp /= np.linalg.norm(vp)
+    lat = np.cross(t, vp)
+    s = rng.uniform(0, 1, n)[:, None]
+    lo = rng.uniform(-r, r, n)[:, None]
+    return a + s * (b - a) + lo * lat - np.sqrt(r * r - lo * lo) * vp
+
+
+def test_fit_axis_follows_a_bend_and_an_elbow():
+    rng = np.random.default_rng(0)
+    ang = np.linspace(0, np.pi / 2, 40)
+    centre = np.column_stack([np.zeros(40), 0.3 * np.sin(ang) - 0.15, 0.3 - 0.3 * np.cos(ang)])  # quarter circle
+    pts = np.vstack([front(rng, centre[i], centre[i + 1], 0.005, 80) for i in range(39)])
+    axis = fit_axis(pts, 0.006, 0.008, 0.015)
+    s, d, _ = closest(centre, axis)
+    assert np.max(d) < 0.006 and length(axis) == pytest.approx(length(centre), rel=0.05)
+    trunk = front(rng, [0, -0.2, 0.0], [0, -0.2, 0.4], 0.02, 3000)
+    arm = front(rng, [0, -0.2, 0.4], [0, 0.3, 0.4], 0.02, 4000)
+    axis = fit_axis(np.vstack([trunk, arm]), 0.016, 0.02, 0.06)
+    assert length(axis) == pytest.approx(0.9, rel=0.06)
+    assert abs(axis[0][2] - axis[-1][2]) > 0.3  # one end on the trunk, the other on the arm
+
+
+def fusion_of(parts: list[tuple[str, np.ndarray, tuple[int, ...]]], cams: dict[int, np.ndarray]) -> FusionResult:
+    pts, cls, inst, view, instances = [], [], [], [], []
+    rng = np.random.default_rng(5)
+    for k, (name, p, views) in enumerate(parts):
+        pts.append(p)
+        cls.append(np.full(len(p), CLASS_IDS[name], np.uint8))
+        inst.append(np.full(len(p), k, np.int32))
+        view.append(rng.choice(np.array(views), len(p)).astype(np.int32))
+        instances.append(FusedInstance(k, name, len(p), p.mean(0), p.min(0), p.max(0), 0.9, views))
+    cloud = VineCloud(np.vstack(pts), np.concatenate(cls), np.full(sum(map(len, pts)), 0.9, np.float32),
+                      np.concatenate(inst), np.concatenate(view), np.zeros(sum(map(len, pts)), np.int32))
+    report = RegistrationReport("chain_loop", [ViewRegistration(v, True, "registered", T_base_camera=T)
+                                               for v, T in cams.items()])
+    return FusionResult(cloud, instances, report, [])
+
+
+def test_build_plant_graph_parentage_nodes_and_false_positives():
+    rng = np.random.default_rng(2)
+    cams = {k: look_at([0.10, 0.02 * k - 0.1, 0.55], [0.40, 0.0, 0.50]) for k in range(12)}
+    every = tuple(range(12))
+    spur_top = np.array([0.40, 0.0, 0.50])
+    d = np.array([0.0, 0.6, 1.0]) / np.linalg.norm([0.0, 0.6, 1.0])  # 31 deg off the spur: its base line meets the spur
+    cane_a, cane_b = spur_top - 0.01 * np.array([0, 0, 1.0]), spur_top - 0.01 * np.array([0, 0, 1.0]) + 0.2 * d
+    node_s = [0.04, 0.10, 0.16]
+    parts = [
+        ("cordon", front(rng, [0.4, -0.3, 0.45], [0.4, 0.3, 0.45], 0.025, 20000), every),
+        ("spur", front(rng, [0.4, 0.0, 0.475], spur_top, 0.006, 600), every),
+        ("cane", front(rng, cane_a + 0.012 * d, cane_b, 0.005, 2500), every),  # seen from where it leaves the spur
+        *[("node", front(rng, cane_a + (s - 0.004) * d, cane_a + (s + 0.004) * d, 0.007, 80), every) for s in node_s],
+        ("cane", front(rng, [0.4, 0.2, 0.62], [0.4, 0.25, 0.8], 0.005, 800), every),  # 15 cm above the cordon
+        ("node", front(rng, [0.4, -0.2, 0.7], [0.4, -0.2, 0.705], 0.005, 40), (3,)),  # seen in one view only
+    ]
+    g = build_plant_graph(fusion_of(parts, cams))  # exact surface points: no pixel edge to put back
+    spur, cane = g.organs[1], g.organs[2]
+    assert spur.parent == 0 and cane.parent == 1 and g.organs[0].class_name == "cordon"
+    assert np.linalg.norm(spur.origin - [0.4, 0.0, 0.45]) < 0.006  # on the cordon's axis
+    assert np.linalg.norm(cane.origin - cane_a) < 0.008  # where it grows from, inside the spur
+    assert [n.id for n in g.nodes_of(2)] == [3, 4, 5]
+    s_nodes = [n.parent_s for n in g.nodes_of(2)]
+    assert np.diff(s_nodes) == pytest.approx(np.diff(node_s), abs=0.004)
+    reasons = {u["instance"]: u["reason"] for u in g.unattached}
+    assert "from the surface of the nearest allowed parent" in reasons[6] and "1 view" in reasons[7]
+    assert cane.radius * 2 == pytest.approx(0.010, abs=1.5e-3)
+    assert g.row @ [0, 1.0, 0] == pytest.approx(1.0, abs=1e-3)
+    assert arc_lengths(cane.axis)[-1] == pytest.approx(0.2, abs=0.02)
+
+
+def test_build_plant_graph_without_cordon_is_a_clear_error():
+    rng = np.random.default_rng(0)
+    cams = {0: look_at([0.1, 0.0, 0.5], [0.4, 0.0, 0.5])}
+    fusion = fusion_of([("cane", front(rng, [0.4, 0, 0.45], [0.4, 0, 0.7], 0.005, 500), (0, 1, 2))], cams)
+    with pytest.raises(PlantGraphError, match="no cordon instance"):
+        build_plant_graph(fusion)
+    assert UNASSIGNED == -1
