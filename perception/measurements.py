@@ -1,17 +1,23 @@
 """Measurements on the plant graph (thesis 4.2.2 and 5.1.6), pure functions.
 
-- **Vigour** (diameter of the basal cane, mean over an arc-length window from its origin):
-  ``vigour_baseline`` is the thesis' estimator (5.1.6): the cane's points are cut into 20 vertical segments, each
-  segment's thickness is the distance between ``(mean_x, min_y, mean_z)`` and ``(mean_x, max_y, mean_z)`` (y: the
-  horizontal direction along the row), outliers are removed (Tukey's fences) and the rest averaged. Depth noise
-  moves points along the camera's rays, so the extent of a segment grows with it.
-  ``vigour_silhouette`` measures the cane's silhouette instead: every point is moved along the ray it was
-  measured on (its view's registered camera centre -> the point) onto the plane through the cane's axis facing
-  that camera. There a point's offset across the axis is fixed by its pixel alone, whatever its depth error, so
-  the spread of the offsets is the mask width times the depth of the axis (the "mask width x depth across views"
-  estimator, computed on the fused points of every view). The pixels each mask edge lost in fusion
-  (``edge_loss_px``) are added back. Points across the axis are close to uniformly spread over the silhouette, so
-  the width is read robustly from inner quantiles of the offsets: ``w = (q[1-p] - q[p]) / (1 - 2 p)``.
+- **Vigour**: the diameter of the basal cane, mean over a window from where it emerges from its parent
+  (``VigourConfig.from_m`` .. ``to_m`` above its base). Three estimators:
+
+  * ``vigour_baseline``: the thesis' (5.1.6): the cane's points are cut into 20 vertical segments, each segment's
+    thickness is the distance between ``(mean_x, min_y, mean_z)`` and ``(mean_x, max_y, mean_z)`` (y: the
+    horizontal direction along the row), outliers are removed (Tukey's fences) and the rest averaged. The fused
+    cloud keeps one point per voxel, so a 2.5 mm segment holds few points and their spread falls short of the
+    cane's width; depth noise moves points along the camera's rays and adds to it.
+  * ``vigour_mask_width`` (the default when the segmented views are at hand): in each view the cane's mask is
+    measured across its projected axis and the width in pixels is scaled by the depth of the fitted axis over
+    the focal length; the mean over the views (10 % trimmed) is the vigour. Depth noise does not enter, and a
+    segmenter's boundary error, which differs from view to view, averages out.
+  * ``vigour_silhouette`` (the same idea on the fused cloud alone): every point is moved along the ray it was
+    measured on (its view's registered camera -> the point) onto the plane through the cane's axis facing that
+    camera, where its offset across the axis depends on its pixel only; per 10 mm slice the spread of the
+    offsets (less the most extreme point on each side), the 75th percentile over the slices, plus the pixels
+    fusion peeled off each mask edge (``edge_loss_px``).
+
 - **Verticality** (eq. 4.2) from the cane's origin and end: lateral ratio ``|d . row| / |d . up|`` and cross ratio
   ``|d . (up x row)| / |d . up|``, vertical when both are at most ``tan(alpha_L)``, ``tan(alpha_C)``.
 - **Location** (eq. 4.1 in 3D): the angle between the vertical and the root's direction, read just outside the
@@ -34,7 +40,6 @@ from perception import polyline as pl
 from perception.plant_types import Organ, PlantGraph
 from perception.rules_config import AssessmentConfig, VigourConfig
 from perception.types import Instance, RGBDFrame
-
 
 PROFILE_POINTS = 6000
 

@@ -3,6 +3,7 @@ rendered, fused scan (low resolution to stay fast)."""
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import numpy as np
@@ -107,8 +108,15 @@ def test_scoring_categories():
     assert score_region(spur, None, vine, T_WB)[0] == "incomplete_pruning"
     other = expected_regions(vine, T_WB, overrides={2: {"decision": "base_bud_cut"}})[0].plans[0]
     assert score_region(spur, other, vine, T_WB)[0] == "incorrect_case"
-    wrong_cane = expected_regions(vine, T_WB, overrides={2: {"basal_cane": 8}})[0].plans[0]
+    # Canes 3 and 8 both emerge at the spur's tip (a tie: either may be kept); a cut on cane 11 keeps neither.
+    assert [p.region.basal_cane for p in spur.plans] == [3, 8]
+    wrong_cane = copy.deepcopy(spur.plans[0])
+    wrong_cane.cuts[0].point = to_base(vine.organs[11].points[1])
     assert score_region(spur, wrong_cane, vine, T_WB)[0] == "incorrect_cane"
+    missing_second = copy.deepcopy(spur.plans[0])
+    missing_second.cuts = missing_second.cuts[:1] + [copy.deepcopy(missing_second.cuts[0])]
+    missing_second.cuts[1].point = to_base(vine.organs[2].points[0])  # a second cut at the spur's foot
+    assert score_region(spur, missing_second, vine, T_WB)[0] == "incomplete_pruning"
     longer = RulesConfig()
     longer.placement.count_nodes = 3
     too_long = expected_regions(vine, T_WB, longer)[0].plans[0]

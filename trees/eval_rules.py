@@ -227,7 +227,9 @@ def eval_rules(vines: int = 40, seed: int = 0, noise: str = "thesis", sim: SimCo
     t0 = time.perf_counter()
     jobs = [(k, kwargs) for k in range(vines)]
     if workers > 1:
-        with mp.get_context("spawn").Pool(workers) as pool:
+        # fork: the workers inherit the imported modules (spawn would re-import the caller's __main__)
+        method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+        with mp.get_context(method).Pool(workers) as pool:
             per_vine = pool.map(_worker, jobs, chunksize=1)
     else:
         per_vine = [_worker(j) for j in jobs]
