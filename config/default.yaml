@@ -99,7 +99,7 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     min_views: 3  # an arm, spur or cane instance seen in fewer views is a segmentation false positive and dropped (views)
     min_node_views: 2  # the same for nodes (views)
     min_points: 15  # instances with fewer fused points are dropped (points)
-    skeleton_voxel_m: 0.006  # grid of the coarse skeleton of canes, spurs and arms; the cordon uses twice the organ's width (m)
+    skeleton_voxel_m: 0.006  # grid of the coarse skeleton the axis is ordered along; at least 0.8 of the organ's width (m)
     axis_step_m: 0.008  # spacing of the fitted axis vertices (m)
     bandwidth_widths: 1.5  # axis smoothing bandwidth of arms, spurs and canes, in organ widths
     cordon_bandwidth_widths: 3.0  # the same for the cordon, whose top the regions' roots hide (organ widths)
@@ -111,7 +111,7 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     join_angle_deg: 35.0  # ... within this angle of its direction (deg)
     depth_bias_correction: true  # the camera sees the front half of an organ: move its fitted axis back by pi/4 of its radius
   vigour:  # the basal cane's vigour (diameter) estimation
-    estimator: mask_width  # mask_width: the median over the views of the cane's mask width across its axis times the axis' depth (needs the segmented views; falls back to silhouette without them); silhouette: the same width read on the fused points' rays; baseline: the thesis' 20 vertical segments with outlier removal
+    estimator: mask_width  # mask_width: the trimmed mean over the views of the cane's mask width across its axis times the axis' depth (needs the segmented views; falls back to silhouette without them); silhouette: the same width read on the fused points' rays; baseline: the thesis' 20 vertical segments with outlier removal
     from_m: 0.01  # vigour is the mean diameter from here (m above where the cane leaves its parent)
     to_m: 0.06  # ... to here (m above where the cane leaves its parent)
     min_mask_views: 2  # mask_width: views that must measure the cane (views)
@@ -132,8 +132,7 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
   placement:  # where the cuts go
     count_nodes: 2  # count nodes kept on the kept cane (N)
     cut_above_node_m: 0.035  # eq. 4.5's d: the cut goes this far above node N when node N + 1 is missing, and this far above the cane's base for a base-bud cut without a node (m)
-    base_margin_m: 0.005  # nodes inside the parent do not count; one this far below the cane's base still does (m)
-    min_parent_span_m: 0.02  # the second cut on the parent is made only when the parent extends this far above the kept cane's origin (the midpoint is then half of it from the kept cane) (m)
+    min_parent_span_m: 0.02  # the second cut on the parent is made only when the parent extends this far above where the kept cane emerges (the cut, half way, is then half of it from the kept cane) (m)
     kept_clearance_m: 0.002  # the second cut is not made when the parent's surface there comes closer than this to the kept cane: the blades would hit it (m)
     clean_cut_offset_m: 0.01  # a clean cut goes this far outside the cordon's surface, on the root (m)
   decision_table:  # rows tried in order; the first whose conditions all hold decides; the last must have none

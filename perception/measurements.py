@@ -159,9 +159,11 @@ class MaskViews:
 
 
 def _run_length(mask: np.ndarray, u: float, v: float, du: float, dv: float, reach_px: float,
-                step_px: float = 0.25) -> float | None:
+                step_px: float = 0.25, off_centre: float = 0.3) -> float | None:
     """Length (px) of the run of mask pixels crossed by the line through (u, v) along (du, dv) that contains
-    (u, v) or starts within 3 px of it; None when the run reaches ``reach_px`` or the image border (unbounded)."""
+    (u, v) or starts within 3 px of it; None when the run reaches ``reach_px`` or the image border (unbounded),
+    or when (u, v), the projected axis, lies off the run's middle by more than ``off_centre`` of its length
+    (at least 2 px): the rest of the organ is hidden there, what shows is a sliver."""
     h, w = mask.shape
     t = np.arange(-reach_px, reach_px + 1e-9, step_px)
     uu = np.rint(u + t * du).astype(int)
@@ -181,7 +183,10 @@ def _run_length(mask: np.ndarray, u: float, v: float, du: float, dv: float, reac
         hi += 1
     if lo == 0 or hi == len(t) - 1 or not inside_img[lo - 1] or not inside_img[hi + 1]:
         return None
-    return (hi - lo + 1) * step_px
+    length = (hi - lo + 1) * step_px
+    if abs(0.5 * (t[lo] + t[hi])) > max(2.0, off_centre * length):
+        return None
+    return length
 
 
 def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: float = 0.002,

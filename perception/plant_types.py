@@ -268,7 +268,8 @@ class PruningRegion:
     ``replacement``: it grows on an arm. ``vertical`` and ``verticality``: eq. 4.2 (lateral, cross ratios);
     ``vigour_mm``: basal cane diameter by the configured estimator, ``vigour_mm_baseline`` by the thesis' 20
     segments; ``spacing_m``: eq. 4.4 distance to the adjacent regions (None without a neighbour);
-    ``vigour_point``: the basal cane's axis point in the middle of the vigour window (where it was measured).
+    ``vigour_point``: the basal cane's axis point in the middle of the vigour window (where it was measured);
+    ``basal_axis``: the basal cane's axis polyline from where it emerges (base_link, m).
     """
 
     index: int
@@ -293,6 +294,7 @@ class PruningRegion:
     too_close: bool = False
     vigour_point: np.ndarray | None = None
     vigour_estimator: str | None = None
+    basal_axis: np.ndarray | None = None
 
     def to_json(self) -> dict:
         def r(v: float | None, n: int = 4) -> float | None:

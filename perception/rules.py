@@ -22,12 +22,14 @@ first matching row wins). The default table:
 - **kept cane** (spur and replacement cuts): the first ``count_nodes`` (N) nodes of the basal cane are kept: the
   cut is at the midpoint between node N and node N + 1, or ``cut_above_node_m`` (d) above node N when node N + 1
   is missing (fewer than N nodes: d above the last one, with a warning);
-- **base bud** (base-bud cut): the basal cane is cut at the midpoint between its base (where it leaves its parent)
-  and its first node, or d above its base without a node;
+- **base bud** (base-bud cut): the basal cane is cut at the midpoint between where it emerges from its parent and
+  its first node above that, or d above where it emerges without a node;
 - **parent** (the second cut of spur, replacement and base-bud cuts, not when the parent is the cordon): on the
-  parent, at the midpoint between the origins of the kept cane and of the next organ up the parent (the parent's
-  end when there is none), when that span is at least ``min_parent_span_m``;
-- **clean** (clean cut): on the region's root, ``clean_cut_offset_m`` outside the cordon's surface.
+  parent, at the midpoint between where the kept cane and the next organ up the parent emerge (the parent's end
+  when there is none), when that span is at least ``min_parent_span_m`` and the parent's surface there stays
+  ``kept_clearance_m`` clear of the kept cane (else the blades would cut into it: no second cut, a warning);
+- **clean** (clean cut): on the region's root, ``clean_cut_offset_m`` outside the cordon's surface, and below the
+  root's first branch or node.
 
 Each eq. 4.5 point is computed on the straight line between its two points and then moved onto the organ's
 axis (``Cut.moved_m`` says how far); the cut direction is across the organ's axis, facing the cameras (eq. 4.6
@@ -111,7 +113,7 @@ def assess_region(graph: PlantGraph, root: Organ, index: int, neighbours: Sequen
     sub = [root.id, *graph.descendants(root.id)]
     canes = [i for i in sub if graph.organs[i].class_name == "cane"]
     basal = _basal(graph, canes)
-    basal_parent = growth = vertical = ratios = vig = vig_b = vpoint = estimator = None
+    basal_parent = growth = vertical = ratios = vig = vig_b = vpoint = estimator = basal_axis = None
     new = replacement = False
     if basal is not None:
         c = graph.organs[basal]
@@ -123,6 +125,7 @@ def assess_region(graph: PlantGraph, root: Organ, index: int, neighbours: Sequen
         vertical, ratios = verticality(c.origin, c.end, graph.up, graph.row, a.alpha_lateral_deg, a.alpha_cross_deg)
         vig, vig_b, estimator = measure_vigour(c, graph, cfg, views)
         vpoint = c.point_at(float(np.mean(vigour_window(c, cfg.vigour))))
+        basal_axis = c.axis[pl.arc_lengths(c.axis) >= c.base_s]
     sp = spacing(root.origin, neighbours, a.spacing_aggregate)
     in_band = None if vig is None else bool(a.vigour_band_mm[0] <= vig <= a.vigour_band_mm[1])
     return PruningRegion(
@@ -131,6 +134,7 @@ def assess_region(graph: PlantGraph, root: Organ, index: int, neighbours: Sequen
         basal_parent=basal_parent, new=new, replacement=replacement, growth=growth, vertical=vertical,
         verticality=ratios, vigour_mm=vig, vigour_mm_baseline=vig_b, spacing_m=sp, vigour_in_band=in_band,
         too_close=bool(sp is not None and sp < a.spacing_threshold_m), vigour_point=vpoint, vigour_estimator=estimator,
+        basal_axis=basal_axis,
     )
 
 
@@ -212,17 +216,17 @@ def _cut_on(organ: Organ, straight: np.ndarray, s_range: tuple[float, float], vi
     return s, q, organ.tangent_at(s), float(np.linalg.norm(q - straight))
 
 
-def count_nodes_of(graph: PlantGraph, cane: Organ, margin: float) -> list[float]:
-    """Arc lengths of the cane's nodes that count: those outside its parent (from ``margin`` before its base on)."""
-    return [n.parent_s for n in graph.nodes_of(cane.id) if n.parent_s >= cane.base_s - margin]
+def count_nodes_of(graph: PlantGraph, cane: Organ) -> list[float]:
+    """Arc lengths of the cane's count nodes: its nodes in the graph, in order from its origin. (A perceived graph
+    only holds the nodes the cameras saw; a true one has its nodes buried in the parent's wood taken out.)"""
+    return [n.parent_s for n in graph.nodes_of(cane.id)]
 
 
-def kept_cane_s(graph: PlantGraph, cane: Organ, count_nodes: int, d: float,
-                margin: float = 0.005) -> tuple[float, float, list[str]]:
+def kept_cane_s(graph: PlantGraph, cane: Organ, count_nodes: int, d: float) -> tuple[float, float, list[str]]:
     """Arc lengths (p1, p2) along the cane of the two points eq. 4.5 places the kept-cane cut between; p2 is
     ``p1 + d`` when node N + 1 is missing. The cut itself is the midpoint, or ``p2`` when it is the d-point."""
     warnings: list[str] = []
-    s_nodes = count_nodes_of(graph, cane, margin)
+    s_nodes = count_nodes_of(graph, cane)
     n = count_nodes
     if len(s_nodes) >= n + 1:
         return s_nodes[n - 1], s_nodes[n], warnings
@@ -235,9 +239,10 @@ def kept_cane_s(graph: PlantGraph, cane: Organ, count_nodes: int, d: float,
     return base, base + d, warnings
 
 
-def base_bud_s(graph: PlantGraph, cane: Organ, d: float, margin: float = 0.005) -> tuple[float, float, bool]:
-    """(p1, p2, midpoint?) of the base-bud cut: the cane's base and its first node (or the base + d)."""
-    s_nodes = [s for s in count_nodes_of(graph, cane, margin) if s > cane.base_s]
+def base_bud_s(graph: PlantGraph, cane: Organ, d: float) -> tuple[float, float, bool]:
+    """(p1, p2, midpoint?) of the base-bud cut: where the cane emerges and its first node above that (or the base
+    + d): the base buds stay, everything above them goes."""
+    s_nodes = [s for s in count_nodes_of(graph, cane) if s > cane.base_s]
     if s_nodes:
         return cane.base_s, s_nodes[0], True
     return cane.base_s, cane.base_s + d, False
@@ -252,22 +257,22 @@ def parent_span(graph: PlantGraph, cane: Organ) -> tuple[float, float]:
     return cane.along, (min(above) if above else parent.length)
 
 
-def clean_cut_limit(graph: PlantGraph, root: Organ, margin: float) -> float:
+def clean_cut_limit(graph: PlantGraph, root: Organ) -> float:
     """How far up the root a clean cut may go and still remove the whole region: below its first branch and,
     for a cane, below its first node."""
     ups = [c.along for c in graph.children(root.id) if c.class_name != "node"]
     if root.class_name == "cane":
-        ups += count_nodes_of(graph, root, margin)[:1]
+        ups += [s for s in count_nodes_of(graph, root) if s >= root.base_s][:1]
     return min([root.length, *ups])
 
 
-def clean_cut_s(graph: PlantGraph, root: Organ, offset: float, margin: float = 0.005) -> float:
+def clean_cut_s(graph: PlantGraph, root: Organ, offset: float) -> float:
     """Arc length along the root ``offset`` outside the cordon's surface, and below the root's first branch or
     node (half way to it when that is closer)."""
     cordon = graph.organs[root.parent]  # type: ignore[index]
     r = np.where(np.isfinite(cordon.diameters), cordon.diameters / 2.0, cordon.radius) + offset
     s = min(leave_s(root.axis, cordon.axis, r), root.length)
-    limit = clean_cut_limit(graph, root, margin)
+    limit = clean_cut_limit(graph, root)
     return min(s, (root.base_s + limit) / 2.0) if limit > root.base_s else s
 
 
@@ -281,8 +286,8 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
     warnings: list[str] = []
     root = graph.organs[region.root]
     if decision == "clean_cut":
-        s = clean_cut_s(graph, root, p.clean_cut_offset_m, p.base_margin_m)
-        specs.append((root, root.point_at(s), (min(root.base_s, s), max(clean_cut_limit(graph, root, p.base_margin_m), s)),
+        s = clean_cut_s(graph, root, p.clean_cut_offset_m)
+        specs.append((root, root.point_at(s), (min(root.base_s, s), max(clean_cut_limit(graph, root), s)),
                       "clean"))
     elif decision in ("spur_cut", "replacement_cut", "base_bud_cut"):
         if region.basal_cane is None:
@@ -290,13 +295,13 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
         else:
             cane = graph.organs[region.basal_cane]
             if decision == "base_bud_cut":
-                s1, s2, mid = base_bud_s(graph, cane, p.cut_above_node_m, p.base_margin_m)
+                s1, s2, mid = base_bud_s(graph, cane, p.cut_above_node_m)
                 if not mid:
                     warnings.append(f"cane {cane.id}: no node seen; base-bud cut {p.cut_above_node_m:.3f} m above its base")
                 straight = eq45_point(cane.point_at(s1), cane.point_at(s2), (s2 - s1) / 2.0 if mid else p.cut_above_node_m)
                 specs.append((cane, straight, (s1, s2), "base_bud"))
             else:
-                s1, s2, w = kept_cane_s(graph, cane, p.count_nodes, p.cut_above_node_m, p.base_margin_m)
+                s1, s2, w = kept_cane_s(graph, cane, p.count_nodes, p.cut_above_node_m)
                 warnings.extend(w)
                 d = (s2 - s1) / 2.0 if not w else p.cut_above_node_m
                 straight = eq45_point(cane.point_at(s1), cane.point_at(s2), d)

@@ -29,7 +29,7 @@ class PlantGraphConfig(Strict):
     min_points: int = Field(15, ge=3, description="instances with fewer fused points are dropped (points)")
     skeleton_voxel_m: float = Field(
         0.006, gt=0.0005, le=0.05,
-        description="grid of the coarse skeleton of canes, spurs and arms; the cordon uses twice the organ's width (m)",
+        description="grid of the coarse skeleton the axis is ordered along; at least 0.8 of the organ's width (m)",
     )
     axis_step_m: float = Field(0.008, gt=0.001, le=0.05, description="spacing of the fitted axis vertices (m)")
     bandwidth_widths: float = Field(
@@ -69,7 +69,7 @@ class VigourConfig(Strict):
 
     estimator: Literal["mask_width", "silhouette", "baseline"] = Field(
         "mask_width",
-        description="mask_width: the median over the views of the cane's mask width across its axis times the "
+        description="mask_width: the trimmed mean over the views of the cane's mask width across its axis times the "
         "axis' depth (needs the segmented views; falls back to silhouette without them); silhouette: the same "
         "width read on the fused points' rays; baseline: the thesis' 20 vertical segments with outlier removal",
     )
@@ -144,14 +144,10 @@ class PlacementConfig(Strict):
         description="eq. 4.5's d: the cut goes this far above node N when node N + 1 is missing, and this far above "
         "the cane's base for a base-bud cut without a node (m)",
     )
-    base_margin_m: float = Field(
-        0.005, ge=0.0, le=0.05,
-        description="nodes inside the parent do not count; one this far below the cane's base still does (m)",
-    )
     min_parent_span_m: float = Field(
         0.02, ge=0.0, le=0.2,
-        description="the second cut on the parent is made only when the parent extends this far above the kept "
-        "cane's origin (the midpoint is then half of it from the kept cane) (m)",
+        description="the second cut on the parent is made only when the parent extends this far above where the "
+        "kept cane emerges (the cut, half way, is then half of it from the kept cane) (m)",
     )
     kept_clearance_m: float = Field(
         0.002, ge=0.0, le=0.05,

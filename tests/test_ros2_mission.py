@@ -48,7 +48,9 @@ def test_mission_over_dds_in_lockstep_matches_the_in_process_mission(tmp_path) -
     from hardware.ros2.mission_io import read_cloud
 
     cfg = small_config(seed=1)
+    t0 = time.perf_counter()
     ref = in_process_summary(cfg, rules=simple_rules)
+    wall_ref = time.perf_counter() - t0
     domain = next_domain()
     obs = Observer(Ros2Config.for_sim(domain))
     try:
@@ -80,7 +82,9 @@ def test_mission_over_dds_in_lockstep_matches_the_in_process_mission(tmp_path) -
     assert {"mission_start", "decision", "cut", "mission_end"} <= kinds
     snap = json.loads(obs.snapshots[-1])
     assert snap["behaviours"] and snap["root_id"] and {"status", "parent_id", "child_ids"} <= set(snap["behaviours"][0])
-    assert wall < 90
+    # the lockstep's overhead is benchmarked by `vineprune bench ros`; here only a stall shows (CI machines are
+    # slow and shared, so the bound is relative to the in-process run measured on the same machine just before)
+    assert wall < 5.0 * wall_ref + 60.0, (wall, wall_ref)
 
 
 def test_mission_over_dds_in_real_time(tmp_path) -> None:

@@ -28,12 +28,14 @@ bench_app = typer.Typer(help="Benchmarks (not part of the test suite).", no_args
 config_app = typer.Typer(help="The configuration file.", no_args_is_help=True)
 robot_app = typer.Typer(help="The robot model.", no_args_is_help=True)
 ros_app = typer.Typer(help="ROS 2 Jazzy: run the mission on the robot.", no_args_is_help=True)
+eval_app = typer.Typer(help="Evaluations of a stage against the simulated vines' ground truth.", no_args_is_help=True)
 app.add_typer(sim_app, name="sim")
 app.add_typer(dataset_app, name="dataset")
 app.add_typer(bench_app, name="bench")
 app.add_typer(config_app, name="config")
 app.add_typer(robot_app, name="robot")
 app.add_typer(ros_app, name="ros")
+app.add_typer(eval_app, name="eval")
 
 console = Console(stderr=False)
 err_console = Console(stderr=True)
@@ -353,6 +355,32 @@ def bench_fusion_cmd(
     if regions < 1:
         raise _fail(f"--regions: expected at least 1, got {regions}")
     res = bench_fusion(regions=regions, seed=seed, sim=cfg.sim, fusion=cfg.perception.fusion)
+    typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
+
+
+@eval_app.command("rules")
+def eval_rules_cmd(
+    vines: Annotated[int, typer.Option("--vines", help="Procedural vines (seeds SEED * 1000 + k).")] = 40,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the vines.")] = 0,
+    noise: Annotated[str, typer.Option("--noise", help="perfect (true masks and depth) or thesis (Tables 4.4 / 4.7, "
+                                       "D405 depth noise).")] = "thesis",
+    workers: Annotated[int | None, typer.Option("--workers", help="Processes (default: the machine's cores).")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="One JSON line.")] = False,
+    config: ConfigOpt = None,
+) -> None:
+    """Scan, fuse and plan every pruning region of procedural vines and score the cuts in the thesis'
+    categories (Table 5.1). Targets: correct >= 0.98 (perfect), >= 0.85 and thickness MAE <= 1 mm (thesis)."""
+    from trees.eval_rules import eval_rules
+
+    cfg = _load(config)
+    if noise not in ("perfect", "thesis"):
+        raise _fail(f"--noise: expected perfect or thesis, got {noise!r}")
+    if vines < 1:
+        raise _fail(f"--vines: expected at least 1, got {vines}")
+    if workers is not None and workers < 1:
+        raise _fail(f"--workers: expected at least 1, got {workers}")
+    res = eval_rules(vines=vines, seed=seed, noise=noise, sim=cfg.sim, fusion=cfg.perception.fusion, rules=cfg.rules,
+                     workers=workers)
     typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
 
 

@@ -4,10 +4,11 @@ the expert's expected cuts in the thesis' categories (Table 5.1).
 ``eval_rules(vines, seed, noise) -> dict`` walks ``vines`` procedural vines (vine seeds ``seed * 1000 + k``). For
 every pruning region of a vine it:
 
-1. renders the thesis' square scan (``sim_hw.scan_views``: 12 views, yaw +-10 deg, pitch +-5 deg, 0.30 m from the
-   region target) at 848x480 (``SimConfig.camera``), with the D405 depth noise on for ``thesis`` and off for
+1. renders the thesis' square scan (``sim_hw.scan_views``: 12 views, yaw +-10 deg, pitch +-5 deg, 0.30 m from a
+   target ``target_above_m`` = 0.10 m above the region's origin, so that the count nodes N and N + 1 of the basal
+   cane are in view) at 848x480 (``SimConfig.camera``), with the D405 depth noise on for ``thesis`` and off for
    ``perfect``, and segments each view with the oracle segmenter at the same preset (``perfect``: the true masks;
-   ``thesis``: thesis Tables 4.4 / 4.7);
+   ``thesis``: thesis Tables 4.4 / 4.7); the arm's poses are exact unless ``pose_error_mm`` / ``pose_error_deg``;
 2. fuses the views (``perception.fusion.fuse_views``, default ``FusionConfig``), builds the plant graph and plans
    the region (``perception.rules.plan_region``: the region is the one at the scan's target);
 3. scores the plan against the expected cuts (``sim_hw.expected_cuts.score_region``: a cut is placed right on the
@@ -16,8 +17,10 @@ every pruning region of a vine it:
 The JSON: ``regions``, ``correct_rate`` (correct cuts over regions), ``counts`` per category, ``thickness_mae_mm``
 (the configured vigour estimator, default the silhouette one) and ``thickness_mae_mm_baseline`` (the thesis' 20
 segments), both over the regions whose basal cane was found (the perceived basal cane is one of the expected
-basal canes), against the true mean diameter over the vigour window; plus the run's context (vines, seed, noise,
-image size, wall time, how many regions had their thickness measured, the expected decisions).
+basal canes), against the true mean diameter over the vigour window; plus the run's context: the median absolute
+thickness errors, how many regions had their thickness measured (``thickness_regions``), the expected decisions,
+how many regions could not be planned (``errors``: no cordon, no region at the target), vines, seed, noise, image
+size and wall time.
 
 Vines are independent, so they are spread over ``workers`` processes (default: the machine's cores).
 """
@@ -32,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from perception import polyline as pl
 from perception.config import FusionConfig
 from perception.fusion import fuse_views
 from perception.plant_types import CutPlan, PlantGraph, PlantGraphError
@@ -120,12 +124,22 @@ def sim_for(noise: str, sim: SimConfig | None = None) -> SimConfig:
 def true_vigour_of_perceived(plan: CutPlan, expected: ExpectedRegion, vine: Vine, T_world_base: np.ndarray,
                              rules: RulesConfig, graph: PlantGraph | None = None) -> float | None:
     """The true vigour (mm) of the perceived basal cane when it is one of the expected basal canes, else None
-    (``graph``: the vine's ``truth_graph``, computed when not given)."""
-    p = plan.region.vigour_point
-    if p is None:
+    (``graph``: the vine's ``truth_graph``, computed when not given). The perceived cane is the true organ nearest
+    to most of its axis points 3 to 15 cm above its base (canes of a spur start side by side: lower down, the
+    nearest organ may be the neighbour)."""
+    axis = plan.region.basal_axis
+    if axis is None or len(axis) < 2:
         return None
-    organ, _, gap = nearest_organ(vine, p @ T_world_base[:3, :3].T + T_world_base[:3, 3])
-    if organ in {e.region.basal_cane for e in expected.plans} and gap < 0.01:
+    cum = pl.arc_lengths(axis)
+    ss = np.linspace(min(0.03, cum[-1]), min(0.15, cum[-1]), 7)
+    pts = pl.points_at(axis, ss) @ T_world_base[:3, :3].T + T_world_base[:3, 3]
+    near = [nearest_organ(vine, p) for p in pts]
+    near = [n for n in near if n[0] is not None and n[2] < 0.01]
+    if not near:
+        return None
+    ids, counts = np.unique([n[0] for n in near], return_counts=True)
+    organ = int(ids[np.argmax(counts)])
+    if organ in {e.region.basal_cane for e in expected.plans}:
         return true_vigour_mm(vine, graph if graph is not None else truth_graph(vine, T_world_base), organ, rules)
     return None
 
@@ -195,6 +209,8 @@ def summarise(records: list[dict], vines: int, seed: int, noise: str, sim: SimCo
         "counts": {c: counts.get(c, 0) for c in CATEGORIES},
         "thickness_mae_mm": round(float(np.mean(err)), 3) if err else None,
         "thickness_mae_mm_baseline": round(float(np.mean(err_b)), 3) if err_b else None,
+        "thickness_median_error_mm": round(float(np.median(err)), 3) if err else None,
+        "thickness_median_error_mm_baseline": round(float(np.median(err_b)), 3) if err_b else None,
         "thickness_regions": len(err),
         "vines": vines,
         "seed": seed,
