@@ -23,7 +23,8 @@ class MissionServices:
 
     ``robot``: RobotModel; ``planning``: PlanningConfig; ``scene``: PerceivedScene; ``segmenter``: a
     perception Segmenter; ``fusion``: FusionConfig; ``rules``: the rules stage (a callable
-    ``(fusion, region, regions) -> (decision, [MissionCut])``); ``log``: the report's EventLog; ``jobs``:
+    ``(fusion, region, regions, views=None) -> (decision, [MissionCut])``, ``views`` the scan's (frames,
+    instances per frame)); ``log``: the report's EventLog; ``jobs``:
     InlineJobs or ThreadJobs; ``mission``: MissionConfig.
     """
 

@@ -27,6 +27,16 @@ class MissionConfig(Strict):
     max_exec_replans: int = Field(2, ge=0, le=10, description="re-plans after an aborted execution")
     max_jam_retries: int = Field(1, ge=0, le=5, description="retract and retry after a shears jam before skipping")
     max_region_attempts: int = Field(2, ge=1, le=5, description="attempts of a region before it is skipped")
+    region_match_m: float = Field(
+        0.06, gt=0.0, le=0.2,
+        description="the rules plan the fused region whose origin is closest to the detected target along the row, "
+        "when it is this close (m)",
+    )
+    cut_window_margin_m: float = Field(
+        0.005, ge=0.0, le=0.05,
+        description="a cut slid along its organ to find a collision-free pose stays this far inside the rules' bounds "
+        "(the node or base it is placed between) (m)",
+    )
     sequential_cuts: bool = Field(
         True, description="go cut to cut (plan_to_cut_sequential); false: back to detect after every cut, as the thesis did")
     segmentation_noise: str = Field("thesis", pattern="^(perfect|thesis)$",

@@ -10,6 +10,7 @@ SCAN_SCALE = "/mission/scan_scale"  # float: square-pattern scale (1 = thesis' +
 PLAN = "/mission/plan"  # PlanResult to execute next
 CAPTURE_TIMES = "/mission/capture_times"  # list[float]: trajectory times (s) of the scan frames
 SCAN_FRAMES = "/mission/scan_frames"  # list[RGBDFrame] captured during the scan
+SCAN_INSTANCES = "/mission/scan_instances"  # list[list[Instance]]: the segmentation of each scan frame
 FUSION = "/mission/fusion"  # FusionResult of the current region
 CUTS = "/mission/cuts"  # list[MissionCut] ordered for the current region
 CUT = "/mission/cut"  # MissionCut being executed
@@ -19,7 +20,7 @@ ERROR = "/mission/error"  # str | None: the error code the last failing step wro
 PAUSED = "/operator/paused"  # bool: the operator paused the mission
 RECORD = "/mission/record"  # MissionRecord: what happened, region by region
 
-ALL_KEYS = (DETECT_FRAMES, REGIONS, REGION, SCAN_SCALE, PLAN, CAPTURE_TIMES, SCAN_FRAMES, FUSION, CUTS, CUT,
+ALL_KEYS = (DETECT_FRAMES, REGIONS, REGION, SCAN_SCALE, PLAN, CAPTURE_TIMES, SCAN_FRAMES, SCAN_INSTANCES, FUSION, CUTS, CUT,
             CUT_ATTEMPT, ENGAGED, ERROR, PAUSED, RECORD)
 
 # ---------------------------------------------------------------------------------------------- error codes

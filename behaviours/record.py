@@ -10,7 +10,8 @@ import numpy as np
 
 @dataclass
 class MissionCut:
-    """A cut to make: designation ``Plant.Region.Order``, kind, organ class, point and organ axis (base_link)."""
+    """A cut to make: designation ``Plant.Region.Order``, kind, organ class, point and organ axis (base_link);
+    ``slide``: the signed offsets along the axis (m) the planner may move it by and still keep the same buds."""
 
     designation: str
     kind: str
@@ -22,11 +23,12 @@ class MissionCut:
     reason: str = ""
     recoveries: list[str] = field(default_factory=list)
     extras: dict = field(default_factory=dict)
+    slide: tuple[float, float] = (0.0, 0.0)  # offsets along the axis the cut may move and keep its buds (m)
 
     def to_json(self) -> dict:
         return {"designation": self.designation, "kind": self.kind, "organ_class": self.organ_class,
                 "point_m": [round(float(v), 4) for v in self.point], "axis": [round(float(v), 4) for v in self.axis],
-                "status": self.status, "planner": self.planner,
+                "slide_m": [float(v) for v in self.slide], "status": self.status, "planner": self.planner,
                 "reason": self.reason, "recoveries": self.recoveries, **self.extras}
 
 

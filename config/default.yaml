@@ -51,6 +51,7 @@ planning:  # Motion planning for the Gen3 and the shears.
     cut_pitch_deg: [0.0, 20.0, -20.0, 40.0, -40.0]  # approach tilts towards or away from the organ (deg)
     cut_roll_deg: [0.0, 25.0, -25.0]  # blade-plane rotations about the tool axis (deg)
     max_cut_poses: 6  # best-ranked cut poses tried by plan_to_cut
+    cut_slide_m: [0.003, -0.003, 0.006, -0.006]  # offsets along the organ tried, in order, when no pose at the pruning point is collision-free; only those inside the cut's window (the rules' bounds less a margin) (m)
     behind_limit_deg: 80.0  # max angle of the approach from the into-row direction (deg)
     scan_distance_m: 0.3  # camera distance to the scan target (m)
     scan_yaw_deg: 10.0  # square pattern half-width in yaw (deg)
@@ -195,6 +196,8 @@ mission:  # How the mission tree sequences and recovers.
   max_exec_replans: 2  # re-plans after an aborted execution
   max_jam_retries: 1  # retract and retry after a shears jam before skipping
   max_region_attempts: 2  # attempts of a region before it is skipped
+  region_match_m: 0.06  # the rules plan the fused region whose origin is closest to the detected target along the row, when it is this close (m)
+  cut_window_margin_m: 0.005  # a cut slid along its organ to find a collision-free pose stays this far inside the rules' bounds (the node or base it is placed between) (m)
   sequential_cuts: true  # go cut to cut (plan_to_cut_sequential); false: back to detect after every cut, as the thesis did
   segmentation_noise: thesis  # the simulator's oracle segmenter: perfect or thesis-level noise
 sim:  # The simulated vineyard and the kinematic fake.

@@ -14,7 +14,7 @@ import fcl
 import numpy as np
 
 from planning.config import CollisionConfig
-from planning.robot_model import ARM_LINKS, RobotModel
+from planning.robot_model import ARM_LINKS, RobotModel, fcl_geometry
 
 JAWS = ("shears_jaw_a", "shears_jaw_b")
 _CHAIN = {name: i for i, name in enumerate(ARM_LINKS)}
@@ -46,7 +46,7 @@ class CollisionWorld:
         self._arm_objs: list[fcl.CollisionObject] = []
         self._arm_index: dict[int, int] = {}
         for i, b in enumerate(self._bodies):
-            g = fcl.Capsule(*b.dims) if b.shape == "capsule" else fcl.Box(*b.dims)
+            g = fcl_geometry(b)
             o = fcl.CollisionObject(g, fcl.Transform())
             self._arm_geoms.append(g)
             self._arm_objs.append(o)

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 Vec3 = tuple[float, float, float]
 Joints7 = tuple[float, float, float, float, float, float, float]
@@ -122,6 +123,11 @@ class TaskConfig(Strict):
         (0.0, 25.0, -25.0), description="blade-plane rotations about the tool axis (deg)"
     )
     max_cut_poses: int = Field(6, ge=1, le=200, description="best-ranked cut poses tried by plan_to_cut")
+    cut_slide_m: tuple[float, ...] = Field(
+        (0.003, -0.003, 0.006, -0.006),
+        description="offsets along the organ tried, in order, when no pose at the pruning point is collision-free; "
+        "only those inside the cut's window (the rules' bounds less a margin) (m)",
+    )
     behind_limit_deg: float = Field(
         80.0, gt=0.0, le=180.0, description="max angle of the approach from the into-row direction (deg)"
     )
@@ -130,6 +136,15 @@ class TaskConfig(Strict):
     scan_pitch_deg: float = Field(5.0, ge=0.0, le=45.0, description="square pattern half-height in pitch (deg)")
     scan_views: int = Field(12, ge=1, le=100, description="frames captured along the square pattern")
     velocity_scale: float = Field(1.0, gt=0.0, le=1.0, description="fraction of the joint velocity limits used by the tasks")
+
+
+    @field_validator("cut_slide_m")
+    @classmethod
+    def _slide_small(cls, v: tuple[float, ...]) -> tuple[float, ...]:
+        bad = [d for d in v if not np.isfinite(d) or abs(d) > 0.02]
+        if bad:
+            raise ValueError(f"offsets must be finite and within +-0.02 m, got {bad}")
+        return v
 
 
 class PlanningConfig(Strict):

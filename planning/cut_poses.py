@@ -25,6 +25,7 @@ class CutPose:
     behind_deg: float  # angle between the approach and the into-row direction
     score: float
     q: np.ndarray | None = None
+    slide_m: float = 0.0  # offset of the pose's point from the pruning point along the organ (m)
 
 
 def _rot(axis: np.ndarray, angle: float) -> np.ndarray:

@@ -6,7 +6,8 @@ of +-2 pi (Kinova's ``use_external_cable:=true`` variant): the shears carry a ca
 not wind the wrist indefinitely, and every joint keeps one coordinate in pinocchio.
 
 Collision geometry is one cylinder per link, from the link origin to the next joint origin; the
-collision world treats each cylinder as a capsule of the same radius (conservative at the joints).
+collision world treats each link cylinder (``*_capsule``) as a capsule of the same radius (conservative at the
+joints). The shears' motor body is a real cylinder: its flat front stops 6 cm behind the blade centre.
 """
 
 from __future__ import annotations

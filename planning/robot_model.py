@@ -27,7 +27,8 @@ ARM_LINKS: tuple[str, ...] = (
 
 @dataclass(frozen=True)
 class CollisionBody:
-    """One collision primitive attached to a frame: ``capsule`` (radius, length) or ``box`` (size xyz).
+    """One collision primitive attached to a frame: ``capsule`` or ``cylinder`` (radius, length) or ``box``
+    (size xyz).
 
     ``T_frame_body`` places the primitive (its axis is the body's z axis) in the frame ``frame``.
     """
@@ -37,6 +38,17 @@ class CollisionBody:
     shape: str
     dims: tuple[float, ...]
     T_frame_body: np.ndarray
+
+
+def fcl_geometry(body: CollisionBody):
+    """The python-fcl geometry of a collision body."""
+    import fcl
+
+    if body.shape == "capsule":
+        return fcl.Capsule(*body.dims)
+    if body.shape == "cylinder":
+        return fcl.Cylinder(*body.dims)
+    return fcl.Box(*body.dims)
 
 
 def rpy_to_matrix(rpy: tuple[float, float, float] | np.ndarray) -> np.ndarray:
@@ -164,7 +176,9 @@ class RobotModel:
     # ---------------------------------------------------------------- collision geometry
     @cached_property
     def collision_bodies(self) -> tuple[CollisionBody, ...]:
-        """Collision primitives read from the URDF: cylinders become capsules, boxes stay boxes."""
+        """Collision primitives read from the URDF: the arm links' cylinders (``*_capsule``) become capsules
+        (conservative at the joints), the shears' motor body stays a flat-fronted cylinder (a capsule's cap
+        would reach 3.5 cm towards the blades, where the organ being cut is), boxes stay boxes."""
         bodies: list[CollisionBody] = []
         root = ET.fromstring(self.urdf)
         # Fixed links are merged into their parent frame by pinocchio; attach to the link's own frame.
@@ -178,9 +192,11 @@ class RobotModel:
                 assert geom is not None
                 cyl, box = geom.find("cylinder"), geom.find("box")
                 if cyl is not None:
-                    shape, dims = "capsule", (float(cyl.get("radius")), float(cyl.get("length")))
+                    name = coll.get("name", lname)
+                    shape = "capsule" if name.endswith("_capsule") else "cylinder"
+                    dims = (float(cyl.get("radius")), float(cyl.get("length")))
                 elif box is not None:
-                    shape, dims = "box", tuple(float(v) for v in box.get("size").split())
+                    shape, dims = "box", tuple(float(v) for v in box.get("size").split())  # type: ignore[assignment]
                 else:  # pragma: no cover - the generator writes only these two
                     raise ValueError(f"unsupported collision geometry in link {lname}")
                 bodies.append(CollisionBody(coll.get("name", lname), lname, shape, dims, make_transform(xyz, rpy)))

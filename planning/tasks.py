@@ -34,11 +34,15 @@ WRIST_REACH_M = 0.75  # joint_2 axis to the joint_6 centre, arm stretched, plus 
 
 @dataclass
 class CutTarget:
-    """A pruning point (base_link, m) and the organ axis there; ``name`` like ``P.R.C``."""
+    """A pruning point (base_link, m) and the organ axis there; ``name`` like ``P.R.C``. ``slide``: the signed
+    offsets (m) along the axis between which the cut keeps the same buds (the rules' window, less a margin);
+    when no pose at the point is collision-free, the planner tries points in that range (``tasks.cut_slide_m``).
+    """
 
     point: np.ndarray
     axis: np.ndarray
     name: str = ""
+    slide: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         self.point = np.asarray(self.point, float)
@@ -48,6 +52,17 @@ class CutTarget:
                 raise ValueError(f"cut target {self.name or ''} {n}: expected 3 finite numbers, got {v!r}")
         if np.linalg.norm(self.axis) < 1e-9:
             raise ValueError(f"cut target {self.name or ''} axis: must not be zero")
+        lo, hi = (float(v) for v in self.slide)
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo <= 0.0 <= hi):
+            raise ValueError(f"cut target {self.name or ''} slide: expected (low <= 0, high >= 0) in m, got {self.slide!r}")
+        self.slide = (lo, hi)
+
+    def points(self, offsets: tuple[float, ...] | list[float] = ()) -> list[tuple[float, np.ndarray]]:
+        """(offset, point) to try: the pruning point, then each offset inside ``slide``, in the given order."""
+        a = self.axis / np.linalg.norm(self.axis)
+        out = [(0.0, self.point)]
+        out += [(float(d), self.point + float(d) * a) for d in offsets if d != 0.0 and self.slide[0] <= d <= self.slide[1]]
+        return out
 
 
 @dataclass
@@ -123,33 +138,37 @@ class MotionPlanner:
     def iter_cut_poses(self, q_start: np.ndarray, target: CutTarget, max_candidates: int = 150,
                        seeds: int = 3, stats: dict | None = None):
         """Collision-free, reachable cut poses with their IK solution, best first (a generator: the caller
-        stops as soon as one leads to a plan). ``stats`` counts candidates with any IK solution."""
+        stops as soon as one leads to a plan): those at the pruning point, then at each slide offset in the
+        target's window (``CutPose.slide_m``), ``max_candidates`` reachable candidates each. ``stats`` counts
+        candidates with any IK solution."""
         q_start = self.robot.check_q(q_start, "q_start")
         ik = self.ctx.ik("shears_tcp")
-        tried = 0
         near: np.ndarray | None = None  # the last IK solution, valid or not: neighbouring candidates are close
         stats = stats if stats is not None else {}
         stats.setdefault("ik", 0)
-        for cand in iter_cut_pose_candidates(target.point, target.axis, self.into_row, self.cfg.tasks):
-            if tried >= max_candidates:
-                return
-            if not self._reachable(cand.T):
-                continue
-            tried += 1
-            hit: list[np.ndarray] = []
+        for offset, point in target.points(self.cfg.tasks.cut_slide_m):
+            tried = 0
+            for cand in iter_cut_pose_candidates(point, target.axis, self.into_row, self.cfg.tasks):
+                if tried >= max_candidates:
+                    break
+                if not self._reachable(cand.T):
+                    continue
+                tried += 1
+                hit: list[np.ndarray] = []
 
-            def accept(q: np.ndarray, hit: list[np.ndarray] = hit) -> bool:
-                hit.append(q)  # any IK solution, valid or not
-                return self.world.is_valid(q)
+                def accept(q: np.ndarray, hit: list[np.ndarray] = hit) -> bool:
+                    hit.append(q)  # any IK solution, valid or not
+                    return self.world.is_valid(q)
 
-            extra = [near] if near is not None else []
-            sols = ik.solve(cand.T, q_start, rng=self.ctx.rng, extra_seeds=extra, seeds=seeds, accept=accept)
-            if hit:
-                stats["ik"] += 1
-                near = hit[0]
-            if sols:
-                cand.q = sols[0]
-                yield cand
+                extra = [near] if near is not None else []
+                sols = ik.solve(cand.T, q_start, rng=self.ctx.rng, extra_seeds=extra, seeds=seeds, accept=accept)
+                if hit:
+                    stats["ik"] += 1
+                    near = hit[0]
+                if sols:
+                    cand.q = sols[0]
+                    cand.slide_m = offset
+                    yield cand
 
     def cut_poses(self, q_start: np.ndarray, target: CutTarget, limit: int | None = None,
                   max_candidates: int = 150, seeds: int = 3) -> tuple[list[CutPose], FailureReason | None]:
@@ -240,13 +259,14 @@ class MotionPlanner:
         along the tool axis (joint interpolation, then sampling), then a Cartesian approach (joint
         interpolation as fallback)."""
         q_start = self.robot.check_q(q_start, "q_start")
-        self.world.set_allowed([target.point, *(allowed_extra or [])])
+        self.world.set_allowed([p for _, p in target.points(self.cfg.tasks.cut_slide_m)] + list(allowed_extra or []))
         self.world.exempt_start(q_start)
         try:
             segs, last, pose, rank = self._engage(q_start, target, skip_poses, sampling)
             if segs is None:
                 return last
-            res = self._finish(q_start, segs, cut_pose=pose.T, cut_pose_rank=rank + skip_poses)
+            res = self._finish(q_start, segs, cut_pose=pose.T, cut_pose_rank=rank + skip_poses,
+                               cut_point=pose.T[:3, 3].copy(), cut_slide_m=pose.slide_m)
             if res.ok:
                 res.info["cut_q"] = res.trajectory.q[-1]
             return res
@@ -300,7 +320,7 @@ class MotionPlanner:
         without going back to the detect pose."""
         q_start = self.robot.check_q(q_start, "q_start")
         current_point = np.asarray(current_point, float)
-        self.world.set_allowed([current_point, target.point])
+        self.world.set_allowed([current_point, *(p for _, p in target.points(self.cfg.tasks.cut_slide_m))])
         self.world.exempt_start(q_start)
         try:
             seg, err = self._retreat(q_start)
@@ -311,7 +331,8 @@ class MotionPlanner:
             if segs is None:
                 return last
             segs[0].name = "re-aim"
-            res = self._finish(q_start, [seg, *segs], cut_pose=pose.T, cut_pose_rank=rank + skip_poses)
+            res = self._finish(q_start, [seg, *segs], cut_pose=pose.T, cut_pose_rank=rank + skip_poses,
+                               cut_point=pose.T[:3, 3].copy(), cut_slide_m=pose.slide_m)
             if res.ok:
                 res.info["cut_q"] = res.trajectory.q[-1]
             return res

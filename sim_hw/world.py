@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import fcl
 import numpy as np
 
-from planning.robot_model import RobotModel, rpy_to_matrix
+from planning.robot_model import RobotModel, fcl_geometry, rpy_to_matrix
 from sim_hw.config import BaseConfig
 from sim_hw.geometry import closest_on_polyline, tangent_at, value_at
 from sim_hw.meshes import organ_sides, tube
@@ -105,7 +105,7 @@ class SimWorld:
         self._arm_names: dict[int, str] = {}
         self._arm_geoms: list[fcl.CollisionGeometry] = []  # kept alive: contacts refer to them by id
         for body in robot.collision_bodies:
-            geom = fcl.Capsule(*body.dims) if body.shape == "capsule" else fcl.Box(*body.dims)
+            geom = fcl_geometry(body)
             obj = fcl.CollisionObject(geom, fcl.Transform())
             self._arm_objs.append((body.name, obj))
             self._arm_names[id(geom)] = body.name

@@ -8,7 +8,7 @@ import numpy as np
 from behaviours.record import MissionCut
 
 
-def simple_rules(fusion, region, regions):
+def simple_rules(fusion, region, regions, views=None):
     canes = [i for i in fusion.instances if i.class_name == "cane" and i.points >= 30]
     if not canes:
         return "clean cut", []

@@ -42,7 +42,7 @@ def test_too_few_views_triggers_a_wider_rescan() -> None:
 
 
 def test_unplannable_cut_tries_next_pose_then_sampling_then_is_missed() -> None:
-    def rules(fusion, region, regions):
+    def rules(fusion, region, regions, views=None):
         decision, cuts = simple_rules(fusion, region, regions)
         far = MissionCut(f"1.{region.id}.9", "spur", "cane", np.array([0.3, 0.0, 1.4]), np.array([0.0, 0.0, 1.0]))
         return decision, [far, *cuts]
@@ -99,7 +99,7 @@ def test_estop_in_the_middle_of_a_cut_ends_safely() -> None:
 
 
 def test_region_with_no_valid_cut_is_recorded_and_left() -> None:
-    result, sim, _ = run_mission(rules=lambda f, r, rs: ("clean cut", []))
+    result, sim, _ = run_mission(rules=lambda f, r, rs, views=None: ("clean cut", []))
     assert result.outcome == "completed"
     assert result.record.regions and all(r.status == "no_cut" for r in result.record.regions)
     assert sim.world.cuts == []
@@ -159,3 +159,16 @@ def test_bad_mission_config_is_refused() -> None:
         load_config(None, {"mission.max_plan_attempts": 9})
     cfg = small_config()
     assert cfg.mission.sequential_cuts
+
+
+def test_cut_window_keeps_the_cut_between_its_nodes() -> None:
+    from types import SimpleNamespace
+
+    from trees.stages import cut_window
+
+    mid = SimpleNamespace(s=0.10, between=(0.07, 0.13))  # midpoint between nodes N and N + 1
+    assert cut_window(mid, 0.005) == (-0.025, 0.025)
+    d_point = SimpleNamespace(s=0.105, between=(0.07, 0.105))  # d above node N: it may only come down
+    assert cut_window(d_point, 0.005) == (-0.03, 0.0)
+    tight = SimpleNamespace(s=0.02, between=(0.015, 0.024))
+    assert cut_window(tight, 0.005) == (0.0, 0.0)

@@ -100,7 +100,10 @@ def test_clearance(robot: RobotModel) -> None:
     T = robot.fk(Q_A, "shears_tcp")
     w.set_vine_points((T[:3, 3] + 0.25 * T[:3, 2])[None])  # 25 cm ahead of the blades
     c = w.clearance(Q_A)
-    assert 0.05 < c < 0.30
+    # the nearest body is the shears' flat-fronted motor cylinder, 6 cm behind the blade centre (jaws excepted);
+    # the vine box is a 6 mm voxel padded by 2 mm: half of it, 5 mm, faces the body
+    sh = robot.config.shears
+    assert abs(c - (0.25 + sh.tcp_offset_m - sh.body_length_m - 0.005)) < 0.004, c
     w.set_vine_points((robot.fk(Q_A, "forearm_link")[:3, 3])[None])
     assert w.clearance(Q_A) <= 0.0
 

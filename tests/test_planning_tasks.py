@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from hardware.interfaces import MotionStatus
 from planning.types import FailureReason
@@ -85,3 +86,40 @@ def test_plan_to_scan_runs_the_square_pattern_around_the_target() -> None:
     sim.arm.q = sim.robot.named("detect")
     run_until_done(sim, sim.arm.execute(res.trajectory))
     assert sim.world.collisions == [] and sim.arm.violations == []
+
+
+def test_a_blocked_cut_slides_along_its_organ_inside_its_window() -> None:
+    """A plate under the pruning point, its top 1 mm above it, blocks every pose there (the jaws are 6 mm thick
+    along the organ); the planner slides the cut up the organ inside the window it was given, and not at all
+    without one."""
+    from planning.tasks import CutTarget
+
+    sim = example_sim()
+    mp = planner_for(sim)
+    q0 = sim.robot.named("detect")
+    nodes = sim.vine.nodes_of(3)
+    t = target_on(sim, 3, (nodes[1].parent_s + nodes[2].parent_s) / 2, "1.1.1")
+    a = t.axis / np.linalg.norm(t.axis)
+    R = np.linalg.qr(np.column_stack([a, np.eye(3)[:, 0], np.eye(3)[:, 1]]))[0]
+    R = np.column_stack([R[:, 1], np.cross(a, R[:, 1]), a])  # z along the organ
+    T_box = np.eye(4)
+    T_box[:3, :3], T_box[:3, 3] = R, t.point - 0.009 * a
+    mp.world.add_box("plate", T_box, (0.08, 0.08, 0.02))
+    stuck = mp.plan_to_cut(q0, t)
+    assert not stuck.ok and stuck.reason == FailureReason.COLLISION
+    res = mp.plan_to_cut(q0, CutTarget(t.point, t.axis, t.name, slide=(-0.01, 0.01)))
+    assert res.ok, res.message
+    assert res.info["cut_slide_m"] == 0.006  # +3 mm still touches the plate; the slides go +3, -3, +6, -6 mm
+    T = sim.robot.fk(res.trajectory.q[-1], "shears_tcp")
+    assert np.linalg.norm(T[:3, 3] - (t.point + 0.006 * a)) < 2e-3
+    assert np.allclose(res.info["cut_point"], t.point + 0.006 * a, atol=1e-9)
+
+
+def test_cut_target_slide_is_checked_and_bounds_the_offsets() -> None:
+    from planning.tasks import CutTarget
+
+    t = CutTarget(np.zeros(3), np.array([0.0, 0.0, 2.0]), "1.1.1", slide=(-0.004, 0.01))
+    assert [round(o, 4) for o, _ in t.points((0.003, -0.003, 0.006, -0.006))] == [0.0, 0.003, -0.003, 0.006]
+    assert np.allclose(t.points((0.006,))[1][1], [0.0, 0.0, 0.006])
+    with pytest.raises(ValueError, match="slide"):
+        CutTarget(np.zeros(3), np.array([0.0, 0.0, 1.0]), "1.1.2", slide=(0.002, 0.01))

@@ -271,10 +271,7 @@ def _default_segmenter(config: Config, ros_cfg: Ros2Config):
 def _default_rules(config: Config, intrinsics):
     from trees.stages import RulesStage
 
-    try:
-        return RulesStage(config, intrinsics)
-    except TypeError:  # an older RulesStage(config, plant)
-        return RulesStage(config)
+    return RulesStage(config, intrinsics)
 
 
 def run_ros_mission(config: Config, ros_cfg: Ros2Config | None = None, report_dir: str | Path | None = None,

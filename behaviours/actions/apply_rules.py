@@ -12,16 +12,19 @@ class ApplyRules(JobBehaviour):
 
     SUCCESS with the cuts (possibly none: a region with no valid cut is recorded and left as it is);
     FAILURE ``no_valid_cut`` only when the rules stage itself fails on the cloud. RUNNING while the job runs.
-    Reads FUSION, REGION, REGIONS; writes CUTS, CUT_ATTEMPT.
+    Reads FUSION, REGION, REGIONS, SCAN_FRAMES, SCAN_INSTANCES (the segmented views, for the vigour); writes
+    CUTS, CUT_ATTEMPT.
     """
 
-    reads = (keys.FUSION, keys.REGION, keys.REGIONS)
+    reads = (keys.FUSION, keys.REGION, keys.REGIONS, keys.SCAN_FRAMES, keys.SCAN_INSTANCES)
     writes = (keys.CUTS, keys.CUT_ATTEMPT)
     error_code = keys.NO_VALID_CUT
 
     def start(self):
         fusion, region, regions = self.bb.get(keys.FUSION), self.bb.get(keys.REGION), self.bb.get(keys.REGIONS)
-        return lambda: self.services.rules(fusion, region, regions)
+        frames, instances = self.bb.get(keys.SCAN_FRAMES), self.bb.get(keys.SCAN_INSTANCES)
+        views = (list(frames), list(instances)) if frames and instances and len(frames) == len(instances) else None
+        return lambda: self.services.rules(fusion, region, regions, views=views)
 
     def finish(self, result) -> Status:
         decision, cuts = result

@@ -10,11 +10,12 @@ from perception.fusion import fuse_views
 class FuseScan(JobBehaviour):
     """Segment the scan frames and fuse them into one instance-labelled cloud; the cloud joins the planning
     scene. SUCCESS with FUSION; FAILURE ``too_few_views`` when registration accepted fewer than
-    ``mission.min_fused_views`` views. RUNNING while the job runs. Reads SCAN_FRAMES; writes FUSION.
+    ``mission.min_fused_views`` views. RUNNING while the job runs. Reads SCAN_FRAMES; writes FUSION and
+    SCAN_INSTANCES (the rules measure the canes' width on the masks).
     """
 
     reads = (keys.SCAN_FRAMES, keys.REGION)
-    writes = (keys.FUSION,)
+    writes = (keys.FUSION, keys.SCAN_INSTANCES)
     error_code = keys.TOO_FEW_VIEWS
 
     def start(self):
@@ -25,11 +26,12 @@ class FuseScan(JobBehaviour):
             instances = [sv.segmenter.segment(f) for f in frames]
             for f, inst in zip(frames, instances, strict=True):
                 self.emit_frame(f, inst, "scan")
-            return fuse_views(frames, instances, sv.fusion) if frames else None
+            return (fuse_views(frames, instances, sv.fusion) if frames else None), instances
 
         return job
 
-    def finish(self, res) -> Status:
+    def finish(self, out) -> Status:
+        res, instances = out
         accepted = 0 if res is None else len(res.registration.accepted)
         region = self.current_region()
         if res is not None and region is not None:
@@ -38,6 +40,7 @@ class FuseScan(JobBehaviour):
         if accepted < self.services.mission.min_fused_views:
             return self.fail(keys.TOO_FEW_VIEWS, f"{accepted} views accepted (< {self.services.mission.min_fused_views})")
         self.bb.set(keys.FUSION, res)
+        self.bb.set(keys.SCAN_INSTANCES, instances)
         region_target = self.bb.get(keys.REGION).target
         self.services.scene.add_fused(res.cloud.points, region_target, self.services.mission.fused_replaces_m)
         media = None

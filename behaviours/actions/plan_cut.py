@@ -11,7 +11,8 @@ class PlanCut(JobBehaviour):
     """Plan to the current cut from where the arm is: ``plan_to_cut`` when the shears are free,
     ``plan_to_cut_sequential`` (disengage, re-aim, re-engage) when they are on a previous cut and the
     mission goes cut to cut. CUT_ATTEMPT picks the recovery level: 0 best pose, 1 the next ranked pose,
-    2 sampling transits.
+    2 sampling transits. When no pose at the pruning point is collision-free the planner slides the cut along
+    its organ inside the cut's window (``MissionCut.slide``); the offset used goes to the cut's record.
 
     SUCCESS with PLAN; FAILURE ``plan_failed``. RUNNING while the job runs.
     Reads CUT, CUT_ATTEMPT, ENGAGED; writes PLAN.
@@ -25,7 +26,7 @@ class PlanCut(JobBehaviour):
         attempt = int(self.bb.get(keys.CUT_ATTEMPT) or 0)
         engaged = self.bb.get(keys.ENGAGED)
         q = self.hardware.arm.joint_state().q
-        target = CutTarget(cut.point, cut.axis, cut.designation)
+        target = CutTarget(cut.point, cut.axis, cut.designation, slide=cut.slide)
         skip, sampling = (1, False) if attempt == 1 else (0, attempt >= 2)
         sequential = engaged is not None and self.services.mission.sequential_cuts
 
@@ -44,5 +45,8 @@ class PlanCut(JobBehaviour):
             cut.reason = f"{res.reason.value}: {res.message}"
             return self.fail(keys.PLAN_FAILED, f"cut {cut.designation}: {cut.reason}")
         cut.planner = res.planner
-        return self.accept_plan(res, "cut", cut.point,
+        slid = float(res.info.get("cut_slide_m", 0.0))
+        if slid:
+            cut.extras["slid_m"] = round(slid, 4)
+        return self.accept_plan(res, "cut", res.info.get("cut_point", cut.point),
                                 f"cut {cut.designation}: {res.planner}, {res.trajectory.duration:.2f} s")
