@@ -4,8 +4,9 @@ Every view's cloud is already in ``base_link`` through the arm's pose, so regist
 *correction* ``C_k`` per view (a rigid transform of ``base_link``): the corrected cloud is ``C_k @ p``.
 
 ``chain_loop`` (the thesis' method, O(n) ICP calls): the first view with enough points is the root; each next
-view is registered by point-to-plane ICP against the last accepted view and joins the pose graph only when the
-ICP fitness (fraction of its points with a correspondence within the fine distance) reaches ``min_fitness``;
+view is registered by point-to-plane ICP against the last accepted view (then, when they overlap too little,
+against the accepted view with the most points and the root) and joins the pose graph only when the ICP fitness
+(fraction of its points with a correspondence within the fine distance) reaches ``min_fitness``;
 the last accepted view is registered against the root to close the loop (an uncertain edge that Open3D's line
 process may prune). ``pairwise`` (Open3D's multiway tutorial, O(n^2)): ICP between every pair, consecutive
 pairs as odometry edges, the others as uncertain loop closures. Both optimise the graph with Levenberg-
@@ -210,6 +211,15 @@ def _optimise(n: int, poses: list[np.ndarray], edges: list[tuple[int, int, PairR
     return [np.asarray(node.pose).copy() for node in pg.nodes], len(edges) - len(pg.edges)
 
 
+def _chain_targets(accepted: list[RegistrationCloud]) -> list[int]:
+    """Indices of the accepted views a new view is registered against, in order, until one overlaps it enough:
+    the last accepted view (the chain), then the one with the most points, then the root. A sparse view (the
+    organs it saw were mostly out of the frame) would otherwise break the chain for every view after it."""
+    last = len(accepted) - 1
+    largest = max(range(len(accepted)), key=lambda i: accepted[i].points)
+    return list(dict.fromkeys([last, largest, 0]))
+
+
 def _chain_loop(valid: list[RegistrationCloud], status: dict[int, ViewRegistration], cfg: FusionConfig,
                 report: RegistrationReport) -> tuple[list[int], list[np.ndarray]]:
     r = cfg.registration
@@ -217,17 +227,24 @@ def _chain_loop(valid: list[RegistrationCloud], status: dict[int, ViewRegistrati
     edges: list[tuple[int, int, PairRegistration, bool]] = []
     poses = [np.eye(4)]
     for rc in valid[1:]:
-        prev = accepted[-1]
-        pr = register_pair(rc, prev, cfg)
-        report.icp_calls += 1
         st = status[rc.view]
-        st.target, st.fitness, st.inlier_rmse_m = prev.view, pr.fitness, pr.inlier_rmse
+        best: tuple[int, PairRegistration] | None = None
+        for t in _chain_targets(accepted):
+            pr = register_pair(rc, accepted[t], cfg)
+            report.icp_calls += 1
+            if best is None or pr.fitness > best[1].fitness:
+                best = (t, pr)
+            if pr.fitness >= r.min_fitness:
+                break
+        assert best is not None
+        t, pr = best
+        st.target, st.fitness, st.inlier_rmse_m = accepted[t].view, pr.fitness, pr.inlier_rmse
         if pr.fitness < r.min_fitness:
             st.reason = "fitness"
             continue
         st.reason = "registered"
-        edges.append((len(accepted), len(accepted) - 1, pr, False))
-        poses.append(poses[-1] @ pr.transformation)  # C_source = C_target @ T_source->target
+        edges.append((len(accepted), t, pr, False))
+        poses.append(poses[t] @ pr.transformation)  # C_source = C_target @ T_source->target
         accepted.append(rc)
     if r.loop_closure and len(accepted) >= 3:
         pr = register_pair(accepted[-1], accepted[0], cfg)

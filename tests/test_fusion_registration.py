@@ -121,3 +121,16 @@ def test_rigid_fit_recovers_a_transform() -> None:
     T[:3, :3] = rotation([0.3, -0.2, 1.0], 40.0)
     T[:3, 3] = [1.0, 2.0, -0.5]
     assert np.allclose(rigid_fit(a, apply(T, a)), T, atol=1e-9)
+
+
+def test_a_sparse_view_does_not_break_the_chain() -> None:
+    """View 1 saw only a corner of the object: the views after it overlap it too little, so the chain registers
+    them against the largest accepted view instead of rejecting every one of them."""
+    cfg = FusionConfig()
+    X, errors, measured = _scan(2, mm=2.0, deg=0.5)
+    lo = np.quantile(measured[1][:, 2], 0.25)
+    measured[1] = measured[1][measured[1][:, 2] < lo]  # the lowest quarter only
+    rep = register_views([registration_cloud(k, m, cfg) for k, m in enumerate(measured)], cfg)
+    assert rep.accepted == list(range(N_VIEWS)), [(v.view, v.reason, v.fitness) for v in rep.views]
+    assert rep.views[2].target == 0 and rep.views[2].fitness > cfg.registration.min_fitness
+    assert rep.views[3].target == 2  # and the chain goes on from there
