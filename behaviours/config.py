@@ -15,7 +15,11 @@ class MissionConfig(Strict):
     detect_yaw_offsets_rad: tuple[float, ...] = Field(
         (0.0, 0.45, -0.45), description="detect poses: joint_1 offsets from the named detect configuration (rad)"
     )
-    region_merge_m: float = Field(0.05, gt=0.0, le=0.5, description="detections closer than this are one region (m)")
+    region_merge_m: float = Field(
+        0.03, gt=0.0, le=0.5,
+        description="detections closer than this are one region (m); the rules stage also recognises a region detected "
+        "twice (duplicate_region_m), so this stays below the closest spacing of real regions",
+    )
     max_region_distance_m: float = Field(
         0.85, gt=0.1, le=2.0, description="regions farther from the base are out of reach (m)")
     fused_replaces_m: float = Field(
@@ -31,6 +35,11 @@ class MissionConfig(Strict):
         0.06, gt=0.0, le=0.2,
         description="the rules plan the fused region whose origin is closest to the detected target along the row, "
         "when it is this close (m)",
+    )
+    duplicate_region_m: float = Field(
+        0.025, ge=0.0, le=0.2,
+        description="a fused region whose root grows this close to one already planned is the same region detected "
+        "twice and is not pruned again (m)",
     )
     cut_window_margin_m: float = Field(
         0.005, ge=0.0, le=0.05,

@@ -37,7 +37,7 @@ class RegionRecord:
     id: int
     class_name: str
     origin: np.ndarray
-    status: str = "pending"  # pending / done / skipped / unreachable / no_cut
+    status: str = "pending"  # pending / done / skipped / unreachable / no_cut / duplicate
     decision: str = ""
     reason: str = ""
     cuts: list[MissionCut] = field(default_factory=list)

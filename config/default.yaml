@@ -30,8 +30,8 @@ planning:  # Motion planning for the Gen3 and the shears.
     seeds: 8  # seeds tried: current, named configurations, then random
     max_step_rad: 0.25  # largest joint change per iteration (rad)
   collision:  # The planning collision world (python-fcl).
-    voxel_m: 0.006  # size of the boxes that model the vine cloud (m)
-    vine_padding_m: 0.002  # extra margin around vine boxes (m)
+    voxel_m: 0.006  # grid of the vine cloud: one sphere per occupied voxel, at its points' centroid, of radius half of it (m)
+    vine_padding_m: 0.002  # extra margin on the vine spheres' radius (m)
     allowed_radius_m: 0.03  # around the cut point the jaws may touch (m)
     front_plane: false  # add the thesis' plane in front of the vine as an obstacle
     front_plane_offset_m: 0.1  # plane distance in front of the cordon (m)
@@ -51,12 +51,13 @@ planning:  # Motion planning for the Gen3 and the shears.
     cut_pitch_deg: [0.0, 20.0, -20.0, 40.0, -40.0]  # approach tilts towards or away from the organ (deg)
     cut_roll_deg: [0.0, 25.0, -25.0]  # blade-plane rotations about the tool axis (deg)
     max_cut_poses: 6  # best-ranked cut poses tried by plan_to_cut
-    cut_slide_m: [0.003, -0.003, 0.006, -0.006]  # offsets along the organ tried, in order, when no pose at the pruning point is collision-free; only those inside the cut's window (the rules' bounds less a margin) (m)
+    cut_slide_m: [0.003, -0.003, 0.006, -0.006, 0.01, -0.01, 0.015, 0.02]  # offsets along the organ tried, in order, when no pose at the pruning point is collision-free; only those inside the cut's window (the rules' bounds less a margin) (m)
     behind_limit_deg: 80.0  # max angle of the approach from the into-row direction (deg)
     scan_distance_m: 0.3  # camera distance to the scan target (m)
     scan_yaw_deg: 10.0  # square pattern half-width in yaw (deg)
     scan_pitch_deg: 5.0  # square pattern half-height in pitch (deg)
     scan_views: 12  # frames captured along the square pattern
+    scan_edge_deviation_m: 0.05  # a scan edge whose camera path strays farther than this from the straight edge fails that scan variant (a joint-interpolated edge to another IK branch) (m)
     velocity_scale: 1.0  # fraction of the joint velocity limits used by the tasks
   cost: path_length  # cost of alternatives(): path_length (of the shears), duration or clearance
 perception:  # Perception: segmentation, fusion, plant graph.
@@ -186,7 +187,7 @@ mission:  # How the mission tree sequences and recovers.
   tick_s: 0.05  # time between ticks of the tree (s, robot time)
   timeout_s: 900.0  # robot time after which the mission is stopped (s)
   detect_yaw_offsets_rad: [0.0, 0.45, -0.45]  # detect poses: joint_1 offsets from the named detect configuration (rad)
-  region_merge_m: 0.05  # detections closer than this are one region (m)
+  region_merge_m: 0.03  # detections closer than this are one region (m); the rules stage also recognises a region detected twice (duplicate_region_m), so this stays below the closest spacing of real regions
   max_region_distance_m: 0.85  # regions farther from the base are out of reach (m)
   fused_replaces_m: 0.25  # a region's fused cloud replaces the detect depth this close to it (m)
   min_fused_views: 6  # fusion must accept this many views, else rescan
@@ -197,6 +198,7 @@ mission:  # How the mission tree sequences and recovers.
   max_jam_retries: 1  # retract and retry after a shears jam before skipping
   max_region_attempts: 2  # attempts of a region before it is skipped
   region_match_m: 0.06  # the rules plan the fused region whose origin is closest to the detected target along the row, when it is this close (m)
+  duplicate_region_m: 0.025  # a fused region whose root grows this close to one already planned is the same region detected twice and is not pruned again (m)
   cut_window_margin_m: 0.005  # a cut slid along its organ to find a collision-free pose stays this far inside the rules' bounds (the node or base it is placed between) (m)
   sequential_cuts: true  # go cut to cut (plan_to_cut_sequential); false: back to detect after every cut, as the thesis did
   segmentation_noise: thesis  # the simulator's oracle segmenter: perfect or thesis-level noise

@@ -1,8 +1,8 @@
 """The planning collision world (python-fcl): the arm and the shears against the ground, the trellis, an
-optional plane in front of the vine, and the vine itself as voxel boxes built from a point cloud.
+optional plane in front of the vine, and the vine itself as spheres on a voxel grid of a point cloud.
 
 Everything is expressed in ``base_link``. The organ being cut may touch the shears' jaws: contacts of
-the jaws with vine boxes within ``allowed_radius_m`` of the allowed point are ignored; every other
+the jaws with vine spheres within ``allowed_radius_m`` of the allowed point are ignored; every other
 contact counts.
 """
 
@@ -68,6 +68,7 @@ class CollisionWorld:
         self._self_pairs = [(i, j) for i in range(n) for j in range(i + 1, n) if (i, j) not in self._self_pairs_ok]
         self._static: list[tuple[fcl.CollisionGeometry, fcl.CollisionObject, Obstacle]] = []
         self._vine_centers = np.zeros((0, 3))
+        self._vine_radius = 0.0
         self._vine_geoms: list[fcl.CollisionGeometry] = []
         self._vine_objs: list[fcl.CollisionObject] = []
         self._obstacle_of: dict[int, Obstacle] = {}
@@ -137,15 +138,24 @@ class CollisionWorld:
         self._add_static(fcl.Box(2 * half_size, 2 * half_size, 0.01), T, "front_plane", "plane")
 
     def set_vine_points(self, points_base: np.ndarray) -> int:
-        """Model the vine as boxes on a voxel grid from a point cloud (base frame); returns the box count."""
+        """Model the vine from a point cloud (base frame) as one sphere per occupied voxel, at the centroid of
+        its points, of radius half a voxel plus the padding; returns the sphere count. (The centroid lies on the
+        organ's surface, and a sphere adds the same margin in every direction, where the corners of an axis-
+        aligned box reach 1.7 times as far: that matters for a cut 1 cm from the cordon.)"""
         pts = np.asarray(points_base, float).reshape(-1, 3)
         pts = pts[np.all(np.isfinite(pts), axis=1)]
         pts = pts[np.linalg.norm(pts, axis=1) <= self.cfg.local_radius_m]
         v = self.cfg.voxel_m
-        keys = np.unique(np.floor(pts / v).astype(np.int64), axis=0) if len(pts) else np.zeros((0, 3), np.int64)
-        centers = (keys + 0.5) * v
-        size = v + 2 * self.cfg.vine_padding_m
-        self._vine_geoms = [fcl.Box(size, size, size) for _ in range(len(centers))]
+        if len(pts):
+            keys, inverse = np.unique(np.floor(pts / v).astype(np.int64), axis=0, return_inverse=True)
+            inverse = inverse.reshape(-1)
+            counts = np.bincount(inverse, minlength=len(keys)).astype(float)
+            centers = np.column_stack([np.bincount(inverse, pts[:, k], len(keys)) for k in range(3)]) / counts[:, None]
+        else:
+            centers = np.zeros((0, 3))
+        radius = v / 2.0 + self.cfg.vine_padding_m
+        self._vine_radius = radius
+        self._vine_geoms = [fcl.Sphere(radius) for _ in range(len(centers))]
         self._vine_objs = [fcl.CollisionObject(g, fcl.Transform(c)) for g, c in zip(self._vine_geoms, centers, strict=True)]
         self._vine_centers = centers
         self._vine_index = {id(g): i for i, g in enumerate(self._vine_geoms)}
@@ -209,7 +219,7 @@ class CollisionWorld:
                 out.append((self._bodies[i].name, name))
         if out and first_only:
             return out
-        # The jaws: vine boxes near the allowed points may be touched.
+        # The jaws: vine spheres near the allowed points may be touched.
         for i in self._jaw_idx:
             data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=400))
             self._manager.collide(self._arm_objs[i], data, fcl.defaultCollisionCallback)
@@ -217,7 +227,9 @@ class CollisionWorld:
                 gid = id(c.o2) if id(c.o2) not in self._arm_index else id(c.o1)
                 if gid in self._vine_index and len(self.allowed_points):
                     center = self._vine_centers[self._vine_index[gid]]
-                    if np.min(np.linalg.norm(self.allowed_points - center, axis=1)) <= self.cfg.allowed_radius_m:
+                    # the whole sphere inside the allowance (the referee measures the contact point)
+                    reach = self.cfg.allowed_radius_m - self._vine_radius
+                    if np.min(np.linalg.norm(self.allowed_points - center, axis=1)) <= reach:
                         continue
                 name = self._name(gid)
                 if name:
@@ -259,7 +271,7 @@ class CollisionWorld:
         return all(self.is_valid(qa + (qb - qa) * (k / n)) for k in _bisection_order(n))
 
     @property
-    def vine_box_count(self) -> int:
+    def vine_sphere_count(self) -> int:
         return len(self._vine_objs)
 
 

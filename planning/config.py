@@ -85,8 +85,10 @@ class IKConfig(Strict):
 class CollisionConfig(Strict):
     """The planning collision world (python-fcl)."""
 
-    voxel_m: float = Field(0.006, gt=0.001, le=0.1, description="size of the boxes that model the vine cloud (m)")
-    vine_padding_m: float = Field(0.002, ge=0.0, le=0.05, description="extra margin around vine boxes (m)")
+    voxel_m: float = Field(
+        0.006, gt=0.001, le=0.1,
+        description="grid of the vine cloud: one sphere per occupied voxel, at its points' centroid, of radius half of it (m)")
+    vine_padding_m: float = Field(0.002, ge=0.0, le=0.05, description="extra margin on the vine spheres' radius (m)")
     allowed_radius_m: float = Field(0.03, ge=0.0, le=0.2, description="around the cut point the jaws may touch (m)")
     front_plane: bool = Field(False, description="add the thesis' plane in front of the vine as an obstacle")
     front_plane_offset_m: float = Field(0.10, ge=0.0, le=1.0, description="plane distance in front of the cordon (m)")
@@ -124,7 +126,7 @@ class TaskConfig(Strict):
     )
     max_cut_poses: int = Field(6, ge=1, le=200, description="best-ranked cut poses tried by plan_to_cut")
     cut_slide_m: tuple[float, ...] = Field(
-        (0.003, -0.003, 0.006, -0.006),
+        (0.003, -0.003, 0.006, -0.006, 0.01, -0.01, 0.015, 0.02),
         description="offsets along the organ tried, in order, when no pose at the pruning point is collision-free; "
         "only those inside the cut's window (the rules' bounds less a margin) (m)",
     )
@@ -135,6 +137,11 @@ class TaskConfig(Strict):
     scan_yaw_deg: float = Field(10.0, ge=0.0, le=45.0, description="square pattern half-width in yaw (deg)")
     scan_pitch_deg: float = Field(5.0, ge=0.0, le=45.0, description="square pattern half-height in pitch (deg)")
     scan_views: int = Field(12, ge=1, le=100, description="frames captured along the square pattern")
+    scan_edge_deviation_m: float = Field(
+        0.05, gt=0.0, le=1.0,
+        description="a scan edge whose camera path strays farther than this from the straight edge fails that scan "
+        "variant (a joint-interpolated edge to another IK branch) (m)",
+    )
     velocity_scale: float = Field(1.0, gt=0.0, le=1.0, description="fraction of the joint velocity limits used by the tasks")
 
 

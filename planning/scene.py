@@ -14,6 +14,10 @@ import numpy as np
 from planning.collision import CollisionWorld
 
 
+def _empty() -> tuple[np.ndarray, np.ndarray]:
+    return np.zeros((0, 3), np.int64), np.zeros((0, 3))
+
+
 class PerceivedScene:
     def __init__(self, static_world: Callable[[], CollisionWorld], voxel_m: float = 0.006,
                  min_z: float = -np.inf, max_range_m: float = 1.2, min_points: dict[str, int] | None = None) -> None:
@@ -24,35 +28,45 @@ class PerceivedScene:
         self.min_points = {"detect": 2, "fused": 3, **(min_points or {})}
         self.min_z = min_z
         self.max_range_m = max_range_m
-        self._layers: dict[str, np.ndarray] = {"detect": np.zeros((0, 3), np.int64), "fused": np.zeros((0, 3), np.int64)}
+        # Per layer: the occupied voxels' keys and the centroid of the points that filled each.
+        self._layers: dict[str, tuple[np.ndarray, np.ndarray]] = {name: _empty() for name in ("detect", "fused")}
         self._world: CollisionWorld | None = None
 
-    def _keys(self, points: np.ndarray, min_points: int = 1) -> np.ndarray:
+    def _voxels(self, points: np.ndarray, min_points: int = 1) -> tuple[np.ndarray, np.ndarray]:
         pts = np.asarray(points, float).reshape(-1, 3)
         ok = np.all(np.isfinite(pts), axis=1) & (pts[:, 2] >= self.min_z) & (np.linalg.norm(pts, axis=1) <= self.max_range_m)
         pts = pts[ok]
         if not len(pts):
-            return np.zeros((0, 3), np.int64)
-        keys, counts = np.unique(np.floor(pts / self._voxel).astype(np.int64), axis=0, return_counts=True)
-        return keys[counts >= min_points]
+            return _empty()
+        keys, inverse, counts = np.unique(np.floor(pts / self._voxel).astype(np.int64), axis=0, return_inverse=True,
+                                          return_counts=True)
+        inverse = inverse.reshape(-1)
+        cents = np.column_stack([np.bincount(inverse, pts[:, k], len(keys)) for k in range(3)]) / counts[:, None]
+        keep = counts >= min_points
+        return keys[keep], cents[keep]
 
     def add_points(self, points: np.ndarray, layer: str = "detect") -> int:
-        """Add points (N, 3, base_link) to a layer; returns how many new voxels they filled."""
+        """Add points (N, 3, base_link) to a layer; returns how many new voxels they filled (a voxel filled again
+        takes the new points' centroid)."""
         if layer not in self._layers:
             raise ValueError(f"layer: expected one of {sorted(self._layers)}, got {layer!r}")
-        keys = self._keys(points, self.min_points.get(layer, 1))
-        before = len(self._layers[layer])
-        self._layers[layer] = np.unique(np.vstack([self._layers[layer], keys]), axis=0)
-        if len(self._layers[layer]) != before:
+        keys, cents = self._voxels(points, self.min_points.get(layer, 1))
+        old_keys, old_cents = self._layers[layer]
+        before = len(old_keys)
+        all_keys = np.vstack([keys, old_keys])
+        all_cents = np.vstack([cents, old_cents])
+        merged, first = np.unique(all_keys, axis=0, return_index=True)  # the first occurrence: the new points'
+        self._layers[layer] = (merged, all_cents[first])
+        if len(keys):
             self._world = None
-        return len(self._layers[layer]) - before
+        return len(merged) - before
 
     def add_fused(self, points: np.ndarray, center: np.ndarray, radius_m: float) -> int:
         """A region's fused cloud: drop the detect voxels within ``radius_m`` of ``center``, add the cloud."""
-        det = self._layers["detect"]
-        if len(det):
-            centers = (det + 0.5) * self._voxel
-            self._layers["detect"] = det[np.linalg.norm(centers - np.asarray(center, float), axis=1) > radius_m]
+        keys, cents = self._layers["detect"]
+        if len(keys):
+            keep = np.linalg.norm(cents - np.asarray(center, float), axis=1) > radius_m
+            self._layers["detect"] = (keys[keep], cents[keep])
         self._world = None
         return self.add_points(points, "fused")
 
@@ -62,23 +76,30 @@ class PerceivedScene:
         p = np.asarray(point, float)
         a = np.asarray(axis, float) / max(np.linalg.norm(axis), 1e-12)
         dropped = 0
-        for name, keys in self._layers.items():
+        for name, (keys, cents) in self._layers.items():
             if not len(keys):
                 continue
-            c = (keys + 0.5) * self._voxel - p
+            c = cents - p
             along = c @ a
             off = np.linalg.norm(c - along[:, None] * a, axis=1)
             gone = (along > 0.004) & (along < length_m) & (off < radius_m)
             dropped += int(gone.sum())
-            self._layers[name] = keys[~gone]
+            self._layers[name] = (keys[~gone], cents[~gone])
         if dropped:
             self._world = None
         return dropped
 
     @property
     def points(self) -> np.ndarray:
-        keys = np.unique(np.vstack(list(self._layers.values())), axis=0)
-        return (keys + 0.5) * self._voxel
+        """One point per occupied voxel: the centroid of the points that filled it (the fused layer's where the
+        layers overlap)."""
+        layers = [self._layers["fused"], self._layers["detect"]]
+        keys = np.vstack([k for k, _ in layers])
+        cents = np.vstack([c for _, c in layers])
+        if not len(keys):
+            return np.zeros((0, 3))
+        _, first = np.unique(keys, axis=0, return_index=True)
+        return cents[np.sort(first)]
 
     def world(self) -> CollisionWorld:
         if self._world is None:

@@ -93,6 +93,7 @@ class MotionPlanner:
         self.ctx = PlanContext(robot, world, self.cfg, rng or np.random.default_rng(0),
                                velocity_scale=self.cfg.tasks.velocity_scale, time_results=False)
         self.into_row = np.array([1.0, 0.0, 0.0]) if into_row is None else np.asarray(into_row, float)
+        self._allowed_extra: list[np.ndarray] = []  # besides the cut point, where the jaws may touch (a cut they are on)
         self.cartesian = CartesianPlanner()
         self.joint = JointInterpolationPlanner()
         self.sampling = SamplingPlanner()
@@ -130,6 +131,10 @@ class MotionPlanner:
                           info={"segments": times, "path": path, "validated_configurations": report.checked_configurations,
                                 **info})
 
+    def _allow(self, point: np.ndarray) -> None:
+        """Let the jaws touch the vine around this cut point (and the cut they are on, if any), nowhere else."""
+        self.world.set_allowed([np.asarray(point, float), *self._allowed_extra])
+
     def _reachable(self, T_tcp: np.ndarray) -> bool:
         back = self.robot.config.shears.tcp_offset_m + 0.061525 + 0.10593
         wrist = T_tcp[:3, 3] - back * T_tcp[:3, 2]
@@ -147,6 +152,7 @@ class MotionPlanner:
         stats = stats if stats is not None else {}
         stats.setdefault("ik", 0)
         for offset, point in target.points(self.cfg.tasks.cut_slide_m):
+            self._allow(point)
             tried = 0
             for cand in iter_cut_pose_candidates(point, target.axis, self.into_row, self.cfg.tasks):
                 if tried >= max_candidates:
@@ -201,6 +207,7 @@ class MotionPlanner:
         transit = self.transit_planner if with_sampling else self.joint
         last: PlanResult | None = None
         for pose in poses:
+            self._allow(pose.T[:3, 3])
             for d in self.cfg.tasks.approach_distances_m:
                 T_app = translate_along_tool(pose.T, -d)
                 r = ik.solve_from(T_app, pose.q)
@@ -259,18 +266,20 @@ class MotionPlanner:
         along the tool axis (joint interpolation, then sampling), then a Cartesian approach (joint
         interpolation as fallback)."""
         q_start = self.robot.check_q(q_start, "q_start")
-        self.world.set_allowed([p for _, p in target.points(self.cfg.tasks.cut_slide_m)] + list(allowed_extra or []))
+        self._allowed_extra = [np.asarray(p, float) for p in allowed_extra or []]
         self.world.exempt_start(q_start)
         try:
             segs, last, pose, rank = self._engage(q_start, target, skip_poses, sampling)
             if segs is None:
                 return last
+            self._allow(pose.T[:3, 3])
             res = self._finish(q_start, segs, cut_pose=pose.T, cut_pose_rank=rank + skip_poses,
                                cut_point=pose.T[:3, 3].copy(), cut_slide_m=pose.slide_m)
             if res.ok:
                 res.info["cut_q"] = res.trajectory.q[-1]
             return res
         finally:
+            self._allowed_extra = []
             self.world.set_allowed(None)
             self.world.exempt_start(None)
 
@@ -320,7 +329,8 @@ class MotionPlanner:
         without going back to the detect pose."""
         q_start = self.robot.check_q(q_start, "q_start")
         current_point = np.asarray(current_point, float)
-        self.world.set_allowed([current_point, *(p for _, p in target.points(self.cfg.tasks.cut_slide_m))])
+        self._allowed_extra = [current_point]
+        self.world.set_allowed([current_point])
         self.world.exempt_start(q_start)
         try:
             seg, err = self._retreat(q_start)
@@ -331,12 +341,14 @@ class MotionPlanner:
             if segs is None:
                 return last
             segs[0].name = "re-aim"
+            self._allow(pose.T[:3, 3])
             res = self._finish(q_start, [seg, *segs], cut_pose=pose.T, cut_pose_rank=rank + skip_poses,
                                cut_point=pose.T[:3, 3].copy(), cut_slide_m=pose.slide_m)
             if res.ok:
                 res.info["cut_q"] = res.trajectory.q[-1]
             return res
         finally:
+            self._allowed_extra = []
             self.world.set_allowed(None)
             self.world.exempt_start(None)
 
@@ -399,6 +411,18 @@ class MotionPlanner:
         assert last is not None
         return last
 
+    def _camera_deviation(self, path: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+        """Largest distance (m) of the camera along a joint path (its waypoints joined by straight joint-space
+        segments, sampled every 0.02 rad) from the segment a-b."""
+        qs = [np.asarray(path[0], float)]
+        for qa, qb in zip(path[:-1], path[1:], strict=True):
+            n = max(1, int(np.ceil(np.max(np.abs(qb - qa)) / 0.02)))
+            qs.extend(qa + (qb - qa) * (k / n) for k in range(1, n + 1))
+        cams = np.array([self.robot.fk(q, "camera_color_optical_frame")[:3, 3] for q in qs])
+        ab = b - a
+        t = np.clip(((cams - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+        return float(np.max(np.linalg.norm(cams - (a + t[:, None] * ab), axis=1)))
+
     def _scan_at(self, q_start: np.ndarray, target: np.ndarray, yaw_deg: float | None, pitch_deg: float | None,
                  distance_m: float, pitch_offset_deg: float = 0.0) -> PlanResult:
         corners = self.scan_poses(target, yaw_deg, pitch_deg, distance_m, pitch_offset_deg)
@@ -415,13 +439,21 @@ class MotionPlanner:
         edge_planner = fallbacks([self.cartesian, self.joint])
         q = q0
         path = [q0]
-        for T in corners[1:]:
+        used: list[str] = []
+        limit = self.cfg.tasks.scan_edge_deviation_m
+        for T_from, T in zip(corners[:-1], corners[1:], strict=True):
             r = edge_planner.plan(self.ctx, q, Goal(T=T, frame=cam, axis_only=True))
             if not r.ok:
                 return _fail(r.reason, f"scan edge: {r.message}")
+            # A joint-interpolated edge to another IK branch can swing the camera far off the pattern (and the
+            # frames along it would see nothing): such an edge fails this variant of the scan.
+            off = self._camera_deviation(r.path, T_from[:3, 3], T[:3, 3])
+            if off > limit:
+                return _fail(FailureReason.IK, f"scan edge: the camera leaves the pattern by {off:.2f} m (> {limit:.2f})")
             path.extend(r.path[1:])
             q = r.path[-1]
-        scan = PlanResult(path=np.array(path), planner="cartesian")
+            used.append(r.planner)
+        scan = PlanResult(path=np.array(path), planner="cartesian" if set(used) == {"cartesian"} else "cartesian/joint")
         res = self._finish(q_start, [_Segment("transit", transit), _Segment("scan", scan)])
         if not res.ok:
             return res

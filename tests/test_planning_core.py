@@ -73,7 +73,7 @@ def test_collision_world_sees_ground_wire_plane_vine_and_self(robot: RobotModel)
     assert any(o == "ground" for _, o in w.contacts(down))
     p = robot.fk(Q_A, "shears_tcp")[:3, 3]
     w.set_vine_points(np.array([p + [0.0, 0.0, 0.08]]))  # a vine point just above the blades
-    assert w.in_collision(Q_A) or w.vine_box_count == 1
+    assert w.vine_sphere_count == 1
     w2 = CollisionWorld(robot)
     w2.add_wire(p + [0, -0.5, -0.1], p + [0, 0.5, -0.1], 0.002)
     w2.add_front_plane(p + [-0.05, 0.0, 0.0], np.array([-1.0, 0.0, 0.0]))
@@ -101,7 +101,7 @@ def test_clearance(robot: RobotModel) -> None:
     w.set_vine_points((T[:3, 3] + 0.25 * T[:3, 2])[None])  # 25 cm ahead of the blades
     c = w.clearance(Q_A)
     # the nearest body is the shears' flat-fronted motor cylinder, 6 cm behind the blade centre (jaws excepted);
-    # the vine box is a 6 mm voxel padded by 2 mm: half of it, 5 mm, faces the body
+    # the vine sphere (at the point: it is its voxel's centroid) has half a 6 mm voxel plus 2 mm of padding, 5 mm
     sh = robot.config.shears
     assert abs(c - (0.25 + sh.tcp_offset_m - sh.body_length_m - 0.005)) < 0.004, c
     w.set_vine_points((robot.fk(Q_A, "forearm_link")[:3, 3])[None])

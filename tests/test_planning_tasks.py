@@ -123,3 +123,18 @@ def test_cut_target_slide_is_checked_and_bounds_the_offsets() -> None:
     assert np.allclose(t.points((0.006,))[1][1], [0.0, 0.0, 0.006])
     with pytest.raises(ValueError, match="slide"):
         CutTarget(np.zeros(3), np.array([0.0, 0.0, 1.0]), "1.1.2", slide=(0.002, 0.01))
+
+
+def test_a_scan_edge_that_swings_the_camera_off_the_pattern_is_caught() -> None:
+    """A joint-interpolated edge between two IK branches can sweep the camera far from the straight edge
+    between its corners (its frames would see nothing); the check samples the joint segment, not its ends."""
+    sim = example_sim()
+    mp = planner_for(sim)
+    q0 = sim.robot.named("detect")
+    q1 = q0.copy()
+    q1[0] += np.pi  # the same arm, turned to the other side of the base
+    cam = "camera_color_optical_frame"
+    a, b = sim.robot.fk(q0, cam)[:3, 3], sim.robot.fk(q1, cam)[:3, 3]
+    radius = float(np.hypot(*a[:2]))
+    assert mp._camera_deviation(np.array([q0, q1]), a, b) > 0.8 * radius
+    assert mp._camera_deviation(np.array([q0, q0]), a, a) < 1e-9

@@ -32,6 +32,18 @@ def compare_pruned(actual, expected) -> dict:
     }
 
 
+def _match(records: dict, plans: dict, origin: np.ndarray, match_m: float):
+    """The mission's region for a true region origin (base_link): the nearest planned region by its fused origin
+    (the plant graph's, more accurate than the detection's), else the nearest detection, within ``match_m``."""
+    def near(where: dict) -> tuple[float, object] | None:
+        best = min(((float(np.linalg.norm(p - origin)), rid) for rid, p in where.items()), default=None)
+        return best if best is not None and best[0] <= match_m else None
+
+    hit = near({rid: p.region.origin for rid, p in plans.items() if rid in records})
+    hit = hit or near({rid: r.origin for rid, r in records.items()})
+    return None if hit is None else records[hit[1]]
+
+
 def evaluate_mission(result, sim, cfg, match_m: float = 0.06) -> dict:
     """Score every true region in reach: the perceived plan (the rules stage's) in the thesis' categories,
     a region counting as correct only when its plan is right *and* every cut was executed; undetected or
@@ -50,8 +62,7 @@ def evaluate_mission(result, sim, cfg, match_m: float = 0.06) -> dict:
         if np.linalg.norm(origin) > cfg.mission.max_region_distance_m:
             continue
         scored += 1
-        best = min(records.values(), key=lambda r: float(np.linalg.norm(r.origin - origin)), default=None)
-        rec = best if best is not None and np.linalg.norm(best.origin - origin) <= match_m else None
+        rec = _match(records, plans, origin, match_m)
         plan = plans.get(rec.id) if rec is not None else None
         category, details = score_region(exp, plan, original, sim.world.T_world_base)
         if category == "correct_cut" and rec is not None and any(c.status != "executed" for c in rec.cuts):

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from behaviours.record import MissionCut
+from perception.plant_graph import build_plant_graph
 from perception.plant_types import CutPlan, PlantGraphError
 from perception.rules import RegionNotFoundError, plan_region
+
+DUPLICATE = "duplicate"
 
 
 class RulesStage:
@@ -12,26 +17,53 @@ class RulesStage:
     ``(fusion, region, regions, views=None) -> (decision, [MissionCut])``; ``views``: the scan's (frames,
     instances per frame), with which the vigour is measured on the masks. Keeps each region's ``CutPlan`` in
     ``plans`` (by region id) for the report and the evaluation. A cloud the rules cannot read (no cordon,
-    the region not found in it) raises ValueError, which the tree records as ``no_valid_cut``."""
+    the region not found in it) raises ValueError, which the tree records as ``no_valid_cut``. A region whose
+    fused root grows within ``mission.duplicate_region_m`` of a region already planned is the same region
+    detected twice: the decision is ``duplicate``, with no cuts (it was pruned, or is being pruned, once)."""
 
     def __init__(self, config, intrinsics=None, plant: int = 1) -> None:
         self.config = config
         self.intrinsics = intrinsics
         self.plant = plant
         self.plans: dict[int, CutPlan] = {}
+        self.duplicates: dict[int, int] = {}  # region id -> the region it duplicates
+
+    def neighbours(self, origin: np.ndarray, region, regions) -> list[np.ndarray]:
+        """The other regions' origins for the spacing (eq. 4.4): the fused origin of those already planned, the
+        detected one of the others, without those within ``mission.region_match_m`` of this region's fused origin
+        (the same region detected again, its detection a few cm off: a real neighbour that close is in this
+        scan's plant graph, which the spacing also uses)."""
+        out = []
+        for r in regions:
+            if r.id == region.id or r.id in self.duplicates:
+                continue
+            p = self.plans[r.id].region.origin if r.id in self.plans else np.asarray(r.origin, float)
+            if float(np.linalg.norm(p - origin)) > self.config.mission.region_match_m:
+                out.append(p)
+        return out
 
     def __call__(self, fusion, region, regions, views=None):
-        neighbours = [r.origin for r in regions if r.id != region.id]
         frames, instances = views if views is not None else (None, None)
+        rules, mission = self.config.rules, self.config.mission
         try:
-            plan = plan_region(fusion, region.target, self.config.rules, plant=self.plant, number=region.id,
-                               neighbour_origins=neighbours, intrinsics=self.intrinsics, frames=frames,
-                               instances_per_frame=instances,
-                               target_tolerance_m=self.config.mission.region_match_m)
+            graph = build_plant_graph(fusion, rules.plant, self.intrinsics, rules.vigour)
+
+            def plan_with(neighbours: list[np.ndarray]) -> CutPlan:
+                return plan_region(fusion, region.target, rules, plant=self.plant, number=region.id,
+                                   neighbour_origins=neighbours, intrinsics=self.intrinsics, frames=frames,
+                                   instances_per_frame=instances, target_tolerance_m=mission.region_match_m, graph=graph)
+
+            alone = plan_with([])
+            plan = plan_with(self.neighbours(alone.region.origin, region, regions))
         except (PlantGraphError, RegionNotFoundError) as e:
             raise ValueError(f"rules: {e}") from None
+        same = [rid for rid, p in self.plans.items() if rid != region.id
+                and float(np.linalg.norm(p.region.origin - plan.region.origin)) < self.config.mission.duplicate_region_m]
+        if same:  # detected twice (e.g. as a spur and as a cane on the cordon): pruned once, when first planned
+            self.duplicates[region.id] = same[0]
+            return DUPLICATE, []
         self.plans[region.id] = plan
-        margin = self.config.mission.cut_window_margin_m
+        margin = mission.cut_window_margin_m
         cuts = [MissionCut(c.designation, c.kind, c.organ_class, c.point, c.axis,
                            extras={"role": c.role, "organ": c.organ, "direction": [round(float(v), 4) for v in c.direction]},
                            slide=cut_window(c, margin))

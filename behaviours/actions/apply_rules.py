@@ -10,7 +10,8 @@ class ApplyRules(JobBehaviour):
     """Build the plant model of the fused cloud and apply the agronomic rules: the region's decision and its
     ordered cuts (``Plant.Region.Order``) go to CUTS and the record.
 
-    SUCCESS with the cuts (possibly none: a region with no valid cut is recorded and left as it is);
+    SUCCESS with the cuts (possibly none: a region with no valid cut is recorded and left as it is, and so is
+    one the rules stage recognises as a region already planned, decision ``duplicate``);
     FAILURE ``no_valid_cut`` only when the rules stage itself fails on the cloud. RUNNING while the job runs.
     Reads FUSION, REGION, REGIONS, SCAN_FRAMES, SCAN_INSTANCES (the segmented views, for the vigour); writes
     CUTS, CUT_ATTEMPT.
@@ -32,7 +33,9 @@ class ApplyRules(JobBehaviour):
         if rec is not None:
             rec.decision = decision
             rec.cuts = list(cuts)
-            if not cuts:
+            if decision == "duplicate":
+                rec.status, rec.reason = "duplicate", "the fused region is one already planned (detected twice)"
+            elif not cuts:
                 rec.status, rec.reason = "no_cut", "no valid cut"
         self.bb.set(keys.CUTS, list(cuts))
         self.bb.set(keys.CUT_ATTEMPT, 0)

@@ -1,0 +1,57 @@
+"""The mission's planning scene: perceived voxels by layer, their centroids, replacement and removal."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planning.collision import CollisionWorld
+from planning.robot_model import RobotModel
+from planning.scene import PerceivedScene
+
+
+def _scene(robot: RobotModel) -> PerceivedScene:
+    return PerceivedScene(lambda: CollisionWorld(robot), voxel_m=0.006)
+
+
+def _rod(x: float, z0: float, z1: float, n: int = 400, rng: np.random.Generator | None = None) -> np.ndarray:
+    """Points on a vertical rod of 5 mm radius at (x, 0.1), from z0 to z1."""
+    rng = rng or np.random.default_rng(0)
+    a = rng.uniform(0, 2 * np.pi, n)
+    z = rng.uniform(z0, z1, n)
+    return np.column_stack([x + 0.005 * np.cos(a), 0.1 + 0.005 * np.sin(a), z])
+
+
+def test_voxels_keep_the_centroid_of_their_points_and_need_enough_of_them(robot: RobotModel) -> None:
+    s = _scene(robot)
+    dense = np.array([[0.4011, 0.1012, 0.5013]] * 3)  # three returns in one voxel
+    stray = np.array([[0.30, -0.20, 0.40]])  # a single flying pixel
+    assert s.add_points(np.vstack([dense, stray]), "detect") == 1
+    assert np.allclose(s.points, dense[:1])  # the centroid, not the voxel's centre
+    with pytest.raises(ValueError, match="layer"):
+        s.add_points(dense, "lidar")
+
+
+def test_fused_cloud_replaces_the_detect_voxels_around_its_region(robot: RobotModel) -> None:
+    s = _scene(robot)
+    s.add_points(_rod(0.40, 0.40, 0.60), "detect")
+    s.add_points(_rod(0.40, 0.40, 0.60) + [0.0, 0.5, 0.0], "detect")  # another region, far along the row
+    far_before = np.sum(s.points[:, 1] > 0.4)
+    fused = _rod(0.41, 0.40, 0.60, rng=np.random.default_rng(1))
+    s.add_fused(fused, center=np.array([0.40, 0.1, 0.5]), radius_m=0.15)
+    pts = s.points
+    near = pts[pts[:, 1] < 0.4]
+    assert np.all(np.abs(np.hypot(near[:, 0] - 0.41, near[:, 1] - 0.1)) < 0.0065)  # only the fused rod is left
+    assert np.sum(pts[:, 1] > 0.4) == far_before
+
+
+def test_the_part_above_a_cut_leaves_the_scene_and_the_world(robot: RobotModel) -> None:
+    s = _scene(robot)
+    s.add_points(_rod(0.40, 0.40, 0.70), "fused")
+    w0 = s.world()
+    n0 = w0.vine_sphere_count
+    dropped = s.clear_cut_part(np.array([0.40, 0.1, 0.55]), np.array([0.0, 0.0, 1.0]))
+    assert dropped > 0 and s.points[:, 2].max() < 0.555
+    w1 = s.world()
+    assert w1 is not w0 and w1.vine_sphere_count == n0 - dropped
+    assert s.world() is w1  # cached until the scene changes
