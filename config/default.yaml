@@ -42,7 +42,8 @@ planning:  # Motion planning for the Gen3 and the shears.
     cartesian_step_deg: 2.0  # Cartesian orientation step (deg)
     jump_threshold_rad: 0.15  # largest joint change between waypoints (rad)
     joint_resolution_rad: 0.02  # collision-check spacing in joint space (rad)
-    sampling_time_s: 0.5  # time budget of OMPL RRTConnect (s)
+    sampling_iterations: 400  # iterations of OMPL RRTConnect before it gives up (seeded from the planner's generator: the same problem gets the same path)
+    sampling_time_s: 3.0  # wall-clock cap of one RRTConnect call (s); a safety net only: a call it stops is not reproducible
     sampling_range_rad: 0.6  # RRTConnect step (rad)
     validate_resolution_rad: 0.01  # fine validator spacing (rad)
   tasks:  # The four pruning tasks (thesis chapter 6).

@@ -103,7 +103,13 @@ class PlannerConfig(Strict):
     cartesian_step_deg: float = Field(2.0, gt=0.1, le=20.0, description="Cartesian orientation step (deg)")
     jump_threshold_rad: float = Field(0.15, gt=0.0, le=2.0, description="largest joint change between waypoints (rad)")
     joint_resolution_rad: float = Field(0.02, gt=0.001, le=0.5, description="collision-check spacing in joint space (rad)")
-    sampling_time_s: float = Field(0.5, gt=0.0, le=30.0, description="time budget of OMPL RRTConnect (s)")
+    sampling_iterations: int = Field(
+        400, ge=1, le=10**7,
+        description="iterations of OMPL RRTConnect before it gives up (seeded from the planner's generator: the same "
+        "problem gets the same path)")
+    sampling_time_s: float = Field(
+        3.0, gt=0.0, le=30.0,
+        description="wall-clock cap of one RRTConnect call (s); a safety net only: a call it stops is not reproducible")
     sampling_range_rad: float = Field(0.6, gt=0.0, le=5.0, description="RRTConnect step (rad)")
     validate_resolution_rad: float = Field(0.01, gt=0.001, le=0.2, description="fine validator spacing (rad)")
 

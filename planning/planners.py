@@ -178,6 +178,9 @@ class SamplingPlanner(Planner):
         from ompl import util as ou
 
         ou.setLogLevel(ou.LOG_NONE)
+        # OMPL draws from one process-wide generator: seed it from the planner's own for every call, so that
+        # the same problem gets the same path (and a seeded mission is reproducible)
+        ou.RNG.setSeed(int(ctx.rng.integers(1, 2**31 - 1)))
         q_start = ctx.robot.check_q(q_start, "q_start")
         if not ctx.world.is_valid(q_start):
             return _fail(self.name, FailureReason.COLLISION, "start configuration in collision")
@@ -213,10 +216,17 @@ class SamplingPlanner(Planner):
         planner.setProblemDefinition(pdef)
         planner.setup()
         t0 = time.perf_counter()
-        solved = planner.solve(c.sampling_time_s)
+        iterations = [0]
+
+        def stop() -> bool:  # an iteration budget (deterministic), capped by wall time
+            iterations[0] += 1
+            return iterations[0] > c.sampling_iterations or time.perf_counter() - t0 > c.sampling_time_s
+
+        solved = planner.solve(ob.PlannerTerminationCondition(stop))
         if not solved or not pdef.hasExactSolution():
-            return _fail(self.name, FailureReason.TIMEOUT, f"no path within {c.sampling_time_s:.2f} s",
-                         elapsed_s=time.perf_counter() - t0)
+            return _fail(self.name, FailureReason.TIMEOUT,
+                         f"no path within {c.sampling_iterations} iterations ({time.perf_counter() - t0:.2f} s)",
+                         elapsed_s=time.perf_counter() - t0, iterations=iterations[0])
         path = pdef.getSolutionPath()
         og.PathSimplifier(si).simplifyMax(path)
         pts = np.array([[path.getState(i)[j] for j in range(7)] for i in range(path.getStateCount())])
@@ -224,6 +234,7 @@ class SamplingPlanner(Planner):
         res = ctx.time_path(_densify_corners(pts, 0.05))
         res.planner = self.name
         res.info["elapsed_s"] = time.perf_counter() - t0
+        res.info["iterations"] = iterations[0]
         return res
 
 

@@ -259,6 +259,16 @@ class MotionPlanner:
         assert last is not None
         return None, _fail(last.reason, f"cut {target.name}: {last.message}"), None, -1
 
+    def _finish_cut(self, q_start: np.ndarray, segs: list[_Segment], pose: CutPose, rank: int) -> PlanResult:
+        """Time and validate a plan that ends engaged on ``pose`` (the jaws may touch the vine around its own
+        point); the info says which pose, where the blades close and how far the cut slid."""
+        self._allow(pose.T[:3, 3])
+        res = self._finish(q_start, segs, cut_pose=pose.T, cut_pose_rank=rank, cut_point=pose.T[:3, 3].copy(),
+                           cut_slide_m=pose.slide_m)
+        if res.ok:
+            res.info["cut_q"] = res.trajectory.q[-1]
+        return res
+
     # ------------------------------------------------------------------ tasks
     def plan_to_cut(self, q_start: np.ndarray, target: CutTarget, allowed_extra: list[np.ndarray] | None = None,
                     skip_poses: int = 0, sampling: bool = False) -> PlanResult:
@@ -272,12 +282,7 @@ class MotionPlanner:
             segs, last, pose, rank = self._engage(q_start, target, skip_poses, sampling)
             if segs is None:
                 return last
-            self._allow(pose.T[:3, 3])
-            res = self._finish(q_start, segs, cut_pose=pose.T, cut_pose_rank=rank + skip_poses,
-                               cut_point=pose.T[:3, 3].copy(), cut_slide_m=pose.slide_m)
-            if res.ok:
-                res.info["cut_q"] = res.trajectory.q[-1]
-            return res
+            return self._finish_cut(q_start, segs, pose, rank + skip_poses)
         finally:
             self._allowed_extra = []
             self.world.set_allowed(None)
@@ -341,12 +346,7 @@ class MotionPlanner:
             if segs is None:
                 return last
             segs[0].name = "re-aim"
-            self._allow(pose.T[:3, 3])
-            res = self._finish(q_start, [seg, *segs], cut_pose=pose.T, cut_pose_rank=rank + skip_poses,
-                               cut_point=pose.T[:3, 3].copy(), cut_slide_m=pose.slide_m)
-            if res.ok:
-                res.info["cut_q"] = res.trajectory.q[-1]
-            return res
+            return self._finish_cut(q_start, [seg, *segs], pose, rank + skip_poses)
         finally:
             self._allowed_extra = []
             self.world.set_allowed(None)

@@ -88,6 +88,18 @@ def test_bad_inputs_exit_2_with_a_named_reason(tmp_path: Path) -> None:
     assert r.exit_code == 2
 
 
+def test_eval_rules_prints_the_categories_and_checks_its_options() -> None:
+    r = runner.invoke(app, ["eval", "rules", "--vines", "1", "--seed", "0", "--noise", "perfect", "--workers", "1", "--json"])
+    assert r.exit_code == 0, r.output
+    res = json.loads(r.output)
+    assert res["regions"] >= 3 and sum(res["counts"].values()) == res["regions"]
+    assert set(res["counts"]) == {"correct_cut", "incorrect_length", "incorrect_cane", "incorrect_case", "incomplete_pruning"}
+    assert 0.0 <= res["correct_rate"] <= 1.0 and res["thickness_mae_mm"] is not None and res["noise"] == "perfect"
+    for bad, name in ((["--noise", "blurry"], "--noise"), (["--vines", "0"], "--vines"), (["--workers", "0"], "--workers")):
+        r = runner.invoke(app, ["eval", "rules", *bad])
+        assert r.exit_code == 2 and name in r.output
+
+
 def test_console_script_runs() -> None:
     exe = Path(sys.executable).with_name("vineprune")
     out = subprocess.run([str(exe), "--version"], capture_output=True, text=True, check=True)

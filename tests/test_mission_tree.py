@@ -172,3 +172,25 @@ def test_cut_window_keeps_the_cut_between_its_nodes() -> None:
     assert cut_window(d_point, 0.005) == (-0.03, 0.0)
     tight = SimpleNamespace(s=0.02, between=(0.015, 0.024))
     assert cut_window(tight, 0.005) == (0.0, 0.0)
+
+
+def test_a_mission_with_the_real_rules_is_reproducible() -> None:
+    """Seeded everything (the oracle segmenter, IK seeds, OMPL's generator, iteration budgets): the same vine and
+    seed give the same decisions, cut points and robot time, recoveries and slides included."""
+    from trees.sim_mission import build_sim_mission
+    from trees.stages import RulesStage
+    from trees.summary import build_summary
+
+    runs = []
+    for _ in range(2):
+        runner, sim, log = build_sim_mission(small_config(seed=2), rules=None)
+        result = runner.run()
+        log.close()
+        assert isinstance(result.rules, RulesStage)
+        runs.append((result, build_summary(result, sim)))
+    (r1, s1), (r2, s2) = runs
+    assert r1.outcome == "completed" and r1.robot_time_s == r2.robot_time_s
+    assert [(r["id"], r["status"], r["decision"]) for r in s1["regions"]] == [
+        (r["id"], r["status"], r["decision"]) for r in s2["regions"]]
+    assert [c["point_m"] for r in s1["regions"] for c in r["cuts"]] == [c["point_m"] for r in s2["regions"] for c in r["cuts"]]
+    assert s1["recoveries"] == s2["recoveries"] and s1["shears_closes"] == s2["shears_closes"]

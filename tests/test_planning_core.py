@@ -160,9 +160,14 @@ def test_sampling_goes_around_what_joint_interpolation_hits(robot: RobotModel) -
     assert r.ok
     rep = validate_trajectory(robot, r.trajectory, Q_A, w, 0.01)
     assert rep.ok, rep.message
-    ctx_short = _ctx(robot, w, sampling_time_s=1e-7)  # no time to go around the obstacle
+    assert 0 < r.info["iterations"] <= ctx.cfg.planners.sampling_iterations
+    again = SamplingPlanner().plan(_ctx(robot, w, sampling_time_s=2.0), Q_A, Goal(q=q1))  # same generator seed
+    assert np.array_equal(again.trajectory.q, r.trajectory.q)
+    ctx_short = _ctx(robot, w, sampling_iterations=1)  # no iterations to go around the obstacle
     starved = SamplingPlanner().plan(ctx_short, Q_A, Goal(q=q1))
-    assert not starved.ok and starved.reason == FailureReason.TIMEOUT
+    assert not starved.ok and starved.reason == FailureReason.TIMEOUT and starved.info["iterations"] == 2
+    capped = SamplingPlanner().plan(_ctx(robot, w, sampling_time_s=1e-7), Q_A, Goal(q=q1))  # the wall-time net
+    assert not capped.ok and capped.reason == FailureReason.TIMEOUT
 
 
 def test_ik_failure_reason_for_unreachable_pose_goal(robot: RobotModel) -> None:

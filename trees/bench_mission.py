@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import statistics
+import time
+from collections import Counter
 
 from trees.config import Config
+from trees.parallel import map_jobs
 from trees.sim_mission import build_sim_mission
 from trees.summary import build_summary
 
@@ -21,20 +24,36 @@ def _run(cfg: Config, sequential: bool) -> dict:
     return summary
 
 
-def bench_mission(vines: int = 10, seed: int = 0, config: Config | None = None, baseline: bool = True) -> dict:
+def _job(args: tuple[Config, bool]) -> dict:
+    return _run(*args)
+
+
+def bench_mission(vines: int = 10, seed: int = 0, config: Config | None = None, baseline: bool = True,
+                  workers: int = 1) -> dict:
     """Run ``vines`` missions (seeds seed+1 ... seed+vines) with thesis-level perception noise; with
-    ``baseline``, run each again the thesis' way (back to the detect pose after every cut)."""
+    ``baseline``, run each again the thesis' way (back to the detect pose after every cut). ``workers`` > 1
+    runs missions side by side in processes (robot times are unchanged; compute times then include the
+    machine's contention)."""
     if vines < 1:
         raise ValueError(f"vines: expected at least 1, got {vines}")
+    if workers < 1:
+        raise ValueError(f"workers: expected at least 1, got {workers}")
     base = config.model_copy(deep=True) if config is not None else Config()
     base.mission.segmentation_noise = "thesis"
-    ours, theirs = [], []
+    jobs = []
     for k in range(vines):
         cfg = base.model_copy(deep=True)
         cfg.sim.seed = seed + k + 1
-        ours.append(_run(cfg, sequential=True))
+        jobs.append((cfg, True))
         if baseline:
-            theirs.append(_run(cfg, sequential=False))
+            jobs.append((cfg, False))
+    t0 = time.perf_counter()
+    done = map_jobs(_job, jobs, workers)
+    ours = [r for r, (_, seq) in zip(done, jobs, strict=True) if seq]
+    theirs = [r for r, (_, seq) in zip(done, jobs, strict=True) if not seq]
+    categories: Counter = Counter()
+    for r in ours:
+        categories.update(r.get("categories") or {})
 
     def med(rows: list[dict], key: str) -> float | None:
         vals = [r[key] for r in rows if r.get(key) is not None]
@@ -51,10 +70,14 @@ def bench_mission(vines: int = 10, seed: int = 0, config: Config | None = None, 
         "robot_time_per_vine_s_median": med(ours, "robot_time_s"),
         "compute_time_per_vine_s_median": med(ours, "compute_time_s"),
         "correct_rate": round(correct / scored, 4) if scored else None,
+        "scored_regions": scored,
+        "categories": dict(categories),
         "cuts_per_vine_median": med([{"n": r["cuts_executed"]} for r in ours], "n"),
         "collisions": sum(r["collisions"] for r in ours),
         "limit_violations": sum(r["limit_violations"] for r in ours),
         "seed": seed,
+        "workers": workers,
+        "wall_s": round(time.perf_counter() - t0, 1),
         "targets": {"robot_time_per_vine_s_median": 120, "correct_rate": 0.85, "collisions": 0, "limit_violations": 0},
     }
     if baseline:

@@ -419,6 +419,8 @@ def bench_mission_cmd(
     vines: Annotated[int, typer.Option("--vines", help="Procedural vines (seeds S+1 ... S+N).")] = 10,
     seed: Annotated[int, typer.Option("--seed", help="Seed.")] = 0,
     baseline: Annotated[bool, typer.Option("--baseline/--no-baseline", help="Also run the thesis' way.")] = True,
+    workers: Annotated[int, typer.Option("--workers", help="Missions side by side (compute times then include "
+                                         "the contention).")] = 1,
     json_out: Annotated[bool, typer.Option("--json", help="One JSON line.")] = False,
     config: ConfigOpt = None,
 ) -> None:
@@ -426,7 +428,9 @@ def bench_mission_cmd(
     from trees.bench_mission import bench_mission
 
     cfg = _load(config)
-    res = bench_mission(vines=vines, seed=seed, config=cfg, baseline=baseline)
+    if vines < 1 or workers < 1:
+        raise _fail(f"--vines and --workers: expected at least 1, got {vines} and {workers}")
+    res = bench_mission(vines=vines, seed=seed, config=cfg, baseline=baseline, workers=workers)
     typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
 
 

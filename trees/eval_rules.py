@@ -27,7 +27,6 @@ Vines are independent, so they are spread over ``workers`` processes (default: t
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
 import time
 from collections import Counter
@@ -61,6 +60,7 @@ from sim_hw.scan_views import square_scan_views
 from sim_hw.vine import Vine
 from sim_hw.world import base_transform
 from trees.bench_fusion import pose_perturbation
+from trees.parallel import map_jobs
 
 NOISE_PRESETS = ("perfect", "thesis")
 
@@ -241,14 +241,7 @@ def eval_rules(vines: int = 40, seed: int = 0, noise: str = "thesis", sim: SimCo
               "tolerance_m": tolerance_m, "basal_tie_m": basal_tie_m, "target_above_m": target_above_m}
     workers = min(vines, workers or os.cpu_count() or 1)
     t0 = time.perf_counter()
-    jobs = [(k, kwargs) for k in range(vines)]
-    if workers > 1:
-        # fork: the workers inherit the imported modules (spawn would re-import the caller's __main__)
-        method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-        with mp.get_context(method).Pool(workers) as pool:
-            per_vine = pool.map(_worker, jobs, chunksize=1)
-    else:
-        per_vine = [_worker(j) for j in jobs]
+    per_vine = map_jobs(_worker, [(k, kwargs) for k in range(vines)], workers)
     recs = [r for v in per_vine for r in v]
     if records is not None:
         records.extend(recs)
