@@ -41,6 +41,12 @@ class MissionConfig(Strict):
         description="a fused region whose root grows this close to one already planned is the same region detected "
         "twice and is not pruned again (m)",
     )
+    found_region_radius_m: float = Field(
+        0.12, ge=0.0, le=0.5,
+        description="a region root of a scan's plant graph this close to the scan's target that no detection accounts "
+        "for becomes a region of the mission (0: never) (m)",
+    )
+    max_found_regions: int = Field(4, ge=0, le=20, description="regions added from scans at most, per mission")
     cut_window_margin_m: float = Field(
         0.005, ge=0.0, le=0.05,
         description="a cut slid along its organ to find a collision-free pose stays this far inside the rules' bounds "

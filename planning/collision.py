@@ -2,8 +2,8 @@
 optional plane in front of the vine, and the vine itself as spheres on a voxel grid of a point cloud.
 
 Everything is expressed in ``base_link``. The organ being cut may touch the shears' jaws: contacts of
-the jaws with vine spheres within ``allowed_radius_m`` of the allowed point are ignored; every other
-contact counts.
+the jaws with vine spheres within ``allowed_radius_m`` of an allowed point, and of the blade centre where
+the arm is, are ignored; every other contact counts.
 """
 
 from __future__ import annotations
@@ -219,7 +219,9 @@ class CollisionWorld:
                 out.append((self._bodies[i].name, name))
         if out and first_only:
             return out
-        # The jaws: vine spheres near the allowed points may be touched.
+        # The jaws: vine spheres near an allowed point may be touched, and only near the blade centre where the
+        # arm is (the referee's rule): a cut the shears have left is no longer theirs to touch.
+        tcp: np.ndarray | None = None
         for i in self._jaw_idx:
             data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=400))
             self._manager.collide(self._arm_objs[i], data, fcl.defaultCollisionCallback)
@@ -230,7 +232,10 @@ class CollisionWorld:
                     # the whole sphere inside the allowance (the referee measures the contact point)
                     reach = self.cfg.allowed_radius_m - self._vine_radius
                     if np.min(np.linalg.norm(self.allowed_points - center, axis=1)) <= reach:
-                        continue
+                        if tcp is None:
+                            tcp = self.robot.fk(q, "shears_tcp")[:3, 3]
+                        if np.linalg.norm(center - tcp) <= reach:
+                            continue
                 name = self._name(gid)
                 if name:
                     out.append((self._bodies[i].name, name))

@@ -93,6 +93,12 @@ def test_jaws_may_touch_only_the_organ_being_cut(robot: RobotModel) -> None:
     assert w.contacts(Q_A) == []
     w.set_allowed([T[:3, 3] + [0.3, 0.0, 0.0]])
     assert w.contacts(Q_A)
+    # the back of jaw a, 5 cm behind the blade centre, on an allowed point (a cut the shears are leaving):
+    # too far from where the blades are to be the organ they hold
+    back = T[:3, 3] + 0.021 * T[:3, 0] - 0.05 * T[:3, 2]
+    w.set_vine_points(back[None])
+    w.set_allowed([back])
+    assert {b for b, _ in w.contacts(Q_A)} == {"shears_jaw_a"}
 
 
 def test_clearance(robot: RobotModel) -> None:

@@ -67,7 +67,8 @@ class RecoveryNode(py_trees.composites.Composite):
 class ForEach(py_trees.composites.Composite):
     """Run the single child once for each item of the list at ``items_key``, writing the item to
     ``item_key`` first. The child's SUCCESS or FAILURE both move on (its own branches record what
-    happened); the loop succeeds when the list is exhausted (an empty list succeeds at once)."""
+    happened); the loop succeeds when the list is exhausted (an empty list succeeds at once). Items appended
+    to the list on the blackboard while the loop runs are taken after the others."""
 
     def __init__(self, name: str, child: py_trees.behaviour.Behaviour, items_key: str, item_key: str) -> None:
         super().__init__(name, [child])
@@ -97,6 +98,8 @@ class ForEach(py_trees.composites.Composite):
                 return
             child.stop(Status.INVALID)
             self.index += 1
+            # items appended to the list while the loop runs (regions found in a scan) join it
+            self.items.extend(x for x in (self.bb.get(self.items_key) or []) if not any(x is y for y in self.items))
             if self.index < len(self.items):
                 self.bb.set(self.item_key, self.items[self.index])
         self.bb.set(self.item_key, None)

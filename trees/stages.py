@@ -19,7 +19,9 @@ class RulesStage:
     ``plans`` (by region id) for the report and the evaluation. A cloud the rules cannot read (no cordon,
     the region not found in it) raises ValueError, which the tree records as ``no_valid_cut``. A region whose
     fused root grows within ``mission.duplicate_region_m`` of a region already planned is the same region
-    detected twice: the decision is ``duplicate``, with no cuts (it was pruned, or is being pruned, once)."""
+    detected twice: the decision is ``duplicate``, with no cuts (it was pruned, or is being pruned, once).
+    ``discovered`` lists the regions the scan's plant graph holds that no detection accounts for (the tree adds
+    them to the mission's regions)."""
 
     def __init__(self, config, intrinsics=None, plant: int = 1) -> None:
         self.config = config
@@ -27,6 +29,7 @@ class RulesStage:
         self.plant = plant
         self.plans: dict[int, CutPlan] = {}
         self.duplicates: dict[int, int] = {}  # region id -> the region it duplicates
+        self.discovered: list[tuple[str, np.ndarray]] = []  # regions the last scan showed that nobody detected
 
     def neighbours(self, origin: np.ndarray, region, regions) -> list[np.ndarray]:
         """The other regions' origins for the spacing (eq. 4.4): the fused origin of those already planned, the
@@ -40,6 +43,26 @@ class RulesStage:
             p = self.plans[r.id].region.origin if r.id in self.plans else np.asarray(r.origin, float)
             if float(np.linalg.norm(p - origin)) > self.config.mission.region_match_m:
                 out.append(p)
+        return out
+
+    def undetected_roots(self, graph, origin: np.ndarray, region, regions) -> list[tuple[str, np.ndarray]]:
+        """(class, origin) of the region roots of this scan's plant graph that no detection accounts for: within
+        ``mission.found_region_radius_m`` of the scan's target (well inside the views), farther than
+        ``duplicate_region_m`` from every planned region's fused origin (this one's included) and than half of
+        ``region_match_m`` from every detected origin (detections are a few cm off)."""
+        m = self.config.mission
+        fused = [origin] + [p.region.origin for p in self.plans.values()]
+        detected = [np.asarray(r.origin, float) for r in regions]
+        out: list[tuple[str, np.ndarray]] = []
+        for root in graph.region_roots():
+            o = np.asarray(root.origin, float)
+            if float(np.linalg.norm(o - np.asarray(region.target, float))) > m.found_region_radius_m:
+                continue
+            if any(float(np.linalg.norm(o - f)) < m.duplicate_region_m for f in fused + [p for _, p in out]):
+                continue
+            if any(float(np.linalg.norm(o - d)) < m.region_match_m / 2.0 for d in detected):
+                continue
+            out.append((root.class_name, o))
         return out
 
     def __call__(self, fusion, region, regions, views=None):
@@ -56,7 +79,9 @@ class RulesStage:
             alone = plan_with([])
             plan = plan_with(self.neighbours(alone.region.origin, region, regions))
         except (PlantGraphError, RegionNotFoundError) as e:
+            self.discovered = []
             raise ValueError(f"rules: {e}") from None
+        self.discovered = self.undetected_roots(graph, plan.region.origin, region, regions)
         same = [rid for rid, p in self.plans.items() if rid != region.id
                 and float(np.linalg.norm(p.region.origin - plan.region.origin)) < self.config.mission.duplicate_region_m]
         if same:  # detected twice (e.g. as a spur and as a cane on the cordon): pruned once, when first planned

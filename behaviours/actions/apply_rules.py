@@ -1,9 +1,12 @@
 from __future__ import annotations
 
+import numpy as np
 from py_trees.common import Status
 
 from behaviours import keys
 from behaviours.base import JobBehaviour
+from behaviours.record import RegionRecord
+from perception.regions import RegionTarget
 
 
 class ApplyRules(JobBehaviour):
@@ -13,12 +16,14 @@ class ApplyRules(JobBehaviour):
     SUCCESS with the cuts (possibly none: a region with no valid cut is recorded and left as it is, and so is
     one the rules stage recognises as a region already planned, decision ``duplicate``);
     FAILURE ``no_valid_cut`` only when the rules stage itself fails on the cloud. RUNNING while the job runs.
+    Regions of the scan's plant graph that no detection accounts for (``rules.discovered``) are added to
+    REGIONS: the region loop scans and prunes them after the others.
     Reads FUSION, REGION, REGIONS, SCAN_FRAMES, SCAN_INSTANCES (the segmented views, for the vigour); writes
     CUTS, CUT_ATTEMPT.
     """
 
     reads = (keys.FUSION, keys.REGION, keys.REGIONS, keys.SCAN_FRAMES, keys.SCAN_INSTANCES)
-    writes = (keys.CUTS, keys.CUT_ATTEMPT)
+    writes = (keys.CUTS, keys.CUT_ATTEMPT, keys.REGIONS)
     error_code = keys.NO_VALID_CUT
 
     def start(self):
@@ -26,6 +31,29 @@ class ApplyRules(JobBehaviour):
         frames, instances = self.bb.get(keys.SCAN_FRAMES), self.bb.get(keys.SCAN_INSTANCES)
         views = (list(frames), list(instances)) if frames and instances and len(frames) == len(instances) else None
         return lambda: self.services.rules(fusion, region, regions, views=views)
+
+    def add_found_regions(self, found: list) -> None:
+        """Regions the scan showed that the detection missed join the end of REGIONS (and the record), within
+        reach and up to ``mission.max_found_regions`` per mission."""
+        cfg = self.services.mission
+        regions = self.bb.get(keys.REGIONS)
+        rec = self.record
+        added = sum(1 for r in rec.regions if r.found)
+        for class_name, origin in found:
+            if added >= cfg.max_found_regions or regions is None:
+                return
+            if np.linalg.norm(origin) > cfg.max_region_distance_m:
+                continue
+            rid = max((r.id for r in rec.regions), default=0) + 1
+            target = RegionTarget(rid, class_name, np.asarray(origin, float), np.asarray(origin, float) + [0.0, 0.0, 0.05],
+                                  1.0, [])
+            regions.append(target)
+            rr = RegionRecord(rid, class_name, target.origin)
+            rr.found = True
+            rec.regions.append(rr)
+            added += 1
+            self.event("region_found", region=target.to_json())
+        self.bb.set(keys.REGIONS, regions)
 
     def finish(self, result) -> Status:
         decision, cuts = result
@@ -39,5 +67,6 @@ class ApplyRules(JobBehaviour):
                 rec.status, rec.reason = "no_cut", "no valid cut"
         self.bb.set(keys.CUTS, list(cuts))
         self.bb.set(keys.CUT_ATTEMPT, 0)
+        self.add_found_regions(getattr(self.services.rules, "discovered", None) or [])
         self.event("decision", decision=decision, cuts=[c.to_json() for c in cuts])
         return self.ok(f"{decision}: {len(cuts)} cuts")
