@@ -307,6 +307,7 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
         if np.linalg.norm(d) > 1e-6:
             graph.row = pl.unit(d)
 
+    loose: list[Organ] = []
     for cls in ("arm", "spur", "cane"):
         parents = [p for p in graph.organs.values() if p.class_name in ALLOWED_PARENTS[cls]]
         pending = []
@@ -328,12 +329,14 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
             graph.organs[o.id] = o
         if cls == "cane":
             pending = _join_pieces(graph, pending, cfg)
+        if cls == "cane":
+            loose = [o for o, _ in pending]
         for o, best in pending:
             why = "no allowed parent" if best is None else (
                 f"origin {best[0]:.3f} m from the surface of the nearest allowed parent ({best[2].class_name} {best[2].id})")
             graph.unattached.append({"instance": o.id, "class": cls, "reason": why})
 
-    _place_nodes(graph, candidates["node"], cfg)
+    _place_nodes(graph, candidates["node"], cfg, loose)
     graph.validate()
     return graph
 
@@ -377,36 +380,53 @@ def _join_pieces(graph: PlantGraph, pending: list, cfg: PlantGraphConfig) -> lis
     return left
 
 
-def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig) -> None:
-    """Nodes onto canes (module docstring, step 5). A node is a swelling of its own cane's surface, so each of its
-    points votes for the cane owning the nearest cane point within ``node_tolerance_m``: where the canes of a
-    spur start side by side, this tells them apart better than the distance of the node's centre to their axes,
-    which decides only when no point votes."""
+def _emerged_axis(cane: Organ) -> np.ndarray:
+    """The part of a cane's axis outside its parent's wood (from ``base_s`` on): where its nodes can be."""
+    if cane.base_s <= 1e-6 or cane.base_s >= cane.length:
+        return cane.axis
+    cum = pl.arc_lengths(cane.axis)
+    return np.vstack([cane.point_at(cane.base_s), cane.axis[cum > cane.base_s]])
+
+
+def node_gap(cane: Organ, centre: np.ndarray) -> tuple[float, float]:
+    """(gap between a node's centre and the surface of ``cane`` outside its parent, the node's arc length along
+    the cane) (m). The gap is measured to the emerged part of the axis, so a node at a neighbour cane's base
+    (which lies inside the common parent) does not look close to it, and with the cane's median radius: the
+    diameters near the base are widened by the parent and the neighbours growing there."""
+    part = _emerged_axis(cane)
+    s_part, d, _ = pl.closest_one(part, centre)
+    s = s_part + (cane.base_s if part is not cane.axis else 0.0)
+    return d - cane.radius, s
+
+
+def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig, others: list[Organ] = ()) -> None:
+    """Nodes onto canes (module docstring, step 5). A node is a swelling of its own cane's surface: it goes to
+    the cane whose surface, outside its parent, is closest to its centre (``node_gap``), within
+    ``node_tolerance_m``. ``others``: cane pieces that did not make it into the graph (unattached); a node
+    closest to one of them belongs to that cane and is left out, not given to a neighbour."""
     canes = [c for c in graph.organs.values() if c.class_name == "cane"]
     per_cane: dict[int, list[tuple[float, Organ]]] = {}
-    with_points = [c for c in canes if len(c.points)]
-    tree = cKDTree(np.vstack([c.points for c in with_points])) if with_points else None
-    owner = np.concatenate([np.full(len(c.points), c.id) for c in with_points]) if with_points else np.zeros(0, int)
     for n in nodes:
         centre = n.axis[0]
-        gaps = {}
+        best = None
         for c in canes:
-            gap, s = _surface_gap(c, centre)
-            if s < c.base_s - cfg.node_tolerance_m or s > c.length + cfg.node_tolerance_m:
+            gap, s = node_gap(c, centre)
+            if s > c.length + cfg.node_tolerance_m:
                 continue
-            gaps[c.id] = (gap, s, c)
-        best = min(gaps.values(), key=lambda x: x[0]) if gaps else None
-        if tree is not None and len(n.points):
-            dist, idx = tree.query(n.points, distance_upper_bound=cfg.node_tolerance_m)
-            hit = np.isfinite(dist)
-            if hit.any():
-                votes = np.bincount(np.searchsorted(np.unique(owner), owner[idx[hit]]), minlength=len(np.unique(owner)))
-                ids = np.unique(owner)
-                ranked = [int(ids[k]) for k in np.argsort(votes)[::-1] if votes[k] > 0]
-                for cid in ranked:
-                    if cid in gaps and gaps[cid][0] <= cfg.node_tolerance_m:
-                        best = gaps[cid]
-                        break
+            if best is None or gap < best[0]:
+                best = (gap, s, c)
+        piece = None
+        for o in others:
+            if len(o.axis) < 2:
+                continue
+            _, d, _ = pl.closest_one(o.axis, centre)
+            gap = d - o.radius
+            if gap <= cfg.node_tolerance_m and (piece is None or gap < piece[0]):
+                piece = (gap, o)
+        if piece is not None and (best is None or piece[0] < best[0]):
+            graph.unattached.append({"instance": n.id, "class": "node",
+                                     "reason": f"on the unattached cane piece {piece[1].id}"})
+            continue
         if best is None or best[0] > cfg.node_tolerance_m:
             graph.unattached.append({"instance": n.id, "class": "node", "reason": "no cane within node_tolerance_m"
                                      if best is None else f"{best[0]:.3f} m from the surface of cane {best[2].id}"})
