@@ -399,22 +399,38 @@ def node_gap(cane: Organ, centre: np.ndarray) -> tuple[float, float]:
     return d - cane.radius, s
 
 
+def node_misfit(node_centre: np.ndarray, cane: Organ, s: float, view: np.ndarray, swell: float) -> float:
+    """How far (m) a node's centre lies from where the centre of its visible points would be were it a swelling
+    of ``cane`` at ``s``: a swelling of ``swell`` x the cane's radius R, of which the cameras see the front half,
+    whose points average pi/4 of R in front of the axis (along the line of sight ``view``). Of two canes side by
+    side, or one behind the other, the node's own fits; the other's axis lies beside or behind it."""
+    predicted = cane.point_at(s) - view * (np.pi / 4.0) * swell * cane.radius
+    return float(np.linalg.norm(np.asarray(node_centre, float) - predicted))
+
+
 def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig, others: list[Organ] = ()) -> None:
     """Nodes onto canes (module docstring, step 5). A node is a swelling of its own cane's surface: it goes to
     the cane whose surface, outside its parent, is closest to its centre (``node_gap``), within
     ``node_tolerance_m``. ``others``: cane pieces that did not make it into the graph (unattached); a node
-    closest to one of them belongs to that cane and is left out, not given to a neighbour."""
+    closest to one of them belongs to that cane and is left out, not given to a neighbour. Where several canes
+    come within ``node_tie_m`` of the closest (canes of one spur start side by side, and a thick cane's node
+    swelling engulfs a thin neighbour), the node goes to the one whose swelling it fits (``node_misfit``)."""
     canes = [c for c in graph.organs.values() if c.class_name == "cane"]
     per_cane: dict[int, list[tuple[float, Organ]]] = {}
     for n in nodes:
         centre = n.axis[0]
         best = None
+        fits = []
         for c in canes:
             gap, s = node_gap(c, centre)
             if s > c.length + cfg.node_tolerance_m:
                 continue
+            fits.append((gap, s, c))
             if best is None or gap < best[0]:
                 best = (gap, s, c)
+        near = [f for f in fits if f[0] <= best[0] + cfg.node_tie_m] if best is not None else []
+        if len(near) > 1:  # canes side by side: the one the node's visible surface fits
+            best = min(near, key=lambda f: node_misfit(centre, f[2], f[1], graph.view, cfg.node_swell))
         piece = None
         for o in others:
             if len(o.axis) < 2:

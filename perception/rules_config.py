@@ -50,6 +50,15 @@ class PlantGraphConfig(Strict):
     node_tolerance_m: float = Field(
         0.012, gt=0.0, le=0.1, description="a node's centre may lie this far outside its cane's surface (m)"
     )
+    node_tie_m: float = Field(
+        0.004, ge=0.0, le=0.05,
+        description="canes whose surfaces are within this of the closest one to a node's centre (side by side at "
+        "their spur) are told apart by where the node's visible surface lies (m)",
+    )
+    node_swell: float = Field(
+        1.4, ge=1.0, le=3.0,
+        description="a node is this many times as wide as its cane (the swelling of a bud; ratio)",
+    )
     node_merge_m: float = Field(
         0.015, gt=0.0, le=0.1, description="nodes closer than this along one cane are one node seen in pieces (m)"
     )

@@ -13,8 +13,10 @@ and a perceived plan may match any of them.
 stated decision, basal cane or list of cuts overrides the derived one for that region.
 
 **Scoring** (``score_region``): a perceived cut is *placed right* when the true organ nearest to it is the expected
-organ, its arc length along that organ lies between the expected bounds (for the kept cane: between node N and
-node N + 1), and it is within ``tolerance_m`` (10 mm) of the expected point. Then, per region:
+organ (or it lies inside the expected organ's wood: canes generated from one spur point overlap at their base,
+where the neighbour's surface can be the nearer one even to the expected point itself), its arc length along
+that organ lies between the expected bounds (for the kept cane: between node N and node N + 1), and it is
+within ``tolerance_m`` (10 mm) of the expected point. Then, per region:
 
 - ``correct_cut``: the decision is the expected one and every expected cut is matched, in order, by a cut placed
   right (an *optional* second cut, on a parent that extends less than ``min_parent_span_m`` above the kept cane,
@@ -322,11 +324,20 @@ def nearest_organ(vine: Vine, point_world: np.ndarray) -> tuple[int | None, floa
     return best
 
 
+def inside_organ(vine: Vine, organ: int, point_world: np.ndarray) -> bool:
+    """Whether a point lies inside the wood of a true organ (within its radius of its axis)."""
+    o = vine.organs[organ]
+    s, d, _ = pl.closest_one(o.points, point_world)
+    return bool(d <= float(np.interp(s, pl.arc_lengths(o.points), o.radii)))
+
+
 def check_cut(vine: Vine, T_world_base: np.ndarray, perceived: Cut, expected: Cut, tolerance_m: float = 0.01,
               slack_m: float = 0.0) -> CutCheck:
     """Where ``perceived`` landed, judged against ``expected`` (module docstring); ``slack_m`` widens the bounds."""
     p = _apply(np.asarray(T_world_base, float), perceived.point)
     organ, _, _ = nearest_organ(vine, p)
+    if organ != expected.organ and expected.organ in vine.organs and inside_organ(vine, expected.organ, p):
+        organ = expected.organ  # in the expected organ's wood, where a neighbour's overlaps it (canes of one spur)
     e = _apply(np.asarray(T_world_base, float), expected.point)
     s = pl.closest_one(vine.organs[organ].points, p)[0] if organ is not None else 0.0
     lo, hi = min(expected.between), max(expected.between)
