@@ -99,6 +99,8 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     min_views: 3  # an arm, spur or cane instance seen in fewer views is a segmentation false positive and dropped (views)
     min_node_views: 2  # the same for nodes (views)
     min_points: 15  # instances with fewer fused points are dropped (points)
+    outlier_link_m: 0.015  # points of an instance closer than this are linked into pieces; see outlier_fraction (m)
+    outlier_fraction: 0.1  # pieces of an instance with fewer points than this fraction of its largest piece are flying pixels and left out (0: keep every point) (fraction)
     skeleton_voxel_m: 0.006  # grid of the coarse skeleton the axis is ordered along; at least 0.8 of the organ's width (m)
     axis_step_m: 0.008  # spacing of the fitted axis vertices (m)
     bandwidth_widths: 1.5  # axis smoothing bandwidth of arms, spurs and canes, in organ widths

@@ -5,6 +5,8 @@
 1. **Instances** of the fused cloud become candidate organs; arms, spurs and canes seen in fewer than
    ``min_views`` views, nodes in fewer than ``min_node_views``, or with fewer than ``min_points`` points are
    segmentation false positives and are dropped (the oracle's, like the network's, do not repeat across views).
+   Small groups of points away from an instance's main pieces (``outlier_link_m``, ``outlier_fraction``: the
+   depth camera's flying pixels) are left out of it.
 2. **Axis** of each elongated organ (``fit_axis``): the points are averaged on a coarse grid, the grid cells are
    joined by a minimum spanning tree, and the tree's longest path orders them from one end to the other (it
    follows bends, and the trunk-to-cordon elbow); the points are then binned by their arc length along that path
@@ -28,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import minimum_spanning_tree, shortest_path
+from scipy.sparse.csgraph import connected_components, minimum_spanning_tree, shortest_path
 from scipy.spatial import cKDTree
 
 from perception import polyline as pl
@@ -69,6 +71,22 @@ def _longest_path(nodes: np.ndarray) -> np.ndarray:
     while path[-1] != a and pred[path[-1]] >= 0:
         path.append(int(pred[path[-1]]))
     return np.array(path[::-1])
+
+
+def main_components(points: np.ndarray, link_m: float, fraction: float) -> np.ndarray:
+    """Boolean mask of the points in the main pieces of an instance: points closer than ``link_m`` are linked, and
+    the connected pieces holding at least ``fraction`` of the largest piece's points are kept. A depth camera's
+    flying pixels (a mask pixel whose depth is the background's, or mixed across an edge) land centimetres off
+    the organ in small groups; one of them makes the fitted axis run out to it."""
+    p = np.asarray(points, float)
+    n = len(p)
+    if n < 3:
+        return np.ones(n, bool)
+    pairs = cKDTree(p).query_pairs(link_m, output_type="ndarray")
+    adj = csr_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) else csr_matrix((n, n))
+    _, labels = connected_components(adj, directed=False)
+    sizes = np.bincount(labels)
+    return sizes[labels] >= fraction * sizes.max()
 
 
 def thickness_hint(points: np.ndarray, samples: int = 40, radius: float = 0.03) -> float:
@@ -270,6 +288,8 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
         if reason:
             graph.unattached.append({"instance": inst.id, "class": cls, "reason": reason})
             continue
+        if cfg.outlier_fraction > 0.0:
+            idx = idx[main_components(cloud.points[idx], cfg.outlier_link_m, cfg.outlier_fraction)]
         pts = cloud.points[idx]
         organ = Organ(inst.id, cls, np.zeros((1, 3)), points=pts, point_views=cloud.view[idx], instances=(inst.id,),
                       score=float(inst.score), views=len(inst.views))

@@ -27,6 +27,15 @@ class PlantGraphConfig(Strict):
     )
     min_node_views: int = Field(2, ge=1, le=100, description="the same for nodes (views)")
     min_points: int = Field(15, ge=3, description="instances with fewer fused points are dropped (points)")
+    outlier_link_m: float = Field(
+        0.015, gt=0.0, le=0.2,
+        description="points of an instance closer than this are linked into pieces; see outlier_fraction (m)",
+    )
+    outlier_fraction: float = Field(
+        0.1, ge=0.0, le=1.0,
+        description="pieces of an instance with fewer points than this fraction of its largest piece are flying "
+        "pixels and left out (0: keep every point) (fraction)",
+    )
     skeleton_voxel_m: float = Field(
         0.006, gt=0.0005, le=0.05,
         description="grid of the coarse skeleton the axis is ordered along; at least 0.8 of the organ's width (m)",
