@@ -159,11 +159,15 @@ class MaskViews:
 
 
 def _run_length(mask: np.ndarray, u: float, v: float, du: float, dv: float, reach_px: float,
-                step_px: float = 0.25, off_centre: float = 0.3) -> float | None:
+                step_px: float = 0.25, off_centre: float = 0.3, blocker: np.ndarray | None = None,
+                depth: np.ndarray | None = None, axis_depth: float = 0.0, edge_px: float = 0.0) -> float | None:
     """Length (px) of the run of mask pixels crossed by the line through (u, v) along (du, dv) that contains
     (u, v) or starts within 3 px of it; None when the run reaches ``reach_px`` or the image border (unbounded),
     or when (u, v), the projected axis, lies off the run's middle by more than ``off_centre`` of its length
-    (at least 2 px): the rest of the organ is hidden there, what shows is a sliver."""
+    (at least 2 px): the rest of the organ is hidden there, what shows is a sliver. With a ``blocker`` (the other
+    organs' masks of the view), a run that ends within ``edge_px`` of a blocker pixel whose depth is nearer than
+    ``axis_depth`` (or unknown) is None as well: that end is not the organ's silhouette but where an organ in
+    front (a neighbour, the parent it grows out of) hides it."""
     h, w = mask.shape
     t = np.arange(-reach_px, reach_px + 1e-9, step_px)
     uu = np.rint(u + t * du).astype(int)
@@ -186,11 +190,21 @@ def _run_length(mask: np.ndarray, u: float, v: float, du: float, dv: float, reac
     length = (hi - lo + 1) * step_px
     if abs(0.5 * (t[lo] + t[hi])) > max(2.0, off_centre * length):
         return None
+    if blocker is not None and edge_px > 0.0:
+        for end, step in ((hi, 1), (lo, -1)):
+            for j in range(1, int(np.ceil(edge_px / step_px)) + 1):
+                q = end + step * j
+                if q < 0 or q >= len(t) or not inside_img[q]:
+                    break
+                if blocker[vv[q], uu[q]]:
+                    d = float(depth[vv[q], uu[q]]) if depth is not None else np.nan
+                    if not np.isfinite(d) or d <= 0.0 or d < axis_depth:
+                        return None
     return length
 
 
 def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: float = 0.002,
-                reach_m: float = 0.04, min_coverage: float = 0.5) -> list[float]:
+                reach_m: float = 0.04, min_coverage: float = 0.5, occluder_px: float = 0.0) -> list[float]:
     """Per view, the width (m) of the organ's mask across its projected axis over ``[s0, s1]`` (the 75th
     percentile of the samples: another organ in front only ever narrows it).
 
@@ -198,7 +212,9 @@ def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: 
     ``min_coverage`` of them) is the organ's; at each sample the run of mask pixels across the projected axis is
     measured and scaled by the axis' depth in that camera over the focal length. Depth noise does not enter
     (the depth is the fitted axis'), and a segmenter's boundary error, which differs from view to view, is
-    averaged out by the median over the views (``vigour_mask_width``)."""
+    averaged out by the median over the views (``vigour_mask_width``). With ``occluder_px`` > 0, samples whose
+    run ends within that many pixels of another organ's mask in front are left out (``_run_length``): a cane
+    growing out of its parent's wood, or behind a neighbour, shows only a sliver there."""
     ss = np.arange(s0, min(s1, organ.length) + 1e-9, sample_m)
     if len(ss) < 2:
         return []
@@ -232,10 +248,17 @@ def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: 
                 best, cover = inst, c
         if best is None or cover < min_coverage:
             continue
+        blocker = None
+        if occluder_px > 0.0:
+            blocker = np.zeros(best.mask.shape, bool)
+            for inst in views.instances[k]:
+                if inst is not best:
+                    blocker |= inst.mask
         widths = []
         for i in np.flatnonzero(ok):
             reach = reach_m * K.fx / pc[i, 2]
-            run = _run_length(best.mask, u[i], v[i], -dv[i] / n[i], du[i] / n[i], reach)
+            run = _run_length(best.mask, u[i], v[i], -dv[i] / n[i], du[i] / n[i], reach, blocker=blocker,
+                              depth=frame.depth_m, axis_depth=float(pc[i, 2]), edge_px=occluder_px)
             if run is not None:
                 widths.append(run * pc[i, 2] / K.fx)
         if len(widths) >= 2:
@@ -251,7 +274,10 @@ def vigour_mask_width(organ: Organ, views: MaskViews, cfg: VigourConfig | None =
     fewer than ``min_mask_views`` views measured it."""
     cfg = cfg or VigourConfig()
     a, b = vigour_window(organ, cfg) if s0 is None or s1 is None else (s0, s1)
-    w = mask_widths(organ, views, a, b)
+    w = mask_widths(organ, views, a, b, occluder_px=cfg.occluder_px)
+    if len(w) < cfg.min_mask_views and cfg.hidden_step_m > 0.0 and s0 is None:
+        # The window is hidden (the parent's wood, a neighbour in front): measure the next stretch up the cane.
+        w = mask_widths(organ, views, b, b + cfg.hidden_step_m, occluder_px=cfg.occluder_px)
     if len(w) < cfg.min_mask_views:
         return None
     return float(trim_mean(np.asarray(w), 0.1))

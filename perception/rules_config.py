@@ -96,6 +96,16 @@ class VigourConfig(Strict):
     )
     to_m: float = Field(0.06, gt=0.0, le=0.3, description="... to here (m above where the cane leaves its parent)")
     min_mask_views: int = Field(2, ge=1, le=100, description="mask_width: views that must measure the cane (views)")
+    occluder_px: float = Field(
+        0.0, ge=0.0, le=20.0,
+        description="mask_width: a width sample whose run ends this close to another organ's mask in front (the "
+        "parent the cane grows out of, a neighbour) is left out: it measures a sliver (0: keep them) (px)",
+    )
+    hidden_step_m: float = Field(
+        0.05, ge=0.0, le=0.2,
+        description="mask_width: when too few views measure the window, the cane is measured over this stretch just "
+        "above it instead (0: no fallback) (m)",
+    )
     baseline_segments: int = Field(20, ge=2, le=200, description="vertical segments of the baseline estimator")
     baseline_outlier_iqr: float = Field(
         1.5, gt=0.0, le=10.0, description="baseline: segment widths beyond this many IQRs of the quartiles are outliers"
