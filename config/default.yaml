@@ -106,6 +106,7 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     bandwidth_widths: 1.5  # axis smoothing bandwidth of arms, spurs and canes, in organ widths
     cordon_bandwidth_widths: 3.0  # the same for the cordon, whose top the regions' roots hide (organ widths)
     attach_tolerance_m: 0.02  # a child's origin may lie this far outside its parent's surface and still grow from it (m)
+    reach_back_m: 0.06  # an arm, spur or cane starting farther than attach_tolerance_m from every allowed parent (its base hidden) grows from the parent its axis, extended straight back this far, runs into (0: off) (m)
     tip_extension_m: 0.03  # canes hide the tip of the arm or spur they grow from: its axis may go on this far past its seen end to meet them (m)
     node_tolerance_m: 0.012  # a node's centre may lie this far outside its cane's surface (m)
     node_tie_m: 0.004  # canes whose surfaces are within this of the closest one to a node's centre (side by side at their spur) are told apart by where the node's visible surface lies (m)
@@ -119,6 +120,8 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     from_m: 0.01  # vigour is the mean diameter from here (m above where the cane leaves its parent)
     to_m: 0.06  # ... to here (m above where the cane leaves its parent)
     min_mask_views: 2  # mask_width: views that must measure the cane (views)
+    occluder_px: 0.0  # mask_width: a width sample whose run ends this close to another organ's mask in front (the parent the cane grows out of, a neighbour) is left out: it measures a sliver (0: keep them) (px)
+    hidden_step_m: 0.05  # mask_width: when too few views measure the window, the cane is measured over this stretch just above it instead (0: no fallback) (m)
     baseline_segments: 20  # vertical segments of the baseline estimator
     baseline_outlier_iqr: 1.5  # baseline: segment widths beyond this many IQRs of the quartiles are outliers
     slice_m: 0.01  # silhouette: length of the slices along the axis (m)

@@ -349,6 +349,7 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
             graph.organs[o.id] = o
         if cls == "cane":
             pending = _join_pieces(graph, pending, cfg)
+        pending = _attach_by_line(graph, pending, parents, cfg)
         if cls == "cane":
             loose = [o for o, _ in pending]
         for o, best in pending:
@@ -359,6 +360,49 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
     _place_nodes(graph, candidates["node"], cfg, loose)
     graph.validate()
     return graph
+
+
+def line_reach(o: Organ, end: int, parent: Organ, reach_m: float, lead_m: float = 0.015) -> float | None:
+    """How far (m) the organ's axis, extended straight back out of its ``end`` (0: first vertex, 1: last) along
+    its direction there, runs before it meets ``parent``'s surface; None when it does not within ``reach_m``."""
+    axis = o.axis if end == 0 else o.axis[::-1]
+    if len(axis) < 2 or pl.length(axis) < 1e-6:
+        return None
+    q = axis[0]
+    t = pl.unit(q - pl.point_at(axis, min(lead_m, pl.length(axis))))
+    steps = np.linspace(0.0, reach_m, 31)
+    line = q[None, :] + steps[:, None] * t[None, :]
+    s, d, _ = pl.closest(parent.axis, line)
+    r = np.array([parent.diameter_at(float(v)) / 2.0 for v in s])
+    r = np.where(np.isfinite(r), r, parent.radius)
+    hit = np.flatnonzero(d <= r)
+    return float(steps[hit[0]]) if hit.size else None
+
+
+def _attach_by_line(graph: PlantGraph, pending: list, parents: list[Organ], cfg: PlantGraphConfig) -> list:
+    """Attach organs whose visible piece starts away from every allowed parent (its base hidden: behind a
+    neighbour, missed by the segmenter in most views) to the parent their axis, extended straight back out of
+    one end by at most ``reach_back_m``, runs into (the shortest such extension)."""
+    if cfg.reach_back_m <= 0.0:
+        return pending
+    left = []
+    for o, best in pending:
+        pick = None
+        for end in (0, 1):
+            for par in parents:
+                d = line_reach(o, end, extended(par, cfg.tip_extension_m), cfg.reach_back_m)
+                if d is not None and (pick is None or d < pick[0]):
+                    pick = (d, end, par)
+        if pick is None:
+            left.append((o, best))
+            continue
+        if pick[1] == 1:
+            _reverse(o)
+        _attach(o, pick[2], cfg.tip_extension_m)
+        graph.organs[o.id] = o
+        graph.warnings.append(f"{o.class_name} {o.id}: its base is hidden; it grows from {pick[2].class_name} "
+                              f"{pick[2].id}, {pick[0]:.3f} m back along its axis")
+    return left
 
 
 def _join_pieces(graph: PlantGraph, pending: list, cfg: PlantGraphConfig) -> list:

@@ -51,6 +51,11 @@ class PlantGraphConfig(Strict):
         0.02, gt=0.0, le=0.2,
         description="a child's origin may lie this far outside its parent's surface and still grow from it (m)",
     )
+    reach_back_m: float = Field(
+        0.06, ge=0.0, le=0.3,
+        description="an arm, spur or cane starting farther than attach_tolerance_m from every allowed parent (its base "
+        "hidden) grows from the parent its axis, extended straight back this far, runs into (0: off) (m)",
+    )
     tip_extension_m: float = Field(
         0.03, ge=0.0, le=0.2,
         description="canes hide the tip of the arm or spur they grow from: its axis may go on this far past its seen "

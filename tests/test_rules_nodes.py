@@ -1,0 +1,133 @@
+"""Plant graph details that decide the count nodes: node assignment between canes side by side, flying pixels,
+organs whose base is hidden, the mask-width fallback, and the scoring of cuts where canes overlap."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from perception import polyline as pl
+from perception.measurements import MaskViews, vigour_mask_width
+from perception.plant_graph import _place_nodes, graph_from_organs, line_reach, main_components, node_gap, node_misfit
+from perception.plant_types import Cut, Organ
+from perception.rules_config import PlantGraphConfig, VigourConfig
+from perception.types import Instance
+from sim_hw.expected_cuts import check_cut
+from sim_hw.vine import Organ as TrueOrgan
+from sim_hw.vine import Vine
+from tests.test_rules_measurements import frame_with, look_at, ray_cast_cylinder
+
+VIEW = np.array([1.0, 0.0, 0.0])  # the cameras look along +x
+
+
+def straight(a, d, length, n=41):
+    d = np.asarray(d, float) / np.linalg.norm(d)
+    return np.asarray(a, float) + np.linspace(0.0, length, n)[:, None] * d
+
+
+def two_canes_on_a_spur(r_thin=0.003, r_thick=0.008):
+    """A spur standing on the cordon; a thin and a thick cane start on its top side by side, the thin one 6 mm
+    nearer the cameras, and slowly diverge."""
+    cordon = Organ(1, "cordon", straight([0.4, -0.3, 0.45], [0, 1, 0], 0.6), np.full(41, 0.05))
+    spur = Organ(2, "spur", straight([0.4, 0.0, 0.45], [0, 0, 1], 0.06), np.full(41, 0.016), 1, 0.3)
+    top = spur.end - np.array([0.0, 0.0, 0.005])
+    thin = Organ(3, "cane", straight(top - 0.006 * VIEW, [0, -0.05, 1], 0.25), np.full(41, 2 * r_thin), 2, 0.055)
+    thick = Organ(4, "cane", straight(top, [0, 0.05, 1], 0.25), np.full(41, 2 * r_thick), 2, 0.055)
+    return graph_from_organs([cordon, spur, thin, thick], view=VIEW)
+
+
+def node_on(cane: Organ, s: float, nid: int, swell: float = 1.4) -> Organ:
+    """A node organ whose centre is where the cameras see a swelling of ``cane`` at ``s``: pi/4 of its radius in
+    front of the axis."""
+    c = cane.point_at(s) - VIEW * (np.pi / 4.0) * swell * cane.radius
+    return Organ(nid, "node", c[None, :], points=c[None, :] + np.zeros((5, 3)))
+
+
+def test_a_thick_canes_node_that_engulfs_its_thin_neighbour_goes_to_the_thick_one():
+    g = two_canes_on_a_spur()
+    thin, thick = g.organs[3], g.organs[4]
+    s = thick.base_s + 0.012
+    n = node_on(thick, s, 10)
+    # Both surfaces are within a few mm of the node's centre, the thin cane's the closer: the gap alone would
+    # give the node to it.
+    assert node_gap(thin, n.axis[0])[0] < node_gap(thick, n.axis[0])[0]
+    assert abs(node_gap(thin, n.axis[0])[0] - node_gap(thick, n.axis[0])[0]) < PlantGraphConfig().node_tie_m
+    assert node_misfit(n.axis[0], thick, s, VIEW, 1.4) < node_misfit(n.axis[0], thin, node_gap(thin, n.axis[0])[1],
+                                                                      VIEW, 1.4)
+    _place_nodes(g, [n], PlantGraphConfig())
+    assert g.organs[10].parent == 4 and g.organs[10].parent_s == pytest.approx(s, abs=0.003)
+
+
+def test_a_thin_canes_node_goes_to_the_thin_cane():
+    g = two_canes_on_a_spur()
+    thin = g.organs[3]
+    s = thin.base_s + 0.02
+    _place_nodes(g, [node_on(thin, s, 10)], PlantGraphConfig())
+    assert g.organs[10].parent == 3 and g.organs[10].parent_s == pytest.approx(s, abs=0.003)
+
+
+def test_node_gap_is_measured_on_the_part_of_the_cane_outside_its_parent():
+    g = two_canes_on_a_spur()
+    thick = g.organs[4]
+    inside = thick.point_at(0.0)  # the cane's origin, on the spur's axis
+    gap, s = node_gap(thick, inside)
+    assert s == pytest.approx(thick.base_s, abs=1e-6)
+    assert gap > -thick.radius + 1e-3  # not the (negative) gap of a point on its axis
+
+
+def test_a_node_on_an_unattached_cane_piece_is_left_out():
+    g = two_canes_on_a_spur()
+    piece = Organ(20, "cane", straight([0.4, 0.06, 0.60], [0, 0, 1], 0.1), np.full(41, 0.008))
+    n = node_on(piece, 0.05, 10)
+    cfg = PlantGraphConfig(node_tolerance_m=0.1)  # the attached canes are within tolerance too
+    _place_nodes(g, [n], cfg, [piece])
+    assert 10 not in g.organs
+    assert any(u["instance"] == 10 and "unattached cane piece 20" in u["reason"] for u in g.unattached)
+
+
+def test_flying_pixels_are_left_out_of_an_instance():
+    rng = np.random.default_rng(0)
+    body = np.column_stack([rng.normal(0.4, 0.002, 800), rng.normal(0.0, 0.002, 800), rng.uniform(0.45, 0.65, 800)])
+    second = body[:300] + np.array([0.0, 0.0, 0.25])  # the same cane seen again above an occluder: kept
+    flying = np.array([0.55, 0.0, 0.5]) + rng.normal(0.0, 0.003, (8, 3))
+    keep = main_components(np.vstack([body, second, flying]), 0.015, 0.1)
+    assert keep[:1100].all() and not keep[1100:].any()
+    assert main_components(body[:2], 0.015, 0.1).all()
+
+
+def test_an_organ_whose_base_is_hidden_reaches_its_parent_along_its_axis():
+    spur = Organ(2, "spur", straight([0.4, 0.0, 0.45], [0, 0, 1], 0.06), np.full(41, 0.016), 1, 0.3)
+    cane = Organ(3, "cane", straight([0.4, 0.0, 0.55], [0, 0, 1], 0.2), np.full(41, 0.01))  # starts 4 cm above it
+    assert line_reach(cane, 0, spur, 0.06) == pytest.approx(0.032, abs=0.003)  # to the spur's surface
+    assert line_reach(cane, 0, spur, 0.03) is None
+    assert line_reach(cane, 1, spur, 0.06) is None  # out of its top: away from the spur
+
+
+def test_mask_width_measures_just_above_a_hidden_window():
+    centre, r = (0.40, 0.02), 0.0045
+    cams = [look_at([0.12, 0.02 + 0.03 * np.sin(k), 0.52], [0.40, 0.02, 0.50]) for k in range(6)]
+    frames, instances = [], []
+    for T in cams:
+        _, mask = ray_cast_cylinder(T, centre, r, (0.51, 0.60), erode_px=0)  # nothing seen below 0.51
+        frames.append(frame_with(mask, T))
+        instances.append([Instance("cane", mask, 0.9, 1)])
+    axis = np.array([[centre[0], centre[1], z] for z in np.linspace(0.45, 0.60, 31)])
+    cane = Organ(5, "cane", axis, np.full(31, np.nan))
+    views = MaskViews.of_scan(frames, instances)
+    cfg = VigourConfig()  # window 0.46-0.51: hidden
+    assert vigour_mask_width(cane, views, cfg.model_copy(update={"hidden_step_m": 0.0})) is None
+    assert vigour_mask_width(cane, views, cfg) == pytest.approx(2 * r, abs=0.4e-3)
+
+
+def test_a_cut_inside_the_expected_canes_wood_is_on_it_where_a_thicker_neighbour_overlaps():
+    up = np.array([0.0, 0.0, 1.0])
+    spur = TrueOrgan(2, "spur", straight([0.0, 0.0, 0.0], up, 0.06), np.full(41, 0.008), 1, 0.1)
+    thin = TrueOrgan(3, "cane", straight([0.0, 0.0, 0.055], [0.0, -0.2, 1.0], 0.2), np.full(41, 0.003), 2, 0.055)
+    thick = TrueOrgan(4, "cane", straight([0.0, 0.0, 0.055], [0.0, 0.2, 1.0], 0.2), np.full(41, 0.008), 2, 0.055)
+    cordon = TrueOrgan(1, "cordon", straight([0.0, -0.3, 0.0], [0, 1, 0], 0.6), np.full(41, 0.02))
+    vine = Vine("overlap", {o.id: o for o in (cordon, spur, thin, thick)})
+    p = pl.point_at(thin.points, 0.02)  # on the thin cane's axis, inside the thick one's wood
+    t = np.array([0.0, -0.2, 1.0]) / np.linalg.norm([0.0, -0.2, 1.0])
+    cut = Cut(p, t, np.array([1.0, 0.0, 0.0]), "base_bud_cut", "base_bud", "1.1.1", 3, "cane", 0.02, (0.01, 0.03), 1)
+    check = check_cut(vine, np.eye(4), cut, cut)
+    assert check.organ == 3 and check.placed_right
