@@ -20,8 +20,12 @@
    ``attach_tolerance_m`` from every allowed parent stays unattached (``graph.unattached``). A cane piece that
    starts within ``join_gap_m`` of the end of an attached cane, in line with it, continues that cane (a cane seen
    in two pieces behind an occluder).
-5. **Nodes** go to the cane whose surface is closest to their centre (within ``node_tolerance_m``), sorted along
-   it; nodes closer than ``node_merge_m`` along one cane are merged.
+   An organ still away from every parent (its base hidden) grows from the parent its axis, extended straight
+   back by at most ``reach_back_m``, runs into.
+5. **Nodes** go to the cane whose surface outside its parent is closest to their centre (within
+   ``node_tolerance_m``; ``node_gap``); among canes side by side (within ``node_tie_m`` of the closest), to the
+   one whose swelling the node's visible surface fits (``node_misfit``); a node on an unattached cane piece is
+   left out. Sorted along the cane; nodes closer than ``node_merge_m`` along one cane are merged.
 
 The graph is validated before it is returned; with no cordon instance at all ``PlantGraphError`` is raised.
 """
