@@ -5,6 +5,8 @@
 1. **Instances** of the fused cloud become candidate organs; arms, spurs and canes seen in fewer than
    ``min_views`` views, nodes in fewer than ``min_node_views``, or with fewer than ``min_points`` points are
    segmentation false positives and are dropped (the oracle's, like the network's, do not repeat across views).
+   Small groups of points away from an instance's main pieces (``outlier_link_m``, ``outlier_fraction``: the
+   depth camera's flying pixels) are left out of it.
 2. **Axis** of each elongated organ (``fit_axis``): the points are averaged on a coarse grid, the grid cells are
    joined by a minimum spanning tree, and the tree's longest path orders them from one end to the other (it
    follows bends, and the trunk-to-cordon elbow); the points are then binned by their arc length along that path
@@ -18,8 +20,12 @@
    ``attach_tolerance_m`` from every allowed parent stays unattached (``graph.unattached``). A cane piece that
    starts within ``join_gap_m`` of the end of an attached cane, in line with it, continues that cane (a cane seen
    in two pieces behind an occluder).
-5. **Nodes** go to the cane whose surface is closest to their centre (within ``node_tolerance_m``), sorted along
-   it; nodes closer than ``node_merge_m`` along one cane are merged.
+   An organ still away from every parent (its base hidden) grows from the parent its axis, extended straight
+   back by at most ``reach_back_m``, runs into.
+5. **Nodes** go to the cane whose surface outside its parent is closest to their centre (within
+   ``node_tolerance_m``; ``node_gap``); among canes side by side (within ``node_tie_m`` of the closest), to the
+   one whose swelling the node's visible surface fits (``node_misfit``); a node on an unattached cane piece is
+   left out. Sorted along the cane; nodes closer than ``node_merge_m`` along one cane are merged.
 
 The graph is validated before it is returned; with no cordon instance at all ``PlantGraphError`` is raised.
 """
@@ -28,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import minimum_spanning_tree, shortest_path
+from scipy.sparse.csgraph import connected_components, minimum_spanning_tree, shortest_path
 from scipy.spatial import cKDTree
 
 from perception import polyline as pl
@@ -69,6 +75,22 @@ def _longest_path(nodes: np.ndarray) -> np.ndarray:
     while path[-1] != a and pred[path[-1]] >= 0:
         path.append(int(pred[path[-1]]))
     return np.array(path[::-1])
+
+
+def main_components(points: np.ndarray, link_m: float, fraction: float) -> np.ndarray:
+    """Boolean mask of the points in the main pieces of an instance: points closer than ``link_m`` are linked, and
+    the connected pieces holding at least ``fraction`` of the largest piece's points are kept. A depth camera's
+    flying pixels (a mask pixel whose depth is the background's, or mixed across an edge) land centimetres off
+    the organ in small groups; one of them makes the fitted axis run out to it."""
+    p = np.asarray(points, float)
+    n = len(p)
+    if n < 3:
+        return np.ones(n, bool)
+    pairs = cKDTree(p).query_pairs(link_m, output_type="ndarray")
+    adj = csr_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) else csr_matrix((n, n))
+    _, labels = connected_components(adj, directed=False)
+    sizes = np.bincount(labels)
+    return sizes[labels] >= fraction * sizes.max()
 
 
 def thickness_hint(points: np.ndarray, samples: int = 40, radius: float = 0.03) -> float:
@@ -270,6 +292,8 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
         if reason:
             graph.unattached.append({"instance": inst.id, "class": cls, "reason": reason})
             continue
+        if cfg.outlier_fraction > 0.0:
+            idx = idx[main_components(cloud.points[idx], cfg.outlier_link_m, cfg.outlier_fraction)]
         pts = cloud.points[idx]
         organ = Organ(inst.id, cls, np.zeros((1, 3)), points=pts, point_views=cloud.view[idx], instances=(inst.id,),
                       score=float(inst.score), views=len(inst.views))
@@ -307,6 +331,7 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
         if np.linalg.norm(d) > 1e-6:
             graph.row = pl.unit(d)
 
+    loose: list[Organ] = []
     for cls in ("arm", "spur", "cane"):
         parents = [p for p in graph.organs.values() if p.class_name in ALLOWED_PARENTS[cls]]
         pending = []
@@ -328,14 +353,60 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
             graph.organs[o.id] = o
         if cls == "cane":
             pending = _join_pieces(graph, pending, cfg)
+        pending = _attach_by_line(graph, pending, parents, cfg)
+        if cls == "cane":
+            loose = [o for o, _ in pending]
         for o, best in pending:
             why = "no allowed parent" if best is None else (
                 f"origin {best[0]:.3f} m from the surface of the nearest allowed parent ({best[2].class_name} {best[2].id})")
             graph.unattached.append({"instance": o.id, "class": cls, "reason": why})
 
-    _place_nodes(graph, candidates["node"], cfg)
+    _place_nodes(graph, candidates["node"], cfg, loose)
     graph.validate()
     return graph
+
+
+def line_reach(o: Organ, end: int, parent: Organ, reach_m: float, lead_m: float = 0.015) -> float | None:
+    """How far (m) the organ's axis, extended straight back out of its ``end`` (0: first vertex, 1: last) along
+    its direction there, runs before it meets ``parent``'s surface; None when it does not within ``reach_m``."""
+    axis = o.axis if end == 0 else o.axis[::-1]
+    if len(axis) < 2 or pl.length(axis) < 1e-6:
+        return None
+    q = axis[0]
+    t = pl.unit(q - pl.point_at(axis, min(lead_m, pl.length(axis))))
+    steps = np.linspace(0.0, reach_m, 31)
+    line = q[None, :] + steps[:, None] * t[None, :]
+    s, d, _ = pl.closest(parent.axis, line)
+    r = np.array([parent.diameter_at(float(v)) / 2.0 for v in s])
+    r = np.where(np.isfinite(r), r, parent.radius)
+    hit = np.flatnonzero(d <= r)
+    return float(steps[hit[0]]) if hit.size else None
+
+
+def _attach_by_line(graph: PlantGraph, pending: list, parents: list[Organ], cfg: PlantGraphConfig) -> list:
+    """Attach organs whose visible piece starts away from every allowed parent (its base hidden: behind a
+    neighbour, missed by the segmenter in most views) to the parent their axis, extended straight back out of
+    one end by at most ``reach_back_m``, runs into (the shortest such extension)."""
+    if cfg.reach_back_m <= 0.0:
+        return pending
+    left = []
+    for o, best in pending:
+        pick = None
+        for end in (0, 1):
+            for par in parents:
+                d = line_reach(o, end, extended(par, cfg.tip_extension_m), cfg.reach_back_m)
+                if d is not None and (pick is None or d < pick[0]):
+                    pick = (d, end, par)
+        if pick is None:
+            left.append((o, best))
+            continue
+        if pick[1] == 1:
+            _reverse(o)
+        _attach(o, pick[2], cfg.tip_extension_m)
+        graph.organs[o.id] = o
+        graph.warnings.append(f"{o.class_name} {o.id}: its base is hidden; it grows from {pick[2].class_name} "
+                              f"{pick[2].id}, {pick[0]:.3f} m back along its axis")
+    return left
 
 
 def _join_pieces(graph: PlantGraph, pending: list, cfg: PlantGraphConfig) -> list:
@@ -377,36 +448,69 @@ def _join_pieces(graph: PlantGraph, pending: list, cfg: PlantGraphConfig) -> lis
     return left
 
 
-def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig) -> None:
-    """Nodes onto canes (module docstring, step 5). A node is a swelling of its own cane's surface, so each of its
-    points votes for the cane owning the nearest cane point within ``node_tolerance_m``: where the canes of a
-    spur start side by side, this tells them apart better than the distance of the node's centre to their axes,
-    which decides only when no point votes."""
+def _emerged_axis(cane: Organ) -> np.ndarray:
+    """The part of a cane's axis outside its parent's wood (from ``base_s`` on): where its nodes can be."""
+    if cane.base_s <= 1e-6 or cane.base_s >= cane.length:
+        return cane.axis
+    cum = pl.arc_lengths(cane.axis)
+    return np.vstack([cane.point_at(cane.base_s), cane.axis[cum > cane.base_s]])
+
+
+def node_gap(cane: Organ, centre: np.ndarray) -> tuple[float, float]:
+    """(gap between a node's centre and the surface of ``cane`` outside its parent, the node's arc length along
+    the cane) (m). The gap is measured to the emerged part of the axis, so a node at a neighbour cane's base
+    (which lies inside the common parent) does not look close to it, and with the cane's median radius: the
+    diameters near the base are widened by the parent and the neighbours growing there."""
+    part = _emerged_axis(cane)
+    s_part, d, _ = pl.closest_one(part, centre)
+    s = s_part + (cane.base_s if part is not cane.axis else 0.0)
+    return d - cane.radius, s
+
+
+def node_misfit(node_centre: np.ndarray, cane: Organ, s: float, view: np.ndarray, swell: float) -> float:
+    """How far (m) a node's centre lies from where the centre of its visible points would be were it a swelling
+    of ``cane`` at ``s``: a swelling of ``swell`` x the cane's radius R, of which the cameras see the front half,
+    whose points average pi/4 of R in front of the axis (along the line of sight ``view``). Of two canes side by
+    side, or one behind the other, the node's own fits; the other's axis lies beside or behind it."""
+    predicted = cane.point_at(s) - view * (np.pi / 4.0) * swell * cane.radius
+    return float(np.linalg.norm(np.asarray(node_centre, float) - predicted))
+
+
+def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig, others: list[Organ] = ()) -> None:
+    """Nodes onto canes (module docstring, step 5). A node is a swelling of its own cane's surface: it goes to
+    the cane whose surface, outside its parent, is closest to its centre (``node_gap``), within
+    ``node_tolerance_m``. ``others``: cane pieces that did not make it into the graph (unattached); a node
+    closest to one of them belongs to that cane and is left out, not given to a neighbour. Where several canes
+    come within ``node_tie_m`` of the closest (canes of one spur start side by side, and a thick cane's node
+    swelling engulfs a thin neighbour), the node goes to the one whose swelling it fits (``node_misfit``)."""
     canes = [c for c in graph.organs.values() if c.class_name == "cane"]
     per_cane: dict[int, list[tuple[float, Organ]]] = {}
-    with_points = [c for c in canes if len(c.points)]
-    tree = cKDTree(np.vstack([c.points for c in with_points])) if with_points else None
-    owner = np.concatenate([np.full(len(c.points), c.id) for c in with_points]) if with_points else np.zeros(0, int)
     for n in nodes:
         centre = n.axis[0]
-        gaps = {}
+        best = None
+        fits = []
         for c in canes:
-            gap, s = _surface_gap(c, centre)
-            if s < c.base_s - cfg.node_tolerance_m or s > c.length + cfg.node_tolerance_m:
+            gap, s = node_gap(c, centre)
+            if s > c.length + cfg.node_tolerance_m:
                 continue
-            gaps[c.id] = (gap, s, c)
-        best = min(gaps.values(), key=lambda x: x[0]) if gaps else None
-        if tree is not None and len(n.points):
-            dist, idx = tree.query(n.points, distance_upper_bound=cfg.node_tolerance_m)
-            hit = np.isfinite(dist)
-            if hit.any():
-                votes = np.bincount(np.searchsorted(np.unique(owner), owner[idx[hit]]), minlength=len(np.unique(owner)))
-                ids = np.unique(owner)
-                ranked = [int(ids[k]) for k in np.argsort(votes)[::-1] if votes[k] > 0]
-                for cid in ranked:
-                    if cid in gaps and gaps[cid][0] <= cfg.node_tolerance_m:
-                        best = gaps[cid]
-                        break
+            fits.append((gap, s, c))
+            if best is None or gap < best[0]:
+                best = (gap, s, c)
+        near = [f for f in fits if f[0] <= best[0] + cfg.node_tie_m] if best is not None else []
+        if len(near) > 1:  # canes side by side: the one the node's visible surface fits
+            best = min(near, key=lambda f: node_misfit(centre, f[2], f[1], graph.view, cfg.node_swell))
+        piece = None
+        for o in others:
+            if len(o.axis) < 2:
+                continue
+            _, d, _ = pl.closest_one(o.axis, centre)
+            gap = d - o.radius
+            if gap <= cfg.node_tolerance_m and (piece is None or gap < piece[0]):
+                piece = (gap, o)
+        if piece is not None and (best is None or piece[0] < best[0]):
+            graph.unattached.append({"instance": n.id, "class": "node",
+                                     "reason": f"on the unattached cane piece {piece[1].id}"})
+            continue
         if best is None or best[0] > cfg.node_tolerance_m:
             graph.unattached.append({"instance": n.id, "class": "node", "reason": "no cane within node_tolerance_m"
                                      if best is None else f"{best[0]:.3f} m from the surface of cane {best[2].id}"})

@@ -27,6 +27,15 @@ class PlantGraphConfig(Strict):
     )
     min_node_views: int = Field(2, ge=1, le=100, description="the same for nodes (views)")
     min_points: int = Field(15, ge=3, description="instances with fewer fused points are dropped (points)")
+    outlier_link_m: float = Field(
+        0.015, gt=0.0, le=0.2,
+        description="points of an instance closer than this are linked into pieces; see outlier_fraction (m)",
+    )
+    outlier_fraction: float = Field(
+        0.1, ge=0.0, le=1.0,
+        description="pieces of an instance with fewer points than this fraction of its largest piece are flying "
+        "pixels and left out (0: keep every point) (fraction)",
+    )
     skeleton_voxel_m: float = Field(
         0.006, gt=0.0005, le=0.05,
         description="grid of the coarse skeleton the axis is ordered along; at least 0.8 of the organ's width (m)",
@@ -42,6 +51,11 @@ class PlantGraphConfig(Strict):
         0.02, gt=0.0, le=0.2,
         description="a child's origin may lie this far outside its parent's surface and still grow from it (m)",
     )
+    reach_back_m: float = Field(
+        0.06, ge=0.0, le=0.3,
+        description="an arm, spur or cane starting farther than attach_tolerance_m from every allowed parent (its base "
+        "hidden) grows from the parent its axis, extended straight back this far, runs into (0: off) (m)",
+    )
     tip_extension_m: float = Field(
         0.03, ge=0.0, le=0.2,
         description="canes hide the tip of the arm or spur they grow from: its axis may go on this far past its seen "
@@ -49,6 +63,15 @@ class PlantGraphConfig(Strict):
     )
     node_tolerance_m: float = Field(
         0.012, gt=0.0, le=0.1, description="a node's centre may lie this far outside its cane's surface (m)"
+    )
+    node_tie_m: float = Field(
+        0.004, ge=0.0, le=0.05,
+        description="canes whose surfaces are within this of the closest one to a node's centre (side by side at "
+        "their spur) are told apart by where the node's visible surface lies (m)",
+    )
+    node_swell: float = Field(
+        1.4, ge=1.0, le=3.0,
+        description="a node is this many times as wide as its cane (the swelling of a bud; ratio)",
     )
     node_merge_m: float = Field(
         0.015, gt=0.0, le=0.1, description="nodes closer than this along one cane are one node seen in pieces (m)"
@@ -78,6 +101,16 @@ class VigourConfig(Strict):
     )
     to_m: float = Field(0.06, gt=0.0, le=0.3, description="... to here (m above where the cane leaves its parent)")
     min_mask_views: int = Field(2, ge=1, le=100, description="mask_width: views that must measure the cane (views)")
+    occluder_px: float = Field(
+        0.0, ge=0.0, le=20.0,
+        description="mask_width: a width sample whose run ends this close to another organ's mask in front (the "
+        "parent the cane grows out of, a neighbour) is left out: it measures a sliver (0: keep them) (px)",
+    )
+    hidden_step_m: float = Field(
+        0.05, ge=0.0, le=0.2,
+        description="mask_width: when too few views measure the window, the cane is measured over this stretch just "
+        "above it instead (0: no fallback) (m)",
+    )
     baseline_segments: int = Field(20, ge=2, le=200, description="vertical segments of the baseline estimator")
     baseline_outlier_iqr: float = Field(
         1.5, gt=0.0, le=10.0, description="baseline: segment widths beyond this many IQRs of the quartiles are outliers"
