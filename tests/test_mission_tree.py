@@ -183,7 +183,9 @@ def test_a_mission_with_the_real_rules_is_reproducible() -> None:
 
     runs = []
     for _ in range(2):
-        runner, sim, log = build_sim_mission(small_config(seed=2), rules=None)
+        cfg = small_config(seed=2)
+        cfg.planning.planners.sampling_time_s = 30.0  # only the iteration budget may stop OMPL, even on a slow machine
+        runner, sim, log = build_sim_mission(cfg, rules=None)
         result = runner.run()
         log.close()
         assert isinstance(result.rules, RulesStage)
