@@ -98,7 +98,7 @@ def bench_planning(cases: int = 200, seed: int = 0, execute: bool = True, robot_
         if res.ok:
             opt = toppra_optimal_duration(robot, res.info["path"])
             row["ratio"] = res.trajectory.duration / opt
-            cw.set_allowed([target.point])
+            cw.set_allowed([res.info.get("cut_point", target.point)])  # where the blades close (a cut may slide)
             fine = validate_trajectory(robot, res.trajectory, q_detect, cw, resolution_rad=0.005)
             cw.set_allowed(None)
             row["collision"] = not fine.ok
