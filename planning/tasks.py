@@ -178,14 +178,19 @@ class MotionPlanner:
 
     def cut_poses(self, q_start: np.ndarray, target: CutTarget, limit: int | None = None,
                   max_candidates: int = 150, seeds: int = 3) -> tuple[list[CutPose], FailureReason | None]:
-        """Up to ``limit`` collision-free cut poses, best first; or the reason there is none."""
+        """Up to ``limit`` collision-free cut poses, best first; or the reason there is none. The world's jaw
+        allowance is as the caller left it afterwards."""
         limit = limit or self.cfg.tasks.max_cut_poses
         stats: dict = {}
         found = []
-        for pose in self.iter_cut_poses(q_start, target, max_candidates, seeds, stats):
-            found.append(pose)
-            if len(found) >= limit:
-                break
+        before = self.world.allowed_points.copy()
+        try:
+            for pose in self.iter_cut_poses(q_start, target, max_candidates, seeds, stats):
+                found.append(pose)
+                if len(found) >= limit:
+                    break
+        finally:
+            self.world.set_allowed(before if len(before) else None)
         if found:
             return found, None
         return [], FailureReason.COLLISION if stats.get("ik") else FailureReason.IK

@@ -82,9 +82,10 @@ def test_mission_over_dds_in_lockstep_matches_the_in_process_mission(tmp_path) -
     assert {"mission_start", "decision", "cut", "mission_end"} <= kinds
     snap = json.loads(obs.snapshots[-1])
     assert snap["behaviours"] and snap["root_id"] and {"status", "parent_id", "child_ids"} <= set(snap["behaviours"][0])
-    # the lockstep's overhead is benchmarked by `vineprune bench ros`; here only a stall shows (CI machines are
-    # slow and shared, so the bound is relative to the in-process run measured on the same machine just before)
-    assert wall < 5.0 * wall_ref + 60.0, (wall, wall_ref)
+    # the lockstep's overhead is benchmarked by `vineprune bench ros`; here only a stall shows. Its wall time is
+    # DDS round trips, one set per tick (about 0.1 s a tick here, 15 times the in-process run's compute), so the
+    # bound is per tick, generous for slow shared CI machines
+    assert wall < 0.5 * via["ticks"] + 30.0, (wall, via["ticks"], wall_ref)
 
 
 def test_mission_over_dds_in_real_time(tmp_path) -> None:

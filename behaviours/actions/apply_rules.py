@@ -19,7 +19,7 @@ class ApplyRules(JobBehaviour):
     Regions of the scan's plant graph that no detection accounts for (``rules.discovered``) are added to
     REGIONS: the region loop scans and prunes them after the others.
     Reads FUSION, REGION, REGIONS, SCAN_FRAMES, SCAN_INSTANCES (the segmented views, for the vigour); writes
-    CUTS, CUT_ATTEMPT.
+    CUTS, CUT_ATTEMPT and REGIONS (the regions found in the scan).
     """
 
     reads = (keys.FUSION, keys.REGION, keys.REGIONS, keys.SCAN_FRAMES, keys.SCAN_INSTANCES)
@@ -48,9 +48,7 @@ class ApplyRules(JobBehaviour):
             target = RegionTarget(rid, class_name, np.asarray(origin, float), np.asarray(origin, float) + [0.0, 0.0, 0.05],
                                   1.0, [])
             regions.append(target)
-            rr = RegionRecord(rid, class_name, target.origin)
-            rr.found = True
-            rec.regions.append(rr)
+            rec.regions.append(RegionRecord(rid, class_name, target.origin, found=True))
             added += 1
             self.event("region_found", region=target.to_json())
         self.bb.set(keys.REGIONS, regions)
