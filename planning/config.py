@@ -131,6 +131,8 @@ class TaskConfig(Strict):
         (0.0, 25.0, -25.0), description="blade-plane rotations about the tool axis (deg)"
     )
     max_cut_poses: int = Field(6, ge=1, le=200, description="best-ranked cut poses tried by plan_to_cut")
+    cut_pose_candidates: int = Field(
+        400, ge=1, le=2000, description="reachable pose candidates plan_to_cut checks with IK and collision, per point")
     cut_slide_m: tuple[float, ...] = Field(
         (0.003, -0.003, 0.006, -0.006, 0.01, -0.01, 0.015, 0.02),
         description="offsets along the organ tried, in order, when no pose at the pruning point is collision-free; "

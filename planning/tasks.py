@@ -242,7 +242,7 @@ class MotionPlanner:
         stats: dict = {}
         last: PlanResult | None = None
         skipped = 0
-        for pose in self.iter_cut_poses(q_from, target, stats=stats):
+        for pose in self.iter_cut_poses(q_from, target, self.cfg.tasks.cut_pose_candidates, stats=stats):
             if skipped < skip_poses:
                 skipped += 1
                 continue
