@@ -249,3 +249,13 @@ def test_the_rest_of_the_project_imports_without_rclpy() -> None:
                     top = n.split(".")[0]
                     assert top not in ("rclpy", "sensor_msgs", "trajectory_msgs", "std_msgs", "std_srvs"), f"{rel}: {n}"
                     assert not n.startswith("hardware.ros2") or n == "hardware.ros2.config", f"{rel}: {n}"
+
+
+def test_state_gap_is_the_spacing_of_the_joint_states_around_a_stamp() -> None:
+    from hardware.ros2.tracking import state_gap
+
+    stamps = [0.0, 0.01, 0.02, 0.5, 0.51]
+    assert state_gap(stamps, 0.015) == pytest.approx(0.01)
+    assert state_gap(stamps, 0.3) == pytest.approx(0.48)  # a hole in the feedback: the camera refuses a pose there
+    assert state_gap(stamps, 0.6) == float("inf") and state_gap(stamps, -0.1) == float("inf")
+    assert state_gap([0.2], 0.2) == float("inf")

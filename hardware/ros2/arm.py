@@ -27,7 +27,7 @@ from hardware.ros2.clock import RosClock
 from hardware.ros2.config import GEN3_JOINTS, ArmRosConfig
 from hardware.ros2.convert import BadMessage, decode_joint_state, s_to_stamp, trajectory_to_msg, unwrap_near
 from hardware.ros2.runtime import RosRuntime, qos
-from hardware.ros2.tracking import Tolerances, TrajectoryTracker
+from hardware.ros2.tracking import Tolerances, TrajectoryTracker, state_gap
 from hardware.ros2.validation import DropCounter
 from planning.robot_model import JOINT_NAMES, RobotModel
 from planning.timing import smooth_stop
@@ -454,11 +454,8 @@ class RosArm(Arm):
     def state_gap_at(self, stamp: float) -> float:
         """Time between the joint states around ``stamp`` (inf when not covered)."""
         with self.lock:
-            ts = np.array([h[0] for h in self._history])
-        if ts.size < 2 or stamp < ts[0] or stamp > ts[-1]:
-            return float("inf")
-        i = int(np.clip(np.searchsorted(ts, stamp), 1, ts.size - 1))
-        return float(ts[i] - ts[i - 1])
+            stamps = [h[0] for h in self._history]
+        return state_gap(stamps, stamp)
 
     def latest_stamp(self) -> float:
         with self.lock:

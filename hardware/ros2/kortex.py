@@ -25,7 +25,7 @@ import numpy as np
 from hardware.interfaces import Arm, ArmHealth, HardwareError, JointState, Motion, MotionStatus
 from hardware.ros2.config import GEN3_JOINTS, ArmRosConfig, KortexApiConfig
 from hardware.ros2.convert import unwrap_near, wrap_pi
-from hardware.ros2.tracking import Tolerances, TrajectoryTracker
+from hardware.ros2.tracking import Tolerances, TrajectoryTracker, state_gap
 from planning.robot_model import JOINT_NAMES, RobotModel
 from planning.types import JointTrajectory
 
@@ -271,12 +271,10 @@ class KortexArm(Arm):
             return self._stamp
 
     def state_gap_at(self, stamp: float) -> float:
+        """Time between the joint states around ``stamp`` (inf when not covered)."""
         with self.lock:
-            ts = np.array([h[0] for h in self._history])
-        if ts.size < 2 or stamp < ts[0] or stamp > ts[-1]:
-            return float("inf")
-        i = int(np.clip(np.searchsorted(ts, stamp), 1, ts.size - 1))
-        return float(ts[i] - ts[i - 1])
+            stamps = [h[0] for h in self._history]
+        return state_gap(stamps, stamp)
 
     def health(self) -> ArmHealth:
         with self.lock:

@@ -100,3 +100,13 @@ class TrajectoryTracker:
             return Verdict(False, f"goal not reached: {JOINT_NAMES[k]} {off[k]:.4f} rad off after "
                                   f"{self.tol.goal_time_tolerance_s:.2f} s (tolerance {self.tol.goal_tolerance_rad} rad)")
         return None
+
+
+def state_gap(stamps: list[float], stamp: float) -> float:
+    """Time (s) between the two joint-state stamps around ``stamp`` in a sorted history; inf when the history
+    does not cover it (the feedback a tracking check at ``stamp`` would rest on is missing)."""
+    ts = np.asarray(stamps, float)
+    if ts.size < 2 or stamp < ts[0] or stamp > ts[-1]:
+        return float("inf")
+    i = int(np.clip(np.searchsorted(ts, stamp), 1, ts.size - 1))
+    return float(ts[i] - ts[i - 1])
