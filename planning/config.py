@@ -132,7 +132,7 @@ class TaskConfig(Strict):
     )
     max_cut_poses: int = Field(6, ge=1, le=200, description="best-ranked cut poses tried by plan_to_cut")
     cut_pose_candidates: int = Field(
-        400, ge=1, le=2000, description="reachable pose candidates plan_to_cut checks with IK and collision, per point")
+        150, ge=1, le=2000, description="reachable pose candidates plan_to_cut checks with IK and collision, per point")
     cut_slide_m: tuple[float, ...] = Field(
         (0.003, -0.003, 0.006, -0.006, 0.01, -0.01, 0.015, 0.02),
         description="offsets along the organ tried, in order, when no pose at the pruning point is collision-free; "
