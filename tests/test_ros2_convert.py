@@ -259,3 +259,14 @@ def test_state_gap_is_the_spacing_of_the_joint_states_around_a_stamp() -> None:
     assert state_gap(stamps, 0.3) == pytest.approx(0.48)  # a hole in the feedback: the camera refuses a pose there
     assert state_gap(stamps, 0.6) == float("inf") and state_gap(stamps, -0.1) == float("inf")
     assert state_gap([0.2], 0.2) == float("inf")
+
+
+def test_check_start_names_the_joint_that_is_off() -> None:
+    from hardware.ros2.tracking import check_start
+
+    q = np.zeros(7)
+    check_start(q + 0.004, q, 0.005)  # within the tolerance: nothing
+    off = q.copy()
+    off[3] = 0.2
+    with pytest.raises(ValueError, match=r"trajectory.q\[0\]: starts 0.200 rad away .* joint_4"):
+        check_start(off, q, 0.005)

@@ -66,8 +66,10 @@ def config_from_dict(data: Any, source: str = "config") -> Config:
         raise ConfigError(_format_errors(e, source)) from None
 
 
-def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Config:
-    """Load a YAML config (defaults when path is None) and apply dotted-key overrides."""
+def read_config_data(path: str | Path | None = None,
+                     overrides: dict[str, Any] | None = None) -> tuple[dict[str, Any], str]:
+    """The raw mapping of a YAML config file (empty when path is None) with dotted-key overrides applied, and
+    its source name for error messages. ConfigError for a missing file, bad YAML or a non-mapping."""
     data: dict[str, Any] = {}
     source = "defaults"
     if path is not None:
@@ -90,7 +92,12 @@ def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None
             if not isinstance(node, dict):
                 raise ConfigError(f"{source}: {key}: {part} is not a section")
         node[parts[-1]] = value
-    return config_from_dict(data, source)
+    return data, source
+
+
+def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Config:
+    """Load a YAML config (defaults when path is None) and apply dotted-key overrides."""
+    return config_from_dict(*read_config_data(path, overrides))
 
 
 def default_yaml_text() -> str:

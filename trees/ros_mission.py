@@ -32,7 +32,6 @@ from typing import Any
 
 import numpy as np
 import py_trees
-import yaml
 
 from behaviours import keys
 from behaviours.base import MissionServices
@@ -41,7 +40,7 @@ from hardware.ros2.config import Ros2Config
 from planning.collision import CollisionWorld
 from planning.robot_model import RobotModel
 from planning.scene import PerceivedScene
-from trees.config import Config, ConfigError, config_from_dict
+from trees.config import Config, ConfigError, config_from_dict, read_config_data
 from trees.report import EventLog
 from trees.runner import MissionResult, MissionRunner
 from trees.summary import build_summary
@@ -55,25 +54,7 @@ ROOT = Path(__file__).resolve().parent.parent
 def load_robot_config(path: str | Path | None, overrides: dict[str, Any] | None = None) -> tuple[Config, Ros2Config]:
     """The mission config and the ``ros2`` section of one YAML file (``config/robot.yaml``). Dotted overrides
     starting with ``ros2.`` go to the ROS section. ConfigError names each bad key."""
-    data: dict = {}
-    source = "defaults"
-    if path is not None:
-        p = Path(path)
-        source = str(p)
-        if not p.is_file():
-            raise ConfigError(f"{source}: config file does not exist")
-        try:
-            data = yaml.safe_load(p.read_text()) or {}
-        except yaml.YAMLError as e:
-            raise ConfigError(f"{source}: not valid YAML ({e})") from None
-        if not isinstance(data, dict):
-            raise ConfigError(f"{source}: expected a mapping at the top level")
-    for key, value in (overrides or {}).items():
-        node = data
-        parts = key.split(".")
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-        node[parts[-1]] = value
+    data, source = read_config_data(path, overrides)
     ros_data = data.get("ros2") if "ros2" not in Config.model_fields else (data.get("ros2") or {})
     if "ros2" not in Config.model_fields:
         data = {k: v for k, v in data.items() if k != "ros2"}

@@ -27,7 +27,7 @@ from hardware.ros2.clock import RosClock
 from hardware.ros2.config import GEN3_JOINTS, ArmRosConfig
 from hardware.ros2.convert import BadMessage, decode_joint_state, s_to_stamp, trajectory_to_msg, unwrap_near
 from hardware.ros2.runtime import RosRuntime, qos
-from hardware.ros2.tracking import Tolerances, TrajectoryTracker, state_gap
+from hardware.ros2.tracking import Tolerances, TrajectoryTracker, check_start, state_gap
 from hardware.ros2.validation import DropCounter
 from planning.robot_model import JOINT_NAMES, RobotModel
 from planning.timing import smooth_stop
@@ -486,11 +486,7 @@ class RosArm(Arm):
                 raise HardwareError(f"arm fault: {h.fault}")
             if self.motion is not None and not self.motion._status.done:
                 raise HardwareError("another motion is still running; cancel it first")
-            gap = np.abs(trajectory.q[0] - self._q)
-            if np.max(gap) > self.cfg.start_tolerance_rad:
-                j = int(np.argmax(gap))
-                raise ValueError(f"trajectory.q[0]: starts {gap[j]:.3f} rad away from the current position of "
-                                 f"{JOINT_NAMES[j]}")
+            check_start(trajectory.q[0], self._q, self.cfg.start_tolerance_rad)
             from_rest = bool(np.all(np.abs(self._qd) <= self.cfg.stopped_velocity_rad_s)
                              and np.all(np.abs(trajectory.qd[0]) <= self.cfg.stopped_velocity_rad_s))
             on_arrival = self.cfg.start_on_arrival and from_rest

@@ -25,7 +25,7 @@ import numpy as np
 from hardware.interfaces import Arm, ArmHealth, HardwareError, JointState, Motion, MotionStatus
 from hardware.ros2.config import GEN3_JOINTS, ArmRosConfig, KortexApiConfig
 from hardware.ros2.convert import unwrap_near, wrap_pi
-from hardware.ros2.tracking import Tolerances, TrajectoryTracker, state_gap
+from hardware.ros2.tracking import Tolerances, TrajectoryTracker, check_start, state_gap
 from planning.robot_model import JOINT_NAMES, RobotModel
 from planning.types import JointTrajectory
 
@@ -293,11 +293,7 @@ class KortexArm(Arm):
                 raise HardwareError(f"arm fault: {h.fault}")
             if self.motion is not None and not self.motion._status.done:
                 raise HardwareError("another motion is still running; cancel it first")
-            gap = np.abs(trajectory.q[0] - self._q)
-            if np.max(gap) > self.cfg.start_tolerance_rad:
-                j = int(np.argmax(gap))
-                raise ValueError(f"trajectory.q[0]: starts {gap[j]:.3f} rad away from the current position of "
-                                 f"{JOINT_NAMES[j]}")
+            check_start(trajectory.q[0], self._q, self.cfg.start_tolerance_rad)
         m = KortexMotion(self, trajectory, self.clock.now())
         if trajectory.duration <= 0.0:
             m._status = MotionStatus.SUCCEEDED

@@ -110,3 +110,14 @@ def state_gap(stamps: list[float], stamp: float) -> float:
         return float("inf")
     i = int(np.clip(np.searchsorted(ts, stamp), 1, ts.size - 1))
     return float(ts[i] - ts[i - 1])
+
+
+def check_start(q0: np.ndarray, q: np.ndarray, tolerance_rad: float) -> None:
+    """A trajectory must start where the arm is: ValueError naming the joint farthest off by more than
+    ``tolerance_rad`` (nothing is sent to the arm)."""
+    from planning.robot_model import JOINT_NAMES
+
+    gap = np.abs(np.asarray(q0, float) - np.asarray(q, float))
+    if np.max(gap) > tolerance_rad:
+        j = int(np.argmax(gap))
+        raise ValueError(f"trajectory.q[0]: starts {gap[j]:.3f} rad away from the current position of {JOINT_NAMES[j]}")
