@@ -15,6 +15,11 @@ class MissionConfig(Strict):
     detect_yaw_offsets_rad: tuple[float, ...] = Field(
         (0.0, 0.45, -0.45), description="detect poses: joint_1 offsets from the named detect configuration (rad)"
     )
+    detect_look_up_rad: tuple[float, ...] = Field(
+        (0.6,), description="more detect poses, each with joint_6 raised by one of these from the named detect "
+        "configuration: the camera looks up at the canes above the cordon, where the arm moves; their depth joins the "
+        "planning scene, regions come from the others (rad; empty: none)"
+    )
     region_merge_m: float = Field(
         0.03, gt=0.0, le=0.5,
         description="detections closer than this are one region (m); the rules stage also recognises a region detected "
@@ -24,6 +29,10 @@ class MissionConfig(Strict):
         0.85, gt=0.1, le=2.0, description="regions farther from the base are out of reach (m)")
     fused_replaces_m: float = Field(
         0.25, gt=0.0, le=2.0, description="a region's fused cloud replaces the detect depth this close to it (m)")
+    fused_covers_m: float = Field(
+        0.03, gt=0.0, le=0.5,
+        description="of that detect depth, only what lies this close to a surface the scan saw is replaced; the rest "
+        "(outside the scan's view) stays in the planning scene (m)")
     min_fused_views: int = Field(6, ge=1, le=100, description="fusion must accept this many views, else rescan")
     max_rescans: int = Field(1, ge=0, le=5, description="rescans with a wider pattern before the region is given up")
     rescan_scale: float = Field(1.6, gt=1.0, le=4.0, description="pattern scale factor of each rescan")

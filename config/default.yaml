@@ -33,6 +33,7 @@ planning:  # Motion planning for the Gen3 and the shears.
     voxel_m: 0.006  # grid of the vine cloud: one sphere per occupied voxel, at its points' centroid, of radius half of it (m)
     vine_padding_m: 0.002  # extra margin on the vine spheres' radius (m)
     allowed_radius_m: 0.03  # around the cut point the jaws may touch (m)
+    jaw_contact_margin_m: 0.003  # a jaw's contact with an allowed vine sphere counts unless it lies within allowed_radius_m less this of the blade centre (m)
     front_plane: false  # add the thesis' plane in front of the vine as an obstacle
     front_plane_offset_m: 0.1  # plane distance in front of the cordon (m)
     ground_margin_m: 0.05  # keep the arm this far above the ground (m)
@@ -45,7 +46,7 @@ planning:  # Motion planning for the Gen3 and the shears.
     sampling_iterations: 400  # iterations of OMPL RRTConnect before it gives up (seeded from the planner's generator: the same problem gets the same path)
     sampling_time_s: 3.0  # wall-clock cap of one RRTConnect call (s); a safety net only: a call it stops is not reproducible
     sampling_range_rad: 0.6  # RRTConnect step (rad)
-    validate_resolution_rad: 0.01  # fine validator spacing (rad)
+    validate_resolution_rad: 0.005  # fine validator spacing (rad)
   tasks:  # The four pruning tasks (thesis chapter 6).
     approach_distances_m: [0.08, 0.05, 0.12, 0.15]  # approach/retreat distances along the tool axis tried in order (m)
     cut_yaw_deg: [0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0]  # approach rotations about the organ axis (deg)
@@ -196,9 +197,11 @@ mission:  # How the mission tree sequences and recovers.
   tick_s: 0.05  # time between ticks of the tree (s, robot time)
   timeout_s: 900.0  # robot time after which the mission is stopped (s)
   detect_yaw_offsets_rad: [0.0, 0.45, -0.45]  # detect poses: joint_1 offsets from the named detect configuration (rad)
+  detect_look_up_rad: [0.6]  # more detect poses, each with joint_6 raised by one of these from the named detect configuration: the camera looks up at the canes above the cordon, where the arm moves; their depth joins the planning scene, regions come from the others (rad; empty: none)
   region_merge_m: 0.03  # detections closer than this are one region (m); the rules stage also recognises a region detected twice (duplicate_region_m), so this stays below the closest spacing of real regions
   max_region_distance_m: 0.85  # regions farther from the base are out of reach (m)
   fused_replaces_m: 0.25  # a region's fused cloud replaces the detect depth this close to it (m)
+  fused_covers_m: 0.03  # of that detect depth, only what lies this close to a surface the scan saw is replaced; the rest (outside the scan's view) stays in the planning scene (m)
   min_fused_views: 6  # fusion must accept this many views, else rescan
   max_rescans: 1  # rescans with a wider pattern before the region is given up
   rescan_scale: 1.6  # pattern scale factor of each rescan

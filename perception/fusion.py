@@ -116,6 +116,9 @@ class FusionResult:
     association_merges: int = 0
     unassigned_points: int = 0
     warnings: list[str] = field(default_factory=list)
+    # Every surface the accepted views saw, segmented or not (their fine registration clouds, registered; base_link):
+    # what the planning scene needs where the segmenter missed an organ.
+    scene_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def instances_of(self, name: str) -> list[FusedInstance]:
         return [i for i in self.instances if i.class_name == name]
@@ -265,8 +268,10 @@ def fuse_prepared(scan: PreparedScan, config: FusionConfig | None = None,
                       gid.astype(np.int32), sel["view"].astype(np.int32), sel["pixel"].astype(np.int32))
     cloud, instances = _instances(cloud, assoc.class_of, assoc.members, clustered)
     timings["total"] = time.perf_counter() - t_all + sum(scan.timings.values())
+    seen = [transform_points(report.correction(k), np.asarray(scan.registration_clouds[k].fine.points))
+            for k in accepted if scan.registration_clouds[k] is not None]
     return FusionResult(cloud, instances, report, [v.stats for v in scan.views], timings, assoc.merges, unassigned,
-                        warnings)
+                        warnings, scene_points=np.vstack(seen) if seen else np.zeros((0, 3)))
 
 
 def fuse_views(frames: Sequence[RGBDFrame], instances_per_frame: Sequence[Sequence[Instance]],

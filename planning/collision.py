@@ -2,8 +2,8 @@
 optional plane in front of the vine, and the vine itself as spheres on a voxel grid of a point cloud.
 
 Everything is expressed in ``base_link``. The organ being cut may touch the shears' jaws: contacts of
-the jaws with vine spheres within ``allowed_radius_m`` of an allowed point, and of the blade centre where
-the arm is, are ignored; every other contact counts.
+the jaws with vine spheres within ``allowed_radius_m`` of an allowed point, touched within ``allowed_radius_m``
+less ``jaw_contact_margin_m`` of the blade centre where the arm is, are ignored; every other contact counts.
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ class CollisionWorld:
         self.robot = robot
         self.cfg = cfg or CollisionConfig()
         self._bodies = list(robot.collision_bodies)
+        self._centres = np.zeros((len(self._bodies), 3))  # body origins at the last placed configuration
         self._arm_geoms: list[fcl.CollisionGeometry] = []
         self._arm_objs: list[fcl.CollisionObject] = []
         self._arm_index: dict[int, int] = {}
@@ -66,6 +67,11 @@ class CollisionWorld:
         self._self_pairs_ok = self._compute_allowed_self_pairs()
         n = len(self._bodies)
         self._self_pairs = [(i, j) for i in range(n) for j in range(i + 1, n) if (i, j) not in self._self_pairs_ok]
+        # A pair is handed to fcl only when the bodies' bounding spheres meet (an exact, cheap prefilter).
+        self._pair_i = np.array([i for i, _ in self._self_pairs], int)
+        self._pair_j = np.array([j for _, j in self._self_pairs], int)
+        radius = np.array([b.bounding_radius for b in self._bodies])
+        self._pair_reach = radius[self._pair_i] + radius[self._pair_j]
         self._static: list[tuple[fcl.CollisionGeometry, fcl.CollisionObject, Obstacle]] = []
         self._vine_centers = np.zeros((0, 3))
         self._vine_radius = 0.0
@@ -190,8 +196,11 @@ class CollisionWorld:
 
     # ------------------------------------------------------------------ queries
     def _place(self, q: np.ndarray) -> None:
-        for (_, T), o in zip(self.robot.body_poses(q), self._arm_objs, strict=True):
-            o.setTransform(_tf(T))
+        Ts = self.robot.body_transforms(q)
+        for T, o in zip(Ts, self._arm_objs, strict=True):
+            o.setRotation(T[:3, :3])
+            o.setTranslation(T[:3, 3])
+        self._centres = Ts[:, :3, 3]
 
     def _name(self, geom_id: int) -> str | None:
         if geom_id in self._vine_index:
@@ -222,27 +231,31 @@ class CollisionWorld:
         # The jaws: vine spheres near an allowed point may be touched, and only near the blade centre where the
         # arm is (the referee's rule): a cut the shears have left is no longer theirs to touch.
         tcp: np.ndarray | None = None
+        reach = self.cfg.allowed_radius_m - self._vine_radius
+        near_tcp = self.cfg.allowed_radius_m - self.cfg.jaw_contact_margin_m
         for i in self._jaw_idx:
-            data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=400))
+            data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=400, enable_contact=True))
             self._manager.collide(self._arm_objs[i], data, fcl.defaultCollisionCallback)
             for c in data.result.contacts:
                 gid = id(c.o2) if id(c.o2) not in self._arm_index else id(c.o1)
                 if gid in self._vine_index and len(self.allowed_points):
                     center = self._vine_centers[self._vine_index[gid]]
-                    # the whole sphere inside the allowance (the referee measures the contact point)
-                    reach = self.cfg.allowed_radius_m - self._vine_radius
+                    # the whole sphere inside the allowance around a cut point, and the contact close to the blade
+                    # centre (the referee measures the contact point: within allowed_radius_m, less a margin)
                     if np.min(np.linalg.norm(self.allowed_points - center, axis=1)) <= reach:
                         if tcp is None:
                             tcp = self.robot.fk(q, "shears_tcp")[:3, 3]
-                        if np.linalg.norm(center - tcp) <= reach:
+                        if np.linalg.norm(np.asarray(c.pos) - tcp) <= near_tcp:
                             continue
                 name = self._name(gid)
                 if name:
                     out.append((self._bodies[i].name, name))
                     if first_only:
                         return out
-        # Self-collision: only the pairs that are checked.
-        for i, j in self._self_pairs:
+        # Self-collision: only the pairs that are checked, and of those only the ones whose bounding spheres meet.
+        gap = np.linalg.norm(self._centres[self._pair_i] - self._centres[self._pair_j], axis=1)
+        for k in np.flatnonzero(gap <= self._pair_reach):
+            i, j = self._self_pairs[k]
             if fcl.collide(self._arm_objs[i], self._arm_objs[j], self._req1, fcl.CollisionResult()):
                 out.append((self._bodies[i].name, self._bodies[j].name))
                 if first_only:
@@ -272,8 +285,21 @@ class CollisionWorld:
 
     def segment_valid(self, qa: np.ndarray, qb: np.ndarray, resolution: float) -> bool:
         """Joint-space straight segment collision-free at the given resolution (bisection order)."""
+        return self.segment_conflict(qa, qb, resolution) is None
+
+    def segment_conflict(self, qa: np.ndarray, qb: np.ndarray, resolution: float) -> str | None:
+        """None when the joint-space straight segment is valid at the given resolution (checked in bisection
+        order); else what is wrong at the first invalid configuration found ("joint limits" or "body touches
+        obstacle")."""
         n = max(1, int(np.ceil(np.max(np.abs(qb - qa)) / resolution)))
-        return all(self.is_valid(qa + (qb - qa) * (k / n)) for k in _bisection_order(n))
+        for k in _bisection_order(n):
+            q = qa + (qb - qa) * (k / n)
+            if not self.is_valid(q):
+                if not self.robot.within_limits(q):
+                    return "joint limits"
+                c = self.contacts(q) or [("?", "?")]
+                return f"{c[0][0]} touches {c[0][1]}"
+        return None
 
     @property
     def vine_sphere_count(self) -> int:

@@ -90,6 +90,10 @@ class CollisionConfig(Strict):
         description="grid of the vine cloud: one sphere per occupied voxel, at its points' centroid, of radius half of it (m)")
     vine_padding_m: float = Field(0.002, ge=0.0, le=0.05, description="extra margin on the vine spheres' radius (m)")
     allowed_radius_m: float = Field(0.03, ge=0.0, le=0.2, description="around the cut point the jaws may touch (m)")
+    jaw_contact_margin_m: float = Field(
+        0.003, ge=0.0, le=0.05,
+        description="a jaw's contact with an allowed vine sphere counts unless it lies within allowed_radius_m less this of "
+        "the blade centre (m)")
     front_plane: bool = Field(False, description="add the thesis' plane in front of the vine as an obstacle")
     front_plane_offset_m: float = Field(0.10, ge=0.0, le=1.0, description="plane distance in front of the cordon (m)")
     ground_margin_m: float = Field(0.05, ge=0.0, le=1.0, description="keep the arm this far above the ground (m)")
@@ -111,7 +115,7 @@ class PlannerConfig(Strict):
         3.0, gt=0.0, le=30.0,
         description="wall-clock cap of one RRTConnect call (s); a safety net only: a call it stops is not reproducible")
     sampling_range_rad: float = Field(0.6, gt=0.0, le=5.0, description="RRTConnect step (rad)")
-    validate_resolution_rad: float = Field(0.01, gt=0.001, le=0.2, description="fine validator spacing (rad)")
+    validate_resolution_rad: float = Field(0.005, gt=0.001, le=0.2, description="fine validator spacing (rad)")
 
 
 class TaskConfig(Strict):

@@ -41,7 +41,7 @@ def check_pose(T: np.ndarray, name: str = "target") -> np.ndarray:
     return T
 
 
-LIMIT_INSET = 1e-3  # solutions stay this far (rad) inside the joint limits, so timing splines cannot cross them
+LIMIT_INSET = 5e-3  # solutions stay this far (rad) inside the joint limits, so timing splines cannot cross them
 
 
 class IKSolver:

@@ -113,8 +113,9 @@ class JointInterpolationPlanner(Planner):
         q_goal, err = self._goal_q(ctx, q_start, goal)
         if err is not None:
             return err
-        if not ctx.world.segment_valid(q_start, q_goal, ctx.cfg.planners.joint_resolution_rad):
-            return _fail(self.name, FailureReason.COLLISION, "the straight joint-space line collides")
+        conflict = ctx.world.segment_conflict(q_start, q_goal, ctx.cfg.planners.joint_resolution_rad)
+        if conflict is not None:
+            return _fail(self.name, FailureReason.COLLISION, f"the straight joint-space line collides ({conflict})")
         res = ctx.time_path(np.array([q_start, q_goal]))
         res.planner = self.name
         return res
@@ -154,14 +155,17 @@ class CartesianPlanner(Planner):
             if np.max(np.abs(r.q - q)) > c.jump_threshold_rad:
                 return _fail(self.name, FailureReason.CARTESIAN_INCOMPLETE,
                              f"joint jump of {np.max(np.abs(r.q - q)):.2f} rad at {frac:.0%} of the line", fraction=frac)
-            if not ctx.world.segment_valid(q, r.q, c.joint_resolution_rad):
-                return _fail(self.name, FailureReason.COLLISION, f"collision at {frac:.0%} of the line", fraction=frac)
+            conflict = ctx.world.segment_conflict(q, r.q, c.joint_resolution_rad)
+            if conflict is not None:
+                return _fail(self.name, FailureReason.COLLISION, f"collision at {frac:.0%} of the line ({conflict})",
+                             fraction=frac)
             path.append(r.q)
             q = r.q
         if goal.q is not None and np.max(np.abs(q - goal.q)) > 1e-2:
             path.append(np.asarray(goal.q, float))  # same pose, the requested configuration
-            if not ctx.world.segment_valid(q, path[-1], c.joint_resolution_rad):
-                return _fail(self.name, FailureReason.COLLISION, "collision reaching the goal configuration",
+            conflict = ctx.world.segment_conflict(q, path[-1], c.joint_resolution_rad)
+            if conflict is not None:
+                return _fail(self.name, FailureReason.COLLISION, f"collision reaching the goal configuration ({conflict})",
                              fraction=1.0)
         res = ctx.time_path(np.array(path))
         res.planner = self.name

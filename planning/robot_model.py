@@ -39,6 +39,15 @@ class CollisionBody:
     dims: tuple[float, ...]
     T_frame_body: np.ndarray
 
+    @property
+    def bounding_radius(self) -> float:
+        """Radius (m) of a sphere about the body's origin that holds the whole primitive."""
+        if self.shape == "capsule":
+            return self.dims[0] + self.dims[1] / 2
+        if self.shape == "cylinder":
+            return float(np.hypot(self.dims[0], self.dims[1] / 2))
+        return float(np.linalg.norm(self.dims) / 2)
+
 
 def fcl_geometry(body: CollisionBody):
     """The python-fcl geometry of a collision body."""
@@ -206,7 +215,21 @@ class RobotModel:
     def collision_frames(self) -> tuple[str, ...]:
         return tuple(dict.fromkeys(b.frame for b in self.collision_bodies))
 
+    @cached_property
+    def _body_layout(self) -> tuple[list[int], np.ndarray, np.ndarray]:
+        """Frame ids of the collision frames, each body's index among them, and the bodies' T_frame_body."""
+        ids = [self.frame_id(f) for f in self.collision_frames]
+        index = np.array([self.collision_frames.index(b.frame) for b in self.collision_bodies], int)
+        return ids, index, np.array([b.T_frame_body for b in self.collision_bodies])
+
+    def body_transforms(self, q: np.ndarray) -> np.ndarray:
+        """The collision bodies' poses T_base_body at q, stacked (n, 4, 4) in ``collision_bodies`` order."""
+        q = self.check_q(q)
+        ids, index, T_frame_body = self._body_layout
+        self._update(q)
+        frames = np.array([self.data.oMf[i].homogeneous for i in ids])
+        return frames[index] @ T_frame_body
+
     def body_poses(self, q: np.ndarray) -> list[tuple[CollisionBody, np.ndarray]]:
         """Each collision body with its pose T_base_body at q."""
-        frames = self.fk_frames(q, self.collision_frames)
-        return [(b, frames[b.frame] @ b.T_frame_body) for b in self.collision_bodies]
+        return list(zip(self.collision_bodies, self.body_transforms(q), strict=True))

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from planning.collision import CollisionWorld
 
@@ -61,14 +62,22 @@ class PerceivedScene:
             self._world = None
         return len(merged) - before
 
-    def add_fused(self, points: np.ndarray, center: np.ndarray, radius_m: float) -> int:
-        """A region's fused cloud: drop the detect voxels within ``radius_m`` of ``center``, add the cloud."""
+    def add_fused(self, points: np.ndarray, center: np.ndarray, radius_m: float, covers_m: float | None = None) -> int:
+        """A region's fused cloud: drop the detect voxels within ``radius_m`` of ``center`` (with ``covers_m``: only
+        those within ``covers_m`` of a fused point, so what lay outside the scan's view stays), add the cloud."""
         keys, cents = self._layers["detect"]
+        pts = np.asarray(points, float).reshape(-1, 3)
         if len(keys):
-            keep = np.linalg.norm(cents - np.asarray(center, float), axis=1) > radius_m
-            self._layers["detect"] = (keys[keep], cents[keep])
+            drop = np.linalg.norm(cents - np.asarray(center, float), axis=1) <= radius_m
+            if covers_m is not None and np.any(drop):
+                if len(pts):
+                    d, _ = cKDTree(pts).query(cents[drop], distance_upper_bound=covers_m)
+                    drop[np.flatnonzero(drop)] = np.isfinite(d)
+                else:
+                    drop[:] = False
+            self._layers["detect"] = (keys[~drop], cents[~drop])
         self._world = None
-        return self.add_points(points, "fused")
+        return self.add_points(pts, "fused")
 
     def clear_cut_part(self, point: np.ndarray, axis: np.ndarray, length_m: float = 0.6, radius_m: float = 0.025) -> int:
         """After a cut, the part above it is gone: drop the voxels within ``radius_m`` of the organ axis from the
@@ -88,6 +97,12 @@ class PerceivedScene:
         if dropped:
             self._world = None
         return dropped
+
+    def layer_points(self, layer: str) -> np.ndarray:
+        """The occupied voxels' centroids of one layer (``detect`` or ``fused``)."""
+        if layer not in self._layers:
+            raise ValueError(f"layer: expected one of {sorted(self._layers)}, got {layer!r}")
+        return self._layers[layer][1].copy()
 
     @property
     def points(self) -> np.ndarray:

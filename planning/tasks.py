@@ -8,6 +8,7 @@ reason and never raise; non-finite inputs raise ValueError.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -234,35 +235,54 @@ class MotionPlanner:
                 return [_Segment("transit", move), _Segment("approach", engage)], None, pose
         return None, last, None
 
-    def _engage(self, q_from: np.ndarray, target: CutTarget, skip_poses: int = 0, sampling: bool = False):
+    def _engage(self, q_from: np.ndarray, target: CutTarget, finish: Callable[[list[_Segment], CutPose, int], PlanResult],
+                skip_poses: int = 0, sampling: bool = False) -> PlanResult:
         """Transit + approach to the best cut pose that leads to a plan: joint-interpolation transits for the
         ranked poses first (``sampling``: sampling transits from the start), then sampling for the two best;
-        the first ``skip_poses`` valid poses are passed over. Returns (segments, failure, pose, rank)."""
+        the first ``skip_poses`` valid poses are passed over. ``finish(segments, pose, rank)`` joins, times and
+        validates a found plan; when the timed trajectory fails the validator (the spline strays from the
+        checked path), the next pose is tried. Returns the first finished plan, or the most telling failure."""
         poses: list[CutPose] = []
         stats: dict = {}
         last: PlanResult | None = None
         skipped = 0
+
+        def attempt(candidates: list[CutPose], with_sampling: bool) -> PlanResult | None:
+            nonlocal last
+            for pose in candidates:
+                segs, fail, used = self._approach_from(q_from, [pose], with_sampling=with_sampling)
+                if segs is None:
+                    last = fail or last
+                    continue
+                res = finish(segs, used, skip_poses + next(i for i, p in enumerate(poses) if p is used))
+                if res.ok:
+                    return res
+                last = res
+            return None
+
         for pose in self.iter_cut_poses(q_from, target, self.cfg.tasks.cut_pose_candidates, stats=stats):
             if skipped < skip_poses:
                 skipped += 1
                 continue
             poses.append(pose)
-            segs, fail, used = self._approach_from(q_from, [pose], with_sampling=sampling)
-            if segs is not None:
-                return segs, None, used, len(poses) - 1
-            last = fail or last
+            done = attempt([pose], sampling)
+            if done is not None:
+                return done
             if len(poses) >= self.cfg.tasks.max_cut_poses:
                 break
         if not poses:
             reason = FailureReason.COLLISION if stats.get("ik") else FailureReason.IK
             what = "IK solution" if reason == FailureReason.IK else "collision-free pose"
-            return None, _fail(reason, f"no {what} for cut {target.name}"), None, -1
-        segs, fail, used = self._approach_from(q_from, poses[:2], with_sampling=True)
-        if segs is not None:
-            return segs, None, used, next(i for i, p in enumerate(poses) if p is used)
-        last = fail or last
+            return _fail(reason, f"no {what} for cut {target.name}")
+        if not sampling:
+            done = attempt(poses[:2], True)
+            if done is not None:
+                return done
         assert last is not None
-        return None, _fail(last.reason, f"cut {target.name}: {last.message}"), None, -1
+        if last.message.startswith(f"cut {target.name}"):
+            return last
+        return _fail(last.reason, f"cut {target.name}: {last.message}", **{k: v for k, v in last.info.items()
+                                                                           if k == "contacts"})
 
     def _finish_cut(self, q_start: np.ndarray, segs: list[_Segment], pose: CutPose, rank: int) -> PlanResult:
         """Time and validate a plan that ends engaged on ``pose`` (the jaws may touch the vine around its own
@@ -284,10 +304,8 @@ class MotionPlanner:
         self._allowed_extra = [np.asarray(p, float) for p in allowed_extra or []]
         self.world.exempt_start(q_start)
         try:
-            segs, last, pose, rank = self._engage(q_start, target, skip_poses, sampling)
-            if segs is None:
-                return last
-            return self._finish_cut(q_start, segs, pose, rank + skip_poses)
+            return self._engage(q_start, target, lambda segs, pose, rank: self._finish_cut(q_start, segs, pose, rank),
+                                skip_poses, sampling)
         finally:
             self._allowed_extra = []
             self.world.set_allowed(None)
@@ -347,11 +365,12 @@ class MotionPlanner:
             if seg is None:
                 return _fail(err.reason, f"disengage: {err.message}")
             q_ret = seg.result.path[-1]
-            segs, last, pose, rank = self._engage(q_ret, target, skip_poses, sampling)
-            if segs is None:
-                return last
-            segs[0].name = "re-aim"
-            return self._finish_cut(q_start, [seg, *segs], pose, rank + skip_poses)
+
+            def finish(segs: list[_Segment], pose: CutPose, rank: int) -> PlanResult:
+                segs[0].name = "re-aim"
+                return self._finish_cut(q_start, [seg, *segs], pose, rank)
+
+            return self._engage(q_ret, target, finish, skip_poses, sampling)
         finally:
             self._allowed_extra = []
             self.world.set_allowed(None)

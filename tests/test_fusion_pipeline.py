@@ -34,6 +34,8 @@ def test_views_without_masks_give_an_empty_cloud_but_a_registration() -> None:
     r = fuse_views([frame(0.3), frame(0.3)], [[], []])
     _assert_clear(r, 0)
     assert r.registration.accepted == [0, 1] and r.instances == []
+    # what the segmenter missed is still a surface the views saw: the planning scene gets it
+    assert len(r.scene_points) > 0 and np.allclose(r.scene_points[:, 2], 0.3, atol=0.01)
 
 
 def test_nan_depth_everywhere_is_no_view_at_all() -> None:

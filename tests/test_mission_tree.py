@@ -196,3 +196,20 @@ def test_a_mission_with_the_real_rules_is_reproducible() -> None:
         (r["id"], r["status"], r["decision"]) for r in s2["regions"]]
     assert [c["point_m"] for r in s1["regions"] for c in r["cuts"]] == [c["point_m"] for r in s2["regions"] for c in r["cuts"]]
     assert s1["recoveries"] == s2["recoveries"] and s1["shears_closes"] == s2["shears_closes"]
+
+
+def test_a_detect_pose_looking_up_puts_the_canopy_above_the_cordon_in_the_planning_scene() -> None:
+    cfg = small_config()
+    level, _, runner_level = run_mission(cfg.model_copy(deep=True), rules=lambda *a, **k: ("clean cut", []))
+    cfg.mission.detect_look_up_rad = (0.6,)
+    up, sim, runner_up = run_mission(cfg, rules=lambda *a, **k: ("clean cut", []))
+    assert level.outcome == up.outcome == "completed"
+    assert "ToDetect1WithReplan" in {n.name for n in runner_up.tree.root.iterate()}
+    # regions still come from the level view alone: the same regions at the same places
+    assert [(r.id, r.class_name, tuple(np.round(r.origin, 4))) for r in up.record.regions] == [
+        (r.id, r.class_name, tuple(np.round(r.origin, 4))) for r in level.record.regions]
+    # the tilted view sees the canes well above what the level view reached
+    z_level = runner_level.services.scene.layer_points("detect")[:, 2]
+    z_up = runner_up.services.scene.layer_points("detect")[:, 2]
+    assert np.sum(z_up > z_level.max() + 0.1) > 20, (z_level.max(), np.sort(z_up)[-5:])
+    assert build_summary(up, sim)["collisions"] == 0

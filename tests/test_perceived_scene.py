@@ -55,3 +55,24 @@ def test_the_part_above_a_cut_leaves_the_scene_and_the_world(robot: RobotModel) 
     w1 = s.world()
     assert w1 is not w0 and w1.vine_sphere_count == n0 - dropped
     assert s.world() is w1  # cached until the scene changes
+
+
+def test_a_scan_replaces_only_the_detect_depth_it_saw(robot: RobotModel) -> None:
+    # two detect rods near the region; the scan saw one of them (its fused points lie on it), not the other
+    # (outside its view, 15 cm along y): that one stays an obstacle
+    s = _scene(robot)
+    seen, unseen = _rod(0.40, 0.40, 0.60), _rod(0.40, 0.40, 0.60) + [0.0, 0.15, 0.0]
+    s.add_points(np.vstack([seen, unseen]), "detect")
+    unseen_before = int(np.sum(s.points[:, 1] > 0.2))
+    fused = _rod(0.405, 0.40, 0.60, rng=np.random.default_rng(1))
+    centre = np.array([0.40, 0.17, 0.5])
+    s.add_fused(fused, center=centre, radius_m=0.25, covers_m=0.03)
+    pts = s.points
+    assert unseen_before > 20 and int(np.sum(pts[:, 1] > 0.2)) == unseen_before
+    on_seen = pts[pts[:, 1] < 0.2]
+    assert np.all(np.abs(on_seen[:, 0] - 0.405) < 0.0065)  # only the fused rod where the scan looked
+    # without covers_m the whole radius is replaced, the unseen rod with it
+    s2 = _scene(robot)
+    s2.add_points(np.vstack([seen, unseen]), "detect")
+    s2.add_fused(fused, center=centre, radius_m=0.25)
+    assert not np.any(s2.points[:, 1] > 0.2)

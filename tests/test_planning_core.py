@@ -101,6 +101,60 @@ def test_jaws_may_touch_only_the_organ_being_cut(robot: RobotModel) -> None:
     assert {b for b, _ in w.contacts(Q_A)} == {"shears_jaw_a"}
 
 
+def test_jaw_contact_counts_by_where_it_touches_relative_to_the_blade_centre(robot: RobotModel) -> None:
+    # a vine sphere on the inside of jaw a whose centre is 2.8 cm from the blade centre: the referee measures
+    # the contact point, which lies nearer (about 2.3 cm) and is the organ entering the jaws
+    T = robot.fk(Q_A, "shears_tcp")
+    for behind, allowed in ((0.012, True), (0.040, False)):
+        w = CollisionWorld(robot)
+        p = T[:3, 3] + 0.024 * T[:3, 0] - behind * T[:3, 2]
+        w.set_vine_points(p[None])
+        w.set_allowed([p])
+        assert (w.contacts(Q_A) == []) is allowed, (behind, w.contacts(Q_A))
+    # with no margin for the sphere model the same contacts count as they do with a large one
+    w = CollisionWorld(robot, CollisionConfig(jaw_contact_margin_m=0.02))
+    p = T[:3, 3] + 0.024 * T[:3, 0] - 0.012 * T[:3, 2]
+    w.set_vine_points(p[None])
+    w.set_allowed([p])
+    assert {b for b, _ in w.contacts(Q_A)} == {"shears_jaw_a"}
+
+
+def test_self_collision_prefilter_agrees_with_checking_every_pair(robot: RobotModel) -> None:
+    import fcl
+
+    w = CollisionWorld(robot)
+    rng = np.random.default_rng(7)
+    hits = 0
+    for _ in range(400):
+        q = robot.random_configuration(rng)
+        got = sorted(w.contacts(q))
+        every = sorted((w._bodies[i].name, w._bodies[j].name) for i, j in w._self_pairs
+                       if fcl.collide(w._arm_objs[i], w._arm_objs[j], fcl.CollisionRequest(), fcl.CollisionResult()))
+        assert got == every, q
+        hits += bool(every)
+    assert hits > 0  # the sample holds self-collisions, so the comparison means something
+
+
+def test_body_transforms_compose_the_frames_and_the_body_offsets(robot: RobotModel) -> None:
+    q = np.array([0.3, -0.4, 1.0, 1.2, -0.5, 0.7, 2.0])
+    Ts = robot.body_transforms(q)
+    assert Ts.shape == (len(robot.collision_bodies), 4, 4)
+    for b, T in zip(robot.collision_bodies, Ts, strict=True):
+        assert np.allclose(T, robot.fk(q, b.frame) @ b.T_frame_body)
+
+
+def test_segment_conflict_names_what_is_hit(robot: RobotModel) -> None:
+    w = _free_world(robot)
+    q1 = Q_A + np.array([0.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert w.segment_conflict(Q_A, q1, 0.02) is None
+    w.set_vine_points(robot.fk((Q_A + q1) / 2, "spherical_wrist_1_link")[:3, 3][None])
+    msg = w.segment_conflict(Q_A, q1, 0.02)
+    assert msg is not None and "touches vine:0" in msg and not w.segment_valid(Q_A, q1, 0.02)
+    beyond = Q_A.copy()
+    beyond[1] = robot.upper[1] + 0.1
+    assert _free_world(robot).segment_conflict(Q_A, beyond, 0.02) == "joint limits"
+
+
 def test_clearance(robot: RobotModel) -> None:
     w = CollisionWorld(robot)
     T = robot.fk(Q_A, "shears_tcp")

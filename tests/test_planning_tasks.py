@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from hardware.interfaces import MotionStatus
-from planning.types import FailureReason
+from planning.types import FailureReason, PlanResult
 from tests.planning_fixtures import example_sim, planner_for, target_on
 from tests.simtools import run_until_done
 
@@ -138,3 +138,29 @@ def test_a_scan_edge_that_swings_the_camera_off_the_pattern_is_caught() -> None:
     radius = float(np.hypot(*a[:2]))
     assert mp._camera_deviation(np.array([q0, q1]), a, b) > 0.8 * radius
     assert mp._camera_deviation(np.array([q0, q0]), a, a) < 1e-9
+
+
+def test_a_plan_whose_timed_trajectory_fails_the_validator_falls_back_to_the_next_pose() -> None:
+    sim = example_sim()
+    mp = planner_for(sim)
+    q0 = sim.robot.named("detect")
+    target = target_on(sim, 3, 0.12, "1.1.1")
+    real = mp._finish
+    calls: list[np.ndarray] = []
+
+    def finish_failing_first(q_start, segments, **info):
+        calls.append(info["cut_pose"])
+        if len(calls) == 1:  # as if the spline had strayed into the vine
+            return PlanResult(reason=FailureReason.COLLISION, message="validator: shears_body touches vine:0", planner="task")
+        return real(q_start, segments, **info)
+
+    mp._finish = finish_failing_first
+    res = mp.plan_to_cut(q0, target)
+    assert res.ok, res.message
+    assert len(calls) == 2 and not np.allclose(calls[0], calls[1])
+    assert res.info["cut_pose_rank"] == 1 and np.allclose(res.info["cut_pose"], calls[1])
+    # when every finished plan fails, the failure says so
+    mp._finish = lambda q_start, segments, **info: PlanResult(reason=FailureReason.COLLISION,
+                                                              message="validator: shears_body touches vine:0", planner="task")
+    bad = mp.plan_to_cut(q0, target)
+    assert not bad.ok and bad.reason == FailureReason.COLLISION and "validator" in bad.message and "1.1.1" in bad.message

@@ -80,6 +80,10 @@ def bench_mission(vines: int = 10, seed: int = 0, config: Config | None = None, 
         "wall_s": round(time.perf_counter() - t0, 1),
         "targets": {"robot_time_per_vine_s_median": 120, "correct_rate": 0.85, "collisions": 0, "limit_violations": 0},
     }
+    # where each referee collision happened, to re-run that vine (``vineprune mission --seed S``)
+    out["collision_events"] = [
+        {"seed": cfg.sim.seed, "way": "ours" if seq else "baseline", **ev}
+        for r, (cfg, seq) in zip(done, jobs, strict=True) for ev in (r.get("referee") or {}).get("collisions", [])]
     if baseline:
         out["baseline_robot_time_per_vine_s_median"] = med(theirs, "robot_time_s")
         out["speedup"] = (round(out["baseline_robot_time_per_vine_s_median"] / out["robot_time_per_vine_s_median"], 3)

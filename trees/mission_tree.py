@@ -59,11 +59,11 @@ def _hardware_ok(blackboard: py_trees.blackboard.Blackboard) -> bool:
     return bool(blackboard.get(HARDWARE_OK))
 
 
-def _move(name: str, target: str = "detect", joint_1_offset: float = 0.0,
-          replans: int = 2) -> py_trees.behaviour.Behaviour:
+def _move(name: str, target: str = "detect", joint_1_offset: float = 0.0, replans: int = 2,
+          joint_6_offset: float = 0.0) -> py_trees.behaviour.Behaviour:
     """Plan and execute a move to a named configuration; an aborted motion stops and is re-planned."""
     move = Sequence(name=name, memory=True, children=[
-        PlanMove(f"Plan{name}", target, joint_1_offset), ExecuteTrajectory(f"Execute{name}")])
+        PlanMove(f"Plan{name}", target, joint_1_offset, joint_6_offset), ExecuteTrajectory(f"Execute{name}")])
     replan = Sequence(name=f"Replan{name}", memory=True, children=[
         IsError(f"{name}Aborted?", (keys.EXEC_ABORTED,)), NoteRecovery(f"Note{name}Replan", "replan_after_abort"),
         StopArm(f"Stop{name}")])
@@ -71,11 +71,15 @@ def _move(name: str, target: str = "detect", joint_1_offset: float = 0.0,
 
 
 def create_deploy_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
-    """Move to each detect pose and capture (and segment) a frame there."""
+    """Move to each detect pose and capture (and segment) a frame there: the poses turned along the row, then
+    those looking up at the canopy above the cordon (their depth goes to the planning scene only)."""
     children: list[py_trees.behaviour.Behaviour] = []
-    for i, off in enumerate(config.detect_yaw_offsets_rad):
-        children.append(_move(f"ToDetect{i}", "detect", off))
-        children.append(FailureIsSuccess(f"TolerateCamera{i}", CaptureDetectFrame(f"CaptureDetect{i}")))
+    poses = [(off, 0.0) for off in config.detect_yaw_offsets_rad] + [(0.0, up) for up in config.detect_look_up_rad]
+    for i, (off, up) in enumerate(poses):
+        children.append(_move(f"ToDetect{i}", "detect", off, joint_6_offset=up))
+        # the views looking up serve the planning scene only: regions are found where the camera looks at the cordon
+        capture = CaptureDetectFrame(f"CaptureDetect{i}", for_regions=not up)
+        children.append(FailureIsSuccess(f"TolerateCamera{i}", capture))
     children.append(DetectRegions("DetectRegions"))
     return Sequence(name="DeployAndDetect", memory=True, children=children)
 

@@ -9,7 +9,8 @@ from perception.regions import frame_points
 
 
 class CaptureDetectFrame(MissionBehaviour):
-    """Capture one frame at the current (detect) pose and segment it; appended to DETECT_FRAMES. Its depth
+    """Capture one frame at the current (detect) pose and segment it; appended to DETECT_FRAMES (unless
+    ``for_regions`` is off: a view of the canopy above the cordon, taken only for the planning scene). Its depth
     joins the planning scene (the whole vine as the camera sees it).
 
     SUCCESS with the frame stored; FAILURE ``camera_failed`` when no frame could be had after
@@ -19,9 +20,10 @@ class CaptureDetectFrame(MissionBehaviour):
     reads = (keys.DETECT_FRAMES,)
     writes = (keys.DETECT_FRAMES,)
 
-    def __init__(self, name: str = "CaptureDetectFrame", retries: int = 3) -> None:
+    def __init__(self, name: str = "CaptureDetectFrame", retries: int = 3, for_regions: bool = True) -> None:
         super().__init__(name)
         self.retries = retries
+        self.for_regions = for_regions
         self._tries = 0
 
     def initialise(self) -> None:
@@ -36,8 +38,12 @@ class CaptureDetectFrame(MissionBehaviour):
                 self.feedback_message = f"camera: {e}, retrying"
                 return Status.RUNNING
             return self.fail(keys.CAMERA_FAILED, str(e))
-        instances = self.services.segmenter.segment(frame)
         self.services.scene.add_points(frame_points(frame), "detect")
+        if not self.for_regions:
+            self.emit_frame(frame, None, "detect")
+            self.event("detect_frame", instances=0, for_regions=False)
+            return self.ok("depth for the planning scene")
+        instances = self.services.segmenter.segment(frame)
         frames = list(self.bb.get(keys.DETECT_FRAMES) or [])
         frames.append((frame, instances))
         self.bb.set(keys.DETECT_FRAMES, frames)

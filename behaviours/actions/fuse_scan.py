@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import numpy as np
 from py_trees.common import Status
 
 from behaviours import keys
@@ -8,10 +9,10 @@ from perception.fusion import fuse_views
 
 
 class FuseScan(JobBehaviour):
-    """Segment the scan frames and fuse them into one instance-labelled cloud; the cloud joins the planning
-    scene. SUCCESS with FUSION; FAILURE ``too_few_views`` when registration accepted fewer than
-    ``mission.min_fused_views`` views. RUNNING while the job runs. Reads SCAN_FRAMES; writes FUSION and
-    SCAN_INSTANCES (the rules measure the canes' width on the masks).
+    """Segment the scan frames and fuse them into one instance-labelled cloud; the cloud, with every other
+    surface the accepted views saw, joins the planning scene. SUCCESS with FUSION; FAILURE ``too_few_views``
+    when registration accepted fewer than ``mission.min_fused_views`` views. RUNNING while the job runs. Reads
+    SCAN_FRAMES; writes FUSION and SCAN_INSTANCES (the rules measure the canes' width on the masks).
     """
 
     reads = (keys.SCAN_FRAMES, keys.REGION)
@@ -42,7 +43,10 @@ class FuseScan(JobBehaviour):
         self.bb.set(keys.FUSION, res)
         self.bb.set(keys.SCAN_INSTANCES, instances)
         region_target = self.bb.get(keys.REGION).target
-        self.services.scene.add_fused(res.cloud.points, region_target, self.services.mission.fused_replaces_m)
+        # the labelled cloud and every other surface the scan saw (an organ the segmenter missed is still in the way)
+        obstacles = np.vstack([res.cloud.points, res.scene_points])
+        m = self.services.mission
+        self.services.scene.add_fused(obstacles, region_target, m.fused_replaces_m, m.fused_covers_m)
         media = None
         if self.services.log.wants_media:
             media = self.services.log.save_arrays(f"fused_{self.services.log.count + 1:06d}", points=res.cloud.points,

@@ -7,8 +7,9 @@ from behaviours.base import JobBehaviour
 
 
 class PlanMove(JobBehaviour):
-    """Plan back to a named configuration (``detect``, ``fold``) or to a detect pose with a joint_1
-    offset; when the shears are engaged on a cut, retreat along the tool axis first (plan_back).
+    """Plan back to a named configuration (``detect``, ``fold``) or to a detect pose with a joint_1 offset
+    (turned along the row) and a joint_6 offset (the camera tilted up); when the shears are engaged on a cut,
+    retreat along the tool axis first (plan_back).
 
     SUCCESS with the plan in PLAN; FAILURE ``plan_failed``. RUNNING while the planning job runs.
     Reads ENGAGED; writes PLAN.
@@ -17,18 +18,20 @@ class PlanMove(JobBehaviour):
     reads = (keys.ENGAGED,)
     writes = (keys.PLAN,)
 
-    def __init__(self, name: str, target: str = "detect", joint_1_offset: float = 0.0) -> None:
+    def __init__(self, name: str, target: str = "detect", joint_1_offset: float = 0.0, joint_6_offset: float = 0.0) -> None:
         super().__init__(name)
         self.target = target
         self.joint_1_offset = joint_1_offset
+        self.joint_6_offset = joint_6_offset
 
     def start(self):
         q = self.hardware.arm.joint_state().q
         engaged = self.bb.get(keys.ENGAGED)
         goal = None
-        if self.joint_1_offset:
+        if self.joint_1_offset or self.joint_6_offset:
             goal = self.services.robot.named(self.target).copy()
             goal[0] += self.joint_1_offset
+            goal[5] += self.joint_6_offset
         return lambda: self.planner().plan_back(q, self.target, cut_point=engaged, goal=goal)
 
     def finish(self, res) -> Status:
