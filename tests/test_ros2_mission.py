@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 pytest.importorskip("rclpy")
-pytestmark = pytest.mark.timeout(180)
+# A hang guard, not a performance bound: a lockstep mission over DDS costs 0.2-0.25 s of wall time a tick here
+# (about 700 ticks with the faults: 139-172 s on an idle 2-core machine), more on a loaded CI runner.
+pytestmark = pytest.mark.timeout(420)
 
 from hardware.ros2.runtime import RosRuntime, qos  # noqa: E402
 from tests.mission_helpers import simple_rules, small_config  # noqa: E402
