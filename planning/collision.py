@@ -297,7 +297,10 @@ class CollisionWorld:
             if not self.is_valid(q):
                 if not self.robot.within_limits(q):
                     return "joint limits"
-                c = self.contacts(q) or [("?", "?")]
+                c = self.contacts(q)
+                if self._start_pairs and np.max(np.abs(q - self._start_q)) <= self._start_radius:
+                    c = [p for p in c if _category(p) not in self._start_pairs]  # what is_valid counted
+                c = c or [("?", "?")]
                 return f"{c[0][0]} touches {c[0][1]}"
         return None
 

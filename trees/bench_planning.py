@@ -76,6 +76,8 @@ def bench_planning(cases: int = 200, seed: int = 0, execute: bool = True, robot_
     rows = []
     worlds: dict[tuple[int, float], tuple] = {}
     q_detect = robot.named("detect")
+    # the fine check: half the planner's own validator spacing, so it can catch what the planner's check missed
+    fine_res = pcfg.planners.validate_resolution_rad / 2
     for vine_seed, base_d, t in picked:
         key = (vine_seed, base_d)
         if key not in worlds:
@@ -99,7 +101,7 @@ def bench_planning(cases: int = 200, seed: int = 0, execute: bool = True, robot_
             opt = toppra_optimal_duration(robot, res.info["path"])
             row["ratio"] = res.trajectory.duration / opt
             cw.set_allowed([res.info.get("cut_point", target.point)])  # where the blades close (a cut may slide)
-            fine = validate_trajectory(robot, res.trajectory, q_detect, cw, resolution_rad=0.005)
+            fine = validate_trajectory(robot, res.trajectory, q_detect, cw, resolution_rad=fine_res)
             cw.set_allowed(None)
             row["collision"] = not fine.ok
             if execute:
@@ -133,6 +135,7 @@ def bench_planning(cases: int = 200, seed: int = 0, execute: bool = True, robot_
         "planner_mix": dict(Counter(r["planner"] for r in rows if r["ok"])),
         "failure_reasons": dict(Counter(r["reason"] for r in rows if not r["ok"] and r["free_ik"])),
         "collisions": sum(r.get("collision", False) for r in rows),
+        "fine_check_resolution_rad": fine_res,
         "fake_collisions": sum(r.get("fake_collisions", 0) for r in rows),
         "fake_limit_violations": sum(r.get("fake_violations", 0) for r in rows),
         "seed": seed,
