@@ -368,6 +368,14 @@ def verticality(origin: np.ndarray, end: np.ndarray, up: np.ndarray, row: np.nda
     return bool(vertical), ratios
 
 
+def verticality_chord(cane: Organ, length_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The chord eq. 4.2 measures: from where the cane emerges (``base_s``) to ``length_m`` along it, or its end
+    when shorter; ``length_m`` 0: the whole axis."""
+    if length_m <= 0.0:
+        return cane.origin, cane.end
+    return cane.point_at(cane.base_s), cane.point_at(min(cane.length, cane.base_s + length_m))
+
+
 def location_angle(root: Organ, cordon: Organ, up: np.ndarray, probe_m: float) -> float:
     """Angle (deg) between the vertical and the root's direction across the cordon axis (0: straight up)."""
     axis_t = cordon.tangent_at(root.parent_s, span=0.02)

@@ -15,7 +15,8 @@
    sight by pi/4 of the radius (the mean depth of a half-cylinder's visible surface seen frontally).
 3. **Diameters** along the axis by the silhouette estimator (``measurements``).
 4. **Parentage** (Table 4.2), growing up or down: arms, then spurs, then canes are attached to the allowed parent
-   whose surface is closest to one of their two ends; that end becomes the origin, and the axis is extended to
+   whose surface is closest to one of their two ends (an arm or spur within ``branch_preference_m`` of the
+   cordon's gap wins over the cordon); that end becomes the origin, and the axis is extended to
    the parent's axis (the organ's origin is where it grows from, as in the simulated vine). A child farther than
    ``attach_tolerance_m`` from every allowed parent stays unattached (``graph.unattached``). A cane piece that
    starts within ``join_gap_m`` of the end of an attached cane, in line with it, continues that cane (a cane seen
@@ -344,6 +345,8 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
                     gap, _ = _surface_gap(extended(par, cfg.tip_extension_m), q)
                     if best is None or gap < best[0]:
                         best = (gap, end, par)
+            if best is not None and best[2].class_name == "cordon":
+                best = _prefer_branch(o, best, parents, cfg)
             if best is None or best[0] > cfg.attach_tolerance_m:
                 pending.append((o, best))
                 continue
@@ -364,6 +367,22 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
     _place_nodes(graph, candidates["node"], cfg, loose)
     graph.validate()
     return graph
+
+
+def _prefer_branch(o: Organ, best: tuple, parents: list[Organ], cfg: PlantGraphConfig) -> tuple:
+    """``best`` (gap, end, cordon) or, when an arm or spur comes within ``branch_preference_m`` of that gap at one
+    of ``o``'s ends (and within ``attach_tolerance_m``), that one: at a region's base the cordon's thick wood lies
+    within millimetres of every organ's start, and organs straight from the cordon are the exception."""
+    alt = None
+    for end in (0, 1):
+        q = o.axis[0] if end == 0 else o.axis[-1]
+        for par in parents:
+            if par.class_name == "cordon":
+                continue
+            gap, _ = _surface_gap(extended(par, cfg.tip_extension_m), q)
+            if gap <= min(best[0] + cfg.branch_preference_m, cfg.attach_tolerance_m) and (alt is None or gap < alt[0]):
+                alt = (gap, end, par)
+    return best if alt is None else alt
 
 
 def line_reach(o: Organ, end: int, parent: Organ, reach_m: float, lead_m: float = 0.015) -> float | None:

@@ -105,6 +105,17 @@ def closest_one(points: np.ndarray, query: np.ndarray) -> tuple[float, float, np
     return float(s[0]), float(d[0]), c[0]
 
 
+def after(points: np.ndarray, s: float) -> np.ndarray:
+    """The part of the polyline from arc length ``s`` on, starting at the interpolated point at ``s`` (the whole
+    polyline for ``s <= 0``; its last point alone past its end)."""
+    points = np.asarray(points, float)
+    if s <= 0.0:
+        return points
+    cum = arc_lengths(points)
+    keep = points[cum > s]
+    return np.vstack([point_at(points, s)[None], keep]) if len(keep) else points[-1:].copy()
+
+
 def resample(points: np.ndarray, step: float) -> np.ndarray:
     """Vertices every ``step`` of arc length (both ends kept)."""
     p = np.asarray(points, float)

@@ -27,7 +27,8 @@ first matching row wins). The default table:
 - **parent** (the second cut of spur, replacement and base-bud cuts, not when the parent is the cordon): on the
   parent, at the midpoint between where the kept cane and the next organ up the parent emerge (the parent's end
   when there is none), when that span is at least ``min_parent_span_m`` and the parent's surface there stays
-  ``kept_clearance_m`` clear of the kept cane (else the blades would cut into it: no second cut, a warning);
+  ``kept_clearance_m`` clear of the kept cane; where it does not, the cut moves up to the first point in the upper
+  half of the span that clears it (else the blades would cut into the kept cane: no second cut, a warning);
 - **clean** (clean cut): on the region's root, ``clean_cut_offset_m`` outside the cordon's surface, and below the
   root's first branch or node.
 
@@ -53,6 +54,7 @@ from perception.measurements import (
     location,
     spacing,
     verticality,
+    verticality_chord,
     vigour_baseline,
     vigour_mask_width,
     vigour_profile,
@@ -122,10 +124,11 @@ def assess_region(graph: PlantGraph, root: Organ, index: int, neighbours: Sequen
         replacement = basal_parent == "arm"
         d = c.end - c.origin
         growth = "up" if float(d @ graph.up) >= 0.0 else "down"
-        vertical, ratios = verticality(c.origin, c.end, graph.up, graph.row, a.alpha_lateral_deg, a.alpha_cross_deg)
+        vertical, ratios = verticality(*verticality_chord(c, a.verticality_length_m), graph.up, graph.row,
+                                       a.alpha_lateral_deg, a.alpha_cross_deg)
         vig, vig_b, estimator = measure_vigour(c, graph, cfg, views)
         vpoint = c.point_at(float(np.mean(vigour_window(c, cfg.vigour))))
-        basal_axis = c.axis[pl.arc_lengths(c.axis) >= c.base_s]
+        basal_axis = pl.after(c.axis, c.base_s)
     sp = spacing(root.origin, neighbours, a.spacing_aggregate)
     in_band = None if vig is None else bool(a.vigour_band_mm[0] <= vig <= a.vigour_band_mm[1])
     return PruningRegion(
@@ -311,17 +314,19 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
             parent = graph.organs[cane.parent]  # type: ignore[index]
             if parent.class_name != "cordon":
                 a, b = parent_span(graph, cane)
-                mid = eq45_point(parent.point_at(a), parent.point_at(b),
-                                 float(np.linalg.norm(parent.point_at(b) - parent.point_at(a))) / 2.0)
-                clear = clearance(cane, mid) - parent.diameter_at(parent.closest(mid)[0]) / 2.0
                 if b - a < p.min_parent_span_m:
                     warnings.append(f"{parent.class_name} {parent.id}: extends {b - a:.3f} m above the kept cane, less than "
                                     f"min_parent_span_m ({p.min_parent_span_m} m); no second cut")
-                elif np.isfinite(clear) and clear < p.kept_clearance_m:
-                    warnings.append(f"{parent.class_name} {parent.id}: the second cut would pass {max(clear, 0.0):.3f} m from "
-                                    f"the kept cane, less than kept_clearance_m ({p.kept_clearance_m} m); no second cut")
                 else:
-                    specs.append((parent, mid, (a, b), "parent"))
+                    # The kept cane's radius there: its vigour (the diameter measured 1-6 cm above its base).
+                    radius = None if region.vigour_mm is None else region.vigour_mm / 2000.0
+                    mid, clear = parent_cut_point(parent, cane, a, b, p.kept_clearance_m, radius)
+                    if mid is None:
+                        warnings.append(f"{parent.class_name} {parent.id}: the second cut would pass {max(clear, 0.0):.3f} m "
+                                        f"from the kept cane, less than kept_clearance_m ({p.kept_clearance_m} m), "
+                                        "anywhere in the upper half of the span; no second cut")
+                    else:
+                        specs.append((parent, mid, (a, b), "parent"))
     cuts = []
     for k, (organ, straight, rng, role) in enumerate(specs):
         s, q, t, moved = _cut_on(organ, straight, rng, graph.view)
@@ -331,14 +336,34 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
     return cuts, warnings
 
 
-def clearance(cane: Organ, p: np.ndarray) -> float:
-    """Distance (m) from ``p`` to the surface of the kept cane, over the part of it outside its parent."""
-    part = cane.axis[pl.arc_lengths(cane.axis) >= cane.base_s]
+def parent_cut_point(parent: Organ, cane: Organ, a: float, b: float, min_clearance: float, radius: float | None = None,
+                     step: float = 0.001) -> tuple[np.ndarray | None, float]:
+    """The second cut's straight-line point on the parent and the blades' clearance from the kept cane there.
+
+    Fig. 5.6's midpoint between where the kept cane and the next organ up emerge (``a``, ``b``); where the parent's
+    surface there comes closer than ``min_clearance`` to the kept cane (a cane leaving its parent at a shallow
+    angle hugs it for a centimetre or two), the cut moves up the parent, in ``step``s, to the first point that
+    clears it, in the upper half of the span (it still removes everything above the kept cane). ``None`` when no
+    point there clears it (the clearance returned is then the midpoint's)."""
+    mid = eq45_point(parent.point_at(a), parent.point_at(b), float(np.linalg.norm(parent.point_at(b) - parent.point_at(a))) / 2.0)
+    clear0 = clearance(cane, mid, radius) - parent.diameter_at(parent.closest(mid)[0]) / 2.0
+    if not np.isfinite(clear0) or clear0 >= min_clearance:
+        return mid, clear0
+    for s in np.arange(parent.closest(mid)[0] + step, b - 0.5 * step, step):
+        q = parent.point_at(float(s))
+        if clearance(cane, q, radius) - parent.diameter_at(float(s)) / 2.0 >= min_clearance:
+            return q, clear0
+    return None, clear0
+
+
+def clearance(cane: Organ, p: np.ndarray, radius: float | None = None) -> float:
+    """Distance (m) from ``p`` to the surface of the kept cane, over the part of it outside its parent; ``radius``:
+    the cane's near its base (default: its median radius)."""
+    part = pl.after(cane.axis, cane.base_s)
     if len(part) < 2:
         part = cane.axis
     _, d, _ = pl.closest_one(part, p)
-    r = cane.radius
-    return d - r
+    return d - (cane.radius if radius is None else radius)
 
 
 def plan_cuts(graph: PlantGraph, region: PruningRegion, config: RulesConfig | None = None, plant: int = 1,

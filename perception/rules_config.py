@@ -51,6 +51,11 @@ class PlantGraphConfig(Strict):
         0.02, gt=0.0, le=0.2,
         description="a child's origin may lie this far outside its parent's surface and still grow from it (m)",
     )
+    branch_preference_m: float = Field(
+        0.005, ge=0.0, le=0.05,
+        description="an organ whose end lies about as close (within this) to an arm or spur as to the cordon grows "
+        "from the arm or spur: the cordon's thick wood is near every organ's start at a region's base (m)",
+    )
     reach_back_m: float = Field(
         0.06, ge=0.0, le=0.3,
         description="an arm, spur or cane starting farther than attach_tolerance_m from every allowed parent (its base "
@@ -147,6 +152,11 @@ class AssessmentConfig(Strict):
     )
     alpha_cross_deg: float = Field(
         30.0, gt=0.0, lt=90.0, description="eq. 4.2: largest lean across the row of a vertical basal cane (deg)"
+    )
+    verticality_length_m: float = Field(
+        0.15, ge=0.0, le=1.0,
+        description="eq. 4.2 is measured on the chord from where the basal cane emerges to this far along it (its "
+        "seen end when shorter); 0: the whole seen cane, as the thesis did (whose top depends on the framing) (m)",
     )
     vigour_band_mm: tuple[float, float] = Field(
         (7.0, 18.0), description="basal canes with vigour inside [min, max] are kept (mm)"

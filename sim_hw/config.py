@@ -34,7 +34,10 @@ class ProceduralVineConfig(Strict):
     basal_cane_diameter_mm: Range = Field((5.0, 19.0), description="diameter of the region's basal cane (mm)")
     cane_length_m: Range = Field((0.22, 0.50), description="cane length (m)")
     node_spacing_m: Range = Field((0.04, 0.10), description="distance between successive nodes (m)")
-    first_node_m: Range = Field((0.015, 0.04), description="arc length from the cane origin to its first node (m)")
+    first_node_m: Range = Field((0.015, 0.04), description="arc length from where a cane leaves its parent's wood to its "
+                                "first node (m)")
+    bud_gap_m: float = Field(0.01, ge=0.0, le=0.05, description="least distance between the canes growing along one "
+                             "spur or arm (m; closer when the spur is too short to hold them)")
     spur_length_m: Range = Field((0.025, 0.06), description="spur length (m)")
     spur_diameter_mm: Range = Field((10.0, 16.0), description="spur diameter (mm)")
     arm_length_m: Range = Field((0.06, 0.14), description="arm length (m)")

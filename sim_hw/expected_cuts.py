@@ -5,9 +5,10 @@ perceived plan against them in the thesis' categories (Table 5.1).
 rules as perception (``perception.rules``): the true vine becomes a ``PlantGraph`` (true axes, radii, parentage,
 nodes) in ``base_link``, each region is assessed from the truth (``Vine.region_truth``: location eq. 4.1, basal
 cane by distance along the plant, vigour = mean true diameter over the vigour window, verticality eq. 4.2 on the
-whole cane), and ``perception.rules.plan_cuts`` decides and places the cuts. Canes growing within ``basal_tie_m``
-(along the plant) of the closest one are equally basal to an expert: each gives an alternative expected plan,
-and a perceived plan may match any of them.
+chord perception measures, ``assessment.verticality_length_m`` from where the cane emerges), and
+``perception.rules.plan_cuts`` decides and places the cuts. Canes growing within ``basal_tie_m`` (along the
+plant) of the closest one are equally basal to an expert: each gives an alternative expected plan, and a
+perceived plan may match any of them.
 
 **YAML vines may state the expert's decision** (``regions:``, documented in ``examples/vines/README.md``); a
 stated decision, basal cane or list of cuts overrides the derived one for that region.
@@ -39,7 +40,7 @@ import numpy as np
 import yaml
 
 from perception import polyline as pl
-from perception.measurements import verticality
+from perception.measurements import verticality, verticality_chord
 from perception.plant_graph import graph_from_organs
 from perception.plant_types import DECISIONS, Cut, CutPlan, Organ, PlantGraph, PruningRegion
 from perception.rules import adjacent_origins, decide, parent_span, place_cuts
@@ -126,7 +127,8 @@ def _true_region(vine: Vine, graph: PlantGraph, truth: RegionTruth, basal: int |
     if basal is not None:
         c = graph.organs[basal]
         parent = graph.organs[c.parent].class_name  # type: ignore[index]
-        vertical, ratios = verticality(c.origin, c.end, graph.up, graph.row, a.alpha_lateral_deg, a.alpha_cross_deg)
+        vertical, ratios = verticality(*verticality_chord(c, a.verticality_length_m), graph.up, graph.row,
+                                       a.alpha_lateral_deg, a.alpha_cross_deg)
         vig = true_vigour_mm(vine, graph, basal, cfg)
         growth = "up" if float((c.end - c.origin) @ graph.up) >= 0 else "down"
     sp = None

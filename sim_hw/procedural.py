@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim_hw.config import ProceduralVineConfig
-from sim_hw.geometry import point_at, tangent_at
+from sim_hw.geometry import closest_on_polyline, point_at, tangent_at, value_at
 from sim_hw.vine import Organ, Structures, Vine, node_geometry
 
 UP = np.array([0.0, 0.0, 1.0])
@@ -50,14 +50,32 @@ class _Builder:
             pts.append(pts[-1] + d * (length / n))
         return np.array(pts)
 
-    def cane(self, parent: Organ, s: float, direction: np.ndarray, diameter_mm: float, length: float) -> Organ:
+    def cane(self, parent: Organ, s: float, direction: np.ndarray, diameter_mm: float, length: float,
+             side: float = 0.0) -> Organ:
+        """A cane from ``parent`` at arc length ``s``, bending towards ``direction``, with its nodes.
+
+        ``side`` (+1 / -1) makes the cane leave its parent from a bud on that side, across the row (grapevine buds
+        alternate sides along a shoot): it starts 35-60 deg off the parent's axis, so that it comes out of the
+        parent's wood within a centimetre of where it grows. With 0 it starts along the parent's axis bent towards
+        ``direction`` (a cane straight from the cordon)."""
         start = point_at(parent.points, s)
-        d0 = _rotate_towards(tangent_at(parent.points, s), direction, 0.6)
+        t = tangent_at(parent.points, s)
+        if side:
+            lateral = np.array([1.0, 0.0, 0.0]) - t[0] * t  # the row's direction across the parent
+            if np.linalg.norm(lateral) < 1e-6:
+                lateral = np.array([0.0, 0.0, 1.0]) - t[2] * t
+            lateral = _unit(lateral) * np.sign(side)
+            twist = np.radians(self.rng.uniform(-30.0, 30.0))  # the bud's azimuth around the parent
+            lateral = np.cos(twist) * lateral + np.sin(twist) * np.cross(t, lateral)
+            a = np.radians(self.rng.uniform(35.0, 60.0))
+            d0 = _unit(np.cos(a) * t + np.sin(a) * lateral)
+        else:
+            d0 = _rotate_towards(t, direction, 0.6)
         pts = self.grow(start, d0, direction, length, 0.03, 0.35, 2.5)
         r0 = diameter_mm / 2000.0
         radii = np.linspace(r0, 0.5 * r0, len(pts))
         cane = self.add("cane", pts, radii, parent.id, s)
-        s_node = self.u(self.cfg.first_node_m)
+        s_node = _exit_s(cane, parent) + self.u(self.cfg.first_node_m)
         while s_node < cane.length - 0.01:
             npts, nr = node_geometry(cane, s_node)
             self.add("node", npts, nr, cane.id, s_node)
@@ -80,6 +98,24 @@ class _Builder:
         else:
             tilt = np.radians(abs(rng.normal(0, 9)))
         return _unit(np.array([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), np.cos(tilt)]))
+
+
+def _exit_s(cane: Organ, parent: Organ, step: float = 0.001) -> float:
+    """Arc length along ``cane`` where its axis comes out of ``parent``'s wood (0 when it starts outside)."""
+    for s in np.arange(0.0, cane.length, step):
+        s_par, d, _ = closest_on_polyline(parent.points, point_at(cane.points, float(s)))
+        if d >= value_at(parent.points, parent.radii, s_par):
+            return float(s)
+    return float(cane.length)
+
+
+def _spread(rng: np.random.Generator, lo: float, hi: float, n: int, gap: float) -> list[float]:
+    """``n`` sorted positions in [lo, hi], at least ``gap`` apart (closer when the span cannot hold them)."""
+    if n <= 1:
+        return [float(rng.uniform(lo, hi))] if n else []
+    gap = min(gap, (hi - lo) / (n - 1))
+    u = np.sort(rng.uniform(0.0, max((hi - lo) - gap * (n - 1), 0.0), n))
+    return [float(lo + u[i] + i * gap) for i in range(n)]
 
 
 def generate_vine(cfg: ProceduralVineConfig, seed: int) -> Vine:
@@ -177,7 +213,7 @@ def _region(b: _Builder, cordon: Organ, s: float, cordon_r: float, xs: list[floa
         pts = b.grow(start, emerge, target, length, 0.012, 0.25, 2.0)
         r = b.u(cfg.spur_diameter_mm) / 2000.0
         root = b.add("spur", pts, np.linspace(r, 0.85 * r, len(pts)), cordon.id, s)
-        positions = sorted(rng.uniform(cordon_r + 0.4 * (length - cordon_r), length * 0.97, n_canes))
+        positions = _spread(rng, cordon_r + 0.25 * (length - cordon_r), length * 0.97, n_canes, cfg.bud_gap_m)
     else:
         length = cordon_r + b.u(cfg.arm_length_m)
         pts = b.grow(start, emerge, target, length, 0.015, 0.2, 3.0)
@@ -191,13 +227,18 @@ def _region(b: _Builder, cordon: Organ, s: float, cordon_r: float, xs: list[floa
             sp_pts = b.grow(point_at(root.points, sp_s), tangent_at(root.points, sp_s), UP, spur_len, 0.01, 0.3, 2.0)
             sr = b.u(cfg.spur_diameter_mm) / 2000.0
             spur = b.add("spur", sp_pts, np.linspace(sr, 0.85 * sr, len(sp_pts)), root.id, sp_s)
-            for k, sc in enumerate(sorted(rng.uniform(0.4 * spur_len, spur_len * 0.95, n_canes - 1))):
+            first_side = rng.choice([-1.0, 1.0])
+            for k, sc in enumerate(_spread(rng, 0.25 * spur_len, spur_len * 0.95, n_canes - 1, cfg.bud_gap_m)):
                 d = b.u(cfg.cane_diameter_mm) * (0.9 if k else 1.0)
-                b.cane(spur, sc, b.cane_direction(loc, neighbour_dx), d, b.u(cfg.cane_length_m))
+                b.cane(spur, sc, b.cane_direction(loc, neighbour_dx), d, b.u(cfg.cane_length_m),
+                       side=first_side * (-1.0) ** k)
             n_canes = 1
         else:
-            positions += list(rng.uniform(length * 0.6, length * 0.97, n_canes - 1))
+            positions += _spread(rng, min(max(length * 0.6, positions[0] + cfg.bud_gap_m), length * 0.97), length * 0.97,
+                                 n_canes - 1, cfg.bud_gap_m)
         positions = sorted(positions)
+    first_side = rng.choice([-1.0, 1.0])
     for k, pos in enumerate(positions[:n_canes]):
         d = basal_d if k == 0 else b.u(cfg.cane_diameter_mm)
-        b.cane(root, float(pos), b.cane_direction(loc, neighbour_dx), d, b.u(cfg.cane_length_m))
+        b.cane(root, float(pos), b.cane_direction(loc, neighbour_dx), d, b.u(cfg.cane_length_m),
+               side=first_side * (-1.0) ** k)

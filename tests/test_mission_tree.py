@@ -35,7 +35,7 @@ def test_clean_mission_completes_without_collisions_and_is_reproducible() -> Non
 
 
 def test_too_few_views_triggers_a_wider_rescan() -> None:
-    result, sim, _ = run_mission(faults=["camera_drop@p=0.55"])
+    result, sim, _ = run_mission(faults=["camera_drop@p=0.65"])
     assert result.outcome == "completed", result.reason
     assert "rescan_wider" in _recoveries(result)
     assert result.record.recoveries["rescan_wider"] <= len(result.record.regions)  # bounded: one per region

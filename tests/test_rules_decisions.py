@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from perception.rules import assess_regions, decide, eq45_point, plan_cuts
+from perception.rules import assess_regions, clearance, decide, eq45_point, parent_span, plan_cuts
 from perception.rules_config import Conditions, DecisionRow, RulesConfig
 from tests.rules_helpers import CORDON_X, CORDON_Z, UP, Builder, spur_region, unit
 
@@ -124,10 +124,25 @@ def test_base_bud_cut_keeps_the_base_buds_and_cuts_the_spur(lean, diameter, why)
     first = plan.cuts[0]
     assert first.role == "base_bud" and first.organ == ids["cane"]
     assert first.s == pytest.approx((cane.base_s + 0.03) / 2.0, abs=1e-3)  # between the base and node 1
+    assert [c.role for c in plan.cuts] == ["base_bud", "parent"] and plan.cuts[1].organ == ids["spur"]
+    a, b = parent_span(g, cane)
+    second = plan.cuts[1]
     if diameter < 0.02:
-        assert [c.role for c in plan.cuts] == ["base_bud", "parent"] and plan.cuts[1].organ == ids["spur"]
-    else:  # a 20 mm cane fills the spur's top: cutting the spur above it would cut into it
-        assert [c.role for c in plan.cuts] == ["base_bud"] and any("kept_clearance_m" in w for w in plan.warnings)
+        assert second.s == pytest.approx((a + b) / 2.0, abs=2e-3)  # Fig. 5.6's midpoint
+    else:  # a 20 mm cane hugs the spur at the midpoint: the cut moves up to where the blades clear it
+        assert (a + b) / 2.0 + 1e-3 < second.s < b
+        spur = g.organs[ids["spur"]]
+        radius = region.vigour_mm / 2000.0
+        clear = clearance(cane, second.point, radius) - spur.diameter_at(second.s) / 2.0
+        assert clear >= RulesConfig().placement.kept_clearance_m - 1e-4
+
+
+def test_no_second_cut_where_the_blades_would_cut_into_the_kept_cane() -> None:
+    # The 20 mm cane hugs the spur up to where the next cane grows: no point of the span's upper half clears it.
+    b, ids = spur_region(lean=(0.0, 0.5, 1.0), cane_d=0.020, second_cane_s=0.052)
+    plan, _, _ = plan_of(b, ids["spur"])
+    assert plan.decision == "base_bud_cut"
+    assert [c.role for c in plan.cuts] == ["base_bud"] and any("kept_clearance_m" in w for w in plan.warnings)
 
 
 def test_verticality_and_vigour_band_edges():
@@ -139,6 +154,23 @@ def test_verticality_and_vigour_band_edges():
     cfg.assessment.vigour_band_mm = (11.0, 18.0)
     b, ids = spur_region(cane_d=0.010)
     assert plan_of(b, ids["spur"], cfg)[0].decision == "base_bud_cut"
+
+
+def test_verticality_is_measured_on_the_first_verticality_length_m_of_the_cane():
+    # Upright for 20 cm above the spur, then bent over along the row for 25 cm (where a frame's top would cut it).
+    b = Builder()
+    spur = b.on_cordon("spur", 0.0, UP, 0.10, 0.012)
+    start = b.organs[spur].point_at(0.03)
+    up = start + np.outer(np.linspace(0.0, 0.22, 12), UP)
+    over = up[-1] + np.outer(np.linspace(0.02, 0.25, 10), unit(np.array([0.0, 1.0, 0.1])))
+    cane = b.add("cane", np.vstack([up, over]), 0.010, spur, 0.03)
+    b.nodes(cane, [0.05, 0.1, 0.16])
+    plan, region, _ = plan_of(b, spur)
+    assert region.vertical and plan.decision == "spur_cut", region.verticality
+    cfg = RulesConfig()
+    cfg.assessment.verticality_length_m = 0.0  # the thesis' chord, the whole cane: leans 45 deg along the row
+    plan, region, _ = plan_of(b, spur, cfg)
+    assert not region.vertical and plan.decision == "base_bud_cut", region.verticality
 
 
 # ---------------------------------------------------------------------------------------------- placement

@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from sim_hw.config import ProceduralVineConfig
-from sim_hw.procedural import generate_vine
+from sim_hw.procedural import _exit_s, generate_vine
 from sim_hw.vine import ALLOWED_PARENTS, VineError
 from sim_hw.vine_yaml import load_vine, load_vine_file, vine_from_dict
 
@@ -50,6 +50,24 @@ def test_procedural_vines_respect_the_ranges(seed: int) -> None:
         assert r.location in ("dorsal", "intermediate", "ventral")
         assert 1 <= len(r.canes) <= 4
         assert r.basal_cane == min(r.canes, key=lambda c: (v.plant_distance(c), c))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_canes_grow_from_separate_buds_and_leave_their_parent_near_them(seed: int) -> None:
+    cfg = ProceduralVineConfig()
+    v = generate_vine(cfg, seed)
+    for parent in v.organs.values():
+        if parent.kind not in ("spur", "arm"):
+            continue
+        canes = [o for o in v.organs.values() if o.parent == parent.id and o.kind == "cane"]
+        starts = sorted(c.parent_s for c in canes)
+        # bud_gap_m apart where the parent is long enough; never on top of each other (4 canes on a 2.5 cm spur)
+        assert np.all(np.diff(starts) >= min(cfg.bud_gap_m, 0.005)), (parent.id, starts)
+        for c in canes:
+            exit_s = _exit_s(c, parent)
+            assert exit_s <= 0.025, f"cane {c.id} runs {exit_s:.3f} m inside {parent.kind} {parent.id}"
+            first = min(n.parent_s for n in v.nodes_of(c.id))
+            assert first >= exit_s + cfg.first_node_m[0] - 1e-9  # the base buds lie below the first count node
 
 
 def test_generator_covers_the_variety_the_rules_need() -> None:
