@@ -18,7 +18,8 @@
     offsets (less the most extreme point on each side), the 75th percentile over the slices, plus the pixels
     fusion peeled off each mask edge (``edge_loss_px``).
 
-- **Verticality** (eq. 4.2) from the cane's origin and end: lateral ratio ``|d . row| / |d . up|`` and cross ratio
+- **Verticality** (eq. 4.2) on the chord d from where the cane emerges to ``verticality_length_m`` along it
+  (``verticality_chord``; the whole cane with 0): lateral ratio ``|d . row| / |d . up|`` and cross ratio
   ``|d . (up x row)| / |d . up|``, vertical when both are at most ``tan(alpha_L)``, ``tan(alpha_C)``.
 - **Location** (eq. 4.1 in 3D): the angle between the vertical and the root's direction, read just outside the
   cordon's surface and projected across the cordon axis: dorsal within ``alpha_D / 2`` of the top, ventral within
@@ -374,6 +375,29 @@ def verticality_chord(cane: Organ, length_m: float) -> tuple[np.ndarray, np.ndar
     if length_m <= 0.0:
         return cane.origin, cane.end
     return cane.point_at(cane.base_s), cane.point_at(min(cane.length, cane.base_s + length_m))
+
+
+def organ_surface_points(graph: PlantGraph, step_m: float = 0.003,
+                         classes: tuple[str, ...] = ("arm", "spur", "cane")) -> np.ndarray:
+    """Points all round the surface of the graph's organs of ``classes`` (their axis and diameter profile, from
+    where each emerges), every ``step_m`` along and around: the whole wood, where the cameras saw its front half
+    (N, 3; base_link, m)."""
+    out = []
+    for o in graph.organs.values():
+        if o.class_name not in classes or len(o.axis) < 2 or o.length <= o.base_s:
+            continue
+        for s in np.arange(o.base_s, o.length + 1e-9, step_m):
+            d = o.diameter_at(float(s))
+            r = (d if np.isfinite(d) else 2.0 * o.radius) / 2.0
+            if not np.isfinite(r) or r <= 0.0:
+                continue
+            t = o.tangent_at(float(s))
+            u = pl.unit(np.cross(t, [0.0, 0.0, 1.0]) if abs(t[2]) < 0.9 else np.cross(t, [1.0, 0.0, 0.0]))
+            v = np.cross(t, u)
+            n = max(6, int(np.ceil(2.0 * np.pi * r / step_m)))
+            a = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+            out.append(o.point_at(float(s)) + r * (np.cos(a)[:, None] * u + np.sin(a)[:, None] * v))
+    return np.vstack(out) if out else np.zeros((0, 3))
 
 
 def location_angle(root: Organ, cordon: Organ, up: np.ndarray, probe_m: float) -> float:

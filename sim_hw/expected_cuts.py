@@ -14,7 +14,7 @@ perceived plan may match any of them.
 stated decision, basal cane or list of cuts overrides the derived one for that region.
 
 **Scoring** (``score_region``): a perceived cut is *placed right* when the true organ nearest to it is the expected
-organ (or it lies inside the expected organ's wood: canes generated from one spur point overlap at their base,
+organ (or it lies inside the expected organ's wood: canes generated from their parent's axis can meet at their base,
 where the neighbour's surface can be the nearer one even to the expected point itself), its arc length along
 that organ lies between the expected bounds (for the kept cane: between node N and node N + 1), and it is
 within ``tolerance_m`` (10 mm) of the expected point. Then, per region:

@@ -213,3 +213,27 @@ def test_a_detect_pose_looking_up_puts_the_canopy_above_the_cordon_in_the_planni
     z_up = runner_up.services.scene.layer_points("detect")[:, 2]
     assert np.sum(z_up > z_level.max() + 0.1) > 20, (z_level.max(), np.sort(z_up)[-5:])
     assert build_summary(up, sim)["collisions"] == 0
+
+
+def test_the_rules_stages_organ_volumes_join_the_planning_scene() -> None:
+    class VolumeRules:
+        """simple_rules, plus a ring of wood 12 cm below each region's target, as a plant graph's unseen backs."""
+
+        def __init__(self) -> None:
+            self.rings: list[np.ndarray] = []
+            self.volume_points = np.zeros((0, 3))
+
+        def __call__(self, fusion, region, regions, views=None):
+            a = np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False)
+            ring = np.asarray(region.target, float) + [0.0, 0.0, -0.12] + 0.02 * np.c_[np.cos(a), np.sin(a), 0 * a]
+            self.volume_points = np.repeat(ring, 3, axis=0)  # the fused layer keeps voxels of 3 points or more
+            self.rings.append(ring)
+            return simple_rules(fusion, region, regions, views)
+
+    rules = VolumeRules()
+    result, _, runner = run_mission(rules=rules)
+    assert result.outcome == "completed" and rules.rings
+    fused = runner.services.scene.layer_points("fused")
+    for ring in rules.rings:
+        d = np.linalg.norm(fused[None, :, :] - ring[:, None, :], axis=2).min(axis=1)
+        assert np.all(d < 0.006), d.max()

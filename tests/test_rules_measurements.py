@@ -12,6 +12,7 @@ from perception.measurements import (
     leave_s,
     location,
     mask_widths,
+    organ_surface_points,
     spacing,
     verticality,
     vigour_baseline,
@@ -254,3 +255,16 @@ def test_build_plant_graph_without_cordon_is_a_clear_error():
     with pytest.raises(PlantGraphError, match="no cordon instance"):
         build_plant_graph(fusion)
     assert UNASSIGNED == -1
+
+
+def test_organ_surface_points_go_all_round_the_wood_from_where_it_emerges():
+    axis = np.c_[np.zeros(21), np.zeros(21), np.linspace(0.0, 0.2, 21)]
+    cane = Organ(3, "cane", axis, np.full(21, 0.010), base_s=0.05)
+    cordon = Organ(1, "cordon", np.c_[np.linspace(-0.3, 0.3, 21), np.zeros(21), np.zeros(21)], np.full(21, 0.05))
+    pts = organ_surface_points(PlantGraph({1: cordon, 3: cane}), step_m=0.002)
+    assert len(pts) > 0
+    r = np.linalg.norm(pts[:, :2], axis=1)
+    assert np.allclose(r, 0.005, atol=1e-6)  # on the surface, 5 mm from the axis
+    assert pts[:, 2].min() >= 0.05 - 1e-9 and pts[:, 2].max() == pytest.approx(0.2, abs=0.002)  # from base_s on
+    ang = np.arctan2(pts[:, 1], pts[:, 0])
+    assert np.histogram(ang, bins=8, range=(-np.pi, np.pi))[0].min() > 0  # every side, the back included

@@ -8,7 +8,17 @@ import pytest
 
 from perception import polyline as pl
 from perception.measurements import MaskViews, vigour_mask_width
-from perception.plant_graph import _place_nodes, graph_from_organs, line_reach, main_components, node_gap, node_misfit
+from perception.plant_graph import (
+    _place_nodes,
+    _prefer_branch,
+    _surface_gap,
+    extended,
+    graph_from_organs,
+    line_reach,
+    main_components,
+    node_gap,
+    node_misfit,
+)
 from perception.plant_types import Cut, Organ
 from perception.rules_config import PlantGraphConfig, VigourConfig
 from perception.types import Instance
@@ -101,6 +111,20 @@ def test_an_organ_whose_base_is_hidden_reaches_its_parent_along_its_axis():
     assert line_reach(cane, 0, spur, 0.06) == pytest.approx(0.032, abs=0.003)  # to the spur's surface
     assert line_reach(cane, 0, spur, 0.03) is None
     assert line_reach(cane, 1, spur, 0.06) is None  # out of its top: away from the spur
+
+
+def test_a_cane_about_as_close_to_its_spur_as_to_the_cordon_grows_from_the_spur():
+    cfg = PlantGraphConfig()
+    cordon = Organ(1, "cordon", straight([0.4, -0.3, 0.45], [0, 1, 0], 0.6), np.full(41, 0.05))
+    spur = Organ(2, "spur", straight([0.4, 0.0, 0.45], [0, 0, 1], 0.06), np.full(41, 0.016), 1, 0.3)
+    # Starts beside the spur's foot: 1 mm outside the cordon's surface, 4 mm outside the spur's.
+    cane = Organ(3, "cane", straight([0.4, 0.012, 0.476], [0, 0.3, 1], 0.2), np.full(41, 0.01))
+    gap_c = _surface_gap(cordon, cane.origin)[0]
+    gap_s = _surface_gap(extended(spur, cfg.tip_extension_m), cane.origin)[0]
+    assert gap_c < gap_s < gap_c + cfg.branch_preference_m
+    assert _prefer_branch(cane, (gap_c, 0, cordon), [cordon, spur], cfg)[2] is spur
+    far = PlantGraphConfig(branch_preference_m=0.001)  # the cordon is closer by more than the preference
+    assert _prefer_branch(cane, (gap_c, 0, cordon), [cordon, spur], far)[2] is cordon
 
 
 def test_mask_width_measures_just_above_a_hidden_window():

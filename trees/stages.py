@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from behaviours.record import MissionCut
+from perception.measurements import organ_surface_points
 from perception.plant_graph import build_plant_graph
 from perception.plant_types import CutPlan, PlantGraphError
 from perception.rules import RegionNotFoundError, plan_region
@@ -21,7 +22,8 @@ class RulesStage:
     fused root grows within ``mission.duplicate_region_m`` of a region already planned is the same region
     detected twice: the decision is ``duplicate``, with no cuts (it was pruned, or is being pruned, once).
     ``discovered`` lists the regions the scan's plant graph holds that no detection accounts for (the tree adds
-    them to the mission's regions)."""
+    them to the mission's regions); ``volume_points``, the surface all round the plant graph's arms, spurs and
+    canes (the cameras saw their front halves; the tree adds them to the planning scene)."""
 
     def __init__(self, config, intrinsics=None, plant: int = 1) -> None:
         self.config = config
@@ -30,6 +32,7 @@ class RulesStage:
         self.plans: dict[int, CutPlan] = {}
         self.duplicates: dict[int, int] = {}  # region id -> the region it duplicates
         self.discovered: list[tuple[str, np.ndarray]] = []  # regions the last scan showed that nobody detected
+        self.volume_points = np.zeros((0, 3))  # the last plant graph's arms, spurs and canes all round (base_link)
 
     def neighbours(self, origin: np.ndarray, region, regions) -> list[np.ndarray]:
         """The other regions' origins for the spacing (eq. 4.4): the fused origin of those already planned, the
@@ -70,6 +73,7 @@ class RulesStage:
         rules, mission = self.config.rules, self.config.mission
         try:
             graph = build_plant_graph(fusion, rules.plant, self.intrinsics, rules.vigour)
+            self.volume_points = organ_surface_points(graph, step_m=0.002)
 
             def plan_with(neighbours: list[np.ndarray]) -> CutPlan:
                 return plan_region(fusion, region.target, rules, plant=self.plant, number=region.id,
@@ -80,6 +84,7 @@ class RulesStage:
             plan = plan_with(self.neighbours(alone.region.origin, region, regions))
         except (PlantGraphError, RegionNotFoundError) as e:
             self.discovered = []
+            self.volume_points = np.zeros((0, 3))
             raise ValueError(f"rules: {e}") from None
         self.discovered = self.undetected_roots(graph, plan.region.origin, region, regions)
         same = [rid for rid, p in self.plans.items() if rid != region.id

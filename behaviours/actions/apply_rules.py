@@ -17,7 +17,8 @@ class ApplyRules(JobBehaviour):
     one the rules stage recognises as a region already planned, decision ``duplicate``);
     FAILURE ``no_valid_cut`` only when the rules stage itself fails on the cloud. RUNNING while the job runs.
     Regions of the scan's plant graph that no detection accounts for (``rules.discovered``) are added to
-    REGIONS: the region loop scans and prunes them after the others.
+    REGIONS: the region loop scans and prunes them after the others. The plant graph's arms, spurs and canes,
+    all round (``rules.volume_points``), join the planning scene's fused layer: the scan saw their front halves.
     Reads FUSION, REGION, REGIONS, SCAN_FRAMES, SCAN_INSTANCES (the segmented views, for the vigour); writes
     CUTS, CUT_ATTEMPT and REGIONS (the regions found in the scan).
     """
@@ -66,5 +67,8 @@ class ApplyRules(JobBehaviour):
         self.bb.set(keys.CUTS, list(cuts))
         self.bb.set(keys.CUT_ATTEMPT, 0)
         self.add_found_regions(getattr(self.services.rules, "discovered", None) or [])
+        volume = getattr(self.services.rules, "volume_points", None)
+        if volume is not None and len(volume):  # the organs' unseen backs: the jaws reach round them
+            self.services.scene.add_points(np.asarray(volume, float), "fused")
         self.event("decision", decision=decision, cuts=[c.to_json() for c in cuts])
         return self.ok(f"{decision}: {len(cuts)} cuts")
