@@ -346,10 +346,11 @@ def parent_cut_point(parent: Organ, cane: Organ, a: float, b: float, min_clearan
     clears it, in the upper half of the span (it still removes everything above the kept cane). ``None`` when no
     point there clears it (the clearance returned is then the midpoint's)."""
     mid = eq45_point(parent.point_at(a), parent.point_at(b), float(np.linalg.norm(parent.point_at(b) - parent.point_at(a))) / 2.0)
-    clear0 = clearance(cane, mid, radius) - parent.diameter_at(parent.closest(mid)[0]) / 2.0
+    s_mid = parent.closest(mid)[0]
+    clear0 = clearance(cane, mid, radius) - parent.diameter_at(s_mid) / 2.0
     if not np.isfinite(clear0) or clear0 >= min_clearance:
         return mid, clear0
-    for s in np.arange(parent.closest(mid)[0] + step, b - 0.5 * step, step):
+    for s in np.arange(s_mid + step, b - 0.5 * step, step):
         q = parent.point_at(float(s))
         if clearance(cane, q, radius) - parent.diameter_at(float(s)) / 2.0 >= min_clearance:
             return q, clear0
