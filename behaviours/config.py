@@ -61,6 +61,9 @@ class MissionConfig(Strict):
         description="a cut slid along its organ to find a collision-free pose stays this far inside the rules' bounds "
         "(the node or base it is placed between) (m)",
     )
+    defer_blocked_cuts: bool = Field(
+        True, description="a cut no plan reaches is tried once more after the region's later cuts (they may remove "
+        "what blocks it)")
     sequential_cuts: bool = Field(
         True, description="go cut to cut (plan_to_cut_sequential); false: back to detect after every cut, as the thesis did")
     segmentation_noise: str = Field("thesis", pattern="^(perfect|thesis)$",

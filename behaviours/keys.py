@@ -15,7 +15,8 @@ FUSION = "/mission/fusion"  # FusionResult of the current region
 CUTS = "/mission/cuts"  # list[MissionCut] ordered for the current region
 CUT = "/mission/cut"  # MissionCut being executed
 CUT_ATTEMPT = "/mission/cut_attempt"  # int: 0 best pose, 1 skip the first ranked pose, 2 sampling transits
-ENGAGED = "/mission/engaged"  # np.ndarray | None: the cut point the shears are on (base_link)
+ENGAGED = "/mission/engaged"  # np.ndarray (k, 3) | None: the cut point the shears are on, then the points the jaws
+# were allowed to touch on the way in (a previous cut they came from), base_link: leaving retraces the way in
 ERROR = "/mission/error"  # str | None: the error code the last failing step wrote
 PAUSED = "/operator/paused"  # bool: the operator paused the mission
 RECORD = "/mission/record"  # MissionRecord: what happened, region by region

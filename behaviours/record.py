@@ -11,7 +11,8 @@ import numpy as np
 @dataclass
 class MissionCut:
     """A cut to make: designation ``Plant.Region.Order``, kind, organ class, point and organ axis (base_link);
-    ``slide``: the signed offsets along the axis (m) the planner may move it by and still keep the same buds."""
+    ``slide``: the signed offsets along the axis (m) the planner may move it by and still keep the same buds;
+    ``removes``: the plant model's surface of the wood the cut removes (not in the JSON)."""
 
     designation: str
     kind: str
@@ -24,6 +25,8 @@ class MissionCut:
     recoveries: list[str] = field(default_factory=list)
     extras: dict = field(default_factory=dict)
     slide: tuple[float, float] = (0.0, 0.0)  # offsets along the axis the cut may move and keep its buds (m)
+    # the plant model's surface of what the cut removes (N, 3, base_link): it leaves the planning scene once cut
+    removes: np.ndarray | None = field(default=None, repr=False)
 
     def to_json(self) -> dict:
         return {"designation": self.designation, "kind": self.kind, "organ_class": self.organ_class,

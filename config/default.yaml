@@ -216,6 +216,7 @@ mission:  # How the mission tree sequences and recovers.
   found_region_radius_m: 0.12  # a region root of a scan's plant graph this close to the scan's target that no detection accounts for becomes a region of the mission (0: never) (m)
   max_found_regions: 4  # regions added from scans at most, per mission
   cut_window_margin_m: 0.005  # a cut slid along its organ to find a collision-free pose stays this far inside the rules' bounds (the node or base it is placed between) (m)
+  defer_blocked_cuts: true  # a cut no plan reaches is tried once more after the region's later cuts (they may remove what blocks it)
   sequential_cuts: true  # go cut to cut (plan_to_cut_sequential); false: back to detect after every cut, as the thesis did
   segmentation_noise: thesis  # the simulator's oracle segmenter: perfect or thesis-level noise
 sim:  # The simulated vineyard and the kinematic fake.

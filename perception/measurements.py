@@ -377,6 +377,24 @@ def verticality_chord(cane: Organ, length_m: float) -> tuple[np.ndarray, np.ndar
     return cane.point_at(cane.base_s), cane.point_at(min(cane.length, cane.base_s + length_m))
 
 
+def _tube_points(o: Organ, s_from: float, step_m: float) -> list[np.ndarray]:
+    """Rings of points on an organ's surface (its axis and diameter profile) every ``step_m`` from ``s_from`` to
+    its end."""
+    out = []
+    for s in np.arange(s_from, o.length + 1e-9, step_m):
+        d = o.diameter_at(float(s))
+        r = (d if np.isfinite(d) else 2.0 * o.radius) / 2.0
+        if not np.isfinite(r) or r <= 0.0:
+            continue
+        t = o.tangent_at(float(s))
+        u = pl.unit(np.cross(t, [0.0, 0.0, 1.0]) if abs(t[2]) < 0.9 else np.cross(t, [1.0, 0.0, 0.0]))
+        v = np.cross(t, u)
+        n = max(6, int(np.ceil(2.0 * np.pi * r / step_m)))
+        a = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+        out.append(o.point_at(float(s)) + r * (np.cos(a)[:, None] * u + np.sin(a)[:, None] * v))
+    return out
+
+
 def organ_surface_points(graph: PlantGraph, step_m: float = 0.003,
                          classes: tuple[str, ...] = ("arm", "spur", "cane")) -> np.ndarray:
     """Points all round the surface of the graph's organs of ``classes`` (their axis and diameter profile, from
@@ -386,17 +404,30 @@ def organ_surface_points(graph: PlantGraph, step_m: float = 0.003,
     for o in graph.organs.values():
         if o.class_name not in classes or len(o.axis) < 2 or o.length <= o.base_s:
             continue
-        for s in np.arange(o.base_s, o.length + 1e-9, step_m):
-            d = o.diameter_at(float(s))
-            r = (d if np.isfinite(d) else 2.0 * o.radius) / 2.0
-            if not np.isfinite(r) or r <= 0.0:
-                continue
-            t = o.tangent_at(float(s))
-            u = pl.unit(np.cross(t, [0.0, 0.0, 1.0]) if abs(t[2]) < 0.9 else np.cross(t, [1.0, 0.0, 0.0]))
-            v = np.cross(t, u)
-            n = max(6, int(np.ceil(2.0 * np.pi * r / step_m)))
-            a = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
-            out.append(o.point_at(float(s)) + r * (np.cos(a)[:, None] * u + np.sin(a)[:, None] * v))
+        out.extend(_tube_points(o, o.base_s, step_m))
+    return np.vstack(out) if out else np.zeros((0, 3))
+
+
+def removed_surface_points(graph: PlantGraph, organ_id: int, point: np.ndarray, step_m: float = 0.003,
+                           gap_m: float = 0.006) -> np.ndarray:
+    """Points all round what a cut at ``point`` on organ ``organ_id`` removes, as ``organ_surface_points`` models
+    the wood: the organ from ``gap_m`` above the cut to its end, and every organ that grows from that part, with
+    all that grows from them (N, 3; base_link, m). The kept wood below the cut is not in it."""
+    if organ_id not in graph.organs:
+        raise ValueError(f"organ_id: {organ_id} is not in the plant graph")
+    cut = graph.organs[organ_id]
+    if len(cut.axis) < 2:
+        return np.zeros((0, 3))
+    s_cut = float(cut.closest(np.asarray(point, float))[0])
+    out = _tube_points(cut, s_cut + gap_m, step_m)
+    gone: list[int] = []
+    for child in graph.children(organ_id):
+        if child.parent_s > s_cut:
+            gone += [child.id, *graph.descendants(child.id)]
+    for oid in gone:
+        o = graph.organs[oid]
+        if o.class_name in ("arm", "spur", "cane") and len(o.axis) >= 2 and o.length > o.base_s:
+            out.extend(_tube_points(o, o.base_s, step_m))
     return np.vstack(out) if out else np.zeros((0, 3))
 
 

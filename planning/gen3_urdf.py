@@ -82,7 +82,8 @@ class ToolSpec:
 
 
 def _f(v: float) -> str:
-    return repr(float(v))
+    # 12 decimals (a picometre): the last bits of a computed length differ between numpy builds, the file must not
+    return repr(round(float(v), 12) + 0.0)
 
 
 def _v(xs: tuple[float, ...] | np.ndarray) -> str:

@@ -98,6 +98,28 @@ class PerceivedScene:
             self._world = None
         return dropped
 
+    def clear_near(self, points: np.ndarray, radius_m: float = 0.006) -> int:
+        """After a cut, what it removed is gone: drop the voxels (every layer) within ``radius_m`` of these points
+        (the plant model's surface of the removed wood); returns how many were dropped."""
+        pts = np.asarray(points, float).reshape(-1, 3)
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        if not len(pts):
+            return 0
+        if not np.isfinite(radius_m) or radius_m <= 0.0:
+            raise ValueError(f"radius_m: expected a positive distance, got {radius_m!r}")
+        tree = cKDTree(pts)
+        dropped = 0
+        for name, (keys, cents) in self._layers.items():
+            if not len(keys):
+                continue
+            d, _ = tree.query(cents, distance_upper_bound=radius_m)
+            gone = np.isfinite(d)
+            dropped += int(gone.sum())
+            self._layers[name] = (keys[~gone], cents[~gone])
+        if dropped:
+            self._world = None
+        return dropped
+
     def layer_points(self, layer: str) -> np.ndarray:
         """The occupied voxels' centroids of one layer (``detect`` or ``fused``)."""
         if layer not in self._layers:

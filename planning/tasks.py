@@ -134,7 +134,7 @@ class MotionPlanner:
 
     def _allow(self, point: np.ndarray) -> None:
         """Let the jaws touch the vine around this cut point (and the cut they are on, if any), nowhere else."""
-        self.world.set_allowed([np.asarray(point, float), *self._allowed_extra])
+        self.world.set_allowed(np.vstack([np.reshape(np.asarray(point, float), (1, 3)), *self._allowed_extra]))
 
     def _reachable(self, T_tcp: np.ndarray) -> bool:
         back = self.robot.config.shears.tcp_offset_m + 0.061525 + 0.10593
@@ -196,16 +196,24 @@ class MotionPlanner:
             return found, None
         return [], FailureReason.COLLISION if stats.get("ik") else FailureReason.IK
 
-    def _retreat(self, q_start: np.ndarray) -> tuple[_Segment | None, PlanResult | None]:
-        """Back off along the tool axis (5-15 cm), Cartesian first, joint interpolation as fallback."""
+    def _retreats(self, q_start: np.ndarray):
+        """Back-offs along the tool axis, one per approach distance (5-15 cm) that can be planned, Cartesian
+        first, joint interpolation as fallback: (segment, None) each, then (None, first failure) when none
+        could be planned."""
         T = self.robot.fk(q_start, "shears_tcp")
         failures = []
         for d in self.cfg.tasks.approach_distances_m:
             r = self.approach_planner.plan(self.ctx, q_start, Goal(T=translate_along_tool(T, -d)))
             if r.ok:
-                return _Segment("retreat", r), None
-            failures.append(r)
-        return None, failures[0]
+                yield _Segment("retreat", r), None
+            else:
+                failures.append(r)
+        if len(failures) == len(self.cfg.tasks.approach_distances_m):
+            yield None, failures[0]
+
+    def _retreat(self, q_start: np.ndarray) -> tuple[_Segment | None, PlanResult | None]:
+        """The first back-off along the tool axis that can be planned (see ``_retreats``)."""
+        return next(self._retreats(q_start))
 
     def _approach_from(self, q_from: np.ndarray, poses: list[CutPose], with_sampling: bool) -> tuple[
             list[_Segment] | None, PlanResult | None, CutPose | None]:
@@ -292,6 +300,11 @@ class MotionPlanner:
                            cut_slide_m=pose.slide_m)
         if res.ok:
             res.info["cut_q"] = res.trajectory.q[-1]
+            # where the jaws were allowed to touch on the way in (this cut first, then a previous one they came from):
+            # leaving the cut retraces that way, with the same allowance
+            pts = np.vstack([pose.T[:3, 3][None, :], *self._allowed_extra])
+            _, first = np.unique(pts.round(6), axis=0, return_index=True)
+            res.info["engaged_points"] = pts[np.sort(first)]
         return res
 
     # ------------------------------------------------------------------ tasks
@@ -301,7 +314,7 @@ class MotionPlanner:
         along the tool axis (joint interpolation, then sampling), then a Cartesian approach (joint
         interpolation as fallback)."""
         q_start = self.robot.check_q(q_start, "q_start")
-        self._allowed_extra = [np.asarray(p, float) for p in allowed_extra or []]
+        self._allowed_extra = [np.asarray(p, float).reshape(-1, 3) for p in allowed_extra or []]
         self.world.exempt_start(q_start)
         try:
             return self._engage(q_start, target, lambda segs, pose, rank: self._finish_cut(q_start, segs, pose, rank),
@@ -314,25 +327,32 @@ class MotionPlanner:
     def plan_back(self, q_start: np.ndarray, named: str = "detect", cut_point: np.ndarray | None = None,
                   goal: np.ndarray | None = None) -> PlanResult:
         """Retreat 5-15 cm along the tool axis when engaged on ``cut_point``, then go to a named configuration
-        (detect or fold), or to the joint configuration ``goal``."""
+        (detect or fold), or to the joint configuration ``goal``. When the timed trajectory fails the validator
+        (its spline strays from the checked path into the vine), a sampling transit is tried, then the next retreat
+        distance: at most twice per distance."""
         q_start = self.robot.check_q(q_start, "q_start")
         q_goal = self.robot.named(named) if goal is None else self.robot.check_q(goal, "goal")
         self.world.set_allowed(None if cut_point is None else [cut_point])
         self.world.exempt_start(q_start)
         try:
-            segs: list[_Segment] = []
-            q = q_start
-            if cut_point is not None:
-                seg, err = self._retreat(q_start)
-                if seg is None:
+            retreats = self._retreats(q_start) if cut_point is not None else iter([(None, None)])
+            res: PlanResult | None = None
+            for seg, err in retreats:
+                if err is not None:
                     return _fail(err.reason, f"retreat: {err.message}")
-                segs.append(seg)
-                q = seg.result.path[-1]
-            move = self.transit_planner.plan(self.ctx, q, Goal(q=q_goal))
-            if not move.ok:
-                return _fail(move.reason, f"to {named}: {move.message}", **move.info)
-            segs.append(_Segment("transit", move))
-            return self._finish(q_start, segs)
+                segs = [] if seg is None else [seg]
+                q = q_start if seg is None else seg.result.path[-1]
+                for transit in (self.transit_planner, self.sampling):
+                    move = transit.plan(self.ctx, q, Goal(q=q_goal))
+                    if not move.ok:
+                        res = res or _fail(move.reason, f"to {named}: {move.message}", **move.info)
+                        continue
+                    timed = self._finish(q_start, [*segs, _Segment("transit", move)])
+                    if timed.ok:
+                        return timed
+                    res = timed
+            assert res is not None
+            return res
         finally:
             self.world.set_allowed(None)
             self.world.exempt_start(None)
@@ -356,9 +376,9 @@ class MotionPlanner:
         """From an engaged cut: disengage (retreat along the tool axis), re-aim and re-engage the next cut,
         without going back to the detect pose."""
         q_start = self.robot.check_q(q_start, "q_start")
-        current_point = np.asarray(current_point, float)
+        current_point = np.asarray(current_point, float).reshape(-1, 3)
         self._allowed_extra = [current_point]
-        self.world.set_allowed([current_point])
+        self.world.set_allowed(current_point)
         self.world.exempt_start(q_start)
         try:
             seg, err = self._retreat(q_start)
@@ -410,27 +430,39 @@ class MotionPlanner:
         return out
 
     def plan_to_scan(self, q_start: np.ndarray, target: np.ndarray, yaw_deg: float | None = None,
-                     pitch_deg: float | None = None, distance_m: float | None = None) -> PlanResult:
+                     pitch_deg: float | None = None, distance_m: float | None = None,
+                     cut_point: np.ndarray | None = None) -> PlanResult:
         """Aim at the target and run the square pattern; ``info["capture_times"]`` are the trajectory times
         (s) where frames are captured and ``info["capture_poses"]`` the camera poses there. The camera's roll
         about its optical axis is left free; when the pattern cannot be planned level at the configured
-        distance, it is tried 5 cm farther and closer, then centred on views from 20 and 40 deg above."""
+        distance, it is tried 5 cm farther and closer, then centred on views from 20 and 40 deg above. When the
+        shears are engaged on ``cut_point`` (a region retried after a failure there), the plan first retreats
+        5-15 cm along the tool axis, as ``plan_back`` does: the jaws never sweep sideways out of the canopy."""
         q_start = self.robot.check_q(q_start, "q_start")
         base = self.cfg.tasks.scan_distance_m if distance_m is None else distance_m
         last: PlanResult | None = None
+        self.world.set_allowed(None if cut_point is None else [np.asarray(cut_point, float)])
         self.world.exempt_start(q_start)
         try:
+            pre: list[_Segment] = []
+            q_from = q_start
+            if cut_point is not None:
+                seg, err = self._retreat(q_start)
+                if seg is None:
+                    return _fail(err.reason, f"retreat: {err.message}")
+                pre, q_from = [seg], seg.result.path[-1]
             for offset in (0.0, 20.0, 40.0):
                 for d in (base, base + 0.05, base - 0.05):
                     if d < 0.1:
                         continue
-                    res = self._scan_at(q_start, target, yaw_deg, pitch_deg, d, offset)
+                    res = self._scan_at(q_start, target, yaw_deg, pitch_deg, d, offset, q_from=q_from, pre=pre)
                     if res.ok:
                         res.info["scan_distance_m"] = d
                         res.info["scan_pitch_offset_deg"] = offset
                         return res
                     last = last or res
         finally:
+            self.world.set_allowed(None)
             self.world.exempt_start(None)
         assert last is not None
         return last
@@ -448,16 +480,21 @@ class MotionPlanner:
         return float(np.max(np.linalg.norm(cams - (a + t[:, None] * ab), axis=1)))
 
     def _scan_at(self, q_start: np.ndarray, target: np.ndarray, yaw_deg: float | None, pitch_deg: float | None,
-                 distance_m: float, pitch_offset_deg: float = 0.0) -> PlanResult:
+                 distance_m: float, pitch_offset_deg: float = 0.0, q_from: np.ndarray | None = None,
+                 pre: list[_Segment] | None = None) -> PlanResult:
+        """The scan at one distance and pitch offset, from ``q_from`` (default ``q_start``) after the segments
+        ``pre`` (a retreat) that lead there from ``q_start``."""
+        pre = pre or []
+        q_from = q_start if q_from is None else q_from
         corners = self.scan_poses(target, yaw_deg, pitch_deg, distance_m, pitch_offset_deg)
         cam = "camera_color_optical_frame"
         ik = self.ctx.ik(cam)
-        sols = ik.solve(corners[0], q_start, rng=self.ctx.rng, axis_only=True, accept=self.world.is_valid)
+        sols = ik.solve(corners[0], q_from, rng=self.ctx.rng, axis_only=True, accept=self.world.is_valid)
         if not sols:
-            any_sol = ik.solve(corners[0], q_start, rng=self.ctx.rng, axis_only=True)
+            any_sol = ik.solve(corners[0], q_from, rng=self.ctx.rng, axis_only=True)
             return _fail(FailureReason.COLLISION if any_sol else FailureReason.IK, "no pose to start the scan")
         q0 = sols[0]
-        transit = alternatives([self.joint, self.sampling], cost=self.cfg.cost).plan(self.ctx, q_start, Goal(q=q0))
+        transit = alternatives([self.joint, self.sampling], cost=self.cfg.cost).plan(self.ctx, q_from, Goal(q=q0))
         if not transit.ok:
             return _fail(transit.reason, f"to the scan start: {transit.message}")
         edge_planner = fallbacks([self.cartesian, self.joint])
@@ -478,11 +515,11 @@ class MotionPlanner:
             q = r.path[-1]
             used.append(r.planner)
         scan = PlanResult(path=np.array(path), planner="cartesian" if set(used) == {"cartesian"} else "cartesian/joint")
-        res = self._finish(q_start, [_Segment("transit", transit), _Segment("scan", scan)])
+        res = self._finish(q_start, [*pre, _Segment("transit", transit), _Segment("scan", scan)])
         if not res.ok:
             return res
         tr = res.trajectory
-        t0 = res.info["segments"][1][2]
+        t0 = res.info["segments"][len(pre) + 1][2]
         i0 = int(np.searchsorted(tr.t, t0))
         cams = np.array([self.robot.fk(qq, "camera_color_optical_frame")[:3, 3] for qq in tr.q[i0:]])
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(cams, axis=0), axis=1))])

@@ -1,11 +1,14 @@
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import py_trees
 import pytest
 
 from behaviours.record import MissionCut
 from hardware.interfaces import ShearsState
+from planning.types import FailureReason, PlanResult
 from sim_hw.faults import parse_fault
 from sim_hw.vine_yaml import vine_from_dict
 from tests.mission_helpers import run_mission, simple_rules, small_config
@@ -55,6 +58,55 @@ def test_unplannable_cut_tries_next_pose_then_sampling_then_is_missed() -> None:
     assert any(c.status == "executed" for c in cuts if not c.designation.endswith(".9"))
 
 
+def test_a_blocked_cut_is_tried_again_after_the_regions_later_cuts_and_they_clear_the_scene(tmp_path,
+                                                                                          monkeypatch) -> None:
+    """The first cut of each region can never be planned: it is deferred once to after the region's second cut,
+    tried again, then missed; the second cut, executed in between, takes what it removes (its ``removes``: the
+    fused cane above it) out of the planning scene."""
+    from planning.scene import PerceivedScene
+
+    removed: list[np.ndarray] = []
+    cleared: list[tuple[int, float]] = []
+    clear_near = PerceivedScene.clear_near
+
+    def spy(self, points, radius_m=0.006):
+        dropped = clear_near(self, points, radius_m)
+        left = self.points
+        gap = min((float(np.min(np.linalg.norm(left - p, axis=1))) for p in points[::5]), default=np.inf)
+        cleared.append((dropped, gap))
+        return dropped
+
+    def rules(fusion, region, regions, views=None):
+        decision, cuts = simple_rules(fusion, region, regions)
+        if not cuts:
+            return decision, cuts
+        good = cuts[0]
+        good.designation = f"1.{region.id}.2"
+        pts = fusion.cloud.points
+        good.removes = pts[(np.linalg.norm(pts - good.point, axis=1) < 0.05) & (pts[:, 2] > good.point[2] + 0.01)]
+        removed.append(good.removes)
+        far = MissionCut(f"1.{region.id}.1", "spur", "cane", np.array([0.3, 0.0, 1.4]), np.array([0.0, 0.0, 1.0]))
+        return decision, [far, good]
+
+    monkeypatch.setattr(PerceivedScene, "clear_near", spy)
+    result, sim, runner = run_mission(rules=rules, report_dir=tmp_path)
+    assert result.outcome == "completed", result.reason
+    regions = [r for r in result.record.regions if r.cuts]
+    assert regions and removed
+    for r in regions:
+        far, good = r.cuts
+        assert far.status == "missed" and far.recoveries.count("defer_blocked_cut") == 1
+        assert good.status == "executed" and "defer_blocked_cut" not in good.recoveries
+    events = [json.loads(line) for line in (tmp_path / "events.jsonl").read_text().splitlines()]
+    order = [(e["designation"], e["status"]) for e in events if e["kind"] == "cut"]
+    for r in regions:
+        far, good = r.cuts
+        assert order.index((good.designation, "executed")) < order.index((far.designation, "missed"))
+    # every executed cut with something to remove cleared it: nothing within 6 mm of it stayed an obstacle
+    assert len(cleared) == sum(len(p) > 0 for p in removed) and all(n > 0 and gap > 0.006 for n, gap in cleared)
+    assert sim.world.collisions == [] and sim.shears.state() == ShearsState.OPEN
+
+
 def test_aborted_execution_stops_and_replans_from_where_the_arm_is() -> None:
     result, sim, _ = run_mission(faults=["exec_abort@cut=1"])
     assert result.outcome == "completed"
@@ -87,6 +139,40 @@ def test_region_is_skipped_after_bounded_failures() -> None:
     assert result.outcome == "completed"
     assert result.record.regions and all(r.status == "skipped" for r in result.record.regions)
     assert result.record.recoveries["rescan_wider"] <= 2 * len(result.record.regions)  # max_rescans x attempts
+
+
+def test_a_region_retried_with_the_shears_on_a_cut_backs_out_along_the_tool_axis_first(monkeypatch) -> None:
+    """The plan back from the region's last cut fails once (as when its timed spline grazes the vine), so the
+    region is retried with the shears still on that cut: the rescan's plan retreats along the tool axis before
+    it turns to the scan, and the arm never sweeps the jaws sideways out of the canopy."""
+    from planning.tasks import MotionPlanner
+
+    plan_back, plan_to_scan = MotionPlanner.plan_back, MotionPlanner.plan_to_scan
+    failed: list[np.ndarray] = []
+    scans: list[tuple[bool, list[str]]] = []
+
+    def failing_back(self, q_start, named="detect", cut_point=None, goal=None):
+        if cut_point is not None and not failed:
+            failed.append(np.asarray(cut_point, float))
+            return PlanResult(reason=FailureReason.COLLISION, message="validator: injected")
+        return plan_back(self, q_start, named, cut_point=cut_point, goal=goal)
+
+    def recording_scan(self, q_start, target, *args, cut_point=None, **kw):
+        res = plan_to_scan(self, q_start, target, *args, cut_point=cut_point, **kw)
+        if res.ok:
+            scans.append((cut_point is not None, [s[0] for s in res.info["segments"]]))
+        return res
+
+    monkeypatch.setattr(MotionPlanner, "plan_back", failing_back)
+    monkeypatch.setattr(MotionPlanner, "plan_to_scan", recording_scan)
+    result, sim, _ = run_mission()
+    assert result.outcome == "completed", result.reason
+    assert failed, "no plan back from a cut was made"
+    engaged = [segs for was_engaged, segs in scans if was_engaged]
+    assert len(engaged) == 1 and engaged[0][:2] == ["retreat", "transit"]
+    assert all(segs[0] == "transit" for was_engaged, segs in scans if not was_engaged)
+    assert sim.world.collisions == [] and sim.arm.violations == []
+    assert sim.shears.state() == ShearsState.OPEN
 
 
 def test_estop_in_the_middle_of_a_cut_ends_safely() -> None:

@@ -57,6 +57,23 @@ def test_the_part_above_a_cut_leaves_the_scene_and_the_world(robot: RobotModel) 
     assert s.world() is w1  # cached until the scene changes
 
 
+def test_what_a_cut_removed_leaves_every_layer_and_the_rest_stays(robot: RobotModel) -> None:
+    s = _scene(robot)
+    s.add_points(_rod(0.40, 0.40, 0.70), "fused")
+    s.add_points(_rod(0.40, 0.40, 0.70) + [0.0, 0.05, 0.0], "detect")  # a neighbour 5 cm away: stays
+    n0 = len(s.points)
+    gone = _rod(0.40, 0.55, 0.70, n=200, rng=np.random.default_rng(3))  # the model of the removed top
+    dropped = s.clear_near(gone, radius_m=0.006)
+    assert dropped > 0 and len(s.points) == n0 - dropped
+    pts = s.points
+    rod = pts[pts[:, 1] < 0.125]
+    assert rod[:, 2].max() < 0.55 and rod[:, 2].min() < 0.41  # the kept part below stays
+    assert np.sum(pts[:, 1] > 0.125) == np.sum(s.layer_points("detect")[:, 1] > 0.125) > 0
+    assert s.clear_near(np.zeros((0, 3))) == 0
+    with pytest.raises(ValueError, match="radius_m"):
+        s.clear_near(gone, radius_m=0.0)
+
+
 def test_a_scan_replaces_only_the_detect_depth_it_saw(robot: RobotModel) -> None:
     # two detect rods near the region; the scan saw one of them (its fused points lie on it), not the other
     # (outside its view, 15 cm along y): that one stays an obstacle

@@ -51,9 +51,14 @@ def test_plan_to_cut_sequential_goes_from_cut_to_cut() -> None:
     assert [s[0] for s in r2.info["segments"]] == ["retreat", "re-aim", "approach"]
     T = sim.robot.fk(r2.trajectory.q[-1], "shears_tcp")
     assert np.linalg.norm(T[:3, 3] - second.point) < 2e-3
+    # the jaws may touch near both cuts on the way in; leaving the second cut retraces that way with the same allowance
+    engaged = r2.info["engaged_points"]
+    assert engaged.shape == (2, 3) and np.allclose(engaged[0], r2.info["cut_point"]) and np.allclose(engaged[1], first.point)
+    back = mp.plan_back(r2.trajectory.q[-1], "detect", cut_point=engaged)
+    assert back.ok, back.message
     sim.arm.q = q0.copy()
-    run_until_done(sim, sim.arm.execute(r1.trajectory))
-    run_until_done(sim, sim.arm.execute(r2.trajectory))
+    for traj in (r1.trajectory, r2.trajectory, back.trajectory):
+        run_until_done(sim, sim.arm.execute(traj))
     assert sim.world.collisions == [] and sim.arm.violations == []
 
 
@@ -86,6 +91,56 @@ def test_plan_to_scan_runs_the_square_pattern_around_the_target() -> None:
     sim.arm.q = sim.robot.named("detect")
     run_until_done(sim, sim.arm.execute(res.trajectory))
     assert sim.world.collisions == [] and sim.arm.violations == []
+
+
+def test_plan_to_scan_from_a_cut_retreats_along_the_tool_axis_first() -> None:
+    sim = example_sim()
+    mp = planner_for(sim)
+    q0 = sim.robot.named("detect")
+    sim.arm.q = q0.copy()
+    cut = target_on(sim, 3, 0.12, "1.1.1")
+    engage = mp.plan_to_cut(q0, cut)
+    assert engage.ok, engage.message
+    run_until_done(sim, sim.arm.execute(engage.trajectory))
+    q_cut = sim.arm.q.copy()
+    res = mp.plan_to_scan(q_cut, target_on(sim, 2, 0.04).point, cut_point=cut.point)
+    assert res.ok, res.message
+    names = [s[0] for s in res.info["segments"]]
+    assert names == ["retreat", "transit", "scan"]
+    t_retreat = res.info["segments"][0][3]
+    assert res.info["scan_start_time"] >= t_retreat and res.info["capture_times"][0] > t_retreat
+    T0 = sim.robot.fk(q_cut, "shears_tcp")
+    k = int(np.searchsorted(res.trajectory.t, t_retreat))
+    back = sim.robot.fk(res.trajectory.q[k], "shears_tcp")[:3, 3] - T0[:3, 3]
+    assert back @ T0[:3, 2] < -0.04 and np.linalg.norm(np.cross(back, T0[:3, 2])) < 0.01  # straight back out
+    run_until_done(sim, sim.arm.execute(res.trajectory))
+    assert sim.world.collisions == [] and sim.arm.violations == []
+
+
+def test_plan_back_tries_another_transit_when_the_timed_trajectory_fails_the_validator(monkeypatch) -> None:
+    sim = example_sim()
+    mp = planner_for(sim)
+    q0 = sim.robot.named("detect")
+    cut = target_on(sim, 3, 0.12, "1.1.1")
+    engage = mp.plan_to_cut(q0, cut)
+    assert engage.ok, engage.message
+    finish, calls = mp._finish, []
+
+    def flaky(q_start, segments, **info):
+        calls.append([s.result.planner for s in segments])
+        if len(calls) == 1:
+            return PlanResult(reason=FailureReason.COLLISION, message="validator: shears_jaw_b touches vine:1")
+        return finish(q_start, segments, **info)
+
+    monkeypatch.setattr(mp, "_finish", flaky)
+    back = mp.plan_back(engage.trajectory.q[-1], "detect", cut_point=cut.point)
+    assert back.ok, back.message
+    assert len(calls) == 2 and calls[1][-1] == "sampling"  # the same retreat, a sampling transit
+    monkeypatch.setattr(mp, "_finish", lambda q, segs, **kw: PlanResult(reason=FailureReason.COLLISION,
+                                                                         message="validator: always"))
+    calls.clear()
+    failed = mp.plan_back(engage.trajectory.q[-1], "detect", cut_point=cut.point)
+    assert not failed.ok and failed.message == "validator: always"  # bounded: gives up with the last reason
 
 
 def test_a_blocked_cut_slides_along_its_organ_inside_its_window() -> None:

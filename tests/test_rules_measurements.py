@@ -13,6 +13,7 @@ from perception.measurements import (
     location,
     mask_widths,
     organ_surface_points,
+    removed_surface_points,
     spacing,
     verticality,
     vigour_baseline,
@@ -268,3 +269,25 @@ def test_organ_surface_points_go_all_round_the_wood_from_where_it_emerges():
     assert pts[:, 2].min() >= 0.05 - 1e-9 and pts[:, 2].max() == pytest.approx(0.2, abs=0.002)  # from base_s on
     ang = np.arctan2(pts[:, 1], pts[:, 0])
     assert np.histogram(ang, bins=8, range=(-np.pi, np.pi))[0].min() > 0  # every side, the back included
+
+
+def test_removed_surface_points_are_what_a_cut_takes_off_and_nothing_below_it():
+    """A spur (vertical, 12 cm) with a cane at 3 cm (kept) and one at 8 cm, and a node on the upper cane: a cut on
+    the spur at 6 cm removes the spur above it and the upper cane, not the spur below nor the lower cane."""
+    n = 25
+    spur = Organ(2, "spur", np.c_[np.zeros(n), np.zeros(n), np.linspace(0.0, 0.12, n)], np.full(n, 0.014), parent=1)
+    low = Organ(3, "cane", np.c_[np.linspace(0.0, 0.15, n), np.zeros(n), np.full(n, 0.03)], np.full(n, 0.008),
+                parent=2, parent_s=0.03)
+    high = Organ(4, "cane", np.c_[np.zeros(n), np.linspace(0.0, 0.15, n), np.full(n, 0.08)], np.full(n, 0.008),
+                 parent=2, parent_s=0.08)
+    node = Organ(5, "node", np.array([[0.0, 0.05, 0.08], [0.0, 0.051, 0.08]]), parent=4, parent_s=0.05)
+    cordon = Organ(1, "cordon", np.c_[np.linspace(-0.3, 0.3, n), np.zeros(n), np.full(n, -0.02)], np.full(n, 0.05))
+    graph = PlantGraph({1: cordon, 2: spur, 3: low, 4: high, 5: node})
+    pts = removed_surface_points(graph, 2, np.array([0.0, 0.0, 0.06]), step_m=0.002, gap_m=0.006)
+    on_spur = np.linalg.norm(pts[:, :2], axis=1) <= 0.0071
+    assert pts[on_spur, 2].min() >= 0.066 - 1e-9 and pts[on_spur, 2].max() == pytest.approx(0.12, abs=0.002)
+    assert np.any(pts[:, 1] > 0.1)  # the upper cane, to its end
+    assert not np.any(pts[:, 0] > 0.02)  # nothing of the lower cane
+    assert len(removed_surface_points(graph, 2, np.array([0.0, 0.0, 0.125]))) == 0  # above the end: nothing
+    with pytest.raises(ValueError, match="organ_id"):
+        removed_surface_points(graph, 9, np.zeros(3))

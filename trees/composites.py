@@ -68,7 +68,8 @@ class ForEach(py_trees.composites.Composite):
     """Run the single child once for each item of the list at ``items_key``, writing the item to
     ``item_key`` first. The child's SUCCESS or FAILURE both move on (its own branches record what
     happened); the loop succeeds when the list is exhausted (an empty list succeeds at once). Items appended
-    to the list on the blackboard while the loop runs are taken after the others."""
+    to the list on the blackboard while the loop runs are taken after the others (an item appended again is
+    taken again)."""
 
     def __init__(self, name: str, child: py_trees.behaviour.Behaviour, items_key: str, item_key: str) -> None:
         super().__init__(name, [child])
@@ -78,6 +79,7 @@ class ForEach(py_trees.composites.Composite):
         self.bb.register_key(key=item_key, access=Access.WRITE)
         self.index = 0
         self.items: list = []
+        self._taken = 0  # how much of the blackboard's list the loop has taken
 
     def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
         child = self.children[0]
@@ -85,6 +87,7 @@ class ForEach(py_trees.composites.Composite):
             if child.status != Status.INVALID:
                 child.stop(Status.INVALID)
             self.items = list(self.bb.get(self.items_key) or [])
+            self._taken = len(self.items)
             self.index = 0
             if self.items:
                 self.bb.set(self.item_key, self.items[0])
@@ -98,8 +101,10 @@ class ForEach(py_trees.composites.Composite):
                 return
             child.stop(Status.INVALID)
             self.index += 1
-            # items appended to the list while the loop runs (regions found in a scan) join it
-            self.items.extend(x for x in (self.bb.get(self.items_key) or []) if not any(x is y for y in self.items))
+            # items appended to the list while the loop runs (regions found in a scan, a deferred cut) join it
+            now = list(self.bb.get(self.items_key) or [])
+            self.items.extend(now[self._taken:])
+            self._taken = len(now)
             if self.index < len(self.items):
                 self.bb.set(self.item_key, self.items[self.index])
         self.bb.set(self.item_key, None)

@@ -19,6 +19,7 @@ from behaviours import keys
 from behaviours.actions.apply_rules import ApplyRules
 from behaviours.actions.capture_frame import CaptureDetectFrame
 from behaviours.actions.capture_scan_frames import CaptureScanFrames
+from behaviours.actions.defer_cut import DeferCut
 from behaviours.actions.detect_regions import DetectRegions
 from behaviours.actions.end_mission import EndMission
 from behaviours.actions.execute_trajectory import ExecuteTrajectory
@@ -99,7 +100,8 @@ def create_scan_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
 
 def create_cut_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
     """One cut: plan (next pose, then sampling, on failure), execute (stop and re-plan on an abort), close
-    (retract and retry on a jam), open, record; a cut that still fails is recorded as missed."""
+    (retract and retry on a jam), open, record; a cut no plan reaches is deferred once to after the region's
+    later cuts; a cut that still fails is recorded as missed."""
     plan = RecoveryNode("PlanCutWithRecovery", PlanCut("PlanCut"), Sequence(name="NextPlanAttempt", memory=True, children=[
         IsError("PlanFailed?", (keys.PLAN_FAILED,)), NextCutAttempt("NextCutAttempt")]),
         max_retries=config.max_plan_attempts - 1)
@@ -117,9 +119,11 @@ def create_cut_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
     if not config.sequential_cuts:  # the thesis' way: back to the detect pose after every cut
         steps.append(_move("BackAfterCut", "detect"))
     attempt = Sequence(name="Cut", memory=True, children=steps)
+    defer = Sequence(name="DeferBlockedCut", memory=True, children=[
+        IsError("CutUnplannable?", (keys.PLAN_FAILED,)), DeferCut("DeferCut")])
     missed = Sequence(name="MissCut", memory=True, children=[
         FailureIsSuccess("TolerateOpen", OpenShears("OpenAfterMiss")), RecordCut("CutMissed", "missed")])
-    return Selector(name="CutOrMiss", memory=True, children=[attempt, missed])
+    return Selector(name="CutOrMiss", memory=True, children=[attempt, defer, missed])
 
 
 def create_region_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from behaviours.record import MissionCut
-from perception.measurements import organ_surface_points
+from perception.measurements import organ_surface_points, removed_surface_points
 from perception.plant_graph import build_plant_graph
 from perception.plant_types import CutPlan, PlantGraphError
 from perception.rules import RegionNotFoundError, plan_region
@@ -96,9 +96,16 @@ class RulesStage:
         margin = mission.cut_window_margin_m
         cuts = [MissionCut(c.designation, c.kind, c.organ_class, c.point, c.axis,
                            extras={"role": c.role, "organ": c.organ, "direction": [round(float(v), 4) for v in c.direction]},
-                           slide=cut_window(c, margin))
+                           slide=cut_window(c, margin), removes=_removes_points(graph, c))
                 for c in plan.cuts]
         return plan.decision, cuts
+
+
+def _removes_points(graph, cut) -> np.ndarray | None:
+    """The plant model's surface of what ``cut`` removes (None when its organ is not in the graph)."""
+    if cut.organ is None or cut.organ not in graph.organs:
+        return None
+    return removed_surface_points(graph, cut.organ, cut.point, step_m=0.002)
 
 
 def cut_window(cut, margin_m: float) -> tuple[float, float]:

@@ -48,5 +48,6 @@ class PlanCut(JobBehaviour):
         slid = float(res.info.get("cut_slide_m", 0.0))
         if slid:
             cut.extras["slid_m"] = round(slid, 4)
-        return self.accept_plan(res, "cut", res.info.get("cut_point", cut.point),
+        engaged = res.info.get("engaged_points", res.info.get("cut_point", cut.point))
+        return self.accept_plan(res, "cut", engaged,
                                 f"cut {cut.designation}: {res.planner}, {res.trajectory.duration:.2f} s")

@@ -7,7 +7,9 @@ from behaviours.base import JobBehaviour
 
 
 class PlanScan(JobBehaviour):
-    """Plan the scan of the current region (aim at its target, square pattern scaled by SCAN_SCALE).
+    """Plan the scan of the current region (aim at its target, square pattern scaled by SCAN_SCALE); when the
+    shears are still engaged on a cut (the region is retried after a failure there), the plan first retreats
+    along the tool axis.
 
     SUCCESS with PLAN and CAPTURE_TIMES; FAILURE ``plan_failed``. RUNNING while the job runs.
     Reads REGION, SCAN_SCALE, ENGAGED; writes PLAN, CAPTURE_TIMES.
@@ -20,9 +22,10 @@ class PlanScan(JobBehaviour):
         region = self.bb.get(keys.REGION)
         scale = float(self.bb.get(keys.SCAN_SCALE) or 1.0)
         q = self.hardware.arm.joint_state().q
+        engaged = self.bb.get(keys.ENGAGED)
         t = self.services.planning.tasks
         return lambda: self.planner().plan_to_scan(q, region.target, yaw_deg=t.scan_yaw_deg * scale,
-                                                   pitch_deg=t.scan_pitch_deg * scale)
+                                                   pitch_deg=t.scan_pitch_deg * scale, cut_point=engaged)
 
     def finish(self, res) -> Status:
         if not res.ok:

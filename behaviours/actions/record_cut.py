@@ -8,8 +8,8 @@ from behaviours.base import MissionBehaviour
 
 class RecordCut(MissionBehaviour):
     """Record the outcome of the current cut: ``executed`` (the shears closed fully on it; the part above the
-    cut leaves the planning scene) or ``missed`` (after the recoveries gave up; the reason is the last error).
-    Always SUCCESS. Reads CUT, ERROR.
+    cut, and what the plant model says grew from it, leave the planning scene) or ``missed`` (after the
+    recoveries gave up; the reason is the last error). Always SUCCESS. Reads CUT, ERROR.
     """
 
     reads = (keys.CUT, keys.ERROR, keys.REGION)
@@ -24,6 +24,8 @@ class RecordCut(MissionBehaviour):
         cut.status = self.result
         if self.result == "executed":  # the part above the cut fell: the planning scene forgets it
             self.services.scene.clear_cut_part(cut.point, cut.axis)
+            if cut.removes is not None and len(cut.removes):  # and all the wood that grew from that part
+                self.services.scene.clear_near(cut.removes)
         if self.result == "missed" and not cut.reason:
             cut.reason = str(self.bb.get(keys.ERROR) or "failed")
         self.bb.set(keys.CUT_ATTEMPT, 0)

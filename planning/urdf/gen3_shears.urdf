@@ -9,43 +9,43 @@
   </link>
   <link name="shoulder_link">
     <collision name="shoulder_link_capsule">
-      <origin xyz="0.0 0.0026875 -0.06419" rpy="0.0 3.099749199391242 1.5707963267948966"/>
-      <geometry><cylinder radius="0.05" length="0.12849247069381148"/></geometry>
+      <origin xyz="0.0 0.0026875 -0.06419" rpy="0.0 3.099749199391 1.570796326795"/>
+      <geometry><cylinder radius="0.05" length="0.128492470694"/></geometry>
     </collision>
   </link>
   <link name="half_arm_1_link">
     <collision name="half_arm_1_link_capsule">
-      <origin xyz="0.0 -0.10519 -0.0031875" rpy="0.0 1.6010893671768807 -1.5707963267948966"/>
-      <geometry><cylinder radius="0.046" length="0.21047656645099472"/></geometry>
+      <origin xyz="0.0 -0.10519 -0.0031875" rpy="0.0 1.601089367177 -1.570796326795"/>
+      <geometry><cylinder radius="0.046" length="0.210476566451"/></geometry>
     </collision>
   </link>
   <link name="half_arm_2_link">
     <collision name="half_arm_2_link_capsule">
-      <origin xyz="0.0 0.0031875 -0.10519" rpy="0.0 3.1112996132078092 1.5707963267948966"/>
-      <geometry><cylinder radius="0.046" length="0.21047656645099475"/></geometry>
+      <origin xyz="0.0 0.0031875 -0.10519" rpy="0.0 3.111299613208 1.570796326795"/>
+      <geometry><cylinder radius="0.046" length="0.210476566451"/></geometry>
     </collision>
   </link>
   <link name="forearm_link">
     <collision name="forearm_link_capsule">
-      <origin xyz="0.0 -0.104215 -0.0031875" rpy="0.0 1.6013726027402113 -1.5707963267948966"/>
-      <geometry><cylinder radius="0.042" length="0.2085274694734485"/></geometry>
+      <origin xyz="0.0 -0.104215 -0.0031875" rpy="0.0 1.60137260274 -1.570796326795"/>
+      <geometry><cylinder radius="0.042" length="0.208527469473"/></geometry>
     </collision>
   </link>
   <link name="spherical_wrist_1_link">
     <collision name="spherical_wrist_1_link_capsule">
-      <origin xyz="0.0 8.7525e-05 -0.052965" rpy="0.0 3.139940148721867 1.5707963267948966"/>
-      <geometry><cylinder radius="0.04" length="0.10593014463552147"/></geometry>
+      <origin xyz="0.0 8.7525e-05 -0.052965" rpy="0.0 3.139940148722 1.570796326795"/>
+      <geometry><cylinder radius="0.04" length="0.105930144636"/></geometry>
     </collision>
   </link>
   <link name="spherical_wrist_2_link">
     <collision name="spherical_wrist_2_link_capsule">
-      <origin xyz="0.0 -0.052965 -8.7525e-05" rpy="0.0 1.5724488316628227 -1.5707963267948966"/>
-      <geometry><cylinder radius="0.04" length="0.10593014463552147"/></geometry>
+      <origin xyz="0.0 -0.052965 -8.7525e-05" rpy="0.0 1.572448831663 -1.570796326795"/>
+      <geometry><cylinder radius="0.04" length="0.105930144636"/></geometry>
     </collision>
   </link>
   <link name="bracelet_link">
     <collision name="bracelet_link_capsule">
-      <origin xyz="0.0 0.0 -0.0307625" rpy="0.0 3.141592653589793 0.0"/>
+      <origin xyz="0.0 0.0 -0.0307625" rpy="0.0 3.14159265359 0.0"/>
       <geometry><cylinder radius="0.042" length="0.061525"/></geometry>
     </collision>
   </link>
@@ -57,11 +57,11 @@
       <geometry><cylinder radius="0.035" length="0.14"/></geometry>
     </collision>
     <collision name="shears_jaw_a">
-      <origin xyz="0.0225 0.0 0.17750000000000002" rpy="0 0 0"/>
+      <origin xyz="0.0225 0.0 0.1775" rpy="0 0 0"/>
       <geometry><box size="0.015 0.006 0.075"/></geometry>
     </collision>
     <collision name="shears_jaw_b">
-      <origin xyz="-0.0225 0.0 0.17750000000000002" rpy="0 0 0"/>
+      <origin xyz="-0.0225 0.0 0.1775" rpy="0 0 0"/>
       <geometry><box size="0.015 0.006 0.075"/></geometry>
     </collision>
   </link>
@@ -76,56 +76,56 @@
   <joint name="joint_1" type="revolute">
     <parent link="base_link"/>
     <child link="shoulder_link"/>
-    <origin xyz="0.0 0.0 0.15643" rpy="3.1416 2.7629e-18 -4.9305e-36"/>
+    <origin xyz="0.0 0.0 0.15643" rpy="3.1416 0.0 0.0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="1.3963" effort="39.0"/>
+    <limit lower="-6.28318530718" upper="6.28318530718" velocity="1.3963" effort="39.0"/>
   </joint>
   <joint name="joint_2" type="revolute">
     <parent link="shoulder_link"/>
     <child link="half_arm_1_link"/>
-    <origin xyz="0.0 0.005375 -0.12838" rpy="1.5708 2.1343e-17 -1.1102e-16"/>
+    <origin xyz="0.0 0.005375 -0.12838" rpy="1.5708 0.0 0.0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-2.24" upper="2.24" velocity="1.3963" effort="39.0"/>
   </joint>
   <joint name="joint_3" type="revolute">
     <parent link="half_arm_1_link"/>
     <child link="half_arm_2_link"/>
-    <origin xyz="0.0 -0.21038 -0.006375" rpy="-1.5708 1.2326e-32 -2.9122e-16"/>
+    <origin xyz="0.0 -0.21038 -0.006375" rpy="-1.5708 0.0 0.0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="1.3963" effort="39.0"/>
+    <limit lower="-6.28318530718" upper="6.28318530718" velocity="1.3963" effort="39.0"/>
   </joint>
   <joint name="joint_4" type="revolute">
     <parent link="half_arm_2_link"/>
     <child link="forearm_link"/>
-    <origin xyz="0.0 0.006375 -0.21038" rpy="1.5708 -6.6954e-17 -1.6653e-16"/>
+    <origin xyz="0.0 0.006375 -0.21038" rpy="1.5708 0.0 0.0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-2.57" upper="2.57" velocity="1.3963" effort="39.0"/>
   </joint>
   <joint name="joint_5" type="revolute">
     <parent link="forearm_link"/>
     <child link="spherical_wrist_1_link"/>
-    <origin xyz="0.0 -0.20843 -0.006375" rpy="-1.5708 2.2204e-16 -6.373e-17"/>
+    <origin xyz="0.0 -0.20843 -0.006375" rpy="-1.5708 0.0 0.0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="1.2218" effort="9.0"/>
+    <limit lower="-6.28318530718" upper="6.28318530718" velocity="1.2218" effort="9.0"/>
   </joint>
   <joint name="joint_6" type="revolute">
     <parent link="spherical_wrist_1_link"/>
     <child link="spherical_wrist_2_link"/>
-    <origin xyz="0.0 0.00017505 -0.10593" rpy="1.5708 9.2076e-28 -8.2157e-15"/>
+    <origin xyz="0.0 0.00017505 -0.10593" rpy="1.5708 0.0 0.0"/>
     <axis xyz="0 0 1"/>
     <limit lower="-2.09" upper="2.09" velocity="1.2218" effort="9.0"/>
   </joint>
   <joint name="joint_7" type="revolute">
     <parent link="spherical_wrist_2_link"/>
     <child link="bracelet_link"/>
-    <origin xyz="0.0 -0.10593 -0.00017505" rpy="-1.5708 -5.5511e-17 9.6396e-17"/>
+    <origin xyz="0.0 -0.10593 -0.00017505" rpy="-1.5708 0.0 0.0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.283185307179586" upper="6.283185307179586" velocity="1.2218" effort="9.0"/>
+    <limit lower="-6.28318530718" upper="6.28318530718" velocity="1.2218" effort="9.0"/>
   </joint>
   <joint name="end_effector" type="fixed">
     <parent link="bracelet_link"/>
     <child link="end_effector_link"/>
-    <origin xyz="0.0 0.0 -0.061525" rpy="3.14159265358979 1.0994e-32 0.0"/>
+    <origin xyz="0.0 0.0 -0.061525" rpy="3.14159265359 0.0 0.0"/>
   </joint>
   <joint name="shears_mount" type="fixed">
     <parent link="end_effector_link"/>
