@@ -326,10 +326,11 @@ class MotionPlanner:
 
     def plan_back(self, q_start: np.ndarray, named: str = "detect", cut_point: np.ndarray | None = None,
                   goal: np.ndarray | None = None) -> PlanResult:
-        """Retreat 5-15 cm along the tool axis when engaged on ``cut_point``, then go to a named configuration
-        (detect or fold), or to the joint configuration ``goal``. When the timed trajectory fails the validator
-        (its spline strays from the checked path into the vine), a sampling transit is tried, then the next retreat
-        distance: at most twice per distance."""
+        """Retreat 5-15 cm along the tool axis when engaged on ``cut_point`` (a point, or the (k, 3) points the
+        jaws were allowed to touch on the way in, the cut first: ``info["engaged_points"]`` of the cut's plan), then
+        go to a named configuration (detect or fold), or to the joint configuration ``goal``. When the timed
+        trajectory fails the validator (its spline strays from the checked path into the vine), a sampling transit
+        is tried, then the next retreat distance: at most twice per distance."""
         q_start = self.robot.check_q(q_start, "q_start")
         q_goal = self.robot.named(named) if goal is None else self.robot.check_q(goal, "goal")
         self.world.set_allowed(None if cut_point is None else [cut_point])
@@ -358,7 +359,8 @@ class MotionPlanner:
             self.world.exempt_start(None)
 
     def plan_retreat(self, q_start: np.ndarray, cut_point: np.ndarray | None = None) -> PlanResult:
-        """Only back off 5-15 cm along the tool axis (used to clear a jam or to leave the canopy safely)."""
+        """Only back off 5-15 cm along the tool axis (used to clear a jam or to leave the canopy safely);
+        ``cut_point`` as for ``plan_back``."""
         q_start = self.robot.check_q(q_start, "q_start")
         self.world.set_allowed(None if cut_point is None else [cut_point])
         self.world.exempt_start(q_start)
@@ -374,7 +376,7 @@ class MotionPlanner:
     def plan_to_cut_sequential(self, q_start: np.ndarray, current_point: np.ndarray, target: CutTarget,
                                skip_poses: int = 0, sampling: bool = False) -> PlanResult:
         """From an engaged cut: disengage (retreat along the tool axis), re-aim and re-engage the next cut,
-        without going back to the detect pose."""
+        without going back to the detect pose; ``current_point`` as ``cut_point`` for ``plan_back``."""
         q_start = self.robot.check_q(q_start, "q_start")
         current_point = np.asarray(current_point, float).reshape(-1, 3)
         self._allowed_extra = [current_point]
