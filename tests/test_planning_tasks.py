@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from hardware.interfaces import MotionStatus
+from planning.tasks import CutTarget
 from planning.types import FailureReason, PlanResult
 from tests.planning_fixtures import example_sim, planner_for, target_on
 from tests.simtools import run_until_done
@@ -93,14 +94,19 @@ def test_plan_to_scan_runs_the_square_pattern_around_the_target() -> None:
     assert sim.world.collisions == [] and sim.arm.violations == []
 
 
+def _engaged_on_the_basal_cane(sim, mp) -> tuple[CutTarget, PlanResult]:
+    """A plan from the detect pose that engages the shears on the basal cane, 12 cm up (the arm left at detect)."""
+    sim.arm.q = sim.robot.named("detect")
+    cut = target_on(sim, 3, 0.12, "1.1.1")
+    engage = mp.plan_to_cut(sim.arm.q.copy(), cut)
+    assert engage.ok, engage.message
+    return cut, engage
+
+
 def test_plan_to_scan_from_a_cut_retreats_along_the_tool_axis_first() -> None:
     sim = example_sim()
     mp = planner_for(sim)
-    q0 = sim.robot.named("detect")
-    sim.arm.q = q0.copy()
-    cut = target_on(sim, 3, 0.12, "1.1.1")
-    engage = mp.plan_to_cut(q0, cut)
-    assert engage.ok, engage.message
+    cut, engage = _engaged_on_the_basal_cane(sim, mp)
     run_until_done(sim, sim.arm.execute(engage.trajectory))
     q_cut = sim.arm.q.copy()
     res = mp.plan_to_scan(q_cut, target_on(sim, 2, 0.04).point, cut_point=cut.point)
@@ -120,10 +126,7 @@ def test_plan_to_scan_from_a_cut_retreats_along_the_tool_axis_first() -> None:
 def test_plan_back_tries_another_transit_when_the_timed_trajectory_fails_the_validator(monkeypatch) -> None:
     sim = example_sim()
     mp = planner_for(sim)
-    q0 = sim.robot.named("detect")
-    cut = target_on(sim, 3, 0.12, "1.1.1")
-    engage = mp.plan_to_cut(q0, cut)
-    assert engage.ok, engage.message
+    cut, engage = _engaged_on_the_basal_cane(sim, mp)
     finish, calls = mp._finish, []
 
     def flaky(q_start, segments, **info):
