@@ -120,6 +120,23 @@ class PerceivedScene:
             self._world = None
         return dropped
 
+    def forget_cut(self, point: np.ndarray, axis: np.ndarray, removes: np.ndarray | None = None,
+                   stump_radius_m: float = 0.03) -> int:
+        """After a cut closed at ``point`` on an organ along ``axis``: drop the part above it (``clear_cut_part``)
+        and the plant model's surface of what it removed (``removes``, ``clear_near``), but not the stump: points
+        of ``removes`` within ``stump_radius_m`` of the axis and below 4 mm above ``point`` stay (the rules placed the
+        cut lower than where a slid pose closed the blades). Returns how many voxels were dropped."""
+        p = np.asarray(point, float)
+        a = np.asarray(axis, float) / max(float(np.linalg.norm(axis)), 1e-12)
+        dropped = self.clear_cut_part(p, a)
+        if removes is None or not len(removes):
+            return dropped
+        rel = np.asarray(removes, float).reshape(-1, 3) - p
+        along = rel @ a
+        off = np.linalg.norm(rel - along[:, None] * a, axis=1)
+        stump = (along < 0.004) & (off < stump_radius_m)
+        return dropped + self.clear_near(np.asarray(removes, float).reshape(-1, 3)[~stump])
+
     def layer_points(self, layer: str) -> np.ndarray:
         """The occupied voxels' centroids of one layer (``detect`` or ``fused``)."""
         if layer not in self._layers:

@@ -74,6 +74,18 @@ def test_what_a_cut_removed_leaves_every_layer_and_the_rest_stays(robot: RobotMo
         s.clear_near(gone, radius_m=0.0)
 
 
+def test_forget_cut_keeps_the_stump_below_where_the_blades_closed(robot: RobotModel) -> None:
+    # the rules put the cut at z 0.50 and modelled what it removes from 0.506 up; the plan slid it up to 0.52
+    s = _scene(robot)
+    s.add_points(_rod(0.40, 0.40, 0.70), "fused")
+    removes = _rod(0.40, 0.506, 0.70, n=300, rng=np.random.default_rng(4))
+    dropped = s.forget_cut(np.array([0.40, 0.1, 0.52]), np.array([0.0, 0.0, 1.0]), removes)
+    assert dropped > 0
+    z = s.points[:, 2]
+    assert z.max() < 0.53 and np.sum((z > 0.505) & (z < 0.52)) > 0  # the stump from 0.50 to 0.52 stays
+    assert s.forget_cut(np.array([0.40, 0.1, 0.45]), np.array([0.0, 0.0, 1.0])) > 0  # no model: the part above
+
+
 def test_a_scan_replaces_only_the_detect_depth_it_saw(robot: RobotModel) -> None:
     # two detect rods near the region; the scan saw one of them (its fused points lie on it), not the other
     # (outside its view, 15 cm along y): that one stays an obstacle

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import numpy as np
 from py_trees.common import Status
 
 from behaviours import keys
@@ -23,9 +24,9 @@ class RecordCut(MissionBehaviour):
         cut = self.bb.get(keys.CUT)
         cut.status = self.result
         if self.result == "executed":  # the part above the cut fell: the planning scene forgets it
-            self.services.scene.clear_cut_part(cut.point, cut.axis)
-            if cut.removes is not None and len(cut.removes):  # and all the wood that grew from that part
-                self.services.scene.clear_near(cut.removes)
+            a = np.asarray(cut.axis, float) / np.linalg.norm(cut.axis)
+            at = np.asarray(cut.point, float) + float(cut.extras.get("slid_m", 0.0)) * a  # where the blades closed
+            self.services.scene.forget_cut(at, a, cut.removes)
         if self.result == "missed" and not cut.reason:
             cut.reason = str(self.bb.get(keys.ERROR) or "failed")
         self.bb.set(keys.CUT_ATTEMPT, 0)
