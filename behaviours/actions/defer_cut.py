@@ -8,7 +8,7 @@ from behaviours.base import MissionBehaviour
 
 class DeferCut(MissionBehaviour):
     """Recovery for a cut no plan reaches: when the region still has cuts to come, put it at the end of CUTS,
-    to be tried once more after them. A later cut (the second cut on the parent) often removes the
+    to be tried once more after them. A later cut (the second cut on the parent) may remove the
     neighbouring canes that block every pose of this one, and it leaves the planning scene with them; the plant
     ends the same when both cuts are made.
 
