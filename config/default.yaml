@@ -114,6 +114,9 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     branch_preference_m: 0.005  # an organ whose end lies about as close (within this) to an arm or spur as to the cordon grows from the arm or spur: the cordon's thick wood is near every organ's start at a region's base (m)
     reach_back_m: 0.06  # an arm, spur or cane starting farther than attach_tolerance_m from every allowed parent (its base hidden) grows from the parent its axis, extended straight back this far, runs into (0: off) (m)
     tip_extension_m: 0.03  # canes hide the tip of the arm or spur they grow from: its axis may go on this far past its seen end to meet them (m)
+    emerge_window_m: 0.02  # where an arm, spur or cane is seen to emerge along its parent: the median, projected on the parent's axis, of its points within this of its lowest seen point along its axis (0: off, only where its extrapolated axis leaves the parent's surface) (m)
+    emerge_seen_weight: 0.5  # where an organ emerges along its parent: this weight on where it is seen to emerge, the rest on where its extrapolated axis leaves the parent's surface (ratio)
+    emerge_gap_m: 0.01  # the seen emergence is used only when the lowest seen point lies within this of the parent's surface (farther: its base is hidden) (m)
     node_tolerance_m: 0.012  # a node's centre may lie this far outside its cane's surface (m)
     node_tie_m: 0.004  # canes whose surfaces are within this of the closest one to a node's centre (side by side at their spur) are told apart by where the node's visible surface lies (m)
     node_swell: 1.4  # a node is this many times as wide as its cane (the swelling of a bud; ratio)
@@ -147,6 +150,7 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     count_nodes: 2  # count nodes kept on the kept cane (N)
     cut_above_node_m: 0.035  # eq. 4.5's d: the cut goes this far above node N when node N + 1 is missing, and this far above the cane's base for a base-bud cut without a node (m)
     min_parent_span_m: 0.02  # the second cut on the parent is made only when the parent extends this far above where the kept cane emerges (the cut, half way, is then half of it from the kept cane) (m)
+    span_uncertainty_m: 0.005  # a *measured* span counts as reaching min_parent_span_m when it is at most this much shorter: where the parent is short the second cut is optional, so a perceived graph errs on the side of making it (the expert, who sees the true span, does not) (m)
     kept_clearance_m: 0.002  # the second cut is not made when the parent's surface there comes closer than this to the kept cane: the blades would hit it (m)
     clean_cut_offset_m: 0.01  # a clean cut goes this far outside the cordon's surface, on the root (m)
   decision_table:  # rows tried in order; the first whose conditions all hold decides; the last must have none

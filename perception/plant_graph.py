@@ -234,9 +234,11 @@ def extended(parent: Organ, length_m: float) -> Organ:
                  parent.parent, parent.parent_s, parent.base_s)
 
 
-def _attach(child: Organ, parent: Organ, extension_m: float = 0.0) -> None:
-    """Make ``child`` grow from ``parent``: origin on the parent's axis, ``parent_s`` and ``base_s`` set. A child
-    growing past the seen end of its parent (within ``extension_m``) extends the parent to where it grows."""
+def _attach(child: Organ, parent: Organ, extension_m: float = 0.0, emerge_window_m: float = 0.0,
+            emerge_gap_m: float = 0.01, seen_weight: float = 0.5) -> None:
+    """Make ``child`` grow from ``parent``: origin on the parent's axis, ``parent_s``, ``base_s`` and ``emerge_s``
+    set (``set_base``). A child growing past the seen end of its parent (within ``extension_m``) extends the parent
+    to where it grows."""
     s, c = origin_on_parent(child.axis, extended(parent, extension_m))
     if s > parent.length + 1e-4:
         parent.axis = np.vstack([parent.axis, c])
@@ -248,15 +250,49 @@ def _attach(child: Organ, parent: Organ, extension_m: float = 0.0) -> None:
         child.diameters = np.concatenate([[child.diameters[0]], child.diameters])
     child.parent = parent.id
     child.parent_s = s
-    set_base(child, parent)
+    set_base(child, parent, emerge_window_m, emerge_gap_m, extension_m, seen_weight)
 
 
-def set_base(child: Organ, parent: Organ) -> None:
-    """``base_s`` (where the child leaves the parent's surface, along the child) and ``emerge_s`` (that point's
-    place along the parent)."""
+def set_base(child: Organ, parent: Organ, emerge_window_m: float = 0.0, emerge_gap_m: float = 0.01,
+             extension_m: float = 0.0, seen_weight: float = 0.5) -> None:
+    """``base_s`` (where the child's axis leaves the parent's surface, along the child) and ``emerge_s`` (where
+    along the parent the child emerges).
+
+    ``emerge_s`` is where the axis' exit point projects on the parent's axis; with ``emerge_window_m`` > 0 and a
+    child with cloud points, it is averaged (``seen_weight`` on the second) with where the child is *seen* to
+    emerge (``visible_emergence``, which may lie up to ``extension_m`` past the parent's seen end: its tip is
+    hidden by the canes growing there). Near the parent the child's axis is extrapolated back along a direction a
+    few degrees off, and where the two run at a shallow angle a degree moves the exit point by millimetres along
+    the parent; the seen base has errors of its own (a cane behind its spur is seen to start higher). On 60 spans
+    between two canes of a spur (10 perfect-perception vines) the mean error was 6.6 mm for the axis' exit, 4.5 mm
+    for the seen base and 4.9 mm for their mean, and of 81 pairs of canes emerging more than 5 mm apart the mean
+    put 81 in the right order (the axis 80, the seen base 77)."""
     r = np.where(np.isfinite(parent.diameters), parent.diameters / 2.0, parent.radius)
     child.base_s = leave_s(child.axis, parent.axis, r)
     child.emerge_s = max(child.parent_s, parent.closest(child.point_at(child.base_s))[0])
+    if emerge_window_m > 0.0 and seen_weight > 0.0:
+        reach = extended(parent, extension_m)
+        seen = visible_emergence(child, reach, emerge_window_m, emerge_gap_m)
+        if seen is not None:
+            seen = float(np.clip(seen, child.parent_s, reach.length))
+            child.emerge_s = (1.0 - seen_weight) * child.emerge_s + seen_weight * seen
+
+
+def visible_emergence(child: Organ, parent: Organ, window_m: float, gap_m: float) -> float | None:
+    """Where along ``parent`` the child is seen to emerge (m): the median, projected on the parent's axis, of the
+    child's points within ``window_m`` (along the child's axis) of its lowest seen point. None when the child has
+    no points, or when its lowest seen point lies more than ``gap_m`` outside the parent's surface (its base is
+    hidden: what is seen first is higher up)."""
+    if len(child.points) == 0 or len(child.axis) < 2 or len(parent.axis) < 2:
+        return None
+    s_child, _, _ = pl.closest(child.axis, child.points)
+    low = child.points[s_child <= float(np.min(s_child)) + window_m]
+    s_par, d, _ = pl.closest(parent.axis, low)
+    r = np.array([parent.diameter_at(float(v)) / 2.0 for v in s_par])
+    r = np.where(np.isfinite(r), r, parent.radius)
+    if float(np.min(d - r)) > gap_m:
+        return None
+    return float(np.median(s_par))
 
 
 def _reverse(o: Organ) -> None:
@@ -352,7 +388,8 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
                 continue
             if best[1] == 1:
                 _reverse(o)
-            _attach(o, best[2], cfg.tip_extension_m)
+            _attach(o, best[2], cfg.tip_extension_m, cfg.emerge_window_m, cfg.emerge_gap_m,
+                    cfg.emerge_seen_weight)
             graph.organs[o.id] = o
         if cls == "cane":
             pending = _join_pieces(graph, pending, cfg)
@@ -421,7 +458,8 @@ def _attach_by_line(graph: PlantGraph, pending: list, parents: list[Organ], cfg:
             continue
         if pick[1] == 1:
             _reverse(o)
-        _attach(o, pick[2], cfg.tip_extension_m)
+        _attach(o, pick[2], cfg.tip_extension_m, cfg.emerge_window_m, cfg.emerge_gap_m,
+                cfg.emerge_seen_weight)
         graph.organs[o.id] = o
         graph.warnings.append(f"{o.class_name} {o.id}: its base is hidden; it grows from {pick[2].class_name} "
                               f"{pick[2].id}, {pick[0]:.3f} m back along its axis")

@@ -26,9 +26,11 @@ first matching row wins). The default table:
   its first node above that, or d above where it emerges without a node;
 - **parent** (the second cut of spur, replacement and base-bud cuts, not when the parent is the cordon): on the
   parent, at the midpoint between where the kept cane and the next organ up the parent emerge (the parent's end
-  when there is none), when that span is at least ``min_parent_span_m`` and the parent's surface there stays
-  ``kept_clearance_m`` clear of the kept cane; where it does not, the cut moves up to the first point in the upper
-  half of the span that clears it (else the blades would cut into the kept cane: no second cut, a warning);
+  when there is none), when that span is at least ``min_parent_span_m`` (less ``span_uncertainty_m`` for a
+  measured span: a second cut on a short parent is optional, a missing one leaves old wood) and the parent's
+  surface there stays ``kept_clearance_m`` clear of the kept cane; where it does not, the cut moves up to the
+  first point in the upper half of the span that clears it (else the blades would cut into the kept cane: no
+  second cut, a warning);
 - **clean** (clean cut): on the region's root, ``clean_cut_offset_m`` outside the cordon's surface, and below the
   root's first branch or node.
 
@@ -314,9 +316,10 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
             parent = graph.organs[cane.parent]  # type: ignore[index]
             if parent.class_name != "cordon":
                 a, b = parent_span(graph, cane)
-                if b - a < p.min_parent_span_m:
+                if b - a < p.min_parent_span_m - p.span_uncertainty_m:
                     warnings.append(f"{parent.class_name} {parent.id}: extends {b - a:.3f} m above the kept cane, less than "
-                                    f"min_parent_span_m ({p.min_parent_span_m} m); no second cut")
+                                    f"min_parent_span_m ({p.min_parent_span_m} m) less span_uncertainty_m "
+                                    f"({p.span_uncertainty_m} m); no second cut")
                 else:
                     # The kept cane's radius there: its vigour (the diameter measured 1-6 cm above its base).
                     radius = None if region.vigour_mm is None else region.vigour_mm / 2000.0

@@ -66,6 +66,22 @@ class PlantGraphConfig(Strict):
         description="canes hide the tip of the arm or spur they grow from: its axis may go on this far past its seen "
         "end to meet them (m)",
     )
+    emerge_window_m: float = Field(
+        0.02, ge=0.0, le=0.1,
+        description="where an arm, spur or cane is seen to emerge along its parent: the median, projected on the "
+        "parent's axis, of its points within this of its lowest seen point along its axis (0: off, only where its "
+        "extrapolated axis leaves the parent's surface) (m)",
+    )
+    emerge_seen_weight: float = Field(
+        0.5, ge=0.0, le=1.0,
+        description="where an organ emerges along its parent: this weight on where it is seen to emerge, the rest on "
+        "where its extrapolated axis leaves the parent's surface (ratio)",
+    )
+    emerge_gap_m: float = Field(
+        0.01, ge=0.0, le=0.1,
+        description="the seen emergence is used only when the lowest seen point lies within this of the parent's "
+        "surface (farther: its base is hidden) (m)",
+    )
     node_tolerance_m: float = Field(
         0.012, gt=0.0, le=0.1, description="a node's centre may lie this far outside its cane's surface (m)"
     )
@@ -191,6 +207,12 @@ class PlacementConfig(Strict):
         0.02, ge=0.0, le=0.2,
         description="the second cut on the parent is made only when the parent extends this far above where the "
         "kept cane emerges (the cut, half way, is then half of it from the kept cane) (m)",
+    )
+    span_uncertainty_m: float = Field(
+        0.005, ge=0.0, le=0.05,
+        description="a *measured* span counts as reaching min_parent_span_m when it is at most this much shorter: "
+        "where the parent is short the second cut is optional, so a perceived graph errs on the side of making it "
+        "(the expert, who sees the true span, does not) (m)",
     )
     kept_clearance_m: float = Field(
         0.002, ge=0.0, le=0.05,

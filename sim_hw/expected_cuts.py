@@ -167,7 +167,8 @@ def expected_regions(vine: Vine, T_world_base: np.ndarray, config: RulesConfig |
 
     ``overrides``: per region root id, the expert's statement read from a YAML vine (``read_regions``).
     """
-    cfg = config or RulesConfig()
+    cfg = (config or RulesConfig()).model_copy(deep=True)
+    cfg.placement.span_uncertainty_m = 0.0  # the expert sees the true span
     graph = truth_graph(vine, T_world_base)
     truths = vine.region_truth(truth_params_for(cfg))
     out = []

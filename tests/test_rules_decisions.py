@@ -205,6 +205,17 @@ def test_second_cut_skipped_when_the_parent_barely_extends_above_the_kept_cane()
     assert [c.role for c in plan.cuts] == ["kept_cane", "parent"] and plan.cuts[1].s == pytest.approx(0.061, abs=1e-3)
 
 
+def test_a_measured_span_just_short_of_the_minimum_still_gets_the_second_cut():
+    # The basal cane leans 45 deg (a base-bud cut) and emerges at s = 0.036: the spur goes on 1.7 cm above it.
+    b, ids = spur_region(lean=(0.0, 1.0, 1.0), second_cane_s=None, spur_length=0.053)
+    plan, _, _ = plan_of(b, ids["spur"])  # within span_uncertainty_m (5 mm) of min_parent_span_m (2 cm)
+    assert [c.role for c in plan.cuts] == ["base_bud", "parent"]
+    exact = RulesConfig()  # the expert's: the span is the true one
+    exact.placement.span_uncertainty_m = 0.0
+    plan, _, _ = plan_of(b, ids["spur"], exact)
+    assert [c.role for c in plan.cuts] == ["base_bud"] and any("min_parent_span_m" in w for w in plan.warnings)
+
+
 def test_designation_order_axis_and_direction():
     b, ids = spur_region()
     g = b.graph()

@@ -1,5 +1,6 @@
 """Plant graph details that decide the count nodes: node assignment between canes side by side, flying pixels,
-organs whose base is hidden, the mask-width fallback, and the scoring of cuts where canes overlap."""
+organs whose base is hidden, where an organ emerges from its parent, the mask-width fallback, and the scoring of
+cuts where canes overlap."""
 
 from __future__ import annotations
 
@@ -18,6 +19,8 @@ from perception.plant_graph import (
     main_components,
     node_gap,
     node_misfit,
+    set_base,
+    visible_emergence,
 )
 from perception.plant_types import Cut, Organ
 from perception.rules_config import PlantGraphConfig, VigourConfig
@@ -111,6 +114,55 @@ def test_an_organ_whose_base_is_hidden_reaches_its_parent_along_its_axis():
     assert line_reach(cane, 0, spur, 0.06) == pytest.approx(0.032, abs=0.003)  # to the spur's surface
     assert line_reach(cane, 0, spur, 0.03) is None
     assert line_reach(cane, 1, spur, 0.06) is None  # out of its top: away from the spur
+
+
+def cane_leaving_a_spur(angle_deg: float = 40.0, r_spur: float = 0.006, r_cane: float = 0.004, at: float = 0.04):
+    """A vertical spur and a cane growing from its axis at ``at``, ``angle_deg`` off it: (spur, the cane's true
+    axis, the points the cameras see of the cane outside the spur's wood, where its axis leaves the spur's
+    surface along the spur)."""
+    spur = Organ(2, "spur", straight([0.4, 0.0, 0.45], [0, 0, 1], 0.07), np.full(41, 2 * r_spur), 1, 0.3)
+    a = np.radians(angle_deg)
+    d = np.array([0.0, np.sin(a), np.cos(a)])
+    start = spur.point_at(at)
+    axis = straight(start, d, 0.25, 126)
+    rng = np.random.default_rng(0)
+    s = rng.uniform(0.0, 0.25, 6000)
+    phi = rng.uniform(0.5 * np.pi, 1.5 * np.pi, 6000)  # the half facing the cameras
+    u = pl.unit(np.cross(d, VIEW))
+    w = np.cross(d, u)
+    pts = start + s[:, None] * d + r_cane * (np.cos(phi)[:, None] * w + np.sin(phi)[:, None] * u)
+    pts = pts[np.linalg.norm((pts - spur.origin)[:, :2], axis=1) > r_spur]
+    return spur, axis, pts, at + r_spur / np.tan(a)
+
+
+def test_where_a_cane_is_seen_to_emerge_does_not_depend_on_how_its_axis_was_extrapolated_back():
+    spur, axis, pts, exit_s = cane_leaving_a_spur()
+    seen = visible_emergence(Organ(3, "cane", axis, points=pts), spur, 0.02, 0.01)
+    assert seen == pytest.approx(exit_s, abs=0.007)  # the junction's seen points, about 1 cm up the cane
+    # The axis as perception may fit it: the seen part, extrapolated back to the spur's axis 2 cm too low.
+    bad = np.vstack([spur.point_at(0.02), axis[pl.arc_lengths(axis) >= 0.012]])
+    cane = Organ(3, "cane", bad, np.full(len(bad), 0.008), 2, 0.02, points=pts)
+    seen_bad = visible_emergence(cane, spur, 0.02, 0.01)
+    assert seen_bad == pytest.approx(seen, abs=0.001)
+    set_base(cane, spur)  # the extrapolated axis' exit alone
+    axis_exit = cane.emerge_s
+    assert axis_exit < exit_s - 0.003
+    set_base(cane, spur, 0.02, 0.01, 0.0, 1.0)
+    assert cane.emerge_s == pytest.approx(seen_bad)
+    set_base(cane, spur, 0.02, 0.01, 0.0, 0.5)
+    assert cane.emerge_s == pytest.approx(0.5 * (axis_exit + seen_bad))
+
+
+def test_a_cane_whose_base_is_hidden_emerges_where_its_axis_leaves_the_parent():
+    spur, axis, pts, _ = cane_leaving_a_spur()
+    high = pts[np.linalg.norm((pts - spur.origin)[:, :2], axis=1) > 0.02]  # seen only from 2 cm off the spur
+    cane = Organ(3, "cane", axis, np.full(len(axis), 0.008), 2, 0.04, points=high)
+    assert visible_emergence(cane, spur, 0.02, 0.01) is None
+    assert visible_emergence(Organ(3, "cane", axis), spur, 0.02, 0.01) is None  # no points: a hand-built organ
+    set_base(cane, spur, 0.02, 0.01, 0.0, 0.5)
+    alone = Organ(3, "cane", axis, np.full(len(axis), 0.008), 2, 0.04)
+    set_base(alone, spur)
+    assert cane.emerge_s == pytest.approx(alone.emerge_s)
 
 
 def test_a_cane_about_as_close_to_its_spur_as_to_the_cordon_grows_from_the_spur():
