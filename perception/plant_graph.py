@@ -264,8 +264,8 @@ def set_base(child: Organ, parent: Organ, emerge_window_m: float = 0.0, emerge_g
     hidden by the canes growing there). Near the parent the child's axis is extrapolated back along a direction a
     few degrees off, and where the two run at a shallow angle a degree moves the exit point by millimetres along
     the parent; the seen base has errors of its own (a cane behind its spur is seen to start higher). On 60 spans
-    between two canes of a spur (10 perfect-perception vines) the mean error was 6.6 mm for the axis' exit, 4.5 mm
-    for the seen base and 4.9 mm for their mean, and of 81 pairs of canes emerging more than 5 mm apart the mean
+    between two canes of a spur (10 perfect-perception vines) the mean absolute error was 6.6 mm for the axis'
+    exit, 4.5 mm for the seen base and 4.9 mm for their mean, and of 81 pairs of canes emerging more than 5 mm apart the mean
     put 81 in the right order (the axis 80, the seen base 77)."""
     r = np.where(np.isfinite(parent.diameters), parent.diameters / 2.0, parent.radius)
     child.base_s = leave_s(child.axis, parent.axis, r)
@@ -288,8 +288,9 @@ def visible_emergence(child: Organ, parent: Organ, window_m: float, gap_m: float
     s_child, _, _ = pl.closest(child.axis, child.points)
     low = child.points[s_child <= float(np.min(s_child)) + window_m]
     s_par, d, _ = pl.closest(parent.axis, low)
-    r = np.array([parent.diameter_at(float(v)) / 2.0 for v in s_par])
-    r = np.where(np.isfinite(r), r, parent.radius)
+    known = np.isfinite(parent.diameters)
+    r = (np.interp(s_par, pl.arc_lengths(parent.axis)[known], parent.diameters[known] / 2.0) if known.any()
+         else np.zeros(len(s_par)))
     if float(np.min(d - r)) > gap_m:
         return None
     return float(np.median(s_par))
