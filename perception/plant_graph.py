@@ -263,10 +263,8 @@ def set_base(child: Organ, parent: Organ, emerge_window_m: float = 0.0, emerge_g
     emerge (``visible_emergence``, which may lie up to ``extension_m`` past the parent's seen end: its tip is
     hidden by the canes growing there). Near the parent the child's axis is extrapolated back along a direction a
     few degrees off, and where the two run at a shallow angle a degree moves the exit point by millimetres along
-    the parent; the seen base has errors of its own (a cane behind its spur is seen to start higher). On 60 spans
-    between two canes of a spur (10 perfect-perception vines) the mean absolute error was 6.6 mm for the axis'
-    exit, 4.5 mm for the seen base and 4.9 mm for their mean, and of 81 pairs of canes emerging more than 5 mm apart the mean
-    put 81 in the right order (the axis 80, the seen base 77)."""
+    the parent; the seen base has errors of its own (a cane behind its spur is seen to start higher). The mean of
+    the two is the better of the three (``docs/rules.md``, "Where an organ emerges")."""
     r = np.where(np.isfinite(parent.diameters), parent.diameters / 2.0, parent.radius)
     child.base_s = leave_s(child.axis, parent.axis, r)
     child.emerge_s = max(child.parent_s, parent.closest(child.point_at(child.base_s))[0])
