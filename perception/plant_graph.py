@@ -234,12 +234,11 @@ def extended(parent: Organ, length_m: float) -> Organ:
                  parent.parent, parent.parent_s, parent.base_s)
 
 
-def _attach(child: Organ, parent: Organ, extension_m: float = 0.0, emerge_window_m: float = 0.0,
-            emerge_gap_m: float = 0.01, seen_weight: float = 0.5) -> None:
+def _attach(child: Organ, parent: Organ, cfg: PlantGraphConfig) -> None:
     """Make ``child`` grow from ``parent``: origin on the parent's axis, ``parent_s``, ``base_s`` and ``emerge_s``
-    set (``set_base``). A child growing past the seen end of its parent (within ``extension_m``) extends the parent
-    to where it grows."""
-    s, c = origin_on_parent(child.axis, extended(parent, extension_m))
+    set (``set_base``). A child growing past the seen end of its parent (within ``tip_extension_m``) extends the
+    parent to where it grows."""
+    s, c = origin_on_parent(child.axis, extended(parent, cfg.tip_extension_m))
     if s > parent.length + 1e-4:
         parent.axis = np.vstack([parent.axis, c])
         parent.diameters = np.concatenate([parent.diameters, parent.diameters[-1:]])
@@ -250,30 +249,31 @@ def _attach(child: Organ, parent: Organ, extension_m: float = 0.0, emerge_window
         child.diameters = np.concatenate([[child.diameters[0]], child.diameters])
     child.parent = parent.id
     child.parent_s = s
-    set_base(child, parent, emerge_window_m, emerge_gap_m, extension_m, seen_weight)
+    set_base(child, parent, cfg)
 
 
-def set_base(child: Organ, parent: Organ, emerge_window_m: float = 0.0, emerge_gap_m: float = 0.01,
-             extension_m: float = 0.0, seen_weight: float = 0.5) -> None:
+def set_base(child: Organ, parent: Organ, cfg: PlantGraphConfig | None = None) -> None:
     """``base_s`` (where the child's axis leaves the parent's surface, along the child) and ``emerge_s`` (where
     along the parent the child emerges).
 
-    ``emerge_s`` is where the axis' exit point projects on the parent's axis; with ``emerge_window_m`` > 0 and a
-    child with cloud points, it is averaged (``seen_weight`` on the second) with where the child is *seen* to
-    emerge (``visible_emergence``, which may lie up to ``extension_m`` past the parent's seen end: its tip is
-    hidden by the canes growing there). Near the parent the child's axis is extrapolated back along a direction a
-    few degrees off, and where the two run at a shallow angle a degree moves the exit point by millimetres along
-    the parent; the seen base has errors of its own (a cane behind its spur is seen to start higher). The mean of
-    the two is the better of the three (``docs/rules.md``, "Where an organ emerges")."""
+    ``emerge_s`` is where the axis' exit point projects on the parent's axis (the only cue without ``cfg``: a graph
+    of known geometry); with ``cfg.emerge_window_m`` > 0 and a child with cloud points, it is averaged
+    (``emerge_seen_weight`` on the second) with where the child is *seen* to emerge (``visible_emergence``, which
+    may lie up to ``tip_extension_m`` past the parent's seen end: its tip is hidden by the canes growing there).
+    Near the parent the child's axis is extrapolated back along a direction a few degrees off, and where the two
+    run at a shallow angle a degree moves the exit point by millimetres along the parent; the seen base has errors
+    of its own (a cane behind its spur is seen to start higher). The mean of the two is the better of the three
+    (``docs/rules.md``, "Where an organ emerges")."""
     r = np.where(np.isfinite(parent.diameters), parent.diameters / 2.0, parent.radius)
     child.base_s = leave_s(child.axis, parent.axis, r)
     child.emerge_s = max(child.parent_s, parent.closest(child.point_at(child.base_s))[0])
-    if emerge_window_m > 0.0 and seen_weight > 0.0:
-        reach = extended(parent, extension_m)
-        seen = visible_emergence(child, reach, emerge_window_m, emerge_gap_m)
-        if seen is not None:
-            seen = float(np.clip(seen, child.parent_s, reach.length))
-            child.emerge_s = (1.0 - seen_weight) * child.emerge_s + seen_weight * seen
+    if cfg is None or cfg.emerge_window_m <= 0.0 or cfg.emerge_seen_weight <= 0.0:
+        return
+    reach = extended(parent, cfg.tip_extension_m)
+    seen = visible_emergence(child, reach, cfg.emerge_window_m, cfg.emerge_gap_m)
+    if seen is not None:
+        w = cfg.emerge_seen_weight
+        child.emerge_s = (1.0 - w) * child.emerge_s + w * float(np.clip(seen, child.parent_s, reach.length))
 
 
 def visible_emergence(child: Organ, parent: Organ, window_m: float, gap_m: float) -> float | None:
@@ -387,8 +387,7 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
                 continue
             if best[1] == 1:
                 _reverse(o)
-            _attach(o, best[2], cfg.tip_extension_m, cfg.emerge_window_m, cfg.emerge_gap_m,
-                    cfg.emerge_seen_weight)
+            _attach(o, best[2], cfg)
             graph.organs[o.id] = o
         if cls == "cane":
             pending = _join_pieces(graph, pending, cfg)
@@ -457,8 +456,7 @@ def _attach_by_line(graph: PlantGraph, pending: list, parents: list[Organ], cfg:
             continue
         if pick[1] == 1:
             _reverse(o)
-        _attach(o, pick[2], cfg.tip_extension_m, cfg.emerge_window_m, cfg.emerge_gap_m,
-                cfg.emerge_seen_weight)
+        _attach(o, pick[2], cfg)
         graph.organs[o.id] = o
         graph.warnings.append(f"{o.class_name} {o.id}: its base is hidden; it grows from {pick[2].class_name} "
                               f"{pick[2].id}, {pick[0]:.3f} m back along its axis")

@@ -147,10 +147,12 @@ def test_where_a_cane_is_seen_to_emerge_does_not_depend_on_how_its_axis_was_extr
     set_base(cane, spur)  # the extrapolated axis' exit alone
     axis_exit = cane.emerge_s
     assert axis_exit < exit_s - 0.003
-    set_base(cane, spur, 0.02, 0.01, 0.0, 1.0)
+    set_base(cane, spur, PlantGraphConfig(tip_extension_m=0.0, emerge_seen_weight=1.0))
     assert cane.emerge_s == pytest.approx(seen_bad)
-    set_base(cane, spur, 0.02, 0.01, 0.0, 0.5)
+    set_base(cane, spur, PlantGraphConfig(tip_extension_m=0.0))  # the default: their mean
     assert cane.emerge_s == pytest.approx(0.5 * (axis_exit + seen_bad))
+    set_base(cane, spur, PlantGraphConfig(emerge_window_m=0.0))  # off
+    assert cane.emerge_s == pytest.approx(axis_exit)
 
 
 def test_a_cane_whose_base_is_hidden_emerges_where_its_axis_leaves_the_parent():
@@ -159,7 +161,7 @@ def test_a_cane_whose_base_is_hidden_emerges_where_its_axis_leaves_the_parent():
     cane = Organ(3, "cane", axis, np.full(len(axis), 0.008), 2, 0.04, points=high)
     assert visible_emergence(cane, spur, 0.02, 0.01) is None
     assert visible_emergence(Organ(3, "cane", axis), spur, 0.02, 0.01) is None  # no points: a hand-built organ
-    set_base(cane, spur, 0.02, 0.01, 0.0, 0.5)
+    set_base(cane, spur, PlantGraphConfig())
     alone = Organ(3, "cane", axis, np.full(len(axis), 0.008), 2, 0.04)
     set_base(alone, spur)
     assert cane.emerge_s == pytest.approx(alone.emerge_s)
