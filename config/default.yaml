@@ -120,6 +120,7 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     node_tolerance_m: 0.012  # a node's centre may lie this far outside its cane's surface (m)
     node_tie_m: 0.004  # canes whose surfaces are within this of the closest one to a node's centre (side by side at their spur) are told apart by where the node's visible surface lies (m)
     node_swell: 1.4  # a node is this many times as wide as its cane (the swelling of a bud; ratio)
+    node_base_margin_m: 0.002  # a node within this of where its cane leaves the parent, nearer the parent's surface than the cane's, is a bud on the parent's wood (a spur's blind buds), not a node of the cane (m)
     node_merge_m: 0.015  # nodes closer than this along one cane are one node seen in pieces (m)
     join_gap_m: 0.05  # a cane piece starting this close to the end of another, in line with it, continues it (m)
     join_angle_deg: 35.0  # ... within this angle of its direction (deg)
@@ -130,6 +131,8 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     to_m: 0.06  # ... to here (m above where the cane leaves its parent)
     min_mask_views: 2  # mask_width: views that must measure the cane (views)
     occluder_px: 0.0  # mask_width: a width sample whose run ends this close to another organ's mask in front (the parent the cane grows out of, a neighbour) is left out: it measures a sliver (0: keep them) (px)
+    depth_edge_px: 2.0  # mask_width: each edge of the mask's run across the cane moves by up to this onto the depth image's edge of the cane (a segmenter's boundary is off by a pixel or two; 0: the mask's edges) (px)
+    depth_edge_m: 0.015  # mask_width: depth within the cane's radius plus this of its axis' depth is the cane's (m)
     hidden_step_m: 0.05  # mask_width: when too few views measure the window, the cane is measured over this stretch just above it instead (0: no fallback) (m)
     baseline_segments: 20  # vertical segments of the baseline estimator
     baseline_outlier_iqr: 1.5  # baseline: segment widths beyond this many IQRs of the quartiles are outliers
@@ -151,6 +154,7 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     cut_above_node_m: 0.035  # eq. 4.5's d: the cut goes this far above node N when node N + 1 is missing, and this far above the cane's base for a base-bud cut without a node (m)
     min_parent_span_m: 0.02  # the second cut on the parent is made only when the parent extends this far above where the kept cane emerges (the cut, half way, is then half of it from the kept cane) (m)
     span_uncertainty_m: 0.005  # a *measured* span counts as reaching min_parent_span_m when it is at most this much shorter: where the parent is short the second cut is optional, so a perceived graph errs on the side of making it (the expert, who sees the true span, does not) (m)
+    next_organ_margin_m: 0.005  # a second cut moved up the parent to clear the kept cane stays this far below where the next organ up is *measured* to emerge: above, it may pass over the next organ's true emergence and leave it on the plant (the expert, who sees the true geometry, uses 0) (m)
     kept_clearance_m: 0.002  # the second cut is not made when the parent's surface there comes closer than this to the kept cane: the blades would hit it (m)
     clean_cut_offset_m: 0.01  # a clean cut goes this far outside the cordon's surface, on the root (m)
   decision_table:  # rows tried in order; the first whose conditions all hold decides; the last must have none

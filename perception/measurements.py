@@ -10,8 +10,10 @@
     cane's width; depth noise moves points along the camera's rays and adds to it.
   * ``vigour_mask_width`` (the default when the segmented views are at hand): in each view the cane's mask is
     measured across its projected axis and the width in pixels is scaled by the depth of the fitted axis over
-    the focal length; the mean over the views (10 % trimmed) is the vigour. Depth noise does not enter, and a
-    segmenter's boundary error, which differs from view to view, averages out.
+    the focal length; the mean over the views (10 % trimmed) is the vigour. The scale is the fitted axis' depth,
+    not the noisy pixels', and a segmenter's boundary error, which differs from view to view, averages out;
+    each end of a run across the cane moves (by ``depth_edge_px`` at most) onto the depth image's edge of the
+    cane, which a segmenter's boundary error does not move.
   * ``vigour_silhouette`` (the same idea on the fused cloud alone): every point is moved along the ray it was
     measured on (its view's registered camera -> the point) onto the plane through the cane's axis facing that
     camera, where its offset across the axis depends on its pixel only; per 10 mm slice the spread of the
@@ -159,16 +161,50 @@ class MaskViews:
         return cls(frames, instances, poses)
 
 
+def _depth_edges(depth: np.ndarray, uu: np.ndarray, vv: np.ndarray, inside_img: np.ndarray, lo: int, hi: int,
+                 axis_depth: float, tol_m: float, slack: int, blocker: np.ndarray | None) -> tuple[int, int]:
+    """The ends (sample indices) of a mask run moved onto the depth silhouette: each end comes in past samples
+    whose depth is not within ``tol_m`` of ``axis_depth`` (missing depth included: beyond a cane there is the far
+    background or nothing in range) and goes out over samples whose depth is, by at most ``slack`` samples
+    either way and never into another organ's mask (``blocker``). A line with no valid depth keeps the mask's
+    ends (a frame without depth, a cane whose depth is all lost)."""
+    d = np.zeros(len(uu))
+    d[inside_img] = depth[vv[inside_img], uu[inside_img]]
+    ok = np.isfinite(d) & (d > 0.0)
+    if not ok[lo:hi + 1].any():
+        return lo, hi
+    on = ok & (np.abs(d - axis_depth) <= tol_m)
+    free = inside_img.copy()
+    if blocker is not None:
+        free[inside_img] &= ~blocker[vv[inside_img], uu[inside_img]]
+    a, b = lo, hi
+    while a < b and a < lo + slack and not on[a]:
+        a += 1
+    while b > a and b > hi - slack and not on[b]:
+        b -= 1
+    if a == lo:
+        while a > 0 and a > lo - slack and on[a - 1] and free[a - 1]:
+            a -= 1
+    if b == hi:
+        while b < len(uu) - 1 and b < hi + slack and on[b + 1] and free[b + 1]:
+            b += 1
+    return a, b
+
+
 def _run_length(mask: np.ndarray, u: float, v: float, du: float, dv: float, reach_px: float,
                 step_px: float = 0.25, off_centre: float = 0.3, blocker: np.ndarray | None = None,
-                depth: np.ndarray | None = None, axis_depth: float = 0.0, edge_px: float = 0.0) -> float | None:
+                depth: np.ndarray | None = None, axis_depth: float = 0.0, edge_px: float = 0.0,
+                depth_tol_m: float = 0.0, edge_slack_px: float = 0.0) -> float | None:
     """Length (px) of the run of mask pixels crossed by the line through (u, v) along (du, dv) that contains
     (u, v) or starts within 3 px of it; None when the run reaches ``reach_px`` or the image border (unbounded),
     or when (u, v), the projected axis, lies off the run's middle by more than ``off_centre`` of its length
     (at least 2 px): the rest of the organ is hidden there, what shows is a sliver. With a ``blocker`` (the other
     organs' masks of the view), a run that ends within ``edge_px`` of a blocker pixel whose depth is nearer than
     ``axis_depth`` (or unknown) is None as well: that end is not the organ's silhouette but where an organ in
-    front (a neighbour, the parent it grows out of) hides it."""
+    front (a neighbour, the parent it grows out of) hides it. With ``depth_tol_m`` and ``edge_slack_px``, the
+    run's ends are moved onto the depth image's silhouette of the organ (``_depth_edges``): a segmenter's mask
+    edge is off by a pixel or two, and differently in every view; where the organ stands against the far
+    background its depth edge is not."""
     h, w = mask.shape
     t = np.arange(-reach_px, reach_px + 1e-9, step_px)
     uu = np.rint(u + t * du).astype(int)
@@ -188,6 +224,9 @@ def _run_length(mask: np.ndarray, u: float, v: float, du: float, dv: float, reac
         hi += 1
     if lo == 0 or hi == len(t) - 1 or not inside_img[lo - 1] or not inside_img[hi + 1]:
         return None
+    if depth is not None and depth_tol_m > 0.0 and edge_slack_px > 0.0:
+        lo, hi = _depth_edges(depth, uu, vv, inside_img, lo, hi, axis_depth, depth_tol_m,
+                              int(round(edge_slack_px / step_px)), blocker)
     length = (hi - lo + 1) * step_px
     if abs(0.5 * (t[lo] + t[hi])) > max(2.0, off_centre * length):
         return None
@@ -205,7 +244,8 @@ def _run_length(mask: np.ndarray, u: float, v: float, du: float, dv: float, reac
 
 
 def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: float = 0.002,
-                reach_m: float = 0.04, min_coverage: float = 0.5, occluder_px: float = 0.0) -> list[float]:
+                reach_m: float = 0.04, min_coverage: float = 0.5, occluder_px: float = 0.0,
+                depth_edge_m: float = 0.0, depth_edge_px: float = 0.0) -> list[float]:
     """Per view, the width (m) of the organ's mask across its projected axis over ``[s0, s1]`` (the 75th
     percentile of the samples: another organ in front only ever narrows it).
 
@@ -215,12 +255,16 @@ def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: 
     (the depth is the fitted axis'), and a segmenter's boundary error, which differs from view to view, is
     averaged out by the median over the views (``vigour_mask_width``). With ``occluder_px`` > 0, samples whose
     run ends within that many pixels of another organ's mask in front are left out (``_run_length``): a cane
-    growing out of its parent's wood, or behind a neighbour, shows only a sliver there."""
+    growing out of its parent's wood, or behind a neighbour, shows only a sliver there. With ``depth_edge_px`` >
+    0, each run's ends move by up to that many pixels onto where the depth image leaves the organ (depth within
+    the organ's radius plus ``depth_edge_m`` of its axis' depth)."""
     ss = np.arange(s0, min(s1, organ.length) + 1e-9, sample_m)
     if len(ss) < 2:
         return []
     P = pl.points_at(organ.axis, ss)
     T = pl.tangents_at(organ.axis, ss, 0.005)
+    r = organ.radius
+    tol_m = depth_edge_m + (r if np.isfinite(r) else 0.0)
     out = []
     for k, frame in enumerate(views.frames):
         K = frame.intrinsics
@@ -250,7 +294,7 @@ def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: 
         if best is None or cover < min_coverage:
             continue
         blocker = None
-        if occluder_px > 0.0:
+        if occluder_px > 0.0 or depth_edge_px > 0.0:
             blocker = np.zeros(best.mask.shape, bool)
             for inst in views.instances[k]:
                 if inst is not best:
@@ -259,7 +303,8 @@ def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: 
         for i in np.flatnonzero(ok):
             reach = reach_m * K.fx / pc[i, 2]
             run = _run_length(best.mask, u[i], v[i], -dv[i] / n[i], du[i] / n[i], reach, blocker=blocker,
-                              depth=frame.depth_m, axis_depth=float(pc[i, 2]), edge_px=occluder_px)
+                              depth=frame.depth_m, axis_depth=float(pc[i, 2]), edge_px=occluder_px,
+                              depth_tol_m=tol_m, edge_slack_px=depth_edge_px)
             if run is not None:
                 widths.append(run * pc[i, 2] / K.fx)
         if len(widths) >= 2:
@@ -275,10 +320,11 @@ def vigour_mask_width(organ: Organ, views: MaskViews, cfg: VigourConfig | None =
     fewer than ``min_mask_views`` views measured it."""
     cfg = cfg or VigourConfig()
     a, b = vigour_window(organ, cfg) if s0 is None or s1 is None else (s0, s1)
-    w = mask_widths(organ, views, a, b, occluder_px=cfg.occluder_px)
+    edges = dict(occluder_px=cfg.occluder_px, depth_edge_m=cfg.depth_edge_m, depth_edge_px=cfg.depth_edge_px)
+    w = mask_widths(organ, views, a, b, **edges)
     if len(w) < cfg.min_mask_views and cfg.hidden_step_m > 0.0 and s0 is None:
         # The window is hidden (the parent's wood, a neighbour in front): measure the next stretch up the cane.
-        w = mask_widths(organ, views, b, b + cfg.hidden_step_m, occluder_px=cfg.occluder_px)
+        w = mask_widths(organ, views, b, b + cfg.hidden_step_m, **edges)
     if len(w) < cfg.min_mask_views:
         return None
     return float(trim_mean(np.asarray(w), 0.1))

@@ -26,7 +26,10 @@
 5. **Nodes** go to the cane whose surface outside its parent is closest to their centre (within
    ``node_tolerance_m``; ``node_gap``); among canes side by side (within ``node_tie_m`` of the closest), to the
    one whose swelling the node's visible surface fits (``node_misfit``); a node on an unattached cane piece is
-   left out. Sorted along the cane; nodes closer than ``node_merge_m`` along one cane are merged.
+   left out. A node at the very base of its cane (its centre projects within ``node_base_margin_m`` of where
+   the cane leaves its parent) that lies nearer the parent's surface than the cane's is a bud on the parent's
+   wood (the blind buds at a spur's base, Table 4.7), not a node of the cane, and is left out too. Sorted along
+   the cane; nodes closer than ``node_merge_m`` along one cane are merged.
 
 The graph is validated before it is returned; with no cordon instance at all ``PlantGraphError`` is raised.
 """
@@ -530,6 +533,16 @@ def node_misfit(node_centre: np.ndarray, cane: Organ, s: float, view: np.ndarray
     return float(np.linalg.norm(np.asarray(node_centre, float) - predicted))
 
 
+def _bud_on_parent(graph: PlantGraph, cane: Organ, s: float, gap: float, centre: np.ndarray,
+                   cfg: PlantGraphConfig) -> Organ | None:
+    """The cane's parent when a node ``gap`` from the cane's surface at arc length ``s`` sits at the cane's base
+    (within ``node_base_margin_m`` of ``base_s``) and nearer the parent's surface: a bud on the parent's wood."""
+    if cane.parent is None or s > cane.base_s + cfg.node_base_margin_m:
+        return None
+    parent = graph.organs[cane.parent]
+    return parent if _surface_gap(parent, centre)[0] < gap else None
+
+
 def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig, others: list[Organ] = ()) -> None:
     """Nodes onto canes (module docstring, step 5). A node is a swelling of its own cane's surface: it goes to
     the cane whose surface, outside its parent, is closest to its centre (``node_gap``), within
@@ -568,6 +581,11 @@ def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig, o
         if best is None or best[0] > cfg.node_tolerance_m:
             graph.unattached.append({"instance": n.id, "class": "node", "reason": "no cane within node_tolerance_m"
                                      if best is None else f"{best[0]:.3f} m from the surface of cane {best[2].id}"})
+            continue
+        on_parent = _bud_on_parent(graph, best[2], best[1], best[0], centre, cfg)
+        if on_parent is not None:
+            graph.unattached.append({"instance": n.id, "class": "node", "reason": f"a bud on {on_parent.class_name} "
+                                     f"{on_parent.id} at the base of cane {best[2].id}, not a node of the cane"})
             continue
         per_cane.setdefault(best[2].id, []).append((best[1], n))
     for cid, items in per_cane.items():

@@ -29,8 +29,10 @@ first matching row wins). The default table:
   when there is none), when that span is at least ``min_parent_span_m`` (less ``span_uncertainty_m`` for a
   measured span: a second cut on a short parent is optional, a missing one leaves old wood) and the parent's
   surface there stays ``kept_clearance_m`` clear of the kept cane; where it does not, the cut moves up to the
-  first point in the upper half of the span that clears it (else the blades would cut into the kept cane: no
-  second cut, a warning);
+  first point in the upper half of the span that clears it, at least ``next_organ_margin_m`` below where the next
+  organ emerges when there is one (a measured emergence is a few mm off: above that the cut may pass over the
+  next organ's true emergence and leave it on the plant); where none clears, the blades would cut into the kept
+  cane: no second cut, a warning;
 - **clean** (clean cut): on the region's root, ``clean_cut_offset_m`` outside the cordon's surface, and below the
   root's first branch or node.
 
@@ -323,11 +325,13 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
                 else:
                     # The kept cane's radius there: its vigour (the diameter measured 1-6 cm above its base).
                     radius = None if region.vigour_mm is None else region.vigour_mm / 2000.0
-                    mid, clear = parent_cut_point(parent, cane, a, b, p.kept_clearance_m, radius)
+                    nxt = p.next_organ_margin_m if b < parent.length - 1e-9 else 0.0  # b: a next organ, not the end
+                    mid, clear = parent_cut_point(parent, cane, a, b, p.kept_clearance_m, radius, below_next=nxt)
                     if mid is None:
                         warnings.append(f"{parent.class_name} {parent.id}: the second cut would pass {max(clear, 0.0):.3f} m "
                                         f"from the kept cane, less than kept_clearance_m ({p.kept_clearance_m} m), "
-                                        "anywhere in the upper half of the span; no second cut")
+                                        f"anywhere in the upper half of the span (stopping {nxt} m below the next "
+                                        "organ); no second cut")
                     else:
                         specs.append((parent, mid, (a, b), "parent"))
     cuts = []
@@ -340,20 +344,21 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
 
 
 def parent_cut_point(parent: Organ, cane: Organ, a: float, b: float, min_clearance: float, radius: float | None = None,
-                     step: float = 0.001) -> tuple[np.ndarray | None, float]:
+                     step: float = 0.001, below_next: float = 0.0) -> tuple[np.ndarray | None, float]:
     """The second cut's straight-line point on the parent and the blades' clearance from the kept cane there.
 
     Fig. 5.6's midpoint between where the kept cane and the next organ up emerge (``a``, ``b``); where the parent's
     surface there comes closer than ``min_clearance`` to the kept cane (a cane leaving its parent at a shallow
     angle hugs it for a centimetre or two), the cut moves up the parent, in ``step``s, to the first point that
-    clears it, in the upper half of the span (it still removes everything above the kept cane). ``None`` when no
-    point there clears it (the clearance returned is then the midpoint's)."""
+    clears it, in the upper half of the span (it still removes everything above the kept cane) and at least
+    ``below_next`` below ``b``. ``None`` when no point there clears it (the clearance returned is then the
+    midpoint's)."""
     mid = eq45_point(parent.point_at(a), parent.point_at(b), float(np.linalg.norm(parent.point_at(b) - parent.point_at(a))) / 2.0)
     s_mid = parent.closest(mid)[0]
     clear0 = clearance(cane, mid, radius) - parent.diameter_at(s_mid) / 2.0
     if not np.isfinite(clear0) or clear0 >= min_clearance:
         return mid, clear0
-    for s in np.arange(s_mid + step, b - 0.5 * step, step):
+    for s in np.arange(s_mid + step, b - max(0.5 * step, below_next - 1e-9), step):
         q = parent.point_at(float(s))
         if clearance(cane, q, radius) - parent.diameter_at(float(s)) / 2.0 >= min_clearance:
             return q, clear0

@@ -94,6 +94,11 @@ class PlantGraphConfig(Strict):
         1.4, ge=1.0, le=3.0,
         description="a node is this many times as wide as its cane (the swelling of a bud; ratio)",
     )
+    node_base_margin_m: float = Field(
+        0.002, ge=0.0, le=0.05,
+        description="a node within this of where its cane leaves the parent, nearer the parent's surface than the "
+        "cane's, is a bud on the parent's wood (a spur's blind buds), not a node of the cane (m)",
+    )
     node_merge_m: float = Field(
         0.015, gt=0.0, le=0.1, description="nodes closer than this along one cane are one node seen in pieces (m)"
     )
@@ -126,6 +131,15 @@ class VigourConfig(Strict):
         0.0, ge=0.0, le=20.0,
         description="mask_width: a width sample whose run ends this close to another organ's mask in front (the "
         "parent the cane grows out of, a neighbour) is left out: it measures a sliver (0: keep them) (px)",
+    )
+    depth_edge_px: float = Field(
+        2.0, ge=0.0, le=10.0,
+        description="mask_width: each edge of the mask's run across the cane moves by up to this onto the depth "
+        "image's edge of the cane (a segmenter's boundary is off by a pixel or two; 0: the mask's edges) (px)",
+    )
+    depth_edge_m: float = Field(
+        0.015, gt=0.0, le=0.1,
+        description="mask_width: depth within the cane's radius plus this of its axis' depth is the cane's (m)",
     )
     hidden_step_m: float = Field(
         0.05, ge=0.0, le=0.2,
@@ -213,6 +227,12 @@ class PlacementConfig(Strict):
         description="a *measured* span counts as reaching min_parent_span_m when it is at most this much shorter: "
         "where the parent is short the second cut is optional, so a perceived graph errs on the side of making it "
         "(the expert, who sees the true span, does not) (m)",
+    )
+    next_organ_margin_m: float = Field(
+        0.005, ge=0.0, le=0.05,
+        description="a second cut moved up the parent to clear the kept cane stays this far below where the next "
+        "organ up is *measured* to emerge: above, it may pass over the next organ's true emergence and leave it on "
+        "the plant (the expert, who sees the true geometry, uses 0) (m)",
     )
     kept_clearance_m: float = Field(
         0.002, ge=0.0, le=0.05,

@@ -16,8 +16,9 @@ stated decision, basal cane or list of cuts overrides the derived one for that r
 **Scoring** (``score_region``): a perceived cut is *placed right* when the true organ nearest to it is the expected
 organ (or it lies inside the expected organ's wood: canes generated from their parent's axis can meet at their base,
 where the neighbour's surface can be the nearer one even to the expected point itself), its arc length along
-that organ lies between the expected bounds (for the kept cane: between node N and node N + 1), and it is
-within ``tolerance_m`` (10 mm) of the expected point. Then, per region:
+that organ lies between the expected bounds (for the kept cane: between node N and node N + 1, or above node N
+when the true cane has no node N + 1; for a base-bud cut: between where the cane emerges and its first node, or
+above where it emerges when it has none), and it is within ``tolerance_m`` (10 mm) of the expected point. Then, per region:
 
 - ``correct_cut``: the decision is the expected one and every expected cut is matched, in order, by a cut placed
   right (an *optional* second cut, on a parent that extends less than ``min_parent_span_m`` above the kept cane,
@@ -32,7 +33,7 @@ within ``tolerance_m`` (10 mm) of the expected point. Then, per region:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -168,7 +169,8 @@ def expected_regions(vine: Vine, T_world_base: np.ndarray, config: RulesConfig |
     ``overrides``: per region root id, the expert's statement read from a YAML vine (``read_regions``).
     """
     cfg = (config or RulesConfig()).model_copy(deep=True)
-    cfg.placement.span_uncertainty_m = 0.0  # the expert sees the true span
+    cfg.placement.span_uncertainty_m = 0.0  # the expert sees the true span ...
+    cfg.placement.next_organ_margin_m = 0.0  # ... and where the next organ truly emerges
     graph = truth_graph(vine, T_world_base)
     truths = vine.region_truth(truth_params_for(cfg))
     out = []
@@ -193,12 +195,25 @@ def expected_regions(vine: Vine, T_world_base: np.ndarray, config: RulesConfig |
             if "decision" in ov:
                 decision, row, reason = ov["decision"], -1, "stated in the vine file"
             cuts, warnings = place_cuts(graph, region, decision, cfg, plant, number)
+            cuts = [_open_above(graph, c) for c in cuts]
             if "cuts" in ov:
                 cuts = _stated_cuts(graph, ov["cuts"], decision, plant, number)
             plans.append(CutPlan(plant, region, decision, row, reason, cuts, warnings))
         optional = [] if "cuts" in ov else _optional_parent_cut(graph, plans[0], cfg, plant, number)
         out.append(ExpectedRegion(t.index, t.root, t, plans, optional, "yaml" if ov else "table"))
     return out
+
+
+def _open_above(graph: PlantGraph, cut: Cut) -> Cut:
+    """``cut`` with its upper bound at the end of its cane where that bound is eq. 4.5's d-point, not a node (the
+    true cane has no node N + 1, or no node at all for a base-bud cut): anywhere above node N keeps N nodes, and
+    the tolerance still holds the cut to the expert's point."""
+    if cut.role not in ("kept_cane", "base_bud"):
+        return cut
+    lo, hi = cut.between
+    if any(abs(n.parent_s - hi) < 1e-9 for n in graph.nodes_of(cut.organ)):
+        return cut
+    return replace(cut, between=(lo, max(hi, graph.organs[cut.organ].length)))
 
 
 def _stated_cuts(graph: PlantGraph, stated: list[dict], decision: str, plant: int, number: int) -> list[Cut]:

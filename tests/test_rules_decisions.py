@@ -145,6 +145,20 @@ def test_no_second_cut_where_the_blades_would_cut_into_the_kept_cane() -> None:
     assert [c.role for c in plan.cuts] == ["base_bud"] and any("kept_clearance_m" in w for w in plan.warnings)
 
 
+def test_a_second_cut_moved_up_to_clear_the_kept_cane_stays_next_organ_margin_m_below_the_next_organ():
+    b, ids = spur_region(lean=(0.0, 0.5, 1.0), cane_d=0.020)  # the 20 mm cane hugs the spur at the midpoint
+    plan, _, g = plan_of(b, ids["spur"])
+    a, top = parent_span(g, g.organs[ids["cane"]])
+    moved = plan.cuts[1].s
+    assert (a + top) / 2.0 + 1e-3 < moved < top - 0.004
+    cfg = RulesConfig()
+    cfg.placement.next_organ_margin_m = top - moved - 0.002  # room enough: the same cut
+    assert plan_of(b, ids["spur"], cfg)[0].cuts[1].s == pytest.approx(moved, abs=1e-6)
+    cfg.placement.next_organ_margin_m = top - moved + 0.002  # the clearing point is too near the next cane
+    plan, _, _ = plan_of(b, ids["spur"], cfg)
+    assert [c.role for c in plan.cuts] == ["base_bud"] and any("kept_clearance_m" in w for w in plan.warnings)
+
+
 def test_verticality_and_vigour_band_edges():
     b, ids = spur_region(lean=(0.0, np.tan(np.radians(29.0)), 1.0))
     assert plan_of(b, ids["spur"])[0].decision == "spur_cut"

@@ -124,6 +124,22 @@ def test_scoring_categories():
     assert set(CATEGORIES) == {"correct_cut", "incorrect_length", "incorrect_cane", "incorrect_case", "incomplete_pruning"}
 
 
+def test_a_kept_cane_with_no_node_above_the_last_kept_one_is_cut_anywhere_near_the_experts_point_above_it():
+    vine = load_vine_file(VINE)
+    four = RulesConfig()
+    four.placement.count_nodes = 4  # cane 3 has 4 nodes: the expert cuts d (35 mm) above node 4, at s = 0.275
+    spur = expected_regions(vine, T_WB, four)[0]
+    first = spur.plans[0].cuts[0]
+    assert first.s == pytest.approx(0.275, abs=1e-3)
+    assert first.between == pytest.approx((0.24, vine.organs[3].length))  # above node 4: there is no node 5
+    higher = copy.deepcopy(spur.plans[0])
+    cane = truth_graph(vine, T_WB).organs[3]
+    higher.cuts[0].point = cane.point_at(0.281)  # 6 mm above the expert's point, still on the cane and in tolerance
+    assert score_region(spur, higher, vine, T_WB)[0] == "correct_cut"
+    higher.cuts[0].point = cane.point_at(0.290)  # 15 mm above: out of tolerance
+    assert score_region(spur, higher, vine, T_WB)[0] == "incorrect_length"
+
+
 # ---------------------------------------------------------------------------------------------- end to end
 def low_res_sim() -> SimConfig:
     sim = sim_for("perfect")

@@ -113,8 +113,9 @@ def test_baseline_vigour_follows_the_thesis_segments_and_drops_outliers():
     assert vigour_baseline(cane, g, cfg, 0.01, 0.08) == pytest.approx(clean, abs=0.5e-3)
 
 
-def frame_with(mask: np.ndarray, T: np.ndarray) -> RGBDFrame:
-    return RGBDFrame(np.zeros((K.height, K.width, 3), np.uint8), np.zeros((K.height, K.width), np.float32), K, T, 0.0)
+def frame_with(mask: np.ndarray, T: np.ndarray, depth: np.ndarray | None = None) -> RGBDFrame:
+    depth = np.zeros((K.height, K.width), np.float32) if depth is None else depth.astype(np.float32)
+    return RGBDFrame(np.zeros((K.height, K.width, 3), np.uint8), depth, K, T, 0.0)
 
 
 def grow(mask: np.ndarray, k: int) -> np.ndarray:
@@ -144,6 +145,32 @@ def test_mask_width_vigour_is_median_over_views_of_width_times_depth():
     assert len(mask_widths(cane, MaskViews.of_scan(frames, instances), 0.01, 0.08)) == 8
     with pytest.raises(ValueError, match="frames but"):
         MaskViews.of_scan(frames, instances[:3])
+
+
+@pytest.mark.parametrize("sigma", [0.0, 0.0036])
+def test_mask_width_takes_the_canes_edges_from_the_depth_image_where_the_mask_is_off(sigma):
+    rng = np.random.default_rng(5)
+    centre, r = (0.40, 0.02), 0.0035  # a thin cane: 2 px of boundary error is 20 % of its width
+    cams = [look_at([0.10, 0.02 + 0.03 * np.sin(k), 0.52], [0.40, 0.02, 0.50], 4.0 * k - 16.0) for k in range(9)]
+    errors = [-2, -1, 0, 1, 2, 1, -1, 0, 2]
+    frames, plain, instances = [], [], []
+    for k, T in enumerate(cams):
+        pts, mask = ray_cast_cylinder(T, centre, r, (0.44, 0.56), depth_sigma=sigma, erode_px=0, rng=rng)
+        depth = np.zeros(mask.shape)
+        depth[mask] = ((pts - T[:3, 3]) @ T[:3, :3])[:, 2]  # the D405's depth: the cane, nothing behind it in range
+        noisy = grow(mask, errors[k])
+        frames.append(frame_with(noisy, T, depth))
+        plain.append(frame_with(noisy, T))
+        instances.append([Instance("cane", noisy, 0.9, 1)])
+    cane = cane_organ(np.zeros((0, 3)), centre, 0.45, 0.55, np.zeros(0, int))
+    cane.diameters = np.full(len(cane.axis), 2 * r)
+    views = MaskViews.of_scan(frames, instances)
+    on_mask = mask_widths(cane, MaskViews.of_scan(plain, instances), 0.01, 0.08, depth_edge_px=2.0)
+    on_depth = mask_widths(cane, views, 0.01, 0.08, depth_edge_m=0.015, depth_edge_px=2.0)
+    assert np.ptp(on_mask) > 2.0e-3  # no depth: the mask's edges, 4 px apart from view to view
+    assert np.ptp(on_depth) < 0.8e-3 and np.median(on_depth) == pytest.approx(2 * r, abs=0.35e-3)
+    assert mask_widths(cane, views, 0.01, 0.08) == pytest.approx(on_mask)  # depth_edge_px 0: the mask's edges
+    assert vigour_mask_width(cane, views, VigourConfig(), 0.01, 0.08) == pytest.approx(2 * r, abs=0.25e-3)
 
 
 # ---------------------------------------------------------------------------------------------- eqs 4.1 / 4.2 / 4.4

@@ -116,6 +116,25 @@ def test_an_organ_whose_base_is_hidden_reaches_its_parent_along_its_axis():
     assert line_reach(cane, 1, spur, 0.06) is None  # out of its top: away from the spur
 
 
+def test_a_bud_on_the_spur_beside_a_canes_base_is_not_one_of_the_canes_nodes():
+    g = two_canes_on_a_spur()
+    spur, thick = g.organs[2], g.organs[4]
+    # A blind bud on the spur's front surface 6 mm below its top, where the canes leave it (Table 4.7's node
+    # false positive on a spur): within node_tolerance_m of the thick cane's base, but on the spur's wood.
+    bud_centre = spur.point_at(spur.length - 0.006) - VIEW * spur.radius
+    bud = Organ(10, "node", bud_centre[None, :], points=bud_centre[None, :] + np.zeros((5, 3)))
+    gap, s = node_gap(thick, bud_centre)
+    assert gap < PlantGraphConfig().node_tolerance_m and s == pytest.approx(thick.base_s, abs=1e-6)
+    first = node_on(thick, thick.base_s + 0.015, 11)  # the cane's own first node, 1.5 cm up
+    _place_nodes(g, [bud, first], PlantGraphConfig())
+    assert 10 not in g.organs
+    assert any(u["instance"] == 10 and "a bud on spur 2 at the base of cane" in u["reason"] for u in g.unattached)
+    assert [n.id for n in g.nodes_of(4)] == [11]
+    g = two_canes_on_a_spur()
+    _place_nodes(g, [node_on(g.organs[4], g.organs[4].base_s, 12)], PlantGraphConfig())
+    assert g.organs[12].parent == 4  # a swelling of the cane right where it leaves the spur is the cane's
+
+
 def cane_leaving_a_spur(angle_deg: float = 40.0, r_spur: float = 0.006, r_cane: float = 0.004, at: float = 0.04):
     """A vertical spur and a cane growing from its axis at ``at``, ``angle_deg`` off it: (spur, the cane's true
     axis, the points the cameras see of the cane outside the spur's wood, where its axis leaves the spur's
