@@ -330,8 +330,8 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
                     if mid is None:
                         warnings.append(f"{parent.class_name} {parent.id}: the second cut would pass {max(clear, 0.0):.3f} m "
                                         f"from the kept cane, less than kept_clearance_m ({p.kept_clearance_m} m), "
-                                        f"anywhere in the upper half of the span (stopping {nxt} m below the next "
-                                        "organ); no second cut")
+                                        "anywhere in the upper half of the span"
+                                        + (f" up to {nxt} m below the next organ" if nxt > 0.0 else "") + "; no second cut")
                     else:
                         specs.append((parent, mid, (a, b), "parent"))
     cuts = []
