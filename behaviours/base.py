@@ -106,6 +106,9 @@ class MissionBehaviour(py_trees.behaviour.Behaviour):
         """Write the error code recovery branches are gated on, log it, return FAILURE."""
         self.bb.set(keys.ERROR, code)
         self.feedback_message = f"{code}: {message}"
+        rec = self.bb.get(keys.RECORD) if self.bb.exists(keys.RECORD) else None
+        if rec is not None:
+            rec.last_failure = f"{self.name}: {code}: {message}"
         self.event("failure", code=code, message=message)
         return Status.FAILURE
 

@@ -15,10 +15,11 @@ class MissionConfig(Strict):
     detect_yaw_offsets_rad: tuple[float, ...] = Field(
         (0.0, 0.45, -0.45), description="detect poses: joint_1 offsets from the named detect configuration (rad)"
     )
-    detect_look_up_rad: tuple[float, ...] = Field(
-        (0.6,), description="more detect poses, each with joint_6 raised by one of these from the named detect "
-        "configuration: the camera looks up at the canes above the cordon, where the arm moves; their depth joins the "
-        "planning scene, regions come from the others (rad; empty: none)"
+    detect_tilts_rad: tuple[float, ...] = Field(
+        (0.6,), description="more detect poses at every yaw offset, each with joint_6 turned by one of these from "
+        "the named detect configuration (positive: the camera looks up at the canes above the cordon, negative: down "
+        "at those hanging below it), so that the planning scene holds the canopy wherever the arm may move; their depth "
+        "joins the planning scene, regions come from the level poses (rad; empty: none)"
     )
     region_merge_m: float = Field(
         0.03, gt=0.0, le=0.5,
@@ -33,6 +34,22 @@ class MissionConfig(Strict):
         0.03, gt=0.0, le=0.5,
         description="of that detect depth, only what lies this close to a surface the scan saw is replaced; the rest "
         "(outside the scan's view) stays in the planning scene (m)")
+    fused_seen_views: int = Field(
+        2, ge=0, le=100,
+        description="detect depth within fused_replaces_m that this many of the scan's accepted views looked through "
+        "(within the fusion's depth range: empty, or on the surface they saw) is replaced too: the detect frames' noisier "
+        "depth leaves stray voxels beside the canes that block the jaws (0: off)")
+    fused_free_views: int = Field(
+        6, ge=0, le=100,
+        description="a point of a region's fused cloud that this many of the scan's accepted views looked straight past "
+        "(their depth beyond it by fused_free_margin_m, or none) is left out of the planning scene: mixed pixels at the "
+        "organs' edges and depth noise, which block the jaws' way between neighbouring canes (0: keep every point)")
+    fused_free_margin_m: float = Field(
+        0.005, ge=0.0, le=0.1, description="a view looked past a point when its depth there lies this far beyond it (m)")
+    fused_seen_margin_m: float = Field(
+        0.01, ge=0.0, le=0.1,
+        description="a scan view looked through a point when its depth at the point's pixel reaches at least this close "
+        "in front of it (m)")
     min_fused_views: int = Field(6, ge=1, le=100, description="fusion must accept this many views, else rescan")
     max_rescans: int = Field(1, ge=0, le=5, description="rescans with a wider pattern before the region is given up")
     rescan_scale: float = Field(1.6, gt=1.0, le=4.0, description="pattern scale factor of each rescan")

@@ -64,6 +64,7 @@ class MissionRecord:
     outcome: str = "running"  # running / completed / aborted
     reason: str = ""
     detections: int = 0
+    last_failure: str = ""  # "step: code: message" of the last step that failed (what an abort reports)
 
     def region(self, region_id: int) -> RegionRecord:
         for r in self.regions:

@@ -207,11 +207,15 @@ mission:  # How the mission tree sequences and recovers.
   tick_s: 0.05  # time between ticks of the tree (s, robot time)
   timeout_s: 900.0  # robot time after which the mission is stopped (s)
   detect_yaw_offsets_rad: [0.0, 0.45, -0.45]  # detect poses: joint_1 offsets from the named detect configuration (rad)
-  detect_look_up_rad: [0.6]  # more detect poses, each with joint_6 raised by one of these from the named detect configuration: the camera looks up at the canes above the cordon, where the arm moves; their depth joins the planning scene, regions come from the others (rad; empty: none)
+  detect_tilts_rad: [0.6]  # more detect poses at every yaw offset, each with joint_6 turned by one of these from the named detect configuration (positive: the camera looks up at the canes above the cordon, negative: down at those hanging below it), so that the planning scene holds the canopy wherever the arm may move; their depth joins the planning scene, regions come from the level poses (rad; empty: none)
   region_merge_m: 0.03  # detections closer than this are one region (m); the rules stage also recognises a region detected twice (duplicate_region_m), so this stays below the closest spacing of real regions
   max_region_distance_m: 0.85  # regions farther from the base are out of reach (m)
   fused_replaces_m: 0.25  # a region's fused cloud replaces the detect depth this close to it (m)
   fused_covers_m: 0.03  # of that detect depth, only what lies this close to a surface the scan saw is replaced; the rest (outside the scan's view) stays in the planning scene (m)
+  fused_seen_views: 2  # detect depth within fused_replaces_m that this many of the scan's accepted views looked through (within the fusion's depth range: empty, or on the surface they saw) is replaced too: the detect frames' noisier depth leaves stray voxels beside the canes that block the jaws (0: off)
+  fused_free_views: 6  # a point of a region's fused cloud that this many of the scan's accepted views looked straight past (their depth beyond it by fused_free_margin_m, or none) is left out of the planning scene: mixed pixels at the organs' edges and depth noise, which block the jaws' way between neighbouring canes (0: keep every point)
+  fused_free_margin_m: 0.005  # a view looked past a point when its depth there lies this far beyond it (m)
+  fused_seen_margin_m: 0.01  # a scan view looked through a point when its depth at the point's pixel reaches at least this close in front of it (m)
   min_fused_views: 6  # fusion must accept this many views, else rescan
   max_rescans: 1  # rescans with a wider pattern before the region is given up
   rescan_scale: 1.6  # pattern scale factor of each rescan

@@ -2,12 +2,14 @@
 
 Two layers of perceived voxels: ``detect`` (the depth of the detect frames: coarse and noisy, but it covers
 the whole vine) and ``fused`` (the registered cloud of each scanned region). When a region's fused cloud
-arrives, the detect voxels around that region are replaced by it.
+arrives, the detect voxels around that region are replaced by it: those near a surface the scan saw, and those
+in space the scan's views looked through (``seen_through``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -17,6 +19,62 @@ from planning.collision import CollisionWorld
 
 def _empty() -> tuple[np.ndarray, np.ndarray]:
     return np.zeros((0, 3), np.int64), np.zeros((0, 3))
+
+
+@dataclass(frozen=True)
+class DepthView:
+    """A depth image (m, 0 where there is none) with its pinhole intrinsics and camera pose (base_link;
+    ``camera_color_optical_frame``: z forward, x right, y down)."""
+
+    depth_m: np.ndarray
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    T_base_camera: np.ndarray
+
+
+def _view_depths(points: np.ndarray, views: Sequence[DepthView], min_depth_m: float, max_depth_m: float):
+    """Per view: (in view, the point's depth along the camera axis, the view's depth at its pixel; 0: none)."""
+    pts = np.asarray(points, float).reshape(-1, 3)
+    for v in views:
+        Ti = np.linalg.inv(np.asarray(v.T_base_camera, float))
+        c = pts @ Ti[:3, :3].T + Ti[:3, 3]
+        z = c[:, 2]
+        ok = (z >= min_depth_m) & (z <= max_depth_m)
+        h, w = v.depth_m.shape
+        u = np.full(len(pts), -1)
+        r = np.full(len(pts), -1)
+        u[ok] = np.floor(v.fx * c[ok, 0] / z[ok] + v.cx).astype(int)
+        r[ok] = np.floor(v.fy * c[ok, 1] / z[ok] + v.cy).astype(int)
+        ok &= (u >= 0) & (u < w) & (r >= 0) & (r < h)
+        d = np.zeros(len(pts))
+        d[ok] = v.depth_m[r[ok], u[ok]]
+        d[~np.isfinite(d)] = 0.0
+        yield ok, z, d
+
+
+def seen_through(points: np.ndarray, views: Sequence[DepthView], min_depth_m: float, max_depth_m: float,
+                 margin_m: float) -> np.ndarray:
+    """(N,) int: how many views looked at each point and found it empty or on their surface: inside the image,
+    between ``min_depth_m`` and ``max_depth_m`` from the camera, and the view's depth at the pixel reaches at least
+    to ``margin_m`` before the point (no return at all counts: nothing within the depth range was there, as a
+    depth camera reports open sky). A point behind a surface the view saw in front of it is not seen."""
+    out = np.zeros(len(np.asarray(points).reshape(-1, 3)), int)
+    for ok, z, d in _view_depths(points, views, min_depth_m, max_depth_m):
+        out += ok & ((d <= 0.0) | (d >= z - margin_m))
+    return out
+
+
+def seen_past(points: np.ndarray, views: Sequence[DepthView], min_depth_m: float, max_depth_m: float,
+              margin_m: float) -> np.ndarray:
+    """(N,) int: how many views looked straight past each point: inside the image and the depth range, and the
+    view's depth at the pixel lies more than ``margin_m`` beyond it (or there is none). A point many views see
+    past is not a surface: a mixed pixel at an organ's edge, depth noise."""
+    out = np.zeros(len(np.asarray(points).reshape(-1, 3)), int)
+    for ok, z, d in _view_depths(points, views, min_depth_m, max_depth_m):
+        out += ok & ((d <= 0.0) | (d > z + margin_m))
+    return out
 
 
 class PerceivedScene:
@@ -62,19 +120,26 @@ class PerceivedScene:
             self._world = None
         return len(merged) - before
 
-    def add_fused(self, points: np.ndarray, center: np.ndarray, radius_m: float, covers_m: float | None = None) -> int:
+    def add_fused(self, points: np.ndarray, center: np.ndarray, radius_m: float, covers_m: float | None = None,
+                  views: Sequence[DepthView] = (), depth_range_m: tuple[float, float] = (0.07, 0.5),
+                  seen_margin_m: float = 0.01, seen_views: int = 2) -> int:
         """A region's fused cloud: drop the detect voxels within ``radius_m`` of ``center`` (with ``covers_m``: only
-        those within ``covers_m`` of a fused point, so what lay outside the scan's view stays), add the cloud."""
+        those within ``covers_m`` of a fused point, or that at least ``seen_views`` of the scan's ``views`` looked
+        through within their ``depth_range_m``, ``seen_through`` with ``seen_margin_m``: what lay outside the scan's
+        view or behind what it saw stays), add the cloud. Returns how many new voxels the cloud filled."""
         keys, cents = self._layers["detect"]
         pts = np.asarray(points, float).reshape(-1, 3)
         if len(keys):
             drop = np.linalg.norm(cents - np.asarray(center, float), axis=1) <= radius_m
             if covers_m is not None and np.any(drop):
+                idx = np.flatnonzero(drop)
+                near = np.zeros(len(idx), bool)
                 if len(pts):
-                    d, _ = cKDTree(pts).query(cents[drop], distance_upper_bound=covers_m)
-                    drop[np.flatnonzero(drop)] = np.isfinite(d)
-                else:
-                    drop[:] = False
+                    d, _ = cKDTree(pts).query(cents[idx], distance_upper_bound=covers_m)
+                    near = np.isfinite(d)
+                if len(views):
+                    near |= seen_through(cents[idx], views, depth_range_m[0], depth_range_m[1], seen_margin_m) >= seen_views
+                drop[idx] = near
             self._layers["detect"] = (keys[~drop], cents[~drop])
         self._world = None
         return self.add_points(pts, "fused")

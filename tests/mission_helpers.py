@@ -34,7 +34,7 @@ def small_config(seed: int = 1):
     cfg.sim.camera.width, cfg.sim.camera.height = 424, 240
     cfg.sim.procedural.regions_per_side = (2, 3)
     cfg.mission.detect_yaw_offsets_rad = (0.0,)
-    cfg.mission.detect_look_up_rad = ()
+    cfg.mission.detect_tilts_rad = ()
     return cfg
 
 

@@ -63,7 +63,7 @@ def test_dataset_synth_is_a_coco_dataset(tmp_path: Path) -> None:
 def test_mission_on_the_fake_writes_a_report(tmp_path: Path) -> None:
     cfg = tmp_path / "small.yaml"
     cfg.write_text("sim:\n  camera: {width: 424, height: 240}\n  procedural: {regions_per_side: [2, 3]}\n"
-                   "mission:\n  detect_yaw_offsets_rad: [0.0]\n  detect_look_up_rad: []\n")
+                   "mission:\n  detect_yaw_offsets_rad: [0.0]\n  detect_tilts_rad: []\n")
     r = runner.invoke(app, ["mission", "--seed", "3", "--report", str(tmp_path / "rep"), "--no-live", "--config", str(cfg)])
     assert r.exit_code == 0, r.output
     summary = json.loads((tmp_path / "rep" / "summary.json").read_text())

@@ -62,5 +62,5 @@ def test_mission_cli_reports_an_estop_with_exit_1(tmp_path: Path) -> None:
 def _small_config(tmp_path: Path) -> Path:
     p = tmp_path / "small.yaml"
     p.write_text("sim:\n  camera: {width: 424, height: 240}\n  procedural: {regions_per_side: [2, 3]}\n"
-                 "mission:\n  detect_yaw_offsets_rad: [0.0]\n  detect_look_up_rad: []\n")
+                 "mission:\n  detect_yaw_offsets_rad: [0.0]\n  detect_tilts_rad: []\n")
     return p

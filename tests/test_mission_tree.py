@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import py_trees
@@ -13,6 +14,7 @@ from sim_hw.faults import parse_fault
 from sim_hw.vine_yaml import vine_from_dict
 from tests.mission_helpers import run_mission, simple_rules, small_config
 from trees.mission_tree import create_mission_tree
+from trees.report import read_events
 from trees.summary import build_summary
 
 
@@ -263,6 +265,8 @@ def test_cut_window_keeps_the_cut_between_its_nodes() -> None:
 def test_a_mission_with_the_real_rules_is_reproducible() -> None:
     """Seeded everything (the oracle segmenter, IK seeds, OMPL's generator, iteration budgets): the same vine and
     seed give the same decisions, cut points and robot time, recoveries and slides included."""
+    from scipy.spatial import cKDTree
+
     from trees.sim_mission import build_sim_mission
     from trees.stages import RulesStage
     from trees.summary import build_summary
@@ -277,6 +281,19 @@ def test_a_mission_with_the_real_rules_is_reproducible() -> None:
         assert isinstance(result.rules, RulesStage)
         runs.append((result, build_summary(result, sim)))
     (r1, s1), (r2, s2) = runs
+    # the last region's plant graph put its cordon in the planning scene all round: the underside no camera saw, on the
+    # true cordon's surface (within a few mm: its axis and diameter are measured on the front half)
+    cordon = sim.vine.organs[1]
+    Tb = np.linalg.inv(sim.world.T_world_base)
+    axis = cordon.points @ Tb[:3, :3].T + Tb[:3, 3]
+    seg = np.linspace(0.0, 1.0, 50)[:, None]
+    dense = np.vstack([a + seg * (b - a) for a, b in zip(axis[:-1], axis[1:], strict=True)])
+    vol = r1.rules.volume_points
+    d, i = cKDTree(dense).query(vol)
+    r_true = float(np.median(cordon.radii))
+    on = np.abs(d - r_true) < 0.006
+    below = on & (vol[:, 2] < dense[i, 2] - 0.7 * r_true)
+    assert on.sum() > 200 and below.sum() > 50, (int(on.sum()), int(below.sum()))
     assert r1.outcome == "completed" and r1.robot_time_s == r2.robot_time_s
     assert [(r["id"], r["status"], r["decision"]) for r in s1["regions"]] == [
         (r["id"], r["status"], r["decision"]) for r in s2["regions"]]
@@ -287,7 +304,7 @@ def test_a_mission_with_the_real_rules_is_reproducible() -> None:
 def test_a_detect_pose_looking_up_puts_the_canopy_above_the_cordon_in_the_planning_scene() -> None:
     cfg = small_config()
     level, _, runner_level = run_mission(cfg.model_copy(deep=True), rules=lambda *a, **k: ("clean cut", []))
-    cfg.mission.detect_look_up_rad = (0.6,)
+    cfg.mission.detect_tilts_rad = (0.6,)
     up, sim, runner_up = run_mission(cfg, rules=lambda *a, **k: ("clean cut", []))
     assert level.outcome == up.outcome == "completed"
     assert "ToDetect1WithReplan" in {n.name for n in runner_up.tree.root.iterate()}
@@ -299,6 +316,48 @@ def test_a_detect_pose_looking_up_puts_the_canopy_above_the_cordon_in_the_planni
     z_up = runner_up.services.scene.layer_points("detect")[:, 2]
     assert np.sum(z_up > z_level.max() + 0.1) > 20, (z_level.max(), np.sort(z_up)[-5:])
     assert build_summary(up, sim)["collisions"] == 0
+
+
+def test_the_detect_poses_look_up_at_every_yaw_without_swinging_the_wrist_back() -> None:
+    from behaviours.config import MissionConfig
+    from trees.mission_tree import detect_poses
+
+    m = MissionConfig(detect_yaw_offsets_rad=(0.0, 0.45, -0.45), detect_tilts_rad=(0.6,))
+    assert detect_poses(m) == [(0.0, 0.0), (0.0, 0.6), (0.45, 0.6), (0.45, 0.0), (-0.45, 0.0), (-0.45, 0.6)]
+    assert detect_poses(MissionConfig(detect_yaw_offsets_rad=(0.0,), detect_tilts_rad=())) == [(0.0, 0.0)]
+
+
+def test_an_abort_names_the_step_that_failed_and_why() -> None:
+    cfg = small_config()
+    cfg.mission.detect_tilts_rad = (-0.3,)  # the first pose, the camera pitched down: the shears body meets the shoulder
+    result, sim, _ = run_mission(cfg)
+    assert result.outcome == "aborted"
+    assert "PlanToDetect0: plan_failed" in result.reason and "in collision" in result.reason, result.reason
+    assert sim.report()["collisions"] == [] and sim.shears.closes == 0
+
+
+def test_the_scan_leaves_the_points_its_views_saw_past_out_of_the_planning_scene(tmp_path: Path) -> None:
+    from scipy.spatial import cKDTree
+
+    from sim_hw.planning_scene import organ_surface_points, to_base
+
+    def off_surface(cfg, report: Path) -> tuple[int, int, list[int]]:
+        result, sim, runner = run_mission(cfg, rules=lambda *a, **k: ("clean cut", []), report_dir=report)
+        assert result.outcome == "completed", result.reason
+        fused = runner.services.scene.layer_points("fused")
+        d, _ = cKDTree(to_base(sim.world, organ_surface_points(sim.vine, spacing=0.002))).query(fused)
+        dropped = [e.get("free_points_dropped", 0) for e in read_events(report) if e["kind"] == "fused"]
+        return int(np.sum(d > 0.006)), len(fused), dropped
+
+    cfg = small_config()
+    cfg.mission.fused_free_views = 0
+    off_all, n_all, dropped_none = off_surface(cfg, tmp_path / "all")
+    cfg = small_config()
+    off_kept, n_kept, dropped = off_surface(cfg, tmp_path / "filtered")
+    assert dropped_none and not any(dropped_none) and all(k > 0 for k in dropped)
+    # voxels well off every organ's surface (mixed pixels, noise) are fewer; the surfaces themselves stay
+    assert off_kept < 0.75 * off_all, (off_kept, off_all, n_kept, n_all)
+    assert n_kept - off_kept >= 0.9 * (n_all - off_all), (n_kept, n_all, off_kept, off_all)
 
 
 def test_the_rules_stages_organ_volumes_join_the_planning_scene() -> None:

@@ -7,7 +7,7 @@ import pytest
 
 from planning.collision import CollisionWorld
 from planning.robot_model import RobotModel
-from planning.scene import PerceivedScene
+from planning.scene import DepthView, PerceivedScene, seen_past, seen_through
 
 
 def _scene(robot: RobotModel) -> PerceivedScene:
@@ -105,3 +105,57 @@ def test_a_scan_replaces_only_the_detect_depth_it_saw(robot: RobotModel) -> None
     s2.add_points(np.vstack([seen, unseen]), "detect")
     s2.add_fused(fused, center=centre, radius_m=0.25)
     assert not np.any(s2.points[:, 1] > 0.2)
+
+
+def _view(depth: np.ndarray) -> DepthView:
+    """A 40 x 40 px camera at the origin of base_link looking along +z (x right, y down)."""
+    return DepthView(depth, 40.0, 40.0, 20.0, 20.0, np.eye(4))
+
+
+def test_seen_through_counts_the_views_that_looked_past_a_point_and_not_behind_a_surface() -> None:
+    depth = np.zeros((40, 40))
+    depth[:, :20] = 0.30  # a wall at 30 cm on the image's left half, no return on the right half
+    pts = np.array([
+        [-0.05, 0.0, 0.20],  # in front of the wall: seen empty
+        [-0.05, 0.0, 0.295],  # on the wall's surface (within the margin): seen, the wall's own depth
+        [-0.05, 0.0, 0.40],  # behind the wall: hidden
+        [0.05, 0.0, 0.30],  # in the right half, nothing returned: seen empty
+        [0.05, 0.0, 0.60],  # beyond the depth range: not seen
+        [0.50, 0.0, 0.30],  # outside the image
+    ])
+    n = seen_through(pts, [_view(depth), _view(depth)], 0.07, 0.5, 0.01)
+    assert n.tolist() == [2, 2, 0, 2, 0, 0]
+    assert seen_through(pts, [], 0.07, 0.5, 0.01).tolist() == [0] * 6
+
+
+def test_a_scan_replaces_the_detect_depth_its_views_looked_through_and_keeps_what_lay_behind(robot: RobotModel) -> None:
+    s = _scene(robot)
+    depth = np.zeros((40, 40))
+    depth[:, :20] = 0.30
+    stray = np.repeat([[0.05, 0.0, 0.25]], 3, axis=0)  # detect noise where the scan saw nothing
+    hidden = np.repeat([[-0.05, 0.0, 0.40]], 3, axis=0)  # behind the wall the scan saw: it may be there
+    s.add_points(np.vstack([stray, hidden]), "detect")
+    wall = np.repeat([[-0.05, 0.0, 0.30]], 3, axis=0)
+    # one view is not enough to drop what the detect frames saw (a depth camera drops pixels now and then)
+    s.add_fused(wall, np.zeros(3), 1.0, covers_m=0.01, views=[_view(depth)], seen_views=2)
+    assert len(s.layer_points("detect")) == 2
+    s.add_fused(wall, np.zeros(3), 1.0, covers_m=0.01, views=[_view(depth)] * 2, seen_views=2)
+    assert np.allclose(s.layer_points("detect"), hidden[:1])
+    # without views only the detect depth near the scan's surfaces goes, as before
+    s2 = _scene(robot)
+    s2.add_points(np.vstack([stray, hidden]), "detect")
+    s2.add_fused(wall, np.zeros(3), 1.0, covers_m=0.01)
+    assert len(s2.layer_points("detect")) == 2
+
+
+def test_seen_past_counts_the_views_whose_depth_lies_beyond_a_point() -> None:
+    depth = np.zeros((40, 40))
+    depth[:, :20] = 0.30
+    pts = np.array([
+        [-0.05, 0.0, 0.20],  # a stray point in front of the wall: the views see past it
+        [-0.05, 0.0, 0.298],  # on the wall: a surface they saw
+        [-0.05, 0.0, 0.40],  # behind the wall: hidden, not seen past
+        [0.05, 0.0, 0.30],  # where nothing returned: seen past
+        [0.05, 0.0, 0.60],  # beyond the depth range
+    ])
+    assert seen_past(pts, [_view(depth)] * 3, 0.07, 0.5, 0.005).tolist() == [3, 0, 0, 3, 0]

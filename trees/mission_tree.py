@@ -71,15 +71,25 @@ def _move(name: str, target: str = "detect", joint_1_offset: float = 0.0, replan
     return RecoveryNode(f"{name}WithReplan", move, replan, max_retries=replans)
 
 
+def detect_poses(config: MissionConfig) -> list[tuple[float, float]]:
+    """(joint_1 offset, joint_6 offset) of every detect pose, in the order the arm visits them: at each yaw
+    offset the level pose and the tilted ones, the tilts swept up and down in turn so that the wrist does not
+    swing back between yaws."""
+    tilts = sorted({0.0, *config.detect_tilts_rad})
+    poses: list[tuple[float, float]] = []
+    for i, off in enumerate(config.detect_yaw_offsets_rad):
+        poses += [(off, t) for t in (tilts if i % 2 == 0 else tilts[::-1])]
+    return poses
+
+
 def create_deploy_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
-    """Move to each detect pose and capture (and segment) a frame there: the poses turned along the row, then
-    those looking up at the canopy above the cordon (their depth goes to the planning scene only)."""
+    """Move to each detect pose (``detect_poses``) and capture a frame there. The level poses' frames are
+    segmented for the regions; the tilted ones (looking up at the canopy above the cordon, down at canes hanging
+    below it) serve the planning scene only."""
     children: list[py_trees.behaviour.Behaviour] = []
-    poses = [(off, 0.0) for off in config.detect_yaw_offsets_rad] + [(0.0, up) for up in config.detect_look_up_rad]
-    for i, (off, up) in enumerate(poses):
-        children.append(_move(f"ToDetect{i}", "detect", off, joint_6_offset=up))
-        # the views looking up serve the planning scene only: regions are found where the camera looks at the cordon
-        capture = CaptureDetectFrame(f"CaptureDetect{i}", for_regions=not up)
+    for i, (off, tilt) in enumerate(detect_poses(config)):
+        children.append(_move(f"ToDetect{i}", "detect", off, joint_6_offset=tilt))
+        capture = CaptureDetectFrame(f"CaptureDetect{i}", for_regions=not tilt)
         children.append(FailureIsSuccess(f"TolerateCamera{i}", capture))
     children.append(DetectRegions("DetectRegions"))
     return Sequence(name="DeployAndDetect", memory=True, children=children)

@@ -11,6 +11,9 @@ from perception.plant_types import CutPlan, PlantGraphError
 from perception.rules import RegionNotFoundError, plan_region
 
 DUPLICATE = "duplicate"
+# the organs the plant graph adds to the planning scene all round: the cameras see their front halves, and the jaws
+# reaching round a cane near the cordon meet the cordon's underside and back as well as the neighbours' backs
+VOLUME_CLASSES = ("cordon", "arm", "spur", "cane")
 
 
 class RulesStage:
@@ -22,8 +25,8 @@ class RulesStage:
     fused root grows within ``mission.duplicate_region_m`` of a region already planned is the same region
     detected twice: the decision is ``duplicate``, with no cuts (it was pruned, or is being pruned, once).
     ``discovered`` lists the regions the scan's plant graph holds that no detection accounts for (the tree adds
-    them to the mission's regions); ``volume_points``, the surface all round the plant graph's arms, spurs and
-    canes (the cameras saw their front halves; the tree adds them to the planning scene)."""
+    them to the mission's regions); ``volume_points``, the surface all round the plant graph's cordon, arms, spurs
+    and canes (the cameras saw their front halves; the tree adds them to the planning scene)."""
 
     def __init__(self, config, intrinsics=None, plant: int = 1) -> None:
         self.config = config
@@ -73,7 +76,7 @@ class RulesStage:
         rules, mission = self.config.rules, self.config.mission
         try:
             graph = build_plant_graph(fusion, rules.plant, self.intrinsics, rules.vigour)
-            self.volume_points = organ_surface_points(graph, step_m=0.002)
+            self.volume_points = organ_surface_points(graph, step_m=0.002, classes=VOLUME_CLASSES)
 
             def plan_with(neighbours: list[np.ndarray]) -> CutPlan:
                 return plan_region(fusion, region.target, rules, plant=self.plant, number=region.id,

@@ -24,7 +24,8 @@ class EndMission(MissionBehaviour):
             if h.estop or h.fault:
                 rec.reason = "e-stop" if h.estop else f"arm fault: {h.fault}"
             else:
-                rec.reason = f"a mission step failed ({self.bb.get(keys.ERROR) or 'unknown error'})"
+                # the safe-stop steps before this one clear the error code: the record keeps the last failure
+                rec.reason = f"a mission step failed ({rec.last_failure or self.bb.get(keys.ERROR) or 'unknown error'})"
             self.event("mission_aborted", reason=rec.reason)
             self.feedback_message = rec.reason
             return Status.FAILURE

@@ -6,11 +6,14 @@ from py_trees.common import Status
 from behaviours import keys
 from behaviours.base import JobBehaviour
 from perception.fusion import fuse_views
+from planning.scene import DepthView, seen_past
 
 
 class FuseScan(JobBehaviour):
     """Segment the scan frames and fuse them into one instance-labelled cloud; the cloud, with every other
-    surface the accepted views saw, joins the planning scene. SUCCESS with FUSION; FAILURE ``too_few_views``
+    surface the accepted views saw, joins the planning scene (but the points many accepted views looked straight past,
+    ``mission.fused_free_views``) and replaces the detect depth near it and where the accepted views looked through
+    (``mission.fused_seen_views``). SUCCESS with FUSION; FAILURE ``too_few_views``
     when registration accepted fewer than ``mission.min_fused_views`` views. RUNNING while the job runs. Reads
     SCAN_FRAMES; writes FUSION and SCAN_INSTANCES (the rules measure the canes' width on the masks).
     """
@@ -46,10 +49,24 @@ class FuseScan(JobBehaviour):
         # the labelled cloud and every other surface the scan saw (an organ the segmenter missed is still in the way)
         obstacles = np.vstack([res.cloud.points, res.scene_points])
         m = self.services.mission
-        self.services.scene.add_fused(obstacles, region_target, m.fused_replaces_m, m.fused_covers_m)
+        frames = list(self.bb.get(keys.SCAN_FRAMES) or [])
+        views = []
+        for v in res.registration.views:
+            if v.accepted and v.view < len(frames) and v.T_base_camera is not None:
+                k = frames[v.view].intrinsics
+                views.append(DepthView(frames[v.view].depth_m, k.fx, k.fy, k.cx, k.cy, v.T_base_camera))
+        depth_range = (self.services.fusion.view.min_depth_m, self.services.fusion.view.max_depth_m)
+        dropped = 0
+        if m.fused_free_views and views:
+            free = seen_past(obstacles, views, *depth_range, m.fused_free_margin_m) >= m.fused_free_views
+            obstacles, dropped = obstacles[~free], int(free.sum())
+        self.services.scene.add_fused(obstacles, region_target, m.fused_replaces_m, m.fused_covers_m,
+                                      views=views if m.fused_seen_views else (), depth_range_m=depth_range,
+                                      seen_margin_m=m.fused_seen_margin_m, seen_views=max(1, m.fused_seen_views))
         media = None
         if self.services.log.wants_media:
             media = self.services.log.save_arrays(f"fused_{self.services.log.count + 1:06d}", points=res.cloud.points,
                                                   class_id=res.cloud.class_id, instance=res.cloud.instance)
-        self.event("fused", points=len(res.cloud), instances=len(res.instances), accepted_views=accepted, media=media)
+        self.event("fused", points=len(res.cloud), instances=len(res.instances), accepted_views=accepted, media=media,
+                   free_points_dropped=dropped)
         return self.ok(f"{len(res.cloud)} points, {len(res.instances)} instances")
