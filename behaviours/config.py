@@ -17,9 +17,10 @@ class MissionConfig(Strict):
     )
     detect_tilts_rad: tuple[float, ...] = Field(
         (0.6,), description="more detect poses at every yaw offset, each with joint_6 turned by one of these from "
-        "the named detect configuration (positive: the camera looks up at the canes above the cordon, negative: down "
-        "at those hanging below it), so that the planning scene holds the canopy wherever the arm may move; their depth "
-        "joins the planning scene, regions come from the level poses (rad; empty: none)"
+        "the named detect configuration (positive: the camera looks up at the canes above the cordon), so that the "
+        "planning scene holds the canopy wherever the arm may move; their depth joins the planning scene, regions come "
+        "from the level poses (rad; empty: none; a negative tilt would look down, but from the detect configuration it "
+        "puts the shears body into the shoulder and the move is refused)"
     )
     region_merge_m: float = Field(
         0.03, gt=0.0, le=0.5,

@@ -207,7 +207,7 @@ mission:  # How the mission tree sequences and recovers.
   tick_s: 0.05  # time between ticks of the tree (s, robot time)
   timeout_s: 900.0  # robot time after which the mission is stopped (s)
   detect_yaw_offsets_rad: [0.0, 0.45, -0.45]  # detect poses: joint_1 offsets from the named detect configuration (rad)
-  detect_tilts_rad: [0.6]  # more detect poses at every yaw offset, each with joint_6 turned by one of these from the named detect configuration (positive: the camera looks up at the canes above the cordon, negative: down at those hanging below it), so that the planning scene holds the canopy wherever the arm may move; their depth joins the planning scene, regions come from the level poses (rad; empty: none)
+  detect_tilts_rad: [0.6]  # more detect poses at every yaw offset, each with joint_6 turned by one of these from the named detect configuration (positive: the camera looks up at the canes above the cordon), so that the planning scene holds the canopy wherever the arm may move; their depth joins the planning scene, regions come from the level poses (rad; empty: none; a negative tilt would look down, but from the detect configuration it puts the shears body into the shoulder and the move is refused)
   region_merge_m: 0.03  # detections closer than this are one region (m); the rules stage also recognises a region detected twice (duplicate_region_m), so this stays below the closest spacing of real regions
   max_region_distance_m: 0.85  # regions farther from the base are out of reach (m)
   fused_replaces_m: 0.25  # a region's fused cloud replaces the detect depth this close to it (m)

@@ -84,8 +84,8 @@ def detect_poses(config: MissionConfig) -> list[tuple[float, float]]:
 
 def create_deploy_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
     """Move to each detect pose (``detect_poses``) and capture a frame there. The level poses' frames are
-    segmented for the regions; the tilted ones (looking up at the canopy above the cordon, down at canes hanging
-    below it) serve the planning scene only."""
+    segmented for the regions; the tilted ones (looking up at the canopy above the cordon) serve the planning scene
+    only."""
     children: list[py_trees.behaviour.Behaviour] = []
     for i, (off, tilt) in enumerate(detect_poses(config)):
         children.append(_move(f"ToDetect{i}", "detect", off, joint_6_offset=tilt))
