@@ -109,6 +109,9 @@ class MissionBehaviour(py_trees.behaviour.Behaviour):
         rec = self.bb.get(keys.RECORD) if self.bb.exists(keys.RECORD) else None
         if rec is not None:
             rec.last_failure = f"{self.name}: {code}: {message}"
+            region = self.current_region()
+            if region is not None:
+                region.last_failure = f"{code}: {message}"
         self.event("failure", code=code, message=message)
         return Status.FAILURE
 

@@ -43,6 +43,7 @@ class RegionRecord:
     status: str = "pending"  # pending / done / skipped / unreachable / no_cut / duplicate
     decision: str = ""
     reason: str = ""
+    last_failure: str = ""  # "code: message" of the last step that failed in this region (why it was skipped)
     cuts: list[MissionCut] = field(default_factory=list)
     recoveries: list[str] = field(default_factory=list)
     fusion: dict = field(default_factory=dict)

@@ -193,6 +193,18 @@ def test_region_with_no_valid_cut_is_recorded_and_left() -> None:
     assert sim.world.cuts == []
 
 
+def test_a_region_the_rules_cannot_read_is_skipped_with_their_reason() -> None:
+    def unreadable(fusion, region, regions, views=None):
+        raise ValueError("rules: the closest pruning region grows 0.076 m along the cordon from the target")
+
+    result, sim, _ = run_mission(rules=unreadable)
+    assert result.outcome == "completed"
+    assert result.record.regions and all(r.status == "skipped" for r in result.record.regions)
+    assert all(r.reason.startswith("no_valid_cut: rules: the closest pruning region") for r in result.record.regions), [
+        r.reason for r in result.record.regions]
+    assert sim.world.cuts == [] and sim.report()["collisions"] == []
+
+
 def test_vine_with_no_regions() -> None:
     vine = vine_from_dict({"name": "bare", "organs": [
         {"id": 1, "class": "cordon", "points": [[-0.5, 0, 0.0], [-0.5, 0, 0.9], [0.5, 0, 0.92]], "radius_mm": 22}]})

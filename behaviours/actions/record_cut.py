@@ -35,7 +35,8 @@ class RecordCut(MissionBehaviour):
 
 
 class RecordRegion(MissionBehaviour):
-    """Record the end of the current region: ``done`` or ``skipped`` (with the last error). Always SUCCESS."""
+    """Record the end of the current region: ``done`` or ``skipped`` (with the last error; the region's last failure
+    when the steps that made the arm safe since cleared it). Always SUCCESS."""
 
     reads = (keys.REGION, keys.ERROR)
     writes = (keys.SCAN_SCALE,)
@@ -49,9 +50,9 @@ class RecordRegion(MissionBehaviour):
         if rec is not None and rec.status in ("pending",):
             rec.status = self.result
             if self.result == "skipped":
-                rec.reason = str(self.bb.get(keys.ERROR) or "failed")
+                rec.reason = str(self.bb.get(keys.ERROR) or rec.last_failure or "failed")
         elif rec is not None and self.result == "skipped" and not rec.reason:
-            rec.reason = str(self.bb.get(keys.ERROR) or "failed")
+            rec.reason = str(self.bb.get(keys.ERROR) or rec.last_failure or "failed")
         self.bb.set(keys.SCAN_SCALE, 1.0)
         self.event("region_end", region=None if rec is None else rec.id, status=self.result)
         return self.ok(self.result)
