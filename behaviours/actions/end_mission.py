@@ -2,15 +2,12 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
-from behaviours import keys
 from behaviours.base import MissionBehaviour
 
 
 class EndMission(MissionBehaviour):
     """Write the mission's outcome in the record. ``completed`` returns SUCCESS; ``aborted`` returns FAILURE
     (the safe-stop branch ends the mission this way), with the hardware's reason."""
-
-    reads = (keys.ERROR,)
 
     def __init__(self, name: str, outcome: str) -> None:
         super().__init__(name)
@@ -25,7 +22,7 @@ class EndMission(MissionBehaviour):
                 rec.reason = "e-stop" if h.estop else f"arm fault: {h.fault}"
             else:
                 # the safe-stop steps before this one clear the error code: the record keeps the last failure
-                rec.reason = f"a mission step failed ({rec.last_failure or self.bb.get(keys.ERROR) or 'unknown error'})"
+                rec.reason = f"a mission step failed ({rec.last_failure or 'unknown error'})"
             self.event("mission_aborted", reason=rec.reason)
             self.feedback_message = rec.reason
             return Status.FAILURE
