@@ -85,6 +85,10 @@ class CollisionWorld:
         self._start_q: np.ndarray | None = None
         self._start_pairs: set[tuple[str, str]] = set()
         self._start_radius = 0.0
+        # Where the jaws slide on or off a cut (the start of a plan engaged on one, the end of an approach): the
+        # configuration, the vine spheres the jaws were allowed to touch there, and the blade centre.
+        self._anchors: dict[str, tuple[np.ndarray, set[int], np.ndarray]] = {}
+        self._anchor_radius = 0.15
         self.checks = 0
 
     # ------------------------------------------------------------------ building the world
@@ -174,14 +178,32 @@ class CollisionWorld:
 
     def exempt_start(self, q_start: np.ndarray | None, radius_rad: float = 0.15) -> None:
         """Contacts the arm already has at ``q_start`` (a stale or noisy perceived scene around where it
-        stands) are ignored within ``radius_rad`` (max joint distance) of it, so it can leave; every other
-        contact still counts. None clears the exemption."""
+        stands) are ignored within ``radius_rad`` (max joint distance) of it, so it can leave; so are the vine
+        spheres the jaws were allowed to touch there (the organ they are on), while the blade centre is still
+        within ``allowed_radius_m`` of where it started: jaws sliding off a cut touch what they touched at it
+        farther from the blade centre. Every other contact still counts. None clears the exemption."""
         self._start_q, self._start_pairs = None, set()
+        self._anchors.pop("start", None)
         if q_start is None:
             return
         q = self.robot.check_q(q_start, "q_start")
-        pairs = {_category(p) for p in self.contacts(q)}
-        self._start_q, self._start_pairs, self._start_radius = q.copy(), pairs, radius_rad
+        self._start_q, self._start_pairs, self._start_radius = q.copy(), self._anchor(q, "start"), radius_rad
+
+    def exempt_end(self, q_end: np.ndarray | None) -> None:
+        """The approach's counterpart of ``exempt_start``'s sliding: the vine spheres the jaws are allowed to touch at
+        the cut configuration ``q_end`` may be touched on the way onto it, within 0.15 rad of it and while the
+        blade centre is within ``allowed_radius_m`` of where it ends. None clears it."""
+        self._anchors.pop("end", None)
+        if q_end is not None:
+            self._anchor(self.robot.check_q(q_end, "q_end"), "end")
+
+    def _anchor(self, q: np.ndarray, name: str) -> set[tuple[str, str]]:
+        """Record the jaws' allowed spheres at q as the anchor ``name``; returns the contact categories at q."""
+        touched: set[int] = set()
+        pairs = {_category(p) for p in self.contacts(q, allowed_out=touched)}
+        if touched:
+            self._anchors[name] = (q.copy(), touched, self.robot.fk(q, "shears_tcp")[:3, 3].copy())
+        return pairs
 
     def _rebuild(self) -> None:
         if not self._dirty:
@@ -208,9 +230,11 @@ class CollisionWorld:
         ob = self._obstacle_of.get(geom_id)
         return ob.name if ob else None
 
-    def contacts(self, q: np.ndarray, first_only: bool = False) -> list[tuple[str, str]]:
-        """(body, obstacle) pairs in contact at q, self-collisions included, allowed contacts excluded."""
+    def contacts(self, q: np.ndarray, first_only: bool = False, allowed_out: set[int] | None = None) -> list[tuple[str, str]]:
+        """(body, obstacle) pairs in contact at q, self-collisions included, allowed contacts excluded (their vine
+        spheres' indices go to ``allowed_out`` when given)."""
         q = self.robot.check_q(q)
+        sliding = self._sliding_off(q)
         self._rebuild()
         self.checks += 1
         self._place(q)
@@ -246,7 +270,11 @@ class CollisionWorld:
                         if tcp is None:
                             tcp = self.robot.fk(q, "shears_tcp")[:3, 3]
                         if np.linalg.norm(np.asarray(c.pos) - tcp) <= near_tcp:
+                            if allowed_out is not None:
+                                allowed_out.add(self._vine_index[gid])
                             continue
+                if gid in self._vine_index and self._vine_index[gid] in sliding:
+                    continue
                 name = self._name(gid)
                 if name:
                     out.append((self._bodies[i].name, name))
@@ -260,6 +288,21 @@ class CollisionWorld:
                 out.append((self._bodies[i].name, self._bodies[j].name))
                 if first_only:
                     return out
+        return out
+
+    def _sliding_off(self, q: np.ndarray) -> set[int]:
+        """The vine spheres the jaws may touch at q because it lies on the way off or onto a cut: within 0.15 rad
+        of an anchor and its blade centre within ``allowed_radius_m`` of the anchor's (``exempt_start``,
+        ``exempt_end``)."""
+        out: set[int] = set()
+        tcp: np.ndarray | None = None
+        for q_a, touched, tcp_a in self._anchors.values():
+            if np.max(np.abs(q - q_a)) > self._anchor_radius:
+                continue
+            if tcp is None:
+                tcp = self.robot.fk(q, "shears_tcp")[:3, 3]
+            if np.linalg.norm(tcp - tcp_a) <= self.cfg.allowed_radius_m:
+                out |= touched
         return out
 
     def in_collision(self, q: np.ndarray) -> bool:

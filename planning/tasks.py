@@ -219,9 +219,19 @@ class MotionPlanner:
             list[_Segment] | None, PlanResult | None, CutPose | None]:
         ik = self.ctx.ik("shears_tcp")
         transit = self.transit_planner if with_sampling else self.joint
+        try:
+            return self._approach_poses(q_from, poses, ik, transit)
+        finally:
+            self.world.exempt_end(None)
+
+    def _approach_poses(self, q_from: np.ndarray, poses: list[CutPose], ik, transit) -> tuple[
+            list[_Segment] | None, PlanResult | None, CutPose | None]:
+        """For each pose in turn: an approach pose 5-15 cm back along the tool axis, the engagement onto the cut and
+        the transit to the approach pose; the first that plans, or the last failure."""
         last: PlanResult | None = None
         for pose in poses:
             self._allow(pose.T[:3, 3])
+            self.world.exempt_end(pose.q)  # the jaws slide onto what they may touch at the cut
             for d in self.cfg.tasks.approach_distances_m:
                 T_app = translate_along_tool(pose.T, -d)
                 r = ik.solve_from(T_app, pose.q)
@@ -296,8 +306,12 @@ class MotionPlanner:
         """Time and validate a plan that ends engaged on ``pose`` (the jaws may touch the vine around its own
         point); the info says which pose, where the blades close and how far the cut slid."""
         self._allow(pose.T[:3, 3])
-        res = self._finish(q_start, segs, cut_pose=pose.T, cut_pose_rank=rank, cut_point=pose.T[:3, 3].copy(),
-                           cut_slide_m=pose.slide_m)
+        self.world.exempt_end(pose.q)
+        try:
+            res = self._finish(q_start, segs, cut_pose=pose.T, cut_pose_rank=rank, cut_point=pose.T[:3, 3].copy(),
+                               cut_slide_m=pose.slide_m)
+        finally:
+            self.world.exempt_end(None)
         if res.ok:
             res.info["cut_q"] = res.trajectory.q[-1]
             # where the jaws were allowed to touch on the way in (this cut first, then a previous one they came from):

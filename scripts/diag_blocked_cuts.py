@@ -5,22 +5,35 @@ a cut plan fails with no collision-free pose, the cut's candidate poses (the fir
 at each point of its slide window) are solved for IK again, and every solution is checked in the perceived scene
 (the planner's world at that moment) and against the true vine (the referee). Printed per blocked cut: how many
 solutions the true vine leaves free, and of the perceived vine spheres that block those, how far they lie from the
-true organs' surfaces and from the cut. The extra IK calls draw on the planner's random generator, so after the
-first blocked cut the mission can go differently from a plain run.
+true organs' surfaces and from the cut, which bodies they block and where in the tcp frame they lie. The extra IK
+calls draw on the planner's random generator, so after the first blocked cut the mission can go differently from a
+plain run. What else would free the cut:
+
+- ``--depths``: each candidate also moved along its tool axis (the organ deeper in or nearer the tips of the jaws);
+  how many of those solutions the perceived scene leaves free, and how many of those touch the true vine;
+- ``--near-cut RADIUS EXPLAINED VOXEL PADDING``: a finer model near the cut, the scene points the plant model's
+  surface explains replaced by that surface;
+- ``--clearance``: where the cut lies on the true vine, and how close the true-free solutions' jaws come to the true
+  wood beyond the 3 cm the referee allows them (negative: how deep they lie in it, which the referee's contact
+  points miss).
 
     .venv/bin/python scripts/diag_blocked_cuts.py --seed 4
     .venv/bin/python scripts/diag_blocked_cuts.py --seed 6 --config FILE   # e.g. mission.fused_free_views: 0
+    .venv/bin/python scripts/diag_blocked_cuts.py --seed 8 --clearance --depths 0 0.005 0.01 -0.004
 """
 
 from __future__ import annotations
 
 import argparse
+from collections import Counter
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 import planning.tasks as tasks
-from planning.cut_poses import iter_cut_pose_candidates
-from sim_hw.geometry import closest_on_polyline, value_at
+from planning.cut_poses import iter_cut_pose_candidates, translate_along_tool
+from sim_hw.geometry import closest_on_polyline, tangent_at, value_at
+from sim_hw.planning_scene import organ_surface_points, planning_world, to_base
 from trees.config import load_config
 from trees.sim_mission import build_sim_mission
 
@@ -38,23 +51,91 @@ def _surface_distance(sim, p_base: np.ndarray) -> float:
     return float(best)
 
 
+def _where(sim, target) -> str:
+    """Where the cut lies on the true vine: how far from the cordon's surface, and the angle between
+    the cut's axis and the cordon's radial direction there (0: the organ leaves the cordon straight out)."""
+    T = sim.world.T_world_base
+    p = T[:3, :3] @ target.point + T[:3, 3]
+    axis = T[:3, :3] @ target.axis
+    cordon = next(o for o in sim.vine.organs.values() if o.kind == "cordon")
+    s, d, c = closest_on_polyline(cordon.points, p)
+    surf = d - value_at(cordon.points, cordon.radii, s)
+    radial = (p - c) / max(d, 1e-9)
+    tang = tangent_at(cordon.points, s)
+    ang = float(np.degrees(np.arccos(min(1.0, abs(float(axis @ radial)) / max(float(np.linalg.norm(axis)), 1e-9)))))
+    up = float(np.degrees(np.arcsin(np.clip(radial[2], -1.0, 1.0))))
+    along = float(np.degrees(np.arccos(min(1.0, abs(float(axis @ tang)) / float(np.linalg.norm(axis))))))
+    return (f"{surf * 1000:.0f} mm off the cordon's surface, {up:+.0f} deg round it from level, axis {ang:.0f} deg from "
+            f"radial, {along:.0f} deg from the cordon's axis")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, required=True)
     ap.add_argument("--candidates", type=int, default=30, help="reachable candidates per slide point")
+    ap.add_argument("--depths", type=float, nargs="+", default=[0.0],
+                    help="offsets of each candidate along its tool axis to try too (m; positive: the organ deeper in the jaws)")
+    ap.add_argument("--near-cut", type=float, nargs=4, default=None, metavar=("RADIUS", "EXPLAINED", "VOXEL", "PADDING"),
+                    help="also count the solutions free in a world where, within RADIUS of the cut, the scene points within "
+                    "EXPLAINED of the plant model's surface are replaced by it, all at VOXEL and PADDING (m)")
+    ap.add_argument("--clearance", action="store_true",
+                    help="print how close the jaws of the true-free solutions come to the true wood beyond the 30 mm allowance")
     ap.add_argument("--config", default=None, help="a config file, as `vineprune mission --config` takes")
     a = ap.parse_args()
+    a.depths = [0.0] + [d for d in a.depths if d != 0.0]  # the counts above are the solutions at the pose itself
     cfg = load_config(a.config)
     cfg.sim.seed = a.seed
     cfg.mission.segmentation_noise = "thesis"
     runner, sim, log = build_sim_mission(cfg)
     done: set[str] = set()
 
+    def model_near_cut(point: np.ndarray):
+        """The ``--near-cut`` world: the scene with the points the plant model explains near the cut replaced by
+        its surface, at a finer voxel."""
+        pts = runner.services.scene.points
+        vol = np.asarray(getattr(runner.services.rules, "volume_points", np.zeros((0, 3))), float).reshape(-1, 3)
+        near = np.linalg.norm(pts - point, axis=1) <= a.near_cut[0]
+        if len(vol):
+            d, _ = cKDTree(vol).query(pts[near])
+            idx = np.flatnonzero(near)
+            near[idx[d > a.near_cut[1]]] = False
+        ccfg = cfg.planning.collision.model_copy(update={"voxel_m": a.near_cut[2], "vine_padding_m": a.near_cut[3]})
+        w = planning_world(sim.world, sim.robot, ccfg, vine_points_world=np.zeros((0, 3)))
+        vol_near = vol[np.linalg.norm(vol - point, axis=1) <= a.near_cut[0]]
+        w.set_vine_points(np.vstack([pts[~near], vol_near]))
+        return w
+
+    def jaw_clearance(planner, q: np.ndarray, points: np.ndarray, beyond_m: float) -> float:
+        """Signed clearance (m) of either jaw box to the points farther than ``beyond_m`` from the blade centre: the
+        smallest distance, or, when some lie inside a jaw, minus how deep the deepest lies."""
+        Ts = planner.robot.body_transforms(q)
+        tcp = planner.robot.fk(q, "shears_tcp")[:3, 3]
+        far = points[np.linalg.norm(points - tcp, axis=1) > beyond_m]
+        best = np.inf
+        for i, body in enumerate(planner.robot.collision_bodies):
+            if body.name not in ("shears_jaw_a", "shears_jaw_b") or not len(far):
+                continue
+            local = np.abs((far - Ts[i][:3, 3]) @ Ts[i][:3, :3]) - np.asarray(body.dims) / 2.0
+            inside = np.all(local <= 0.0, axis=1)
+            if inside.any():
+                best = min(best, float(np.min(np.max(local[inside], axis=1))))
+            else:
+                best = min(best, float(np.min(np.linalg.norm(np.maximum(local, 0.0), axis=1))))
+        return best
+
     def examine(planner, q_start: np.ndarray, target, extra: list[np.ndarray]) -> None:
         ik = planner.ctx.ik("shears_tcp")
+        truth = to_base(sim.world, organ_surface_points(sim.vine, spacing=0.001)) if a.clearance else None
+        clearances: list[float] = []
+        alt = model_near_cut(target.point) if a.near_cut else None
+        alt_free = alt_false = 0
         planner._allowed_extra = [np.asarray(p, float).reshape(-1, 3) for p in extra]
         sols = free = 0
         blockers: list[np.ndarray] = []
+        local: list[np.ndarray] = []  # the blocking spheres in the candidate's tcp frame
+        bodies: Counter = Counter()
+        per_depth: Counter = Counter()
+        false_free: Counter = Counter()  # perceived free, in contact on the true vine
         try:
             for _, point in target.points(planner.cfg.tasks.cut_slide_m):
                 planner._allow(point)
@@ -65,19 +146,42 @@ def main() -> None:
                     if not planner._reachable(cand.T):
                         continue
                     tried += 1
-                    hit: list[np.ndarray] = []
-                    ik.solve(cand.T, q_start, rng=planner.ctx.rng, seeds=3, accept=lambda q, hit=hit: hit.append(q) is not None)
-                    for q in hit[:2]:
-                        sols += 1
-                        if sim.world.contacts(q):
-                            continue
-                        free += 1
-                        centres = planner.world._vine_centers
-                        blockers += [centres[int(n.split(":")[1])] for _, n in planner.world.contacts(q) if n.startswith("vine:")]
+                    for depth in a.depths:
+                        T = translate_along_tool(cand.T, depth)
+                        hit: list[np.ndarray] = []
+                        ik.solve(T, q_start, rng=planner.ctx.rng, seeds=3, accept=lambda q, hit=hit: hit.append(q) is not None)
+                        for q in hit[:2]:
+                            true_contacts = sim.world.contacts(q)
+                            if planner.world.is_valid(q):
+                                per_depth[depth] += 1
+                                false_free[depth] += bool(true_contacts)
+                            if depth != 0.0:
+                                continue
+                            if alt is not None:
+                                alt.set_allowed(np.vstack([np.reshape(cand.T[:3, 3], (1, 3)), *planner._allowed_extra]))
+                                if alt.is_valid(q):
+                                    alt_free += 1
+                                    alt_false += bool(true_contacts)
+                            sols += 1
+                            if true_contacts:
+                                continue
+                            free += 1
+                            if truth is not None:
+                                clearances.append(jaw_clearance(planner, q, truth, 0.03))
+                            centres = planner.world._vine_centers
+                            Tinv = np.linalg.inv(T)
+                            for body, n in planner.world.contacts(q):
+                                bodies[body] += 1
+                                if n.startswith("vine:"):
+                                    c = centres[int(n.split(":")[1])]
+                                    blockers.append(c)
+                                    local.append(Tinv[:3, :3] @ c + Tinv[:3, 3])
         finally:
             planner._allowed_extra = []
             planner.world.set_allowed(None)
         line = f"{target.name}: {sols} IK solutions, {free} free on the true vine"
+        if a.clearance:
+            line += " (" + _where(sim, target) + ")"
         if blockers:
             b = np.unique(np.round(np.asarray(blockers), 6), axis=0)
             surf = np.array([_surface_distance(sim, p) for p in b]) * 1000
@@ -85,6 +189,19 @@ def main() -> None:
             line += (f"; {len(b)} perceived spheres block those: {np.median(surf):.1f} mm off the true surfaces (median), "
                      f"{np.mean(surf >= 5.0):.0%} 5 mm or more, {np.percentile(to_cut, 10):.0f}-{np.percentile(to_cut, 90):.0f} mm "
                      "from the cut (10-90 %)")
+        if local:
+            z = np.asarray(local)[:, 2] * 1000
+            line += (f"; blocking bodies {dict(bodies.most_common(4))}; sphere z in the tcp frame "
+                     f"{np.percentile(z, 10):.0f} / {np.median(z):.0f} / {np.percentile(z, 90):.0f} mm (10 / 50 / 90 %)")
+        line += "; perceived-free solutions by depth along the tool axis (mm): " + ", ".join(
+            f"{1000 * d:+.0f}: {per_depth[d]} ({false_free[d]} in contact on the true vine)" for d in a.depths)
+        if clearances:
+            c = np.asarray(clearances) * 1000
+            line += (f"; true-free solutions' jaw clearance to the true wood beyond 30 mm of the blade centre "
+                     f"{np.min(c):.1f} / {np.median(c):.1f} / {np.max(c):.1f} mm (min / median / max; negative: the jaw "
+                     "lies that deep in the wood, which the referee's contact points miss)")
+        if alt is not None:
+            line += f"; --near-cut world: {alt_free} free ({alt_false} in contact on the true vine)"
         print(line, flush=True)
 
     for name in ("plan_to_cut", "plan_to_cut_sequential"):

@@ -119,6 +119,46 @@ def test_jaw_contact_counts_by_where_it_touches_relative_to_the_blade_centre(rob
     assert {b for b, _ in w.contacts(Q_A)} == {"shears_jaw_a"}
 
 
+def test_jaws_sliding_off_or_onto_a_cut_may_touch_what_they_touch_on_it_for_the_last_centimetres(robot: RobotModel) -> None:
+    # a vine sphere inside jaw a near its tip, 2.5 cm from the blade centre: allowed on the cut; backing out along
+    # the tool axis the jaw slides along it, its contact soon more than 2.7 cm from the blade centre
+    from planning.cut_poses import translate_along_tool
+
+    T = robot.fk(Q_A, "shears_tcp")
+    p = T[:3, 3] + 0.024 * T[:3, 0] + 0.005 * T[:3, 2]
+    ik = IKSolver(robot)
+    q_back = {}
+    for d in (0.012,):
+        r = ik.solve_from(translate_along_tool(T, -d), Q_A)
+        assert r.ok
+        q_back[d] = r.q
+    w = CollisionWorld(robot)
+    w.set_vine_points(p[None])
+    w.set_allowed([T[:3, 3]])
+    assert w.contacts(Q_A) == []
+    assert {b for b, _ in w.contacts(q_back[0.012])} == {"shears_jaw_a"}  # without the exemption it counts
+    w.exempt_start(Q_A)
+    assert not w.in_collision(q_back[0.012]) and w.contacts(q_back[0.012]) == []
+    # another sphere, one the jaws did not touch at the start, still counts (the jaws moved 1 cm sideways onto it)
+    T_side = translate_along_tool(T, -0.012)
+    T_side[:3, 3] += 0.01 * T[:3, 0]
+    r = ik.solve_from(T_side, Q_A)
+    assert r.ok
+    w2 = CollisionWorld(robot)
+    w2.set_vine_points(np.vstack([p, T[:3, 3] + 0.038 * T[:3, 0] - 0.02 * T[:3, 2]]))
+    w2.set_allowed([T[:3, 3]])
+    assert w2.contacts(Q_A) == []
+    w2.exempt_start(Q_A)
+    assert w2.in_collision(r.q)
+    w.exempt_start(None)
+    assert w.in_collision(q_back[0.012])
+    # sliding onto the cut (the approach's last centimetres) the same way
+    w.exempt_end(Q_A)
+    assert not w.in_collision(q_back[0.012])
+    w.exempt_end(None)
+    assert w.in_collision(q_back[0.012])
+
+
 def test_self_collision_prefilter_agrees_with_checking_every_pair(robot: RobotModel) -> None:
     import fcl
 
