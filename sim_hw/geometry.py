@@ -65,3 +65,21 @@ def truncate(points: np.ndarray, values: np.ndarray, s: float) -> tuple[np.ndarr
     pts.append(point_at(points, s))
     vals.append(float(np.interp(s, cum, values)))
     return np.array(pts), np.array(vals)
+
+
+def tube_surface_points(points: np.ndarray, radii: np.ndarray, spacing: float) -> np.ndarray:
+    """Points on the surface of the tube along a polyline with these radii, about ``spacing`` apart, (N, 3)."""
+    cum = arc_lengths(points)
+    ss = np.arange(0.0, cum[-1] + 1e-9, spacing)
+    axis = np.column_stack([np.interp(ss, cum, points[:, k]) for k in range(3)])
+    r = np.interp(ss, cum, radii)
+    t = np.gradient(axis, axis=0) if len(axis) > 1 else np.array([[0.0, 0.0, 1.0]])
+    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
+    ref = np.where(np.abs(t[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    u = np.cross(t, ref)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    w = np.cross(t, u)
+    n_ang = max(6, int(np.ceil(2 * np.pi * r.max() / spacing)))
+    ang = np.linspace(0, 2 * np.pi, n_ang, endpoint=False)
+    ring = (np.cos(ang)[None, :, None] * u[:, None, :] + np.sin(ang)[None, :, None] * w[:, None, :]) * r[:, None, None]
+    return (axis[:, None, :] + ring).reshape(-1, 3)

@@ -11,31 +11,15 @@ import numpy as np
 from planning.collision import CollisionWorld
 from planning.config import CollisionConfig
 from planning.robot_model import RobotModel
-from sim_hw.geometry import arc_lengths
+from sim_hw.geometry import tube_surface_points
 from sim_hw.vine import Vine
 from sim_hw.world import SimWorld, platform_box
 
 
 def organ_surface_points(vine: Vine, spacing: float = 0.004, kinds: tuple[str, ...] | None = None) -> np.ndarray:
     """Points on every organ's surface (world frame), about ``spacing`` apart."""
-    out = []
-    for o in vine.organs.values():
-        if kinds is not None and o.kind not in kinds:
-            continue
-        cum = arc_lengths(o.points)
-        ss = np.arange(0.0, cum[-1] + 1e-9, spacing)
-        axis = np.column_stack([np.interp(ss, cum, o.points[:, k]) for k in range(3)])
-        r = np.interp(ss, cum, o.radii)
-        t = np.gradient(axis, axis=0) if len(axis) > 1 else np.array([[0.0, 0.0, 1.0]])
-        t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
-        ref = np.where(np.abs(t[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-        u = np.cross(t, ref)
-        u /= np.linalg.norm(u, axis=1, keepdims=True)
-        w = np.cross(t, u)
-        n_ang = max(6, int(np.ceil(2 * np.pi * r.max() / spacing)))
-        ang = np.linspace(0, 2 * np.pi, n_ang, endpoint=False)
-        ring = (np.cos(ang)[None, :, None] * u[:, None, :] + np.sin(ang)[None, :, None] * w[:, None, :]) * r[:, None, None]
-        out.append((axis[:, None, :] + ring).reshape(-1, 3))
+    out = [tube_surface_points(o.points, o.radii, spacing) for o in vine.organs.values()
+           if kinds is None or o.kind in kinds]
     return np.vstack(out) if out else np.zeros((0, 3))
 
 

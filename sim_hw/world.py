@@ -10,10 +10,11 @@ from dataclasses import dataclass, field
 
 import fcl
 import numpy as np
+from scipy.spatial import cKDTree
 
 from planning.robot_model import RobotModel, fcl_geometry, rpy_to_matrix
 from sim_hw.config import BaseConfig
-from sim_hw.geometry import closest_on_polyline, tangent_at, value_at
+from sim_hw.geometry import closest_on_polyline, tangent_at, tube_surface_points, value_at
 from sim_hw.meshes import organ_sides, tube
 from sim_hw.vine import Vine
 
@@ -22,6 +23,7 @@ from sim_hw.vine import Vine
 ALLOWED_CONTACTS = {("base_link_capsule", "platform"), ("shoulder_link_capsule", "platform")}
 JAWS = ("shears_jaw_a", "shears_jaw_b")
 JAW_ALLOWANCE_M = 0.03  # the jaws may touch the vine this close to the blade centre (the organ being cut)
+JAW_SURFACE_SPACING_M = 0.001  # how finely an organ's surface is sampled to find wood inside a jaw past the allowance
 
 
 @dataclass
@@ -113,6 +115,8 @@ class SimWorld:
         self._arm_manager = fcl.DynamicAABBTreeCollisionManager()
         self._arm_manager.registerObjects([o for _, o in self._arm_objs])
         self._arm_manager.setup()
+        self._jaw_half = {b.name: np.asarray(b.dims, float) / 2.0 for b in robot.collision_bodies if b.name in JAWS}
+        self._surfaces: dict[int, tuple[cKDTree, np.ndarray]] = {}  # organ id: its sampled surface (this vine version)
 
     # ------------------------------------------------------------------ frames
     def T_world(self, q: np.ndarray, frame: str) -> np.ndarray:
@@ -122,6 +126,7 @@ class SimWorld:
     def _rebuild_obstacles(self) -> None:
         if self._vine_version == self.vine.version:
             return
+        self._surfaces = {}
         objs: list[fcl.CollisionObject] = []
         names: dict[int, str] = {}
         geoms: list[fcl.CollisionGeometry] = []
@@ -167,8 +172,11 @@ class SimWorld:
     def contacts(self, q: np.ndarray) -> list[tuple[str, str]]:
         """(body, obstacle) pairs in contact at q, without the allowed ones."""
         self._rebuild_obstacles()
-        for (_body, pose), (_, obj) in zip(self.robot.body_poses(q), self._arm_objs, strict=True):
+        jaw_pose: dict[str, np.ndarray] = {}
+        for (body_, pose), (_, obj) in zip(self.robot.body_poses(q), self._arm_objs, strict=True):
             obj.setTransform(_fcl_tf(self.T_world_base @ pose))
+            if body_.name in self._jaw_half:
+                jaw_pose[body_.name] = self.T_world_base @ pose
         self._arm_manager.update()
         tcp = self.T_world(q, "shears_tcp")[:3, 3]
         req = fcl.CollisionRequest(num_max_contacts=200, enable_contact=True)
@@ -184,10 +192,29 @@ class SimWorld:
             category = "vine" if obstacle.startswith("organ:") else obstacle
             if (body, category) in ALLOWED_CONTACTS:
                 continue
-            if body in JAWS and category == "vine" and np.linalg.norm(np.asarray(c.pos) - tcp) <= JAW_ALLOWANCE_M:
+            if (body in JAWS and category == "vine" and np.linalg.norm(np.asarray(c.pos) - tcp) <= JAW_ALLOWANCE_M
+                    and not self._jaw_in_wood_beyond(body, jaw_pose[body], int(obstacle.split(":")[1]), tcp)):
                 continue
             out.add((body, obstacle))
         return sorted(out)
+
+    def _jaw_in_wood_beyond(self, body: str, T_world_jaw: np.ndarray, organ_id: int, tcp: np.ndarray) -> bool:
+        """Whether the organ's surface (sampled every ``JAW_SURFACE_SPACING_M``) lies inside the jaw farther than
+        ``JAW_ALLOWANCE_M`` from the blade centre. fcl reports a few contact points per mesh triangle; a jaw lying
+        along an organ can have them all near the blade centre while it is in the wood farther up."""
+        if organ_id not in self._surfaces:
+            o = self.vine.organs[organ_id]
+            pts = tube_surface_points(o.points, o.radii, JAW_SURFACE_SPACING_M)
+            self._surfaces[organ_id] = (cKDTree(pts), pts)
+        tree, pts = self._surfaces[organ_id]
+        half = self._jaw_half[body]
+        idx = tree.query_ball_point(T_world_jaw[:3, 3], float(np.linalg.norm(half)))
+        if not idx:
+            return False
+        cand = pts[idx]
+        local = (cand - T_world_jaw[:3, 3]) @ T_world_jaw[:3, :3]
+        inside = np.all(np.abs(local) <= half, axis=1)
+        return bool(np.any(np.linalg.norm(cand[inside] - tcp, axis=1) > JAW_ALLOWANCE_M))
 
     def check_collisions(self, q: np.ndarray, stamp: float, motion_id: int) -> list[CollisionEvent]:
         """Record new contacts (once per motion, body and obstacle) and return them."""

@@ -88,14 +88,20 @@ def test_bad_inputs_exit_2_with_a_named_reason(tmp_path: Path) -> None:
     assert r.exit_code == 2
 
 
-def test_eval_rules_prints_the_categories_and_checks_its_options() -> None:
-    r = runner.invoke(app, ["eval", "rules", "--vines", "1", "--seed", "0", "--noise", "perfect", "--workers", "1", "--json"])
+def test_eval_rules_prints_the_categories_and_checks_its_options(tmp_path: Path) -> None:
+    rec = tmp_path / "regions.jsonl"
+    r = runner.invoke(app, ["eval", "rules", "--vines", "1", "--seed", "0", "--noise", "perfect", "--workers", "1", "--json",
+                            "--records", str(rec)])
     assert r.exit_code == 0, r.output
     res = json.loads(r.output)
+    lines = [json.loads(x) for x in rec.read_text().splitlines()]
+    assert len(lines) == res["regions"] and sum(x["category"] == "correct_cut" for x in lines) == res["counts"]["correct_cut"]
+    assert {x["vine"] for x in lines} == {0} and all(x["expected"] in res["expected_decisions"] for x in lines)
     assert res["regions"] >= 3 and sum(res["counts"].values()) == res["regions"]
     assert set(res["counts"]) == {"correct_cut", "incorrect_length", "incorrect_cane", "incorrect_case", "incomplete_pruning"}
     assert 0.0 <= res["correct_rate"] <= 1.0 and res["thickness_mae_mm"] is not None and res["noise"] == "perfect"
-    for bad, name in ((["--noise", "blurry"], "--noise"), (["--vines", "0"], "--vines"), (["--workers", "0"], "--workers")):
+    for bad, name in ((["--noise", "blurry"], "--noise"), (["--vines", "0"], "--vines"), (["--workers", "0"], "--workers"),
+                      (["--records", str(tmp_path / "no" / "r.jsonl")], "--records")):
         r = runner.invoke(app, ["eval", "rules", *bad])
         assert r.exit_code == 2 and name in r.output
 

@@ -93,3 +93,29 @@ def test_cancel_stops_smoothly_and_busy_arm_refuses() -> None:
     acc = np.abs(np.diff(np.array(qds), axis=0)).max() / 0.01
     assert acc <= 8.6 * 1.05
     assert 0.0 < m.progress() < 1.0
+
+
+def test_the_referee_counts_wood_inside_a_jaw_beyond_the_allowance_whatever_points_fcl_reports() -> None:
+    from planning.robot_model import RobotModel
+    from sim_hw.vine import Organ, Vine
+    from sim_hw.world import SimWorld
+
+    robot = RobotModel()
+    q = np.array([0.0, 0.5, 0.0, 1.5, 0.0, 1.0, 0.0])
+    probe = SimWorld(Vine("probe", {}), robot)
+    T = probe.T_world(q, "shears_tcp")
+    c, x, z = T[:3, 3], T[:3, 0], T[:3, 2]
+
+    def world_with(z_from: float, z_to: float) -> SimWorld:
+        # a thin cane lying inside jaw a along its length, from z_from to z_to along the tool axis
+        pts = np.array([c + 0.022 * x + z_from * z, c + 0.022 * x + z_to * z])
+        return SimWorld(Vine("v", {1: Organ(1, "cane", pts, np.array([0.002, 0.002]))}), robot)
+
+    near = world_with(0.01, -0.012)  # all of it within 2.5 cm of the blade centre: the organ being cut
+    assert [o for _, o in near.contacts(q) if o.startswith("organ:")] == []
+    far = world_with(0.01, -0.05)  # reaching 5 cm back along the jaw
+    assert ("shears_jaw_a", "organ:1:cane") in far.contacts(q)
+    jaw = {b.name: p for b, p in robot.body_poses(q)}["shears_jaw_a"]
+    T_jaw = far.T_world_base @ jaw
+    assert far._jaw_in_wood_beyond("shears_jaw_a", T_jaw, 1, c)
+    assert not near._jaw_in_wood_beyond("shears_jaw_a", T_jaw, 1, c)

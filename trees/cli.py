@@ -366,6 +366,8 @@ def eval_rules_cmd(
                                        "D405 depth noise).")] = "thesis",
     workers: Annotated[int | None, typer.Option("--workers", help="Processes (default: the machine's cores).")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="One JSON line.")] = False,
+    records: Annotated[Path | None, typer.Option("--records", help="Also write one JSON line per region (vine, region, "
+                                                 "expected and planned decision, category, details) to this file.")] = None,
     config: ConfigOpt = None,
 ) -> None:
     """Scan, fuse and plan every pruning region of procedural vines and score the cuts in the thesis'
@@ -379,8 +381,13 @@ def eval_rules_cmd(
         raise _fail(f"--vines: expected at least 1, got {vines}")
     if workers is not None and workers < 1:
         raise _fail(f"--workers: expected at least 1, got {workers}")
+    if records is not None and not records.parent.is_dir():
+        raise _fail(f"--records: no such directory {str(records.parent)!r}")
+    recs: list[dict] = []
     res = eval_rules(vines=vines, seed=seed, noise=noise, sim=cfg.sim, fusion=cfg.perception.fusion, rules=cfg.rules,
-                     workers=workers)
+                     workers=workers, records=recs)
+    if records is not None:
+        records.write_text("".join(json.dumps(r) + "\n" for r in recs))
     typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
 
 
