@@ -120,7 +120,7 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     node_tolerance_m: 0.012  # a node's centre may lie this far outside its cane's surface (m)
     node_tie_m: 0.004  # canes whose surfaces are within this of the closest one to a node's centre (side by side at their spur) are told apart by where the node's visible surface lies (m)
     node_swell: 1.4  # a node is this many times as wide as its cane (the swelling of a bud; ratio)
-    node_base_margin_m: 0.002  # a node within this of where its cane leaves the parent, nearer the parent's surface than the cane's, is a bud on the parent's wood (a spur's blind buds), not a node of the cane (m)
+    node_base_margin_m: 0.006  # a node within this of where its cane leaves the parent is a bud crowded at the cane's base (its base buds, or a blind bud on the parent's wood), not a count node (m)
     node_merge_m: 0.015  # nodes closer than this along one cane are one node seen in pieces (m)
     join_gap_m: 0.05  # a cane piece starting this close to the end of another, in line with it, continues it (m)
     join_angle_deg: 35.0  # ... within this angle of its direction (deg)

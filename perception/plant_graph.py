@@ -27,8 +27,8 @@
    ``node_tolerance_m``; ``node_gap``); among canes side by side (within ``node_tie_m`` of the closest), to the
    one whose swelling the node's visible surface fits (``node_misfit``); a node on an unattached cane piece is
    left out. A node at the very base of its cane (its centre projects within ``node_base_margin_m`` of where
-   the cane leaves its parent) that lies nearer the parent's surface than the cane's is a bud on the parent's
-   wood (the blind buds at a spur's base, Table 4.7), not a node of the cane, and is left out too. Sorted along
+   the cane leaves its parent) is one of the buds crowded there (the cane's base buds, or a blind bud on the
+   parent's wood, Table 4.7's node false positive), not a count node, and is left out too. Sorted along
    the cane; nodes closer than ``node_merge_m`` along one cane are merged.
 
 The graph is validated before it is returned; with no cordon instance at all ``PlantGraphError`` is raised.
@@ -533,14 +533,13 @@ def node_misfit(node_centre: np.ndarray, cane: Organ, s: float, view: np.ndarray
     return float(np.linalg.norm(np.asarray(node_centre, float) - predicted))
 
 
-def _bud_on_parent(graph: PlantGraph, cane: Organ, s: float, gap: float, centre: np.ndarray,
-                   cfg: PlantGraphConfig) -> Organ | None:
-    """The cane's parent when a node ``gap`` from the cane's surface at arc length ``s`` sits at the cane's base
-    (within ``node_base_margin_m`` of ``base_s``) and nearer the parent's surface: a bud on the parent's wood."""
-    if cane.parent is None or s > cane.base_s + cfg.node_base_margin_m:
+def _base_bud(graph: PlantGraph, cane: Organ, s: float, cfg: PlantGraphConfig) -> Organ | None:
+    """The cane's parent when a node at arc length ``s`` along the cane sits at the cane's base (within
+    ``node_base_margin_m`` of ``base_s``): a bud crowded where the cane leaves its parent (its base buds, or a
+    blind bud on the parent's wood, Table 4.7's node false positive), not a count node."""
+    if cane.parent is None or s >= cane.base_s + cfg.node_base_margin_m:
         return None
-    parent = graph.organs[cane.parent]
-    return parent if _surface_gap(parent, centre)[0] < gap else None
+    return graph.organs[cane.parent]
 
 
 def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig, others: list[Organ] = ()) -> None:
@@ -582,10 +581,11 @@ def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig, o
             graph.unattached.append({"instance": n.id, "class": "node", "reason": "no cane within node_tolerance_m"
                                      if best is None else f"{best[0]:.3f} m from the surface of cane {best[2].id}"})
             continue
-        on_parent = _bud_on_parent(graph, best[2], best[1], best[0], centre, cfg)
+        on_parent = _base_bud(graph, best[2], best[1], cfg)
         if on_parent is not None:
-            graph.unattached.append({"instance": n.id, "class": "node", "reason": f"a bud on {on_parent.class_name} "
-                                     f"{on_parent.id} at the base of cane {best[2].id}, not a node of the cane"})
+            graph.unattached.append({"instance": n.id, "class": "node", "reason": f"a bud at the base of cane "
+                                     f"{best[2].id}, where it leaves {on_parent.class_name} {on_parent.id}: not a "
+                                     "count node"})
             continue
         per_cane.setdefault(best[2].id, []).append((best[1], n))
     for cid, items in per_cane.items():

@@ -95,9 +95,9 @@ class PlantGraphConfig(Strict):
         description="a node is this many times as wide as its cane (the swelling of a bud; ratio)",
     )
     node_base_margin_m: float = Field(
-        0.002, ge=0.0, le=0.05,
-        description="a node within this of where its cane leaves the parent, nearer the parent's surface than the "
-        "cane's, is a bud on the parent's wood (a spur's blind buds), not a node of the cane (m)",
+        0.006, ge=0.0, le=0.05,
+        description="a node within this of where its cane leaves the parent is a bud crowded at the cane's base (its "
+        "base buds, or a blind bud on the parent's wood), not a count node (m)",
     )
     node_merge_m: float = Field(
         0.015, gt=0.0, le=0.1, description="nodes closer than this along one cane are one node seen in pieces (m)"

@@ -31,7 +31,7 @@ from sim_hw.renderer import VineRenderer
 from sim_hw.vine import VineError
 from sim_hw.vine_yaml import load_vine_file, vine_from_dict
 from sim_hw.world import base_transform
-from trees.eval_rules import eval_rules, scan, sim_for
+from trees.eval_rules import eval_rules, evaluate_vine, scan, sim_for
 
 VINE = Path(__file__).resolve().parents[1] / "examples" / "vines" / "two_regions.yaml"
 T_WB = base_transform(SimConfig().base)
@@ -180,5 +180,14 @@ def test_eval_rules_json():
     assert sum(res["counts"].values()) == res["regions"] and set(res["counts"]) == set(CATEGORIES)
     assert res["correct_rate"] == pytest.approx(res["counts"]["correct_cut"] / res["regions"])
     assert (res["width"], res["height"], res["noise"]) == (424, 240, "perfect")
+    # One region again, as the diagnosis scripts ask for it: the same scan and plan as in the whole run.
+    keep: list = []
+    again = evaluate_vine(0, 2, "perfect", sim, regions={1}, keep=keep)
+    assert [r.region for r in again] == [1] and len(keep) == 1
+    first, one = next(r for r in records if r["region"] == 1), again[0].to_json()
+    assert {k: v for k, v in one.items() if k != "seconds"} == {k: v for k, v in first.items() if k != "seconds"}
+    exp, plan, graph = keep[0]
+    assert exp.index == 1 and (plan is None) == (first["decision"] is None)
+    assert plan is None or graph is not None and plan.region.root in graph.organs
     with pytest.raises(ValueError, match="noise"):
         eval_rules(vines=1, noise="fog")

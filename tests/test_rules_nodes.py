@@ -128,11 +128,23 @@ def test_a_bud_on_the_spur_beside_a_canes_base_is_not_one_of_the_canes_nodes():
     first = node_on(thick, thick.base_s + 0.015, 11)  # the cane's own first node, 1.5 cm up
     _place_nodes(g, [bud, first], PlantGraphConfig())
     assert 10 not in g.organs
-    assert any(u["instance"] == 10 and "a bud on spur 2 at the base of cane" in u["reason"] for u in g.unattached)
+    assert any(u["instance"] == 10 and "a bud at the base of cane" in u["reason"] and "where it leaves spur 2"
+               in u["reason"] for u in g.unattached)
     assert [n.id for n in g.nodes_of(4)] == [11]
+
+
+def test_a_swelling_at_a_canes_base_is_a_base_bud_not_a_count_node():
+    margin = PlantGraphConfig().node_base_margin_m
     g = two_canes_on_a_spur()
-    _place_nodes(g, [node_on(g.organs[4], g.organs[4].base_s, 12)], PlantGraphConfig())
-    assert g.organs[12].parent == 4  # a swelling of the cane right where it leaves the spur is the cane's
+    base = g.organs[4].base_s
+    nodes = [node_on(g.organs[4], base, 12), node_on(g.organs[4], base + margin - 0.001, 13),
+             node_on(g.organs[4], base + margin + 0.002, 14)]
+    _place_nodes(g, nodes, PlantGraphConfig())
+    assert [n.id for n in g.nodes_of(4)] == [14]  # the first count node lies above the crowded base buds
+    assert {u["instance"] for u in g.unattached if "a bud at the base of cane 4" in u["reason"]} == {12, 13}
+    g = two_canes_on_a_spur()
+    _place_nodes(g, [node_on(g.organs[4], base, 12)], PlantGraphConfig(node_base_margin_m=0.0))
+    assert g.organs[12].parent == 4  # with no margin a swelling right where the cane leaves the spur is its node
 
 
 def cane_leaving_a_spur(angle_deg: float = 40.0, r_spur: float = 0.006, r_cane: float = 0.004, at: float = 0.04):

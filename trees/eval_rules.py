@@ -37,6 +37,7 @@ import numpy as np
 from perception import polyline as pl
 from perception.config import FusionConfig
 from perception.fusion import fuse_views
+from perception.plant_graph import build_plant_graph
 from perception.plant_types import CutPlan, PlantGraph, PlantGraphError
 from perception.rules import RegionNotFoundError, plan_region
 from perception.rules_config import RulesConfig
@@ -147,8 +148,11 @@ def true_vigour_of_perceived(plan: CutPlan, expected: ExpectedRegion, vine: Vine
 def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, fusion: FusionConfig | None = None,
                   rules: RulesConfig | None = None, distance_m: float = 0.30, n_views: int = 12,
                   pose_error_mm: float = 0.0, pose_error_deg: float = 0.0, tolerance_m: float = 0.01,
-                  basal_tie_m: float = 0.005, target_above_m: float = 0.10) -> list[RegionResult]:
-    """Scan, plan and score every region of vine ``k`` (seed ``seed * 1000 + k``)."""
+                  basal_tie_m: float = 0.005, target_above_m: float = 0.10, regions: set[int] | None = None,
+                  keep: list | None = None) -> list[RegionResult]:
+    """Scan, plan and score every region of vine ``k`` (seed ``seed * 1000 + k``); only the region indices in
+    ``regions`` when given. ``keep``, when given, receives ``(expected, plan, plant graph)`` per region (for
+    diagnosis scripts; ``plan`` and the graph are None where they could not be made)."""
     s = sim_for(noise, sim)
     fcfg = fusion or FusionConfig()
     rcfg = rules or RulesConfig()
@@ -169,16 +173,23 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
         target_world = truth.origin + np.array([0.0, 0.0, target_above_m])
         frames, instances = scan(vine, renderer, target_world, T_world_base, K, s, segmenter, rng, distance_m, n_views,
                                  pose_error_mm, pose_error_deg)
+        if regions is not None and truth.index not in regions:
+            continue  # scanned all the same: the noise's random streams stay those of a whole run
         target = target_world @ T_base_world[:3, :3].T + T_base_world[:3, 3]
         plan: CutPlan | None = None
+        graph: PlantGraph | None = None
         error = None
         try:
             result = fuse_views(frames, instances, fcfg)
+            graph = build_plant_graph(result, rcfg.plant, frames[0].intrinsics, rcfg.vigour)
             plan = plan_region(result, target, rcfg, plant=k + 1, number=truth.index + 1, frames=frames,
-                               instances_per_frame=instances)
+                               instances_per_frame=instances, graph=graph)
         except (PlantGraphError, RegionNotFoundError) as e:
             error = f"{type(e).__name__}: {e}"
+        if keep is not None:
+            keep.append((exp, plan, graph))
         category, details = score_region(exp, plan, vine, T_world_base, tolerance_m)
+        details["warnings"] = [] if plan is None else list(plan.warnings)
         v_true = v_est = v_base = None
         if plan is not None:
             v_true = true_vigour_of_perceived(plan, exp, vine, T_world_base, rcfg, tgraph)

@@ -1,0 +1,134 @@
+"""How well the plant graph measures where each cane emerges from its spur or arm, against the true vine.
+
+Scans vines as ``vineprune eval rules`` does (same scans, noise and random streams), matches every perceived cane
+that grows on a spur or an arm to the true cane most of its points lie on (and its parent to the true parent), and
+measures, in the true parent's arc length, where the cane emerges by each cue of ``plant_graph.set_base``: the axis
+extrapolated back to the parent's surface (``axis``), their weighted means with the seen base
+(``visible_emergence``) over several windows (``wW winNmm``; ``w1.00``: the seen base alone) and the configured one
+(``used``). A true cane seen in the scans of several regions counts once per scan. It prints the mean absolute error
+of each against the true emergence (where the true axis leaves the true parent's surface) and of the span between a
+cane and the next cane up the same parent (the span the second cut is placed in), and, with ``--worst N``, the
+largest errors.
+
+    .venv/bin/python scripts/diag_emergence.py --vines 20 --noise perfect --workers 2
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from perception.plant_graph import extended, set_base, visible_emergence
+from sim_hw.expected_cuts import nearest_organ, truth_graph
+from sim_hw.procedural import generate_vine
+from sim_hw.world import base_transform
+from trees.config import load_config
+from trees.eval_rules import evaluate_vine, sim_for
+
+WEIGHTS = (0.25, 0.5, 0.75, 1.0)
+WINDOWS = (0.005, 0.01, 0.02, 0.03)
+
+
+def _match(organ, vine, T: np.ndarray) -> int | None:
+    """The true organ most of a perceived organ's points lie nearest to."""
+    pts = organ.points[:: max(1, len(organ.points) // 40)]
+    ids = [nearest_organ(vine, T[:3, :3] @ p + T[:3, 3])[0] for p in pts]
+    ids = [i for i in ids if i is not None]
+    return Counter(ids).most_common(1)[0][0] if ids else None
+
+
+def _in_truth(true_parent, parent, s: float) -> float:
+    """Arc length along the true parent of the point ``s`` along the perceived parent."""
+    return float(true_parent.closest(parent.point_at(float(s)))[0])
+
+
+def measure_vine(args: tuple[int, int, str, str | None]) -> list[dict]:
+    """Per matched cane of vine ``k``: its cues and the truth, in the true parent's arc length."""
+    k, seed, noise, config = args
+    cfg = load_config(config)
+    sim = sim_for(noise, cfg.sim)
+    keep: list = []
+    evaluate_vine(k, seed, noise, sim, cfg.perception.fusion, cfg.rules, keep=keep)
+    vine = generate_vine(sim.procedural, seed * 1000 + k)
+    T = base_transform(sim.base)
+    tg = truth_graph(vine, T)
+    pc = cfg.rules.plant
+    rows: list[dict] = []
+    seen_ids: set[int] = set()
+    for _, _, graph in keep:
+        if graph is None:
+            continue
+        for o in graph.organs.values():
+            if o.class_name != "cane" or o.parent is None or o.id in seen_ids:
+                continue
+            parent = graph.organs[o.parent]
+            if parent.class_name not in ("spur", "arm"):
+                continue
+            seen_ids.add(o.id)
+            t_id, tp_id = _match(o, vine, T), _match(parent, vine, T)
+            if t_id not in tg.organs or tg.organs[t_id].parent != tp_id or tp_id not in tg.organs:
+                continue
+            tc, tp = tg.organs[t_id], tg.organs[tp_id]
+            kept = (o.base_s, o.emerge_s)
+            set_base(o, parent, None)
+            axis = o.emerge_s
+            o.base_s, o.emerge_s = kept
+            reach = extended(parent, pc.tip_extension_m)
+
+            cues = {"axis": _in_truth(tp, parent, axis), "used": _in_truth(tp, parent, o.emerge_s)}
+            for win in WINDOWS:
+                seen = visible_emergence(o, reach, win, pc.emerge_gap_m)
+                if seen is None:
+                    continue
+                seen = float(np.clip(seen, o.parent_s, reach.length))
+                for w in WEIGHTS:
+                    cues[f"w{w:.2f} win{1000 * win:.0f}mm"] = _in_truth(tp, parent, (1.0 - w) * axis + w * seen)
+            rows.append({"vine": k, "cane": o.id, "true_cane": t_id, "parent": tp_id, "truth": tc.along, **cues})
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--vines", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--noise", default="perfect", choices=("perfect", "thesis"))
+    ap.add_argument("--config", default=None)
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--worst", type=int, default=0)
+    args = ap.parse_args()
+    jobs = [(k, args.seed, args.noise, args.config) for k in range(args.vines)]
+    with ProcessPoolExecutor(args.workers) as ex:
+        rows = [r for rs in ex.map(measure_vine, jobs) for r in rs]
+    report(rows, args.worst)
+
+
+def report(rows: list[dict], worst: int) -> None:
+    """Mean absolute errors per cue (mm): of the emergence and of the span to the next cane up the same parent."""
+    cues = sorted({c for r in rows for c in r if c in ("axis", "used") or c.startswith("w")})
+    by_parent: dict[tuple[int, int], list[dict]] = {}
+    for r in rows:
+        by_parent.setdefault((r["vine"], r["parent"]), []).append(r)
+    pairs = []
+    for group in by_parent.values():
+        group.sort(key=lambda r: r["truth"])
+        pairs += [(a, b) for a, b in zip(group, group[1:], strict=False) if a["true_cane"] != b["true_cane"]]
+    print(f"{len(rows)} canes on spurs or arms matched to true canes, {len(pairs)} spans between neighbours")
+    print(f"{'cue':24s} {'canes':>6s} {'emerge MAE':>11s} {'bias':>7s} {'spans':>6s} {'span MAE':>9s} {'order ok':>9s}")
+    for c in cues:
+        e = np.array([r[c] - r["truth"] for r in rows if c in r])
+        sp = [(b[c] - a[c]) - (b["truth"] - a["truth"]) for a, b in pairs if c in a and c in b]
+        order = [(b[c] > a[c]) for a, b in pairs if c in a and c in b and b["truth"] - a["truth"] > 0.005]
+        print(f"{c:24s} {len(e):6d} {1000 * np.mean(np.abs(e)):11.2f} {1000 * np.mean(e):7.2f} {len(sp):6d} "
+              f"{1000 * np.mean(np.abs(sp)) if sp else float('nan'):9.2f} {sum(order):4d}/{len(order):<4d}")
+    if worst:
+        print("worst emergences by the cue in use:")
+        for r in sorted(rows, key=lambda r: -abs(r["used"] - r["truth"]))[:worst]:
+            print(f"  vine {r['vine']} cane {r['cane']} (true {r['true_cane']} on {r['parent']}): truth {r['truth']:.4f}, "
+                  f"used {r['used']:.4f}, axis {r['axis']:.4f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,120 @@
+"""Why regions of the rules evaluation are not correct: the expert's and the perceived view of each, side by side.
+
+Re-runs ``vineprune eval rules`` on the vines and regions named (the same scans, noise and random streams as the
+whole evaluation: the other regions of a vine are scanned too, not planned) and prints, per region, the category,
+both decisions with the assessments behind them (location, basal cane and its parent, verticality ratios, vigour,
+spacing), both plans' cuts (organ, role, arc length, bounds) and warnings, and, where the kept cane grows on a
+spur or an arm, the span of the parent above it (where the kept cane and the next organ up emerge) as the expert
+and the perceived graph measure it: the second cut is made when the span reaches ``min_parent_span_m``.
+
+    .venv/bin/python scripts/diag_rules_regions.py --noise perfect 0:0 1:1 10:3
+    .venv/bin/python scripts/diag_rules_regions.py --noise perfect --records /tmp/perfect.jsonl   # every failure
+
+``--records`` reads the per-region file ``vineprune eval rules --records FILE`` writes and takes its regions that
+are not correct.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+
+import numpy as np
+
+from perception.plant_types import CutPlan, PlantGraph, PruningRegion
+from perception.rules import parent_span
+from perception.rules_config import RulesConfig
+from sim_hw.expected_cuts import score_region, truth_graph
+from sim_hw.procedural import generate_vine
+from sim_hw.world import base_transform
+from trees.config import load_config
+from trees.eval_rules import evaluate_vine, sim_for
+
+
+def _region(r: PruningRegion) -> str:
+    vert = "-" if r.verticality is None else f"{r.verticality[0]:.3f}/{r.verticality[1]:.3f}"
+    vig = "-" if r.vigour_mm is None else f"{r.vigour_mm:.2f}"
+    sp = "-" if r.spacing_m is None else f"{r.spacing_m:.3f}"
+    return (f"{r.location} root {r.root_class} {r.root}, canes {r.canes}, basal {r.basal_cane} on {r.basal_parent} "
+            f"(new {r.new}, repl {r.replacement}), vertical {r.vertical} ({vert}), vigour {vig} mm (in band "
+            f"{r.vigour_in_band}), spacing {sp} m (too close {r.too_close})")
+
+
+def _cuts(plan: CutPlan) -> list[str]:
+    return [f"{c.designation} {c.role} on {c.organ_class} {c.organ} at s {c.s:.4f} in [{c.between[0]:.4f}, "
+            f"{c.between[1]:.4f}] (moved {1000 * c.moved_m:.1f} mm)" for c in plan.cuts]
+
+
+def _span(graph: PlantGraph, cane: int | None) -> str:
+    if cane is None or graph.organs[cane].parent is None:
+        return "-"
+    parent = graph.organs[graph.organs[cane].parent]  # type: ignore[index]
+    if parent.class_name == "cordon":
+        return "on the cordon"
+    a, b = parent_span(graph, graph.organs[cane])
+    nxt = [c.id for c in graph.children(parent.id) if c.class_name != "node" and c.id != cane
+           and abs(c.along - b) < 1e-9]
+    return (f"{parent.class_name} {parent.id} (length {parent.length:.4f}): kept cane at {a:.4f}, "
+            f"{'next organ ' + str(nxt[0]) if nxt else 'the end'} at {b:.4f}: span {1000 * (b - a):.1f} mm")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("regions", nargs="*", help="VINE:REGION pairs (the records' vine and region fields)")
+    ap.add_argument("--records", help="a file written by eval rules --records: its regions that are not correct")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--noise", default="thesis", choices=("perfect", "thesis"))
+    ap.add_argument("--config", default=None)
+    args = ap.parse_args()
+    wanted: dict[int, set[int]] = defaultdict(set)
+    for pair in args.regions:
+        v, r = pair.split(":")
+        wanted[int(v)].add(int(r))
+    if args.records:
+        with open(args.records) as f:
+            for rec in map(json.loads, f):
+                if rec["category"] != "correct_cut":
+                    wanted[rec["vine"]].add(rec["region"])
+    if not wanted:
+        ap.error("name regions (VINE:REGION) or --records")
+    cfg = load_config(args.config)
+    rules: RulesConfig = cfg.rules
+    sim = sim_for(args.noise, cfg.sim)
+    T = base_transform(sim.base)
+    for k in sorted(wanted):
+        keep: list = []
+        results = evaluate_vine(k, args.seed, args.noise, sim, cfg.perception.fusion, rules, regions=wanted[k], keep=keep)
+        vine = generate_vine(sim.procedural, args.seed * 1000 + k)
+        tgraph = truth_graph(vine, T)
+        for res, (exp, plan, graph) in zip(results, keep, strict=True):
+            category, details = score_region(exp, plan, vine, T)
+            print(f"=== vine {k} region {res.region}: {category} (expected {res.expected}, planned {res.decision})")
+            for j, e in enumerate(exp.plans):
+                print(f"  expert{'' if j == 0 else f' alt {j}'}: {e.decision} — {_region(e.region)}")
+                for c in _cuts(e):
+                    print(f"      {c}")
+                for w in e.warnings:
+                    print(f"      ! {w}")
+                print(f"      span: {_span(tgraph, e.region.basal_cane)}")
+            for c in exp.optional:
+                print(f"      optional {c.role} on {c.organ} at s {c.s:.4f} in [{c.between[0]:.4f}, {c.between[1]:.4f}]")
+            if plan is None:
+                print(f"  perceived: no plan ({res.error})")
+                continue
+            print(f"  perceived: {plan.decision} (row {plan.rule}) — {_region(plan.region)}")
+            for c in _cuts(plan):
+                print(f"      {c}")
+            for w in plan.warnings:
+                print(f"      ! {w}")
+            if graph is not None:
+                print(f"      span: {_span(graph, plan.region.basal_cane)}")
+            for c in details["checks"]:
+                print(f"      check: {json.dumps(c)}")
+            if plan.region.vigour_point is not None and exp.plans[0].region.vigour_point is not None:
+                d = 1000 * float(np.linalg.norm(plan.region.vigour_point - exp.plans[0].region.vigour_point))
+                print(f"      vigour windows' centres {d:.1f} mm apart")
+
+
+if __name__ == "__main__":
+    main()
