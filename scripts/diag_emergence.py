@@ -5,10 +5,10 @@ that grows on a spur or an arm to the true cane most of its points lie on (and i
 measures, in the true parent's arc length, where the cane emerges by each cue of ``plant_graph.set_base``: the axis
 extrapolated back to the parent's surface (``axis``), their weighted means with the seen base
 (``visible_emergence``) over several windows (``wW winNmm``; ``w1.00``: the seen base alone) and the configured one
-(``used``). A true cane seen in the scans of several regions counts once per scan. It prints the mean absolute error
-of each against the true emergence (where the true axis leaves the true parent's surface) and of the span between a
-cane and the next cane up the same parent (the span the second cut is placed in), and, with ``--worst N``, the
-largest errors.
+(``used``). Each region's scan has its own graph: a true cane seen in several counts once per scan, and spans are
+between neighbours in one scan's graph. It prints the mean absolute error of each against the true emergence (where
+the true axis leaves the true parent's surface) and of the span between a cane and the next cane up the same parent
+(the span the second cut is placed in), and, with ``--worst N``, the largest errors.
 
     .venv/bin/python scripts/diag_emergence.py --vines 20 --noise perfect --workers 2
 """
@@ -57,17 +57,15 @@ def measure_vine(args: tuple[int, int, str, str | None]) -> list[dict]:
     tg = truth_graph(vine, T)
     pc = cfg.rules.plant
     rows: list[dict] = []
-    seen_ids: set[int] = set()
-    for _, _, graph in keep:
+    for exp, _, graph in keep:
         if graph is None:
             continue
         for o in graph.organs.values():
-            if o.class_name != "cane" or o.parent is None or o.id in seen_ids:
+            if o.class_name != "cane" or o.parent is None:
                 continue
             parent = graph.organs[o.parent]
             if parent.class_name not in ("spur", "arm"):
                 continue
-            seen_ids.add(o.id)
             t_id, tp_id = _match(o, vine, T), _match(parent, vine, T)
             if t_id not in tg.organs or tg.organs[t_id].parent != tp_id or tp_id not in tg.organs:
                 continue
@@ -86,7 +84,7 @@ def measure_vine(args: tuple[int, int, str, str | None]) -> list[dict]:
                 seen = float(np.clip(seen, o.parent_s, reach.length))
                 for w in WEIGHTS:
                     cues[f"w{w:.2f} win{1000 * win:.0f}mm"] = _in_truth(tp, parent, (1.0 - w) * axis + w * seen)
-            rows.append({"vine": k, "cane": o.id, "true_cane": t_id, "parent": tp_id, "truth": tc.along, **cues})
+            rows.append({"vine": k, "scan": exp.index, "cane": o.id, "true_cane": t_id, "parent": tp_id, "truth": tc.along, **cues})
     return rows
 
 
@@ -108,9 +106,9 @@ def main() -> None:
 def report(rows: list[dict], worst: int) -> None:
     """Mean absolute errors per cue (mm): of the emergence and of the span to the next cane up the same parent."""
     cues = sorted({c for r in rows for c in r if c in ("axis", "used") or c.startswith("w")})
-    by_parent: dict[tuple[int, int], list[dict]] = {}
+    by_parent: dict[tuple[int, int, int], list[dict]] = {}  # neighbours within one scan's graph
     for r in rows:
-        by_parent.setdefault((r["vine"], r["parent"]), []).append(r)
+        by_parent.setdefault((r["vine"], r["scan"], r["parent"]), []).append(r)
     pairs = []
     for group in by_parent.values():
         group.sort(key=lambda r: r["truth"])
@@ -126,8 +124,8 @@ def report(rows: list[dict], worst: int) -> None:
     if worst:
         print("worst emergences by the cue in use:")
         for r in sorted(rows, key=lambda r: -abs(r["used"] - r["truth"]))[:worst]:
-            print(f"  vine {r['vine']} cane {r['cane']} (true {r['true_cane']} on {r['parent']}): truth {r['truth']:.4f}, "
-                  f"used {r['used']:.4f}, axis {r['axis']:.4f}")
+            print(f"  vine {r['vine']} region {r['scan']} cane {r['cane']} (true {r['true_cane']} on {r['parent']}): "
+                  f"truth {r['truth']:.4f}, used {r['used']:.4f}, axis {r['axis']:.4f}")
 
 
 if __name__ == "__main__":
