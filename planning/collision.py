@@ -137,6 +137,29 @@ class CollisionWorld:
         T[:3, 3] = (p0 + p1) / 2
         self._add_static(fcl.Capsule(radius, length), T, "wire", "wire")
 
+    def add_row_keepout(self, p0: np.ndarray, p1: np.ndarray, ground_z: float) -> None:
+        """A box in the row's plane under the wire from ``p0`` to ``p1`` (base frame): from the ground up to
+        ``row_keepout_below_wire_m`` under the wire, ``row_keepout_half_width_m`` either side of the wire's vertical
+        plane. The trunks stand there, under the cordon, where the detect poses do not look; an unseen trunk is
+        free space to the perceived scene."""
+        p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+        d = p1 - p0
+        d[2] = 0.0
+        length = float(np.linalg.norm(d))
+        if length <= 0.0:
+            raise ValueError(f"row keep-out: the wire from {p0.tolist()} to {p1.tolist()} is not horizontal in any direction")
+        top = min(p0[2], p1[2]) - self.cfg.row_keepout_below_wire_m
+        if top <= ground_z:
+            return
+        x = d / length
+        y = np.cross([0.0, 0.0, 1.0], x)
+        T = np.eye(4)
+        T[:3, :3] = np.column_stack([x, y, [0.0, 0.0, 1.0]])
+        mid = (p0 + p1) / 2.0
+        T[:3, 3] = [mid[0], mid[1], (top + ground_z) / 2.0]
+        size = (length, 2.0 * self.cfg.row_keepout_half_width_m, top - ground_z)
+        self._add_static(fcl.Box(*size), T, "row_keepout", "box")
+
     def add_front_plane(self, point: np.ndarray, normal: np.ndarray, half_size: float = 2.0) -> None:
         """The thesis' green plane: a thin wall at ``point`` facing ``normal`` (towards the robot)."""
         n = np.asarray(normal, float) / np.linalg.norm(normal)

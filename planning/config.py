@@ -97,6 +97,15 @@ class CollisionConfig(Strict):
     front_plane: bool = Field(False, description="add the thesis' plane in front of the vine as an obstacle")
     front_plane_offset_m: float = Field(0.10, ge=0.0, le=1.0, description="plane distance in front of the cordon (m)")
     ground_margin_m: float = Field(0.05, ge=0.0, le=1.0, description="keep the arm this far above the ground (m)")
+    row_keepout: bool = Field(
+        True, description="keep the arm out of the row's plane under the wire: the trunks stand there, and the detect "
+        "poses, which look at the cordon, do not see them")
+    row_keepout_below_wire_m: float = Field(
+        0.12, ge=0.0, le=2.0,
+        description="the keep-out's top lies this far below the wire (m; the cuts near the cordon stay above it)")
+    row_keepout_half_width_m: float = Field(
+        0.06, gt=0.0, le=0.5,
+        description="the keep-out reaches this far either side of the wire's plane (m; a trunk is up to 7 cm thick, leaning)")
     local_radius_m: float = Field(1.2, gt=0.1, le=5.0, description="vine points farther than this from the base are ignored (m)")
 
 

@@ -21,6 +21,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from perception import polyline as pl
+from perception.measurements import leave_s
 from perception.plant_graph import extended, set_base, visible_emergence
 from sim_hw.expected_cuts import nearest_organ, truth_graph
 from sim_hw.procedural import generate_vine
@@ -30,6 +32,34 @@ from trees.eval_rules import evaluate_vine, sim_for
 
 WEIGHTS = (0.25, 0.5, 0.75, 1.0)
 WINDOWS = (0.005, 0.01, 0.02, 0.03)
+LINE_WINDOWS = (0.01, 0.02, 0.03)
+
+
+def line_emergence(child, parent, window_m: float, back_m: float = 0.06) -> float | None:
+    """Where along ``parent`` the straight line fitted to the child's points within ``window_m`` (along its axis) of its
+    lowest seen point, extended back by up to ``back_m``, leaves the parent's surface (m); None without enough points
+    or when the line passes farther than the parent's radius from its axis."""
+    if len(child.points) < 8 or len(child.axis) < 2 or len(parent.axis) < 2:
+        return None
+    s_child, _, _ = pl.closest(child.axis, child.points)
+    low = child.points[s_child <= float(np.min(s_child)) + window_m]
+    if len(low) < 8:
+        return None
+    c0 = low.mean(axis=0)
+    t = np.linalg.svd(low - c0, full_matrices=False)[2][0]
+    if t @ (child.end - child.origin) < 0:
+        t = -t
+    lam = np.linspace(-back_m, 0.0, 121)
+    line = c0[None, :] + lam[:, None] * t[None, :]
+    known = np.isfinite(parent.diameters)
+    r = np.where(known, parent.diameters / 2.0, np.nanmedian(parent.diameters[known]) / 2.0 if known.any() else 0.0)
+    _, d, _ = pl.closest(parent.axis, line)
+    k = int(np.argmin(d))
+    if d[k] > float(np.max(r)):
+        return None
+    seg = line[k:]
+    b = leave_s(seg, parent.axis, r)
+    return float(parent.closest(pl.point_at(seg, b))[0])
 
 
 def _match(organ, vine, T: np.ndarray) -> int | None:
@@ -77,6 +107,10 @@ def measure_vine(args: tuple[int, int, str, str | None]) -> list[dict]:
             reach = extended(parent, pc.tip_extension_m)
 
             cues = {"axis": _in_truth(tp, parent, axis), "used": _in_truth(tp, parent, o.emerge_s)}
+            for win in LINE_WINDOWS:
+                ln = line_emergence(o, reach, win)
+                if ln is not None:
+                    cues[f"line win{1000 * win:.0f}mm"] = _in_truth(tp, parent, float(np.clip(ln, o.parent_s, reach.length)))
             for win in WINDOWS:
                 seen = visible_emergence(o, reach, win, pc.emerge_gap_m)
                 if seen is None:
@@ -105,7 +139,7 @@ def main() -> None:
 
 def report(rows: list[dict], worst: int) -> None:
     """Mean absolute errors per cue (mm): of the emergence and of the span to the next cane up the same parent."""
-    cues = sorted({c for r in rows for c in r if c in ("axis", "used") or c.startswith("w")})
+    cues = sorted({c for r in rows for c in r if c in ("axis", "used") or c.startswith(("w", "line"))})
     by_parent: dict[tuple[int, int, int], list[dict]] = {}  # neighbours within one scan's graph
     for r in rows:
         by_parent.setdefault((r["vine"], r["scan"], r["parent"]), []).append(r)

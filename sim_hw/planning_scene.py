@@ -38,6 +38,8 @@ def planning_world(world: SimWorld, robot: RobotModel, cfg: CollisionConfig | No
     p0 = (Tb @ np.array([s.wire_x[0], 0.0, s.wire_height, 1.0]))[:3]
     p1 = (Tb @ np.array([s.wire_x[1], 0.0, s.wire_height, 1.0]))[:3]
     cw.add_wire(p0, p1, max(s.wire_radius, 0.002))
+    if cw.cfg.row_keepout:
+        cw.add_row_keepout(p0, p1, float((Tb @ np.array([0.0, 0.0, 0.0, 1.0]))[2]))
     for x in s.post_x:
         T = np.eye(4)
         T[:3, 3] = [x, 0.0, s.post_height / 2]

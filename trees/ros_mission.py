@@ -78,6 +78,8 @@ def site_world(robot: RobotModel, config: Config, ros_cfg: Ros2Config) -> Collis
     cw.add_ground(s.ground_z_m)
     if s.wire_from_m is not None:
         cw.add_wire(np.array(s.wire_from_m), np.array(s.wire_to_m), s.wire_radius_m)
+        if cw.cfg.row_keepout:
+            cw.add_row_keepout(np.array(s.wire_from_m), np.array(s.wire_to_m), s.ground_z_m)
     for x, y in s.posts_xy_m:
         T = np.eye(4)
         T[:3, 3] = [x, y, s.ground_z_m + s.post_height_m / 2]
