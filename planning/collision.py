@@ -31,7 +31,7 @@ def _chain_index(frame: str) -> int:
 @dataclass
 class Obstacle:
     name: str
-    kind: str  # vine / ground / wire / post / plane / box
+    kind: str  # vine / ground / wire / post / plane / box / keepout
     center: np.ndarray
 
 
@@ -73,6 +73,15 @@ class CollisionWorld:
         radius = np.array([b.bounding_radius for b in self._bodies])
         self._pair_reach = radius[self._pair_i] + radius[self._pair_j]
         self._static: list[tuple[fcl.CollisionGeometry, fcl.CollisionObject, Obstacle]] = []
+        # The row keep-out: its cells (centres, column, height index), which are still in, and the boxes they make
+        # (one per vertical run of cells still in: fewer objects for fcl than one per cell).
+        self._keepout_centers = np.zeros((0, 3))
+        self._keepout_column = np.zeros(0, int)
+        self._keepout_level = np.zeros(0, int)
+        self._keepout_in = np.zeros(0, bool)
+        self._keepout_R = np.eye(3)
+        self._keepout_across = 1
+        self._keepout_boxes: list[tuple[fcl.CollisionGeometry, fcl.CollisionObject, Obstacle]] = []
         self._vine_centers = np.zeros((0, 3))
         self._vine_radius = 0.0
         self._vine_geoms: list[fcl.CollisionGeometry] = []
@@ -137,11 +146,13 @@ class CollisionWorld:
         T[:3, 3] = (p0 + p1) / 2
         self._add_static(fcl.Capsule(radius, length), T, "wire", "wire")
 
-    def add_row_keepout(self, p0: np.ndarray, p1: np.ndarray, ground_z: float) -> None:
-        """A box in the row's plane under the wire from ``p0`` to ``p1`` (base frame): from the ground up to
-        ``row_keepout_below_wire_m`` under the wire, ``row_keepout_half_width_m`` either side of the wire's vertical
-        plane. The trunks stand there, under the cordon, where the detect poses do not look; an unseen trunk is
-        free space to the perceived scene."""
+    def add_row_keepout(self, p0: np.ndarray, p1: np.ndarray, ground_z: float) -> int:
+        """The row's plane under the wire from ``p0`` to ``p1`` (base frame) as cubes of ``row_keepout_cell_m``: from
+        the ground up to ``row_keepout_below_wire_m`` under the wire, ``row_keepout_half_width_m`` either side of the
+        wire's vertical plane, within ``local_radius_m`` of the base. The trunks stand there, under the cordon, where
+        the detect poses do not look: an unseen trunk is free space to a perceived scene, so until a camera has seen
+        through a cell (``keepout_centers``, ``clear_keepout``; ``PerceivedScene.see``) the arm keeps out of it.
+        Returns how many cells were added."""
         p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
         d = p1 - p0
         d[2] = 0.0
@@ -149,16 +160,80 @@ class CollisionWorld:
         if length <= 0.0:
             raise ValueError(f"row keep-out: the wire from {p0.tolist()} to {p1.tolist()} is not horizontal in any direction")
         top = min(p0[2], p1[2]) - self.cfg.row_keepout_below_wire_m
-        if top <= ground_z:
-            return
+        cell = self.cfg.row_keepout_cell_m
+        if top - ground_z < cell:
+            return 0
         x = d / length
         y = np.cross([0.0, 0.0, 1.0], x)
-        T = np.eye(4)
-        T[:3, :3] = np.column_stack([x, y, [0.0, 0.0, 1.0]])
-        mid = (p0 + p1) / 2.0
-        T[:3, 3] = [mid[0], mid[1], (top + ground_z) / 2.0]
-        size = (length, 2.0 * self.cfg.row_keepout_half_width_m, top - ground_z)
-        self._add_static(fcl.Box(*size), T, "row_keepout", "box")
+        half_w = self.cfg.row_keepout_half_width_m
+        u = np.arange(cell / 2.0, length, cell)
+        v = np.arange(-half_w + cell / 2.0, half_w, cell)
+        w = np.arange(top - cell / 2.0, ground_z, -cell)
+        U, V, W = np.meshgrid(u, v, w, indexing="ij")
+        centers = p0[None, :2] + U.reshape(-1, 1) * x[None, :2] + V.reshape(-1, 1) * y[None, :2]
+        centers = np.column_stack([centers, W.reshape(-1)])
+        self._keepout_R = np.column_stack([x, y, [0.0, 0.0, 1.0]])
+        self._keepout_across = len(v)
+        keep = np.linalg.norm(centers, axis=1) <= self.cfg.local_radius_m + cell
+        column = np.broadcast_to(np.arange(len(u) * len(v)).reshape(len(u), len(v), 1), U.shape).reshape(-1)
+        level = np.broadcast_to(np.arange(len(w)).reshape(1, 1, -1), U.shape).reshape(-1)
+        self._keepout_centers, self._keepout_column, self._keepout_level = centers[keep], column[keep], level[keep]
+        self._keepout_in = np.ones(len(self._keepout_centers), bool)
+        self._keepout_build()
+        return len(self._keepout_centers)
+
+    def _keepout_build(self) -> None:
+        """Boxes over the keep-out cells still in: each column's vertical runs, runs alike in neighbouring columns
+        along the row merged (a few objects for fcl instead of thousands)."""
+        cell = self.cfg.row_keepout_cell_m
+        self._keepout_boxes = []
+        idx = np.flatnonzero(self._keepout_in)
+        idx = idx[np.lexsort((self._keepout_level[idx], self._keepout_column[idx]))]
+        runs: dict[tuple[int, int, int], list[tuple[int, int, int]]] = {}  # (across, top, bottom) -> (along, first, last)
+        k = 0
+        while k < len(idx):
+            m = k
+            while (m + 1 < len(idx) and self._keepout_column[idx[m + 1]] == self._keepout_column[idx[k]]
+                   and self._keepout_level[idx[m + 1]] == self._keepout_level[idx[m]] + 1):
+                m += 1
+            along, across = divmod(int(self._keepout_column[idx[k]]), self._keepout_across)
+            key = (across, int(self._keepout_level[idx[k]]), int(self._keepout_level[idx[m]]))
+            runs.setdefault(key, []).append((along, int(idx[k]), int(idx[m])))
+            k = m + 1
+        for (_, top, bottom), cols in runs.items():
+            cols.sort()
+            a = 0
+            while a < len(cols):
+                b = a
+                while b + 1 < len(cols) and cols[b + 1][0] == cols[b][0] + 1:
+                    b += 1
+                corners = self._keepout_centers[[cols[a][1], cols[a][2], cols[b][1], cols[b][2]]]
+                T = np.eye(4)
+                T[:3, :3] = self._keepout_R
+                T[:3, 3] = (corners.min(axis=0) + corners.max(axis=0)) / 2.0
+                geom = fcl.Box(cell * (b - a + 1), cell, cell * (bottom - top + 1))
+                ob = Obstacle("row_keepout", "keepout", T[:3, 3].copy())
+                self._keepout_boxes.append((geom, fcl.CollisionObject(geom, _tf(T)), ob))
+                a = b + 1
+        self._dirty = True
+
+    @property
+    def keepout_centers(self) -> np.ndarray:
+        """(N, 3) the centres of the row keep-out's cells still in the world (base frame)."""
+        return self._keepout_centers[self._keepout_in].copy()
+
+    def clear_keepout(self, seen: np.ndarray) -> int:
+        """Take out of the world the keep-out cells marked in ``seen`` ((N,) bool over ``keepout_centers``): space a
+        camera has seen through. Returns how many cells were taken out."""
+        idx = np.flatnonzero(self._keepout_in)
+        seen = np.asarray(seen, bool).reshape(-1)
+        if len(seen) != len(idx):
+            raise ValueError(f"seen: expected {len(idx)} flags (one per keep-out cell), got {len(seen)}")
+        if not seen.any():
+            return 0
+        self._keepout_in[idx[seen]] = False
+        self._keepout_build()
+        return int(seen.sum())
 
     def add_front_plane(self, point: np.ndarray, normal: np.ndarray, half_size: float = 2.0) -> None:
         """The thesis' green plane: a thin wall at ``point`` facing ``normal`` (towards the robot)."""
@@ -232,8 +307,9 @@ class CollisionWorld:
         if not self._dirty:
             return
         self._manager = fcl.DynamicAABBTreeCollisionManager()
-        objs = [o for _, o, _ in self._static] + self._vine_objs
-        self._obstacle_of = {id(g): ob for g, _, ob in self._static}
+        static = self._static + self._keepout_boxes
+        objs = [o for _, o, _ in static] + self._vine_objs
+        self._obstacle_of = {id(g): ob for g, _, ob in static}
         if objs:
             self._manager.registerObjects(objs)
         self._manager.setup()

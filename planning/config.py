@@ -98,11 +98,13 @@ class CollisionConfig(Strict):
     front_plane_offset_m: float = Field(0.10, ge=0.0, le=1.0, description="plane distance in front of the cordon (m)")
     ground_margin_m: float = Field(0.05, ge=0.0, le=1.0, description="keep the arm this far above the ground (m)")
     row_keepout: bool = Field(
-        True, description="keep the arm out of the row's plane under the wire: the trunks stand there, and the detect "
-        "poses, which look at the cordon, do not see them")
+        True, description="in a perceived scene, keep the arm out of the row's plane under the wire where no camera has "
+        "seen through: the trunks stand there, and the detect poses, which look at the cordon, do not see them")
     row_keepout_below_wire_m: float = Field(
         0.12, ge=0.0, le=2.0,
         description="the keep-out's top lies this far below the wire (m; the cuts near the cordon stay above it)")
+    row_keepout_cell_m: float = Field(
+        0.03, ge=0.005, le=0.2, description="the keep-out's cubes (m): a cell a camera has seen through leaves it")
     row_keepout_half_width_m: float = Field(
         0.06, gt=0.0, le=0.5,
         description="the keep-out reaches this far either side of the wire's plane (m; a trunk is up to 7 cm thick, leaning)")

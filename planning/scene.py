@@ -3,7 +3,8 @@
 Two layers of perceived voxels: ``detect`` (the depth of the detect frames: coarse and noisy, but it covers
 the whole vine) and ``fused`` (the registered cloud of each scanned region). When a region's fused cloud
 arrives, the detect voxels around that region are replaced by it: those near a surface the scan saw, and those
-in space the scan's views looked through (``seen_through``).
+in space the scan's views looked through (``seen_through``). The static world's row keep-out (the trunks' plane
+under the wire, ``CollisionWorld.add_row_keepout``) loses the cells the views have seen through (``see``).
 """
 
 from __future__ import annotations
@@ -79,7 +80,8 @@ def seen_past(points: np.ndarray, views: Sequence[DepthView], min_depth_m: float
 
 class PerceivedScene:
     def __init__(self, static_world: Callable[[], CollisionWorld], voxel_m: float = 0.006,
-                 min_z: float = -np.inf, max_range_m: float = 1.2, min_points: dict[str, int] | None = None) -> None:
+                 min_z: float = -np.inf, max_range_m: float = 1.2, min_points: dict[str, int] | None = None,
+                 keepout_views: int = 2) -> None:
         self._static = static_world
         self._voxel = voxel_m
         # A voxel is an obstacle when at least this many points of one batch fall in it: real surfaces fill
@@ -90,6 +92,9 @@ class PerceivedScene:
         # Per layer: the occupied voxels' keys and the centroid of the points that filled each.
         self._layers: dict[str, tuple[np.ndarray, np.ndarray]] = {name: _empty() for name in ("detect", "fused")}
         self._world: CollisionWorld | None = None
+        self._keepout_centers: np.ndarray | None = None  # the static world's keep-out cells
+        self._keepout_views = np.zeros(0, int)  # how many views saw through each
+        self.keepout_views = keepout_views
 
     def _voxels(self, points: np.ndarray, min_points: int = 1) -> tuple[np.ndarray, np.ndarray]:
         pts = np.asarray(points, float).reshape(-1, 3)
@@ -202,6 +207,36 @@ class PerceivedScene:
         stump = (along < 0.004) & (off < stump_radius_m)
         return dropped + self.clear_near(np.asarray(removes, float).reshape(-1, 3)[~stump])
 
+    def _keepout(self) -> np.ndarray:
+        if self._keepout_centers is None:
+            self._keepout_centers = self._static().keepout_centers
+            self._keepout_views = np.zeros(len(self._keepout_centers), int)
+        return self._keepout_centers
+
+    @property
+    def _keepout_seen(self) -> np.ndarray:
+        return self._keepout_views >= self.keepout_views
+
+    def see(self, views: Sequence[DepthView], depth_range_m: tuple[float, float] = (0.07, 0.5), margin_m: float = 0.0) -> int:
+        """Count the views that saw through each keep-out cell's centre (``seen_through``: within ``depth_range_m``, the
+        view's surface at most ``margin_m`` before the centre, or no return); a cell ``keepout_views`` views saw
+        through leaves the world: cameras saw that space empty, or the surface in it, which the points model (two, so
+        that one view's dropped pixels do not open a trunk). Returns how many cells left."""
+        centers = self._keepout()
+        todo = np.flatnonzero(~self._keepout_seen)
+        if not len(todo) or not len(views):
+            return 0
+        self._keepout_views[todo] += seen_through(centers[todo], views, depth_range_m[0], depth_range_m[1], margin_m)
+        left = int(self._keepout_seen[todo].sum())
+        if left:
+            self._world = None
+        return left
+
+    @property
+    def keepout_left(self) -> int:
+        """How many cells of the static world's keep-out the cameras have not seen through yet."""
+        return int(len(self._keepout()) - self._keepout_seen.sum())
+
     def layer_points(self, layer: str) -> np.ndarray:
         """The occupied voxels' centroids of one layer (``detect`` or ``fused``)."""
         if layer not in self._layers:
@@ -223,6 +258,8 @@ class PerceivedScene:
     def world(self) -> CollisionWorld:
         if self._world is None:
             w = self._static()
+            if self._keepout_seen.any() and len(w.keepout_centers) == len(self._keepout_seen):
+                w.clear_keepout(self._keepout_seen)
             w.set_vine_points(self.points)
             self._world = w
         return self._world

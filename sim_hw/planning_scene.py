@@ -29,8 +29,9 @@ def to_base(world: SimWorld, points_world: np.ndarray) -> np.ndarray:
 
 
 def planning_world(world: SimWorld, robot: RobotModel, cfg: CollisionConfig | None = None,
-                   vine_points_world: np.ndarray | None = None) -> CollisionWorld:
-    """A CollisionWorld in base_link with the ground, the wire, the posts and the vine cloud."""
+                   vine_points_world: np.ndarray | None = None, keepout: bool = False) -> CollisionWorld:
+    """A CollisionWorld in base_link with the ground, the wire, the posts and the vine cloud; with ``keepout`` (a
+    perceived scene's static world) and ``cfg.row_keepout``, the row keep-out under the wire too."""
     cw = CollisionWorld(robot, cfg)
     Tb = np.linalg.inv(world.T_world_base)
     cw.add_ground(float((Tb @ np.array([0.0, 0.0, 0.0, 1.0]))[2]))
@@ -38,7 +39,7 @@ def planning_world(world: SimWorld, robot: RobotModel, cfg: CollisionConfig | No
     p0 = (Tb @ np.array([s.wire_x[0], 0.0, s.wire_height, 1.0]))[:3]
     p1 = (Tb @ np.array([s.wire_x[1], 0.0, s.wire_height, 1.0]))[:3]
     cw.add_wire(p0, p1, max(s.wire_radius, 0.002))
-    if cw.cfg.row_keepout:
+    if keepout and cw.cfg.row_keepout:
         cw.add_row_keepout(p0, p1, float((Tb @ np.array([0.0, 0.0, 0.0, 1.0]))[2]))
     for x in s.post_x:
         T = np.eye(4)

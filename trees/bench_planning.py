@@ -101,7 +101,9 @@ def bench_planning(cases: int = 200, seed: int = 0, execute: bool = True, robot_
             opt = toppra_optimal_duration(robot, res.info["path"])
             row["ratio"] = res.trajectory.duration / opt
             cw.set_allowed([res.info.get("cut_point", target.point)])  # where the blades close (a cut may slide)
+            cw.exempt_end(res.trajectory.q[-1])  # the jaws sliding onto the cut, as the planner validated them
             fine = validate_trajectory(robot, res.trajectory, q_detect, cw, resolution_rad=fine_res)
+            cw.exempt_end(None)
             cw.set_allowed(None)
             row["collision"] = not fine.ok
             if execute:

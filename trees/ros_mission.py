@@ -426,7 +426,8 @@ def run_mission_via_ros(config: Config, seed: int | None = None, report_dir: str
     ground_z = float(np.linalg.inv(local.world.T_world_base)[2, 3])
 
     def static_world():
-        return planning_world(local.world, local.robot, config.planning.collision, vine_points_world=np.zeros((0, 3)))
+        return planning_world(local.world, local.robot, config.planning.collision, vine_points_world=np.zeros((0, 3)),
+                              keepout=True)
 
     sim = SimProcess(config, ros_cfg, faults, node_cfg, workdir=Path(report_dir) / "sim" if report_dir else None)
     wall0 = time.perf_counter()

@@ -69,7 +69,8 @@ def build_sim_mission(config: Config, vine: Vine | None = None, faults: list[str
     ground_z = float(np.linalg.inv(sim.world.T_world_base)[2, 3])
 
     def static_world():
-        return planning_world(sim.world, sim.robot, config.planning.collision, vine_points_world=np.zeros((0, 3)))
+        return planning_world(sim.world, sim.robot, config.planning.collision, vine_points_world=np.zeros((0, 3)),
+                              keepout=True)
 
     scene = PerceivedScene(static_world, config.planning.collision.voxel_m, min_z=ground_z + 0.1,
                            max_range_m=config.planning.collision.local_radius_m)

@@ -6,12 +6,14 @@ from behaviours import keys
 from behaviours.base import MissionBehaviour
 from hardware.interfaces import CameraError
 from perception.regions import frame_points
+from planning.scene import DepthView
 
 
 class CaptureDetectFrame(MissionBehaviour):
     """Capture one frame at the current (detect) pose and segment it; appended to DETECT_FRAMES (unless
     ``for_regions`` is off: a view of the canopy above the cordon, taken only for the planning scene). Its depth
-    joins the planning scene (the whole vine as the camera sees it).
+    joins the planning scene (the whole vine as the camera sees it), and what it saw through counts against the
+    scene's row keep-out (``PerceivedScene.see``).
 
     SUCCESS with the frame stored; FAILURE ``camera_failed`` when no frame could be had after
     ``retries`` attempts (one a tick). Reads/writes DETECT_FRAMES.
@@ -38,7 +40,11 @@ class CaptureDetectFrame(MissionBehaviour):
                 self.feedback_message = f"camera: {e}, retrying"
                 return Status.RUNNING
             return self.fail(keys.CAMERA_FAILED, str(e))
-        self.services.scene.add_points(frame_points(frame), "detect")
+        scene = self.services.scene
+        scene.add_points(frame_points(frame), "detect")
+        k = frame.intrinsics
+        scene.see([DepthView(frame.depth_m, k.fx, k.fy, k.cx, k.cy, frame.T_base_camera)],
+                  (self.services.fusion.view.min_depth_m, self.services.fusion.view.max_depth_m))
         if not self.for_regions:
             self.emit_frame(frame, None, "detect")
             self.event("detect_frame", instances=0, for_regions=False)

@@ -60,6 +60,7 @@ class FuseScan(JobBehaviour):
         if m.fused_free_views and views:
             free = seen_past(obstacles, views, *depth_range, m.fused_free_margin_m) >= m.fused_free_views
             obstacles, dropped = obstacles[~free], int(free.sum())
+        self.services.scene.see(views, depth_range)
         self.services.scene.add_fused(obstacles, region_target, m.fused_replaces_m, m.fused_covers_m,
                                       views=views if m.fused_seen_views else (), depth_range_m=depth_range,
                                       seen_margin_m=m.fused_seen_margin_m, seen_views=max(1, m.fused_seen_views))
