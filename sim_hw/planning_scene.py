@@ -34,13 +34,14 @@ def planning_world(world: SimWorld, robot: RobotModel, cfg: CollisionConfig | No
     perceived scene's static world) and ``cfg.row_keepout``, the row keep-out under the wire too."""
     cw = CollisionWorld(robot, cfg)
     Tb = np.linalg.inv(world.T_world_base)
-    cw.add_ground(float((Tb @ np.array([0.0, 0.0, 0.0, 1.0]))[2]))
+    ground_z = float((Tb @ np.array([0.0, 0.0, 0.0, 1.0]))[2])
+    cw.add_ground(ground_z)
     s = world.vine.structures
     p0 = (Tb @ np.array([s.wire_x[0], 0.0, s.wire_height, 1.0]))[:3]
     p1 = (Tb @ np.array([s.wire_x[1], 0.0, s.wire_height, 1.0]))[:3]
     cw.add_wire(p0, p1, max(s.wire_radius, 0.002))
     if keepout and cw.cfg.row_keepout:
-        cw.add_row_keepout(p0, p1, float((Tb @ np.array([0.0, 0.0, 0.0, 1.0]))[2]))
+        cw.add_row_keepout(p0, p1, ground_z)
     for x in s.post_x:
         T = np.eye(4)
         T[:3, 3] = [x, 0.0, s.post_height / 2]
