@@ -39,7 +39,7 @@ planning:  # Motion planning for the Gen3 and the shears.
     ground_margin_m: 0.05  # keep the arm this far above the ground (m)
     row_keepout: true  # in a perceived scene, keep the arm out of the row's plane under the wire where no camera has seen through: the trunks stand there, and the detect poses, which look at the cordon, do not see them
     row_keepout_below_wire_m: 0.12  # the keep-out's top lies this far below the wire (m; the cuts near the cordon stay above it)
-    row_keepout_cell_m: 0.03  # the keep-out's cubes (m): a cell a camera has seen through leaves it
+    row_keepout_cell_m: 0.03  # the keep-out's cubes (m): a cell two camera views have seen through leaves it
     row_keepout_half_width_m: 0.06  # the keep-out reaches this far either side of the wire's plane (m; a trunk is up to 7 cm thick, leaning)
     local_radius_m: 1.2  # vine points farther than this from the base are ignored (m)
   planners:  # Cartesian, joint-interpolation and sampling planners.

@@ -74,7 +74,7 @@ class CollisionWorld:
         self._pair_reach = radius[self._pair_i] + radius[self._pair_j]
         self._static: list[tuple[fcl.CollisionGeometry, fcl.CollisionObject, Obstacle]] = []
         # The row keep-out: its cells (centres, column, height index), which are still in, and the boxes they make
-        # (one per vertical run of cells still in: fewer objects for fcl than one per cell).
+        # (vertical runs of cells still in, merged along the row: a few objects for fcl instead of one per cell).
         self._keepout_centers = np.zeros((0, 3))
         self._keepout_column = np.zeros(0, int)
         self._keepout_level = np.zeros(0, int)

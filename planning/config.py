@@ -104,7 +104,7 @@ class CollisionConfig(Strict):
         0.12, ge=0.0, le=2.0,
         description="the keep-out's top lies this far below the wire (m; the cuts near the cordon stay above it)")
     row_keepout_cell_m: float = Field(
-        0.03, ge=0.005, le=0.2, description="the keep-out's cubes (m): a cell a camera has seen through leaves it")
+        0.03, ge=0.005, le=0.2, description="the keep-out's cubes (m): a cell two camera views have seen through leaves it")
     row_keepout_half_width_m: float = Field(
         0.06, gt=0.0, le=0.5,
         description="the keep-out reaches this far either side of the wire's plane (m; a trunk is up to 7 cm thick, leaning)")
