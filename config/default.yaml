@@ -76,6 +76,7 @@ perception:  # Perception: segmentation, fusion, plant graph.
       erode_px: 1  # pixels peeled off every mask boundary before back-projection: drops mixed and flying pixels (px)
       min_depth_m: 0.07  # closest depth kept; the D405 starts at 7 cm (m)
       max_depth_m: 0.5  # farthest depth kept; the D405 ends at 50 cm (m)
+      behind_jump_m: 0.01  # a mask pixel whose depth lies this much beyond the lower quartile of its own mask's depths within 2 px is dropped: a mask drawn past its organ's outline takes what lies behind it (0: off) (m)
     registration:  # ICP between views and pose-graph optimisation (thesis 5.1.3); distances in voxels.
       strategy: chain_loop  # chain_loop: ICP between consecutive accepted views plus one loop closure (O(n)); pairwise: every pair, as in Open3D's multiway tutorial (O(n^2))
       min_fitness: 0.5  # a view joins the pose graph only if ICP overlaps this fraction of its points (fraction)

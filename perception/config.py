@@ -28,6 +28,11 @@ class ViewProcessingConfig(Strict):
     )
     min_depth_m: float = Field(0.07, ge=0.0, le=1.0, description="closest depth kept; the D405 starts at 7 cm (m)")
     max_depth_m: float = Field(0.50, gt=0.0, le=10.0, description="farthest depth kept; the D405 ends at 50 cm (m)")
+    behind_jump_m: float = Field(
+        0.01, ge=0.0, le=0.5,
+        description="a mask pixel whose depth lies this much beyond the lower quartile of its own mask's depths within "
+        "2 px is dropped: a mask drawn past its organ's outline takes what lies behind it (0: off) (m)",
+    )
 
     @model_validator(mode="after")
     def _range(self) -> ViewProcessingConfig:

@@ -6,7 +6,11 @@
    fewer than ``min_mask_area_px`` pixels is dropped);
 4. mask boundaries are eroded by ``erode_px`` (boundary pixels mix organ and background depth, and the
    D405's flying pixels sit on depth edges, which are mask boundaries);
-5. depth is kept only inside the masks and only within the sensor's range (NaN, inf and 0 are no depth).
+5. a mask pixel whose depth lies more than ``behind_jump_m`` beyond the lower quartile of its own mask's depths
+   within 2 px is dropped (``behind_edges``): a mask drawn a pixel or two past its organ's outline (a network's
+   masks are) takes the surface behind it, the spur or the cordon a cane stands in front of, and those points
+   would give the cane a tail down its parent;
+6. depth is kept only inside the masks and only within the sensor's range (NaN, inf and 0 are no depth).
 
 The result is the list of pixels to back-project, each with its class, score and per-view instance index.
 """
@@ -16,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import ndimage
 
 from perception.config import ViewProcessingConfig
 from perception.segmenter import check_instances
@@ -44,7 +49,8 @@ class ViewStats:
     masks_merged: int = 0  # masks absorbed into another of the same class
     masks_small: int = 0  # dropped below min_mask_area_px
     masks_hidden: int = 0  # left below min_mask_area_px by higher-scored masks, or no pixel after erosion
-    masked_px: int = 0  # pixels inside a mask after erosion
+    behind_edge_px: int = 0  # mask pixels dropped as lying behind a neighbour of the same mask (after erosion)
+    masked_px: int = 0  # pixels inside a mask after erosion and that
     depth_missing_px: int = 0  # of those, no depth (0, NaN or inf)
     depth_out_of_range_px: int = 0  # of those, depth outside [min_depth_m, max_depth_m]
     points: int = 0
@@ -161,6 +167,46 @@ def erode_labels(labels: np.ndarray, px: int) -> np.ndarray:
     return lab
 
 
+def behind_edges(labels: np.ndarray, depth: np.ndarray, jump_m: float, window_px: int = 2,
+                 quantile: float = 0.25) -> np.ndarray:
+    """(H, W) bool: labelled pixels whose depth lies more than ``jump_m`` beyond the ``quantile`` of the depths of
+    the pixels of the same label within ``window_px`` of them: the far side of a depth edge inside one mask (a
+    mask drawn ``window_px`` pixels or so past its organ's outline). A low quantile, not the nearest pixel: a
+    flying pixel in front of a mask does not take its neighbours with it. Only pixels within ``window_px`` of a
+    same-label neighbour nearer by ``jump_m`` are tested."""
+    h, w = labels.shape
+    d = np.where(np.isfinite(depth) & (depth > 0.0), depth, np.nan).astype(np.float32)
+    pl_, pd = np.pad(labels, 1, constant_values=-1), np.pad(d, 1, constant_values=np.nan)
+    edge = np.zeros((h, w), bool)
+    with np.errstate(invalid="ignore"):
+        for sl in ((slice(None, -2), slice(1, -1)), (slice(2, None), slice(1, -1)),
+                   (slice(1, -1), slice(None, -2)), (slice(1, -1), slice(2, None))):
+            edge |= (labels >= 0) & (pl_[sl] == labels) & (d - pd[sl] > jump_m)
+    out = np.zeros(h * w, bool)
+    if not edge.any():
+        return out.reshape(h, w)
+    near = ndimage.binary_dilation(edge, np.ones((2 * window_px + 1,) * 2, bool)) & (labels >= 0) & np.isfinite(d)
+    idx = np.flatnonzero(near)
+    r, c = np.divmod(idx, w)
+    flat_lab, flat_d = labels.reshape(-1), d.reshape(-1)
+    lab = flat_lab[idx]
+    k = 2 * window_px + 1
+    nb = np.full((idx.size, k * k), np.nan, np.float32)
+    j = 0
+    for dr in range(-window_px, window_px + 1):
+        for dc in range(-window_px, window_px + 1):
+            rr, cc = r + dr, c + dc
+            ok = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
+            flat = np.where(ok, rr * w + cc, 0)
+            nb[:, j] = np.where(ok & (flat_lab[flat] == lab), flat_d[flat], np.nan)
+            j += 1
+    n = np.count_nonzero(np.isfinite(nb), axis=1)  # the pixel itself is in its window: at least 1
+    nb = np.sort(np.where(np.isfinite(nb), nb, np.inf), axis=1)
+    low = nb[np.arange(idx.size), np.floor(quantile * (n - 1)).astype(int)]
+    out[idx] = flat_d[idx] - low > jump_m
+    return out.reshape(h, w)
+
+
 def valid_depth(frame: RGBDFrame, cfg: ViewProcessingConfig) -> np.ndarray:
     """(H, W) bool: finite depth inside the sensor's range ``[min_depth_m, max_depth_m]``."""
     d = np.asarray(frame.depth_m, dtype=np.float32)
@@ -221,6 +267,10 @@ def process_view(frame: RGBDFrame, instances: list[Instance], cfg: ViewProcessin
         labels = np.where((labels >= 0) & ~visible[np.maximum(labels, 0)], -1, labels)
     if cfg.erode_px > 0:
         labels = erode_labels(labels, cfg.erode_px)
+    if cfg.behind_jump_m > 0.0:
+        behind = behind_edges(labels, np.asarray(frame.depth_m, dtype=np.float32), cfg.behind_jump_m)
+        stats.behind_edge_px = int(np.count_nonzero(behind))
+        labels = np.where(behind, -1, labels)
 
     flat = labels.reshape(-1)
     inside = np.flatnonzero(flat >= 0)

@@ -26,6 +26,7 @@ from perception.plant_types import CutPlan, PlantGraph, PruningRegion
 from perception.rules import parent_span
 from perception.rules_config import RulesConfig
 from sim_hw.expected_cuts import score_region, truth_graph
+from sim_hw.geometry import closest_on_polyline
 from sim_hw.procedural import generate_vine
 from sim_hw.world import base_transform
 from trees.config import load_config
@@ -57,6 +58,35 @@ def _span(graph: PlantGraph, cane: int | None) -> str:
            and abs(c.along - b) < 1e-9]
     return (f"{parent.class_name} {parent.id} (length {parent.length:.4f}): kept cane at {a:.4f}, "
             f"{'next organ ' + str(nxt[0]) if nxt else 'the end'} at {b:.4f}: span {1000 * (b - a):.1f} mm")
+
+
+def _basal_seen(tgraph: PlantGraph, graph: PlantGraph, cane: int | None, plan: CutPlan) -> str:
+    """Whether the perceived graph has the expert's basal cane: the perceived cane whose axis runs nearest the true
+    cane's first 5 cm from where it emerges (median distance), how far its own emergence is from the true one, and
+    whether it is in the perceived region."""
+    if cane is None:
+        return "-"
+    true = tgraph.organs[cane]
+    p = true.point_at(true.base_s)
+    probe = [true.point_at(min(true.base_s + d, true.length)) for d in np.arange(0.0, 0.0501, 0.005)]
+    best = None
+    for o in graph.organs.values():
+        if o.class_name != "cane" or len(o.axis) < 2:
+            continue
+        d = float(np.median([closest_on_polyline(o.axis, q)[1] for q in probe]))
+        if best is None or d < best[0]:
+            best = (d, o)
+    if best is None:
+        return f"true cane {cane}: no perceived cane at all"
+    d, o = best
+    base = 1000 * float(np.linalg.norm(o.point_at(o.base_s) - p))
+    where = "in the region" if o.id in plan.region.canes else "not in the region"
+    par = graph.organs[o.parent] if o.parent is not None else None
+    s_true = closest_on_polyline(o.axis, p)[0]
+    return (f"true cane {cane}: nearest perceived cane {o.id} ({where}, on {par.class_name if par else None} {o.parent}, "
+            f"instances {list(o.instances)}, length {o.length:.3f} m, base_s {o.base_s:.3f}), axis {1000 * d:.1f} mm "
+            f"(median) from the true cane's first 5 cm, passing the true emergence at s {s_true:.3f}; its emergence "
+            f"{base:.1f} mm from the true one")
 
 
 def main() -> None:
@@ -109,6 +139,7 @@ def main() -> None:
                 print(f"      ! {w}")
             if graph is not None:
                 print(f"      span: {_span(graph, plan.region.basal_cane)}")
+                print(f"      expert's basal cane: {_basal_seen(tgraph, graph, exp.plans[0].region.basal_cane, plan)}")
             for c in details["checks"]:
                 print(f"      check: {json.dumps(c)}")
             if plan.region.vigour_point is not None and exp.plans[0].region.vigour_point is not None:

@@ -5,11 +5,11 @@ import pytest
 
 from perception.config import ViewProcessingConfig
 from perception.types import CLASS_IDS, Instance
-from perception.view_processing import NO_INSTANCE, erode_labels, process_view, scene_pixels
+from perception.view_processing import NO_INSTANCE, behind_edges, erode_labels, process_view, scene_pixels
 from tests.fusion_helpers import K_SMALL as K
 from tests.fusion_helpers import box, frame, instance
 
-NO_EROSION = ViewProcessingConfig(erode_px=0, min_mask_area_px=1)
+NO_EROSION = ViewProcessingConfig(erode_px=0, min_mask_area_px=1, behind_jump_m=0.0)
 
 
 def test_overlapping_masks_of_one_class_merge_and_others_do_not() -> None:
@@ -67,6 +67,30 @@ def test_depth_is_kept_inside_masks_and_in_range() -> None:
     inside = box(K, (10, 20), (10, 20)).reshape(-1)
     assert inside[v.pixels].all()
     assert np.all(v.class_id == CLASS_IDS["cane"]) and np.all(v.instance == 0) and np.all(v.score == np.float32(0.9))
+
+
+def test_mask_pixels_behind_their_own_mask_are_dropped() -> None:
+    # A cane 10 px wide at 0.30 m in front of a spur at 0.33 m; its mask drawn 2 px too wide on the left takes
+    # the spur's depth there.
+    d = np.full((K.height, K.width), 0.33, np.float32)
+    d[5:35, 12:22] = 0.30
+    d[20, 16] = 0.25  # a flying pixel in front of the cane: its neighbours stay
+    mask = box(K, (5, 35), (10, 22))
+    cfg = ViewProcessingConfig(erode_px=0, min_mask_area_px=1)
+    v = process_view(frame(d), [Instance("cane", mask, 0.9, 1)], cfg)
+    assert v.stats.behind_edge_px == 2 * 30  # the two spur columns, not the cane's own pixels
+    assert len(v) == 10 * 30 and np.all(v.depth_m <= np.float32(0.30))
+    # The cane's curved surface (a few mm deeper towards its outline) is its own: under the jump, kept.
+    d2 = d.copy()
+    d2[5:35, 12] = 0.305
+    d2[5:35, 21] = 0.305
+    assert process_view(frame(d2), [Instance("cane", mask, 0.9, 1)], cfg).stats.behind_edge_px == 60
+    # Off (0), or another label behind: nothing dropped.
+    assert process_view(frame(d), [Instance("cane", mask, 0.9, 1)], NO_EROSION).stats.behind_edge_px == 0
+    lab = np.full((K.height, K.width), -1, np.int32)
+    lab[5:35, 12:22] = 0
+    lab[5:35, 10:12] = 1
+    assert not behind_edges(lab, d, 0.01).any()
 
 
 def test_no_masks_and_semantic_masks() -> None:
