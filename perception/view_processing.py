@@ -50,7 +50,7 @@ class ViewStats:
     masks_small: int = 0  # dropped below min_mask_area_px
     masks_hidden: int = 0  # left below min_mask_area_px by higher-scored masks, or no pixel after erosion
     behind_edge_px: int = 0  # mask pixels dropped as lying behind a neighbour of the same mask (after erosion)
-    masked_px: int = 0  # pixels inside a mask after erosion and that
+    masked_px: int = 0  # pixels inside a mask after erosion and the behind-edge drop
     depth_missing_px: int = 0  # of those, no depth (0, NaN or inf)
     depth_out_of_range_px: int = 0  # of those, depth outside [min_depth_m, max_depth_m]
     points: int = 0
@@ -172,8 +172,8 @@ def behind_edges(labels: np.ndarray, depth: np.ndarray, jump_m: float, window_px
     """(H, W) bool: labelled pixels whose depth lies more than ``jump_m`` beyond the ``quantile`` of the depths of
     the pixels of the same label within ``window_px`` of them: the far side of a depth edge inside one mask (a
     mask drawn ``window_px`` pixels or so past its organ's outline). A low quantile, not the nearest pixel: a
-    flying pixel in front of a mask does not take its neighbours with it. Only pixels within ``window_px`` of a
-    same-label neighbour nearer by ``jump_m`` are tested."""
+    flying pixel in front of a mask does not take its neighbours with it. Only pixels within ``window_px`` of a depth
+    edge inside a mask (a pixel beyond a same-label 4-neighbour by ``jump_m``) are tested."""
     h, w = labels.shape
     d = np.where(np.isfinite(depth) & (depth > 0.0), depth, np.nan).astype(np.float32)
     pl_, pd = np.pad(labels, 1, constant_values=-1), np.pad(d, 1, constant_values=np.nan)
