@@ -267,8 +267,9 @@ def process_view(frame: RGBDFrame, instances: list[Instance], cfg: ViewProcessin
         labels = np.where((labels >= 0) & ~visible[np.maximum(labels, 0)], -1, labels)
     if cfg.erode_px > 0:
         labels = erode_labels(labels, cfg.erode_px)
+    depth_img = np.asarray(frame.depth_m, dtype=np.float32)
     if cfg.behind_jump_m > 0.0:
-        behind = behind_edges(labels, np.asarray(frame.depth_m, dtype=np.float32), cfg.behind_jump_m)
+        behind = behind_edges(labels, depth_img, cfg.behind_jump_m)
         stats.behind_edge_px = int(np.count_nonzero(behind))
         labels = np.where(behind, -1, labels)
 
@@ -280,7 +281,7 @@ def process_view(frame: RGBDFrame, instances: list[Instance], cfg: ViewProcessin
     stats.masks_hidden = int(np.count_nonzero(~area_ok))
     stats.masked_px = int(inside.size)
 
-    depth = np.asarray(frame.depth_m, dtype=np.float32).reshape(-1)[inside]
+    depth = depth_img.reshape(-1)[inside]
     finite = np.isfinite(depth) & (depth > 0.0)
     in_range = finite & (depth >= cfg.min_depth_m) & (depth <= cfg.max_depth_m)
     stats.depth_missing_px = int(np.count_nonzero(~finite))
