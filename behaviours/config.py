@@ -33,8 +33,9 @@ class MissionConfig(Strict):
         0.25, gt=0.0, le=2.0, description="a region's fused cloud replaces the detect depth this close to it (m)")
     fused_covers_m: float = Field(
         0.03, gt=0.0, le=0.5,
-        description="of that detect depth, only what lies this close to a surface the scan saw is replaced; the rest "
-        "(outside the scan's view) stays in the planning scene (m)")
+        description="of that detect depth, only what lies this close to a surface the scan saw, inside one of its "
+        "accepted views' images, is replaced; the rest (outside the scan's view: the top of a cane taller than the scan "
+        "looked) stays in the planning scene (m)")
     fused_seen_views: int = Field(
         2, ge=0, le=100,
         description="detect depth within fused_replaces_m that this many of the scan's accepted views looked through "

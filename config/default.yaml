@@ -216,7 +216,7 @@ mission:  # How the mission tree sequences and recovers.
   region_merge_m: 0.03  # detections closer than this are one region (m); the rules stage also recognises a region detected twice (duplicate_region_m), so this stays below the closest spacing of real regions
   max_region_distance_m: 0.85  # regions farther from the base are out of reach (m)
   fused_replaces_m: 0.25  # a region's fused cloud replaces the detect depth this close to it (m)
-  fused_covers_m: 0.03  # of that detect depth, only what lies this close to a surface the scan saw is replaced; the rest (outside the scan's view) stays in the planning scene (m)
+  fused_covers_m: 0.03  # of that detect depth, only what lies this close to a surface the scan saw, inside one of its accepted views' images, is replaced; the rest (outside the scan's view: the top of a cane taller than the scan looked) stays in the planning scene (m)
   fused_seen_views: 2  # detect depth within fused_replaces_m that this many of the scan's accepted views looked through (within the fusion's depth range: empty, or on the surface they saw) is replaced too: the detect frames' noisier depth leaves stray voxels beside the canes that block the jaws (0: off)
   fused_free_views: 6  # a point of a region's fused cloud that this many of the scan's accepted views looked straight past (their depth beyond it by fused_free_margin_m, or none) is left out of the planning scene: mixed pixels at the organs' edges and depth noise, which block the jaws' way between neighbouring canes (0: keep every point)
   fused_free_margin_m: 0.005  # a view looked past a point when its depth there lies this far beyond it (m)

@@ -67,6 +67,15 @@ def seen_through(points: np.ndarray, views: Sequence[DepthView], min_depth_m: fl
     return out
 
 
+def in_view(points: np.ndarray, views: Sequence[DepthView], min_depth_m: float, max_depth_m: float) -> np.ndarray:
+    """(N,) int: how many views had each point inside their image, between ``min_depth_m`` and ``max_depth_m`` from the
+    camera, whatever their depth there (seen, hidden behind a surface, or nothing returned)."""
+    out = np.zeros(len(np.asarray(points).reshape(-1, 3)), int)
+    for ok, _, _ in _view_depths(points, views, min_depth_m, max_depth_m):
+        out += ok
+    return out
+
+
 def seen_past(points: np.ndarray, views: Sequence[DepthView], min_depth_m: float, max_depth_m: float,
               margin_m: float) -> np.ndarray:
     """(N,) int: how many views looked straight past each point: inside the image and the depth range, and the
@@ -129,9 +138,12 @@ class PerceivedScene:
                   views: Sequence[DepthView] = (), depth_range_m: tuple[float, float] = (0.07, 0.5),
                   seen_margin_m: float = 0.01, seen_views: int = 2) -> int:
         """A region's fused cloud: drop the detect voxels within ``radius_m`` of ``center`` (with ``covers_m``: only
-        those within ``covers_m`` of a fused point, or that at least ``seen_views`` of the scan's ``views`` looked
-        through within their ``depth_range_m``, ``seen_through`` with ``seen_margin_m``: what lay outside the scan's
-        view or behind what it saw stays), add the cloud. Returns how many new voxels the cloud filled."""
+        those within ``covers_m`` of a fused point, or that at least ``seen_views`` (0: none) of the scan's ``views``
+        looked through within their ``depth_range_m``, ``seen_through`` with ``seen_margin_m``: what lay outside the scan's
+        view or behind what it saw stays), add the cloud. With ``views``, a voxel near a fused point goes only if one
+        of them had it in its image (``in_view``, up to ``covers_m`` beyond the depth range): next to where the scan's
+        view ended, as at the top of a cane taller than the scan looked, the detect depth is all there is of the
+        wood. Returns how many new voxels the cloud filled."""
         keys, cents = self._layers["detect"]
         pts = np.asarray(points, float).reshape(-1, 3)
         if len(keys):
@@ -142,7 +154,9 @@ class PerceivedScene:
                 if len(pts):
                     d, _ = cKDTree(pts).query(cents[idx], distance_upper_bound=covers_m)
                     near = np.isfinite(d)
-                if len(views):
+                if len(views) and np.any(near):
+                    near[near] = in_view(cents[idx[near]], views, depth_range_m[0], depth_range_m[1] + covers_m) > 0
+                if len(views) and seen_views > 0:
                     near |= seen_through(cents[idx], views, depth_range_m[0], depth_range_m[1], seen_margin_m) >= seen_views
                 drop[idx] = near
             self._layers["detect"] = (keys[~drop], cents[~drop])

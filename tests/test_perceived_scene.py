@@ -7,7 +7,7 @@ import pytest
 
 from planning.collision import CollisionWorld
 from planning.robot_model import RobotModel
-from planning.scene import DepthView, PerceivedScene, seen_past, seen_through
+from planning.scene import DepthView, PerceivedScene, in_view, seen_past, seen_through
 
 
 def _scene(robot: RobotModel) -> PerceivedScene:
@@ -125,6 +125,7 @@ def test_seen_through_counts_the_views_that_looked_past_a_point_and_not_behind_a
     ])
     n = seen_through(pts, [_view(depth), _view(depth)], 0.07, 0.5, 0.01)
     assert n.tolist() == [2, 2, 0, 2, 0, 0]
+    assert in_view(pts, [_view(depth)] * 2, 0.07, 0.5).tolist() == [2, 2, 2, 2, 0, 0]  # hidden or not, in the image
     assert seen_through(pts, [], 0.07, 0.5, 0.01).tolist() == [0] * 6
 
 
@@ -146,6 +147,27 @@ def test_a_scan_replaces_the_detect_depth_its_views_looked_through_and_keeps_wha
     s2.add_points(np.vstack([stray, hidden]), "detect")
     s2.add_fused(wall, np.zeros(3), 1.0, covers_m=0.01)
     assert len(s2.layer_points("detect")) == 2
+
+
+def test_detect_depth_next_to_where_the_scan_view_ended_stays(robot: RobotModel) -> None:
+    # a rod at 30 cm across the view, longer than the image (which ends at x = 0.15 there): the scan's cloud stops at
+    # the image's edge; the detect depth beyond it, within covers_m of the cloud, is all there is of the rod's end
+    s = _scene(robot)
+    x = np.linspace(-0.10, 0.19, 300)
+    rod = np.column_stack([x, np.zeros_like(x), np.full_like(x, 0.30)])
+    s.add_points(np.repeat(rod, 3, axis=0), "detect")
+    depth = np.zeros((40, 40))
+    depth[19:21, :] = 0.30
+    fused = np.repeat(rod[rod[:, 0] < 0.148], 3, axis=0)
+    s.add_fused(fused, np.zeros(3), 1.0, covers_m=0.03, views=[_view(depth)] * 2, seen_views=2)
+    left = s.layer_points("detect")
+    assert len(left) and left[:, 0].min() > 0.149  # what the view had in its image went, the rod's end stayed
+    assert left[:, 0].max() > 0.18
+    # without views the rod's end within covers_m of the cloud goes with the rest, as before
+    s2 = _scene(robot)
+    s2.add_points(np.repeat(rod, 3, axis=0), "detect")
+    s2.add_fused(fused, np.zeros(3), 1.0, covers_m=0.03)
+    assert s2.layer_points("detect")[:, 0].min() > 0.17
 
 
 def test_seen_past_counts_the_views_whose_depth_lies_beyond_a_point() -> None:

@@ -12,8 +12,8 @@ from planning.scene import DepthView, seen_past
 class FuseScan(JobBehaviour):
     """Segment the scan frames and fuse them into one instance-labelled cloud; the cloud, with every other
     surface the accepted views saw, joins the planning scene (but the points many accepted views looked straight past,
-    ``mission.fused_free_views``) and replaces the detect depth near it and where the accepted views looked through
-    (``mission.fused_seen_views``). SUCCESS with FUSION; FAILURE ``too_few_views``
+    ``mission.fused_free_views``) and replaces the detect depth near it inside the accepted views' images and where
+    they looked through (``mission.fused_seen_views``). SUCCESS with FUSION; FAILURE ``too_few_views``
     when registration accepted fewer than ``mission.min_fused_views`` views. RUNNING while the job runs. Reads
     SCAN_FRAMES; writes FUSION and SCAN_INSTANCES (the rules measure the canes' width on the masks).
     """
@@ -62,8 +62,8 @@ class FuseScan(JobBehaviour):
             obstacles, dropped = obstacles[~free], int(free.sum())
         self.services.scene.see(views, depth_range)
         self.services.scene.add_fused(obstacles, region_target, m.fused_replaces_m, m.fused_covers_m,
-                                      views=views if m.fused_seen_views else (), depth_range_m=depth_range,
-                                      seen_margin_m=m.fused_seen_margin_m, seen_views=max(1, m.fused_seen_views))
+                                      views=views, depth_range_m=depth_range,
+                                      seen_margin_m=m.fused_seen_margin_m, seen_views=m.fused_seen_views)
         media = None
         if self.services.log.wants_media:
             media = self.services.log.save_arrays(f"fused_{self.services.log.count + 1:06d}", points=res.cloud.points,
