@@ -34,6 +34,7 @@ planning:  # Motion planning for the Gen3 and the shears.
     vine_padding_m: 0.002  # extra margin on the vine spheres' radius (m)
     allowed_radius_m: 0.03  # around the cut point the jaws may touch (m)
     jaw_contact_margin_m: 0.003  # a jaw's contact with an allowed vine sphere counts unless it lies within allowed_radius_m less this of the blade centre (m)
+    anchor_tolerance_m: 0.002  # on a cut, the vine spheres this close to a jaw (and within allowed_radius_m of the blade centre) may be touched on the way off or onto it, as those it touches (m; 0: only those)
     front_plane: false  # add the thesis' plane in front of the vine as an obstacle
     front_plane_offset_m: 0.1  # plane distance in front of the cordon (m)
     ground_margin_m: 0.05  # keep the arm this far above the ground (m)

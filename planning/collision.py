@@ -277,9 +277,10 @@ class CollisionWorld:
     def exempt_start(self, q_start: np.ndarray | None, radius_rad: float = 0.15) -> None:
         """Contacts the arm already has at ``q_start`` (a stale or noisy perceived scene around where it
         stands) are ignored within ``radius_rad`` (max joint distance) of it, so it can leave; so are the vine
-        spheres the jaws were allowed to touch there (the organ they are on), while the blade centre is still
-        within ``allowed_radius_m`` of where it started: jaws sliding off a cut touch what they touched at it
-        farther from the blade centre. Every other contact still counts. None clears the exemption."""
+        spheres the jaws were allowed to touch there (the organ they are on) and those lying against the jaws there
+        (``anchor_tolerance_m``), while the blade centre is still within ``allowed_radius_m`` of where it started:
+        jaws sliding off a cut touch what they touched at it farther from the blade centre. Every other contact still
+        counts. None clears the exemption."""
         self._start_q, self._start_pairs = None, set()
         self._anchors.pop("start", None)
         if q_start is None:
@@ -296,12 +297,35 @@ class CollisionWorld:
             self._anchor(self.robot.check_q(q_end, "q_end"), "end")
 
     def _anchor(self, q: np.ndarray, name: str) -> set[tuple[str, str]]:
-        """Record the jaws' allowed spheres at q as the anchor ``name``; returns the contact categories at q."""
+        """Record the jaws' allowed spheres at q, and those against them, as the anchor ``name``; returns the contact
+        categories at q."""
         touched: set[int] = set()
         pairs = {_category(p) for p in self.contacts(q, allowed_out=touched)}
         if touched:
-            self._anchors[name] = (q.copy(), touched, self.robot.fk(q, "shears_tcp")[:3, 3].copy())
+            tcp = self.robot.fk(q, "shears_tcp")[:3, 3].copy()
+            touched |= self._against_jaws(q, tcp)
+            self._anchors[name] = (q.copy(), touched, tcp)
         return pairs
+
+    def _against_jaws(self, q: np.ndarray, tcp: np.ndarray) -> set[int]:
+        """The vine spheres within ``anchor_tolerance_m`` of a jaw at q, their centres within ``allowed_radius_m`` of
+        the blade centre ``tcp``: wood lying against the jaws on a cut. A sphere a hair off the jaw where the arm stands
+        (a plan's end is checked at a finite resolution, and the arm stops within its tolerance) is touched by the
+        first millimetre of the way off."""
+        tol = self.cfg.anchor_tolerance_m
+        if tol <= 0.0 or not len(self._vine_centers):
+            return set()
+        near = np.flatnonzero(np.linalg.norm(self._vine_centers - tcp, axis=1) <= self.cfg.allowed_radius_m)
+        if not len(near):
+            return set()
+        Ts = self.robot.body_transforms(q)
+        out: set[int] = set()
+        for i in self._jaw_idx:
+            T, half = Ts[i], np.asarray(self._bodies[i].dims, float) / 2.0
+            local = (self._vine_centers[near] - T[:3, 3]) @ T[:3, :3]
+            gap = np.linalg.norm(np.maximum(np.abs(local) - half, 0.0), axis=1) - self._vine_radius
+            out |= {int(k) for k in near[gap <= tol]}
+        return out
 
     def _rebuild(self) -> None:
         if not self._dirty:

@@ -94,6 +94,10 @@ class CollisionConfig(Strict):
         0.003, ge=0.0, le=0.05,
         description="a jaw's contact with an allowed vine sphere counts unless it lies within allowed_radius_m less this of "
         "the blade centre (m)")
+    anchor_tolerance_m: float = Field(
+        0.002, ge=0.0, le=0.01,
+        description="on a cut, the vine spheres this close to a jaw (and within allowed_radius_m of the blade centre) may be "
+        "touched on the way off or onto it, as those it touches (m; 0: only those)")
     front_plane: bool = Field(False, description="add the thesis' plane in front of the vine as an obstacle")
     front_plane_offset_m: float = Field(0.10, ge=0.0, le=1.0, description="plane distance in front of the cordon (m)")
     ground_margin_m: float = Field(0.05, ge=0.0, le=1.0, description="keep the arm this far above the ground (m)")

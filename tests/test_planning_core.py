@@ -159,6 +159,40 @@ def test_jaws_sliding_off_or_onto_a_cut_may_touch_what_they_touch_on_it_for_the_
     assert w.in_collision(q_back[0.012])
 
 
+def test_wood_a_hair_off_a_jaw_on_a_cut_may_be_brushed_on_the_way_off(robot: RobotModel) -> None:
+    # on a cut: one sphere the jaws may touch (2 cm out along jaw a), one lying against jaw a's face 0.5 mm off it,
+    # 2.6 cm from the blade centre (outside the allowance); the arm backs off and drifts 1 mm towards it, as a
+    # Cartesian retreat from where the arm stopped does: that sphere is brushed
+    from planning.cut_poses import translate_along_tool
+
+    T = robot.fk(Q_A, "shears_tcp")
+    on_cut = T[:3, 3] + 0.020 * T[:3, 0] + 0.005 * T[:3, 2]
+    against = T[:3, 3] + 0.0245 * T[:3, 0] + 0.0085 * T[:3, 1] + 0.004 * T[:3, 2]
+    off = T[:3, 3] + 0.0245 * T[:3, 0] + 0.011 * T[:3, 1] + 0.004 * T[:3, 2]  # 3 mm off the face
+    ik = IKSolver(robot)
+
+    def back(drift_m: float) -> np.ndarray:
+        Tb = translate_along_tool(T, -0.005)
+        Tb[:3, 3] += drift_m * T[:3, 1]
+        r = ik.solve_from(Tb, Q_A)
+        assert r.ok
+        return r.q
+
+    for cfg, brushed in ((CollisionConfig(), False), (CollisionConfig(anchor_tolerance_m=0.0), True)):
+        w = CollisionWorld(robot, cfg)
+        w.set_vine_points(np.vstack([on_cut, against]))
+        w.set_allowed([T[:3, 3]])
+        assert w.contacts(Q_A) == [] and w.contacts(back(0.001)) != []
+        w.exempt_start(Q_A)
+        assert w.in_collision(back(0.001)) is brushed
+    # wood farther off the jaw than the tolerance still counts when the arm moves into it
+    w = CollisionWorld(robot)
+    w.set_vine_points(np.vstack([on_cut, off]))
+    w.set_allowed([T[:3, 3]])
+    w.exempt_start(Q_A)
+    assert w.contacts(Q_A) == [] and w.in_collision(back(0.0035))
+
+
 def test_self_collision_prefilter_agrees_with_checking_every_pair(robot: RobotModel) -> None:
     import fcl
 
