@@ -290,8 +290,8 @@ class CollisionWorld:
 
     def exempt_end(self, q_end: np.ndarray | None) -> None:
         """The approach's counterpart of ``exempt_start``'s sliding: the vine spheres the jaws are allowed to touch at
-        the cut configuration ``q_end`` may be touched on the way onto it, within 0.15 rad of it and while the
-        blade centre is within ``allowed_radius_m`` of where it ends. None clears it."""
+        the cut configuration ``q_end``, and those lying against them there, may be touched on the way onto it, within
+        0.15 rad of it and while the blade centre is within ``allowed_radius_m`` of where it ends. None clears it."""
         self._anchors.pop("end", None)
         if q_end is not None:
             self._anchor(self.robot.check_q(q_end, "q_end"), "end")

@@ -90,13 +90,24 @@ def test_mission_over_dds_in_lockstep_matches_the_in_process_mission(tmp_path) -
     assert wall < 0.5 * via["ticks"] + 30.0, (wall, via["ticks"], wall_ref)
 
 
+def _failures(report_dir) -> list[str]:
+    """The failures, recoveries and aborted motions of a mission's report: what an assertion on its outcome shows, since
+    pytest keeps only the last few runs' report directories."""
+    path = report_dir / "events.jsonl"
+    if not path.is_file():
+        return []
+    events = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return [f"{e['robot_time']:.2f} s {e['kind']} {e.get('step')}: {e.get('message') or e.get('name') or e.get('error')}"
+            for e in events if e["kind"] in ("failure", "recovery") or e["kind"] == "motion_end" and e.get("error")]
+
+
 def test_mission_over_dds_in_real_time(tmp_path) -> None:
     """The simulated robot in real time (joint states at 100 Hz, frames streamed): the adapters' timing,
     tracking and validation on a whole mission. Robot time runs on while the tree thinks, so it is longer than
     in process; where perception is marginal the outcome may differ from it, so only safety is compared."""
     cfg = small_config(seed=1)
     via = run_mission_via_ros(cfg, report_dir=tmp_path, rules=simple_rules, realtime=True, domain_id=next_domain())
-    assert not via["lockstep"] and via["outcome"] == "completed", via.get("reason")
+    assert not via["lockstep"] and via["outcome"] == "completed", (via.get("reason"), _failures(tmp_path))
     assert via["collisions"] == 0 and via["limit_violations"] == 0 and via["sim_ros"]["rejected"] == 0
     assert via["cuts_executed"] >= 1 and "cut" in via["shears_closes"]
     assert via["ros"]["joint_states"] > 80 * via["robot_time_s"]  # about 100 Hz all along
