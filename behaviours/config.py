@@ -70,7 +70,7 @@ class MissionConfig(Strict):
         "twice and is not pruned again (m)",
     )
     found_region_radius_m: float = Field(
-        0.12, ge=0.0, le=0.5,
+        0.18, ge=0.0, le=0.5,
         description="a region root of a scan's plant graph this close to the scan's target that no detection accounts "
         "for becomes a region of the mission (0: never) (m)",
     )

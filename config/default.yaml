@@ -231,7 +231,7 @@ mission:  # How the mission tree sequences and recovers.
   max_region_attempts: 2  # attempts of a region before it is skipped
   region_match_m: 0.06  # the rules plan the fused region whose origin is closest to the detected target along the row, when it is this close (m)
   duplicate_region_m: 0.025  # a fused region whose root grows this close to one already planned is the same region detected twice and is not pruned again (m)
-  found_region_radius_m: 0.12  # a region root of a scan's plant graph this close to the scan's target that no detection accounts for becomes a region of the mission (0: never) (m)
+  found_region_radius_m: 0.18  # a region root of a scan's plant graph this close to the scan's target that no detection accounts for becomes a region of the mission (0: never) (m)
   max_found_regions: 4  # regions added from scans at most, per mission
   cut_window_margin_m: 0.005  # a cut slid along its organ to find a collision-free pose stays this far inside the rules' bounds (the node or base it is placed between) (m)
   defer_blocked_cuts: true  # a cut no plan reaches is tried once more after the region's later cuts (they may remove what blocks it)
