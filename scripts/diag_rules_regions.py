@@ -22,7 +22,8 @@ from collections import defaultdict
 
 import numpy as np
 
-from perception.plant_types import CutPlan, PlantGraph, PruningRegion
+from perception import polyline as pl
+from perception.plant_types import CutPlan, Organ, PlantGraph, PruningRegion
 from perception.rules import parent_span
 from perception.rules_config import RulesConfig
 from sim_hw.expected_cuts import score_region, truth_graph
@@ -57,7 +58,16 @@ def _span(graph: PlantGraph, cane: int | None) -> str:
     nxt = [c.id for c in graph.children(parent.id) if c.class_name != "node" and c.id != cane
            and abs(c.along - b) < 1e-9]
     return (f"{parent.class_name} {parent.id} (length {parent.length:.4f}): kept cane at {a:.4f}, "
-            f"{'next organ ' + str(nxt[0]) if nxt else 'the end'} at {b:.4f}: span {1000 * (b - a):.1f} mm")
+            f"{'next organ ' + str(nxt[0]) if nxt else 'the end'} at {b:.4f}: span {1000 * (b - a):.1f} mm; "
+            f"the kept cane leaves it at {_lead_angle(graph.organs[cane], parent):.0f} deg")
+
+
+def _lead_angle(cane: Organ, parent: Organ) -> float:
+    """Angle (deg) between the kept cane's first 15 mm outside its parent and the parent's axis where it emerges
+    (small: the cane grows nearly in line with its parent, where its emergence is ill-defined)."""
+    t_cane = pl.unit(cane.point_at(min(cane.base_s + 0.015, cane.length)) - cane.point_at(cane.base_s))
+    t_par = parent.tangent_at(min(cane.along, parent.length), span=0.01)
+    return float(np.degrees(np.arccos(np.clip(t_cane @ t_par, -1.0, 1.0))))
 
 
 def _basal_seen(tgraph: PlantGraph, graph: PlantGraph, cane: int | None, plan: CutPlan) -> str:
