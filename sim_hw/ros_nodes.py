@@ -106,7 +106,8 @@ class SimRobotNodes:
         self._estop_sent: bool | None = None
         self._threads: list[threading.Thread] = []
         self.stats = {"joint_states": 0, "frames": 0, "frames_dropped": 0, "trajectories": 0, "rejected": 0,
-                      "rejected_msgs": 0, "steps": 0, "late_steps": 0, "render_ms": []}
+                      "rejected_msgs": 0, "steps": 0, "late_steps": 0, "stalls": 0, "worst_lag_ms": 0.0,
+                      "render_ms": []}
         self.events: list[dict] = []
 
     # ------------------------------------------------------------------ lifecycle
@@ -402,6 +403,7 @@ class SimRobotNodes:
         names = self.names
         last_shears = None
         k = 0
+        behind = False  # in a stall: more than 50 ms behind real time, catching up
         while self.running:
             with self.lock:
                 self._apply_pending()
@@ -425,8 +427,11 @@ class SimRobotNodes:
             lag = wall0 + t - time.monotonic()
             if lag > 0:
                 time.sleep(lag)
-            elif lag < -0.05:
+            if lag < -0.05:  # starved (the host's other threads and processes): catch up without sleeping
                 self.stats["late_steps"] += 1
+                self.stats["stalls"] += 0 if behind else 1
+                self.stats["worst_lag_ms"] = max(self.stats["worst_lag_ms"], round(-1e3 * lag, 1))
+            behind = lag < -0.05 or (behind and lag < 0.0)  # a stall ends when the loop is back on time
 
     # ------------------------------------------------------------------ camera (camera thread)
     def _camera_loop(self) -> None:
