@@ -123,6 +123,11 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     emerge_window_m: 0.02  # where an arm, spur or cane is seen to emerge along its parent: the median, projected on the parent's axis, of its points within this of its lowest seen point along its axis (0: off, only where its extrapolated axis leaves the parent's surface) (m)
     emerge_seen_weight: 0.5  # where an organ emerges along its parent: this weight on where it is seen to emerge, the rest on where its extrapolated axis leaves the parent's surface (ratio)
     emerge_gap_m: 0.01  # the seen emergence is used only when the lowest seen point lies within this of the parent's surface (farther: its base is hidden) (m)
+    junction_window_m: 0.02  # where a cane emerges from a spur or an arm, by the junction model: a cylinder of the cane's radius is fitted to its points within this of its lowest seen point along its axis, one of the parent's to the parent's points within junction_parent_window_m below the emergence of the two cues above, and the cane emerges where its cylinder's axis leaves the parent's cylinder (0: off, the mean of the two cues) (m)
+    junction_parent_window_m: 0.03  # the junction model's parent cylinder is fitted to the parent's points this far below the cues' emergence (m)
+    junction_max_misfit_m: 0.0005  # the junction model is used only when both cylinders fit their points this well (the median distance of the points from the surface): with depth noise of a millimetre or more (the thesis' D405) the fit slides along the junction and the cues' mean is the better (m)
+    junction_fit_parent_radius: false  # the junction model fits the parent cylinder's radius too (from the parent's median one, kept within half and twice it) instead of taking the median of its measured diameters
+    junction_min_points: 20  # the junction model needs this many points of each organ in its window, else the cues' mean is kept
     node_tolerance_m: 0.012  # a node's centre may lie this far outside its cane's surface (m)
     node_tie_m: 0.004  # canes whose surfaces are within this of the closest one to a node's centre (side by side at their spur) are told apart by where the node's visible surface lies (m)
     node_swell: 1.4  # a node is this many times as wide as its cane (the swelling of a bud; ratio)

@@ -43,6 +43,7 @@ from scipy.spatial import cKDTree
 
 from perception import polyline as pl
 from perception.fusion import FusionResult
+from perception.junction import junction_emergence
 from perception.measurements import diameter_profile, leave_s
 from perception.plant_types import ALLOWED_PARENTS, Organ, PlantGraph, PlantGraphError
 from perception.rules_config import PlantGraphConfig, VigourConfig
@@ -266,17 +267,26 @@ def set_base(child: Organ, parent: Organ, cfg: PlantGraphConfig | None = None) -
     Near the parent the child's axis is extrapolated back along a direction a few degrees off, and where the two
     run at a shallow angle a degree moves the exit point by millimetres along the parent; the seen base has errors
     of its own (a cane behind its spur is seen to start higher). The mean of the two is the better of the three
-    (``docs/rules.md``, "Where an organ emerges")."""
+    (``docs/rules.md``, "Where an organ emerges"). With ``cfg.junction_window_m`` > 0 a cane on a spur or an arm
+    emerges where the junction model puts it (``junction.junction_emergence``: a cylinder fitted to each organ's
+    points at the junction), where its points allow the fit; the cues' mean is its fallback."""
     r = np.where(np.isfinite(parent.diameters), parent.diameters / 2.0, parent.radius)
     child.base_s = leave_s(child.axis, parent.axis, r)
     child.emerge_s = max(child.parent_s, parent.closest(child.point_at(child.base_s))[0])
-    if cfg is None or cfg.emerge_window_m <= 0.0 or cfg.emerge_seen_weight <= 0.0:
+    if cfg is None:
         return
     reach = extended(parent, cfg.tip_extension_m)
-    seen = visible_emergence(child, reach, cfg.emerge_window_m, cfg.emerge_gap_m)
+    seen = (visible_emergence(child, reach, cfg.emerge_window_m, cfg.emerge_gap_m)
+            if cfg.emerge_window_m > 0.0 and cfg.emerge_seen_weight > 0.0 else None)
     if seen is not None:
         w = cfg.emerge_seen_weight
         child.emerge_s = (1.0 - w) * child.emerge_s + w * float(np.clip(seen, child.parent_s, reach.length))
+    if cfg.junction_window_m > 0.0 and child.class_name == "cane" and parent.class_name in ("spur", "arm"):
+        model = junction_emergence(child, reach, parent.points, child.emerge_s, cfg.junction_window_m,
+                                   cfg.junction_parent_window_m, cfg.junction_min_points, cfg.junction_max_misfit_m,
+                                   cfg.junction_fit_parent_radius)
+        if model is not None:
+            child.emerge_s = float(np.clip(model, 0.0, reach.length))
 
 
 def visible_emergence(child: Organ, parent: Organ, window_m: float, gap_m: float) -> float | None:

@@ -82,6 +82,34 @@ class PlantGraphConfig(Strict):
         description="the seen emergence is used only when the lowest seen point lies within this of the parent's "
         "surface (farther: its base is hidden) (m)",
     )
+    junction_window_m: float = Field(
+        0.02, ge=0.0, le=0.1,
+        description="where a cane emerges from a spur or an arm, by the junction model: a cylinder of the cane's radius "
+        "is fitted to its points within this of its lowest seen point along its axis, one of the parent's to the "
+        "parent's points within junction_parent_window_m below the emergence of the two cues above, and the cane "
+        "emerges where its cylinder's axis leaves the parent's cylinder (0: off, the mean of the two cues) (m)",
+    )
+    junction_parent_window_m: float = Field(
+        0.03, gt=0.0, le=0.1,
+        description="the junction model's parent cylinder is fitted to the parent's points this far below the cues' "
+        "emergence (m)",
+    )
+    junction_max_misfit_m: float = Field(
+        0.0005, gt=0.0, le=0.01,
+        description="the junction model is used only when both cylinders fit their points this well (the median "
+        "distance of the points from the surface): with depth noise of a millimetre or more (the thesis' D405) the "
+        "fit slides along the junction and the cues' mean is the better (m)",
+    )
+    junction_fit_parent_radius: bool = Field(
+        False,
+        description="the junction model fits the parent cylinder's radius too (from the parent's median one, kept "
+        "within half and twice it) instead of taking the median of its measured diameters",
+    )
+    junction_min_points: int = Field(
+        20, ge=6, le=10000,
+        description="the junction model needs this many points of each organ in its window, else the cues' mean is "
+        "kept",
+    )
     node_tolerance_m: float = Field(
         0.012, gt=0.0, le=0.1, description="a node's centre may lie this far outside its cane's surface (m)"
     )

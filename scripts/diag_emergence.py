@@ -4,11 +4,15 @@ Scans vines as ``vineprune eval rules`` does (same scans, noise and random strea
 that grows on a spur or an arm to the true cane most of its points lie on (and its parent to the true parent), and
 measures, in the true parent's arc length, where the cane emerges by each cue of ``plant_graph.set_base``: the axis
 extrapolated back to the parent's surface (``axis``), their weighted means with the seen base
-(``visible_emergence``) over several windows (``wW winNmm``; ``w1.00``: the seen base alone) and the configured one
-(``used``). Each region's scan has its own graph: a true cane seen in several counts once per scan, and spans are
-between neighbours in one scan's graph. It prints the mean absolute error of each against the true emergence (where
-the true axis leaves the true parent's surface) and of the span between a cane and the next cane up the same parent
-(the span the second cut is placed in), and, with ``--worst N``, the largest errors.
+(``visible_emergence``) over several windows (``wW winNmm``; ``w1.00``: the seen base alone), the configured mean
+(``mean``), the junction model (``junction``: the two fitted cylinders, where both fit their points within
+``junction_max_misfit_m``; ``junction ungated``: wherever the fit runs; ``junction, parent r ...``: with the
+other choice of ``junction_fit_parent_radius``; ``junction|mean ...``: the model where it passes, else the mean)
+and what the graph uses (``used``). Each region's scan has its own graph: a true cane seen in several
+counts once per scan, and spans are between neighbours in one scan's graph. It prints the mean absolute error of
+each against the true emergence (where the true axis leaves the true parent's surface) and of the span between a
+cane and the next cane up the same parent (the span the second cut is placed in), the 90th percentile of the
+absolute emergence error and how many are over 9 mm, and, with ``--worst N``, the largest errors.
 
     .venv/bin/python scripts/diag_emergence.py --vines 20 --noise perfect --workers 2
 """
@@ -22,6 +26,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from perception import polyline as pl
+from perception.junction import junction_emergence
 from perception.measurements import leave_s
 from perception.plant_graph import extended, set_base, visible_emergence
 from sim_hw.expected_cuts import nearest_organ, truth_graph
@@ -103,10 +108,23 @@ def measure_vine(args: tuple[int, int, str, str | None]) -> list[dict]:
             kept = (o.base_s, o.emerge_s)
             set_base(o, parent, None)
             axis = o.emerge_s
+            set_base(o, parent, pc.model_copy(update={"junction_window_m": 0.0}))
+            mean = o.emerge_s
             o.base_s, o.emerge_s = kept
             reach = extended(parent, pc.tip_extension_m)
 
-            cues = {"axis": _in_truth(tp, parent, axis), "used": _in_truth(tp, parent, o.emerge_s)}
+            cues = {"axis": _in_truth(tp, parent, axis), "mean": _in_truth(tp, parent, mean),
+                    "used": _in_truth(tp, parent, o.emerge_s)}
+            if pc.junction_window_m > 0.0:
+                fit_r, gated = pc.junction_fit_parent_radius, pc.junction_max_misfit_m
+                other = "junction, parent r " + ("median" if fit_r else "fitted")
+                for gate, fr, name in ((gated, fit_r, "junction"), (np.inf, fit_r, "junction ungated"), (gated, not fit_r, other)):
+                    j = junction_emergence(o, reach, parent.points, mean, pc.junction_window_m,
+                                           pc.junction_parent_window_m, pc.junction_min_points, gate, fr)
+                    if j is not None:
+                        cues[name] = _in_truth(tp, parent, float(np.clip(j, 0.0, reach.length)))
+                    if gate == gated:
+                        cues[name.replace("junction", "junction|mean")] = cues.get(name, cues["mean"])
             for win in LINE_WINDOWS:
                 ln = line_emergence(o, reach, win)
                 if ln is not None:
@@ -139,7 +157,7 @@ def main() -> None:
 
 def report(rows: list[dict], worst: int) -> None:
     """Mean absolute errors per cue (mm): of the emergence and of the span to the next cane up the same parent."""
-    cues = sorted({c for r in rows for c in r if c in ("axis", "used") or c.startswith(("w", "line"))})
+    cues = sorted({c for r in rows for c in r if c in ("axis", "mean", "used") or c.startswith(("w", "line", "junction"))})
     by_parent: dict[tuple[int, int, int], list[dict]] = {}  # neighbours within one scan's graph
     for r in rows:
         by_parent.setdefault((r["vine"], r["scan"], r["parent"]), []).append(r)
@@ -148,18 +166,20 @@ def report(rows: list[dict], worst: int) -> None:
         group.sort(key=lambda r: r["truth"])
         pairs += [(a, b) for a, b in zip(group, group[1:], strict=False) if a["true_cane"] != b["true_cane"]]
     print(f"{len(rows)} canes on spurs or arms matched to true canes, {len(pairs)} spans between neighbours")
-    print(f"{'cue':24s} {'canes':>6s} {'emerge MAE':>11s} {'bias':>7s} {'spans':>6s} {'span MAE':>9s} {'order ok':>9s}")
+    print(f"{'cue':24s} {'canes':>6s} {'emerge MAE':>11s} {'bias':>7s} {'spans':>6s} {'span MAE':>9s} {'order ok':>9s} "
+          f"{'p90':>6s} {'> 9 mm':>6s}")
     for c in cues:
         e = np.array([r[c] - r["truth"] for r in rows if c in r])
         sp = [(b[c] - a[c]) - (b["truth"] - a["truth"]) for a, b in pairs if c in a and c in b]
         order = [(b[c] > a[c]) for a, b in pairs if c in a and c in b and b["truth"] - a["truth"] > 0.005]
         print(f"{c:24s} {len(e):6d} {1000 * np.mean(np.abs(e)):11.2f} {1000 * np.mean(e):7.2f} {len(sp):6d} "
-              f"{1000 * np.mean(np.abs(sp)) if sp else float('nan'):9.2f} {sum(order):4d}/{len(order):<4d}")
+              f"{1000 * np.mean(np.abs(sp)) if sp else float('nan'):9.2f} {sum(order):4d}/{len(order):<4d} "
+              f"{1000 * np.percentile(np.abs(e), 90):6.2f} {int(np.sum(np.abs(e) > 0.009)):6d}")
     if worst:
         print("worst emergences by the cue in use:")
         for r in sorted(rows, key=lambda r: -abs(r["used"] - r["truth"]))[:worst]:
             print(f"  vine {r['vine']} region {r['scan']} cane {r['cane']} (true {r['true_cane']} on {r['parent']}): "
-                  f"truth {r['truth']:.4f}, used {r['used']:.4f}, axis {r['axis']:.4f}")
+                  f"truth {r['truth']:.4f}, used {r['used']:.4f}, mean {r['mean']:.4f}, axis {r['axis']:.4f}")
 
 
 if __name__ == "__main__":

@@ -23,9 +23,10 @@ from collections import defaultdict
 import numpy as np
 
 from perception import polyline as pl
+from perception.plant_graph import set_base
 from perception.plant_types import CutPlan, Organ, PlantGraph, PruningRegion
 from perception.rules import parent_span
-from perception.rules_config import RulesConfig
+from perception.rules_config import PlantGraphConfig, RulesConfig
 from sim_hw.expected_cuts import score_region, truth_graph
 from sim_hw.geometry import closest_on_polyline
 from sim_hw.procedural import generate_vine
@@ -70,10 +71,11 @@ def _lead_angle(cane: Organ, parent: Organ) -> float:
     return float(np.degrees(np.arccos(np.clip(t_cane @ t_par, -1.0, 1.0))))
 
 
-def _basal_seen(tgraph: PlantGraph, graph: PlantGraph, cane: int | None, plan: CutPlan) -> str:
+def _basal_seen(tgraph: PlantGraph, graph: PlantGraph, cane: int | None, plan: CutPlan, pc: PlantGraphConfig) -> str:
     """Whether the perceived graph has the expert's basal cane: the perceived cane whose axis runs nearest the true
-    cane's first 5 cm from where it emerges (median distance), how far its own emergence is from the true one, and
-    whether it is in the perceived region."""
+    cane's first 5 cm from where it emerges (median distance), how far the point where its axis leaves its parent
+    is from the true one, where along the parent it emerges against the true emergence (by the junction model or the
+    cues' mean, ``plant_graph.set_base``), and whether it is in the perceived region."""
     if cane is None:
         return "-"
     true = tgraph.organs[cane]
@@ -93,10 +95,20 @@ def _basal_seen(tgraph: PlantGraph, graph: PlantGraph, cane: int | None, plan: C
     where = "in the region" if o.id in plan.region.canes else "not in the region"
     par = graph.organs[o.parent] if o.parent is not None else None
     s_true = closest_on_polyline(o.axis, p)[0]
+    emerges = ""
+    if par is not None and true.parent is not None and par.class_name in ("spur", "arm"):
+        true_par = tgraph.organs[true.parent]
+        kept = (o.base_s, o.emerge_s)
+        set_base(o, par, pc.model_copy(update={"junction_window_m": 0.0}))
+        mean = o.emerge_s
+        o.base_s, o.emerge_s = kept
+        by = "the cues' mean" if abs(o.along - mean) < 1e-9 else f"the junction model (the cues' mean: {mean:.4f})"
+        err = 1000 * (true_par.closest(par.point_at(o.along))[0] - true.along)
+        emerges = f"; it emerges at s {o.along:.4f} on its parent by {by}, {err:+.1f} mm along the true parent"
     return (f"true cane {cane}: nearest perceived cane {o.id} ({where}, on {par.class_name if par else None} {o.parent}, "
             f"instances {list(o.instances)}, length {o.length:.3f} m, base_s {o.base_s:.3f}), axis {1000 * d:.1f} mm "
-            f"(median) from the true cane's first 5 cm, passing the true emergence at s {s_true:.3f}; its emergence "
-            f"{base:.1f} mm from the true one")
+            f"(median) from the true cane's first 5 cm, passing the true emergence at s {s_true:.3f}; the point where "
+            f"its axis leaves its parent {base:.1f} mm from the true one{emerges}")
 
 
 def main() -> None:
@@ -149,7 +161,7 @@ def main() -> None:
                 print(f"      ! {w}")
             if graph is not None:
                 print(f"      span: {_span(graph, plan.region.basal_cane)}")
-                print(f"      expert's basal cane: {_basal_seen(tgraph, graph, exp.plans[0].region.basal_cane, plan)}")
+                print(f"      expert's basal cane: {_basal_seen(tgraph, graph, exp.plans[0].region.basal_cane, plan, rules.plant)}")
             for c in details["checks"]:
                 print(f"      check: {json.dumps(c)}")
             if plan.region.vigour_point is not None and exp.plans[0].region.vigour_point is not None:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from perception import polyline as pl
+from perception.junction import fit_cylinder_axis, junction_emergence
 from perception.measurements import MaskViews, vigour_mask_width
 from perception.plant_graph import (
     _place_nodes,
@@ -240,3 +241,69 @@ def test_a_cut_inside_the_expected_canes_wood_is_on_it_where_a_thicker_neighbour
     cut = Cut(p, t, np.array([1.0, 0.0, 0.0]), "base_bud_cut", "base_bud", "1.1.1", 3, "cane", 0.02, (0.01, 0.03), 1)
     check = check_cut(vine, np.eye(4), cut, cut)
     assert check.organ == 3 and check.placed_right
+
+
+def spur_points_seen(spur: Organ, cane_axis: np.ndarray, r_cane: float, n: int = 4000) -> np.ndarray:
+    """The half of the spur's surface the cameras see (they look along +x), less what lies inside the cane."""
+    rng = np.random.default_rng(1)
+    r = float(spur.diameters[0]) / 2.0
+    s = rng.uniform(0.0, spur.length, n)
+    phi = rng.uniform(0.5 * np.pi, 1.5 * np.pi, n)  # normals with a -x component: facing the cameras
+    pts = spur.origin + s[:, None] * np.array([0.0, 0.0, 1.0]) + r * np.stack([np.cos(phi), np.sin(phi), 0 * phi], axis=1)
+    _, d, _ = pl.closest(cane_axis, pts)
+    return pts[d > r_cane]
+
+
+def test_the_junction_model_finds_where_a_thick_cane_leaves_a_thin_spur_at_a_shallow_angle():
+    """A cane thicker than its spur, 25 deg off it (the second cuts placed below the kept cane's true emergence):
+    the fitted axes near the junction lean towards what the cameras see (the cane's axis runs too steep, the spur's
+    lies off its far side, hidden under the cane), and the cues' mean comes out centimetres low; the two fitted
+    cylinders put it within a millimetre."""
+    r_spur, r_cane, a = 0.006, 0.0085, np.radians(25.0)
+    spur, axis, pts, exit_s = cane_leaving_a_spur(25.0, r_spur, r_cane, 0.035)
+    seen_spur = spur_points_seen(spur, axis, r_cane)
+    # The axes as perception fits them: the spur's 2 mm off its far side, its diameter measured small under the
+    # cane; the cane's seen part extended back along a direction 4 deg too steep (to the spur's axis, too low).
+    spur_axis = spur.axis + np.array([0.0, -0.002, 0.0])
+    diam = np.where(pl.arc_lengths(spur_axis) > 0.05, 0.007, 2 * r_spur)
+    perceived_spur = Organ(2, "spur", spur_axis, diam, 1, 0.3, points=seen_spur)
+    tilt = np.radians(4.0)
+    d = np.array([0.0, np.sin(a - tilt), np.cos(a - tilt)])
+    top = axis[pl.arc_lengths(axis) >= 0.03][0]
+    bad = np.vstack([top - d * (0.03 + 0.02), top + d * np.linspace(0.0, 0.2, 41)[:, None]])
+    cane = Organ(3, "cane", bad, np.full(len(bad), 2 * r_cane), 2, 0.0, points=pts)
+    cane.parent_s = perceived_spur.closest(bad[0])[0]
+    set_base(cane, perceived_spur, PlantGraphConfig(junction_window_m=0.0))
+    cues = cane.emerge_s
+    set_base(cane, perceived_spur, PlantGraphConfig())
+    assert abs(cues - exit_s) > 0.005  # the cues alone: more than 5 mm off
+    assert cane.emerge_s == pytest.approx(exit_s, abs=0.001)
+    model = junction_emergence(cane, perceived_spur, seen_spur, cues, 0.02, 0.03, 20)
+    assert model == pytest.approx(cane.emerge_s)
+    # Too few points of either organ in its window: no model, the cues' mean stands.
+    assert junction_emergence(cane, perceived_spur, seen_spur[:10], cues, 0.02, 0.03, 20) is None
+    set_base(cane, perceived_spur, PlantGraphConfig(junction_min_points=10000))
+    assert cane.emerge_s == pytest.approx(cues)
+    # Depth noise of a millimetre and a half: the cylinders misfit their points, the cues' mean stands.
+    noisy = pts + np.random.default_rng(3).normal(0.0, 0.0015, pts.shape)
+    cane = Organ(3, "cane", bad, np.full(len(bad), 2 * r_cane), 2, cane.parent_s, points=noisy)
+    set_base(cane, perceived_spur, PlantGraphConfig(junction_window_m=0.0))
+    cues_noisy = cane.emerge_s
+    set_base(cane, perceived_spur, PlantGraphConfig())
+    assert cane.emerge_s == pytest.approx(cues_noisy)
+    assert junction_emergence(cane, perceived_spur, seen_spur, cues_noisy, 0.02, 0.03, 20) is not None  # ungated
+
+
+def test_a_cylinder_axis_is_found_from_the_half_of_its_surface_the_cameras_see():
+    rng = np.random.default_rng(2)
+    c, t, r = np.array([0.4, 0.1, 0.5]), pl.unit(np.array([0.0, 0.3, 1.0])), 0.005
+    u = pl.unit(np.cross(t, [1.0, 0.0, 0.0]))
+    w = np.cross(t, u)
+    s, phi = rng.uniform(-0.02, 0.02, 800), rng.uniform(0.5 * np.pi, 1.5 * np.pi, 800)
+    pts = c + s[:, None] * t + r * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * w)
+    pts += rng.normal(0.0, 0.0002, pts.shape)
+    start = c + 0.003 * u + 0.002 * w  # the seen points' centroid side, and 5 deg off
+    c_fit, t_fit, misfit, _ = fit_cylinder_axis(pts, start, pl.unit(t + 0.09 * w), r)
+    off = (c - c_fit) - ((c - c_fit) @ t_fit) * t_fit
+    assert np.linalg.norm(off) < 2e-4 and np.degrees(np.arccos(min(1.0, abs(t_fit @ t)))) < 0.5
+    assert misfit < 3e-4  # the noise: 0.2 mm
