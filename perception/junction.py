@@ -6,9 +6,10 @@ through the seen points (``plant_graph.fit_axis``) are pulled towards what shows
 degrees a millimetre sideways moves their crossing by several along the parent: a thick cane's emergence came out
 15-24 mm low and its second cut below it (``docs/rules.md``, "Where an organ emerges").
 
-Both organs are round. Near the junction each is a cylinder of known radius (its measured diameter), and a
-cylinder's axis is fixed by a fraction of its surface: ``fit_cylinder_axis`` finds the line whose distance to the
-points is the radius (a robust least-squares fit, started at the fitted axis). The child's cylinder is fitted to
+Both organs are round. Near the junction each is a cylinder, and a cylinder's axis is fixed by a fraction of its
+surface: ``fit_cylinder_axis`` finds the line whose distance to the points is the radius (a robust least-squares
+fit, started at the fitted axis). The child's radius is its measured diameter's; the parent's may be fitted too
+(``fit_parent_radius``): its measured diameters are small wherever canes hide its far side. The child's cylinder is fitted to
 its points just above its lowest seen one, the parent's to its points just below the current estimate of the
 emergence; the emergence is where the child's axis line leaves the parent's cylinder, projected on the parent's
 axis polyline (so it is an arc length of the parent as the rest of the graph sees it).
@@ -75,7 +76,8 @@ def junction_emergence(child: Organ, parent: Organ, parent_points: np.ndarray, a
     median radius over its first 6 cm. The parent's: ``parent_points`` (its cloud points; ``parent`` may be an
     ``extended`` copy without them) whose projection on its axis lies within ``parent_window_m`` below
     ``around_s`` (the emergence as estimated without the model), of the parent's median radius (its far side is
-    hidden under the canes at its top, so its diameters there are measured small)."""
+    hidden under the canes at its top, so its diameters there are measured small), or with ``fit_parent_radius``
+    fitted from that median (and kept within half and twice it)."""
     pts = np.asarray(parent_points, float).reshape(-1, 3)
     if len(child.points) < min_points or len(pts) < min_points or len(child.axis) < 2 or len(parent.axis) < 2:
         return None

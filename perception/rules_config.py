@@ -101,9 +101,10 @@ class PlantGraphConfig(Strict):
         "fit slides along the junction and the cues' mean is the better (m)",
     )
     junction_fit_parent_radius: bool = Field(
-        False,
+        True,
         description="the junction model fits the parent cylinder's radius too (from the parent's median one, kept "
-        "within half and twice it) instead of taking the median of its measured diameters",
+        "within half and twice it; false: the median of its measured diameters, which canes hiding the parent's top "
+        "pull small)",
     )
     junction_min_points: int = Field(
         20, ge=6, le=10000,

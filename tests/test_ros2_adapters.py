@@ -82,7 +82,7 @@ def test_lost_joint_states_abort_and_fault_until_they_return(robot) -> None:
     cfg = ros_config()
     with sim_nodes(cfg) as sim, connected(cfg, robot) as rr:
         m = _move(rr, robot, "detect")
-        assert wait_until(lambda: m.progress() > 0.2)
+        assert wait_until(lambda: m.progress() > 0.2), (m.status(), m.error, sim.events[-3:])
         sim.pause_joint_states(0.8)
         assert wait_done(m, 3.0) == MotionStatus.ABORTED
         assert "joint states lost" in m.error
@@ -99,7 +99,7 @@ def test_estop_aborts_at_once_and_refuses_commands(robot) -> None:
     cfg = ros_config()
     with sim_nodes(cfg) as sim, connected(cfg, robot) as rr:
         m = _move(rr, robot, "detect")
-        assert wait_until(lambda: m.progress() > 0.2)
+        assert wait_until(lambda: m.progress() > 0.2), (m.status(), m.error, sim.events[-3:])
         sim.trip_estop()
         assert wait_done(m, 2.0) == MotionStatus.ABORTED and m.error == "estop"
         assert wait_until(lambda: rr.arm.health().estop, 2.0)

@@ -307,3 +307,19 @@ def test_a_cylinder_axis_is_found_from_the_half_of_its_surface_the_cameras_see()
     off = (c - c_fit) - ((c - c_fit) @ t_fit) * t_fit
     assert np.linalg.norm(off) < 2e-4 and np.degrees(np.arccos(min(1.0, abs(t_fit @ t)))) < 0.5
     assert misfit < 3e-4  # the noise: 0.2 mm
+
+
+def test_the_junction_model_can_fit_the_parents_radius_where_most_of_it_is_measured_small():
+    """Canes hiding most of a spur: its median diameter is the small one measured under them; with
+    ``fit_parent_radius`` the spur's cylinder finds its radius from its points."""
+    r_spur, r_cane = 0.006, 0.0085
+    spur, axis, pts, exit_s = cane_leaving_a_spur(25.0, r_spur, r_cane, 0.035)
+    seen_spur = spur_points_seen(spur, axis, r_cane)
+    small = Organ(2, "spur", spur.axis, np.where(pl.arc_lengths(spur.axis) > 0.03, 0.007, 2 * r_spur), 1, 0.3,
+                  points=seen_spur)
+    cane = Organ(3, "cane", axis, np.full(len(axis), 2 * r_cane), 2, 0.035, points=pts)
+    around = exit_s - 0.005
+    median = junction_emergence(cane, small, seen_spur, around, 0.02, 0.03, 20)
+    fitted = junction_emergence(cane, small, seen_spur, around, 0.02, 0.03, 20, fit_parent_radius=True)
+    assert median is not None and median < exit_s - 0.005  # a 3.5 mm radius: the cane leaves it early
+    assert fitted == pytest.approx(exit_s, abs=0.001)
