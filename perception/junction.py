@@ -9,9 +9,9 @@ degrees a millimetre sideways moves their crossing by several along the parent: 
 Both organs are round. Near the junction each is a cylinder, and a cylinder's axis is fixed by a fraction of its
 surface: ``fit_cylinder_axis`` finds the line whose distance to the points is the radius (a robust least-squares
 fit, started at the fitted axis). The child's radius is its measured diameter's; the parent's may be fitted too
-(``fit_parent_radius``): its measured diameters are small wherever canes hide its far side. The child's cylinder is fitted to
-its points just above its lowest seen one, the parent's to its points just below the current estimate of the
-emergence; the emergence is where the child's axis line leaves the parent's cylinder, projected on the parent's
+(``fit_parent_radius``): its measured diameters are small wherever canes hide its far side. The child's cylinder
+is fitted to its points just above its lowest seen one, the parent's to its points just below the current
+estimate of the emergence; the emergence is where the child's axis line leaves the parent's cylinder, projected on the parent's
 axis polyline (so it is an arc length of the parent as the rest of the graph sees it).
 """
 
@@ -89,7 +89,7 @@ def junction_emergence(child: Organ, parent: Organ, parent_points: np.ndarray, a
     if r_parent is None or r_child is None or len(low) < min_points:
         return None
     c_child, t_child, misfit, _ = fit_cylinder_axis(low, child.point_at(s_low + 0.5 * child_window_m),
-                                         child.point_at(s_low + child_window_m) - child.point_at(s_low), r_child)
+                                                    child.point_at(s_low + child_window_m) - child.point_at(s_low), r_child)
     if misfit > max_misfit_m:
         return None
     if t_child @ (child.end - child.origin) < 0.0:
