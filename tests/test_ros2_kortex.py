@@ -92,12 +92,15 @@ class FakeKortexArm:
         self._thread.start()
 
     def _play(self, targets) -> None:
+        # On one clock from the list's start, as the arm plays it: a late wake-up in this thread does not delay
+        # the later waypoints (a per-waypoint clock drifted by the sleeps' overshoot: 8.4 deg behind under load).
         total = sum(d for d, _ in targets)
         elapsed = 0.0
+        start = time.monotonic()
         for dur, q1 in targets:
             with self.lock:
                 q0 = self.q.copy()
-            t0 = time.monotonic()
+            t0 = start + elapsed
             while (s := (time.monotonic() - t0) / dur) < 1.0:
                 if self._stop.is_set() or (self.stall_at is not None and (elapsed + s * dur) / total > self.stall_at):
                     with self.lock:
