@@ -127,7 +127,9 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     junction_parent_window_m: 0.03  # the junction model's parent cylinder is fitted to the parent's points this far below the cues' emergence (m)
     junction_max_misfit_m: 0.0005  # the junction model is used only when both cylinders fit their points this well (the median distance of the points from the surface): with depth noise of a millimetre or more (the thesis' D405) the fit slides along the junction and the cues' mean is the better (m)
     junction_fit_parent_radius: true  # the junction model fits the parent cylinder's radius too (from the parent's median one, kept within half and twice it; false: the median of its measured diameters, which canes hiding the parent's top pull small)
-    junction_min_points: 20  # the junction model needs this many points of each organ in its window, else the cues' mean is kept
+    junction_fit_child_radius: false  # the junction model fits the cane cylinder's radius too (from the cane's median one over its first 6 cm, kept within half and twice it; false: that median, which the parent's wood merged into the cane's first centimetres can pull large)
+    junction_moves_base: true  # where the junction model places a cane's emergence, its base (base_s: where its axis leaves the parent's wood, along the cane) moves there too: the base-bud cut, the vigour window and the base bud's margin start from it (false: the base stays where the cane's perceived axis leaves the parent)
+    junction_min_points: 12  # the junction model needs this many points of each organ in its window, else the cues' mean is kept
     node_tolerance_m: 0.012  # a node's centre may lie this far outside its cane's surface (m)
     node_tie_m: 0.004  # canes whose surfaces are within this of the closest one to a node's centre (side by side at their spur) are told apart by where the node's visible surface lies (m)
     node_swell: 1.4  # a node is this many times as wide as its cane (the swelling of a bud; ratio)

@@ -17,6 +17,8 @@ axis polyline (so it is an arc length of the parent as the rest of the graph see
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from scipy.optimize import least_squares
 
@@ -54,6 +56,14 @@ def fit_cylinder_axis(points: np.ndarray, c0: np.ndarray, t0: np.ndarray, radius
     return c, t, float(np.median(np.abs(residuals(sol.x)))), float(sol.x[4]) if fit_radius else radius
 
 
+class Junction(NamedTuple):
+    """Where the child's fitted axis leaves the parent's fitted cylinder: along the parent (arc length of its axis
+    polyline, m) and as a point (base_link, m), the child's base."""
+
+    emerge_s: float
+    exit: np.ndarray
+
+
 def _median_radius(o: Organ, upto_m: float | None = None) -> float | None:
     d = np.asarray(o.diameters, float)
     known = np.isfinite(d)
@@ -65,19 +75,21 @@ def _median_radius(o: Organ, upto_m: float | None = None) -> float | None:
 
 def junction_emergence(child: Organ, parent: Organ, parent_points: np.ndarray, around_s: float, child_window_m: float,
                        parent_window_m: float, min_points: int, max_misfit_m: float = np.inf,
-                       fit_parent_radius: bool = False) -> float | None:
-    """Where along ``parent`` (arc length, m) the axis of ``child`` leaves the parent's wood, by the junction model
-    (module docstring); None when either organ has fewer than ``min_points`` points in its window, a radius is
-    unknown, the child's axis line does not pass within the parent's radius of the parent's axis, or either
-    cylinder misfits its points by more than ``max_misfit_m`` (their median distance from its surface: depth
-    noise and mixed pixels the size of the radius leave the fit free to slide).
+                       fit_parent_radius: bool = False, fit_child_radius: bool = False) -> Junction | None:
+    """Where along ``parent`` (arc length, m) the axis of ``child`` leaves the parent's wood, and the point where it
+    does, by the junction model (module docstring); None when either organ has fewer than ``min_points`` points
+    in its window, a radius is unknown, the child's axis line does not pass within the parent's radius of the
+    parent's axis, or either cylinder misfits its points by more than ``max_misfit_m`` (their median distance
+    from its surface: depth noise and mixed pixels the size of the radius leave the fit free to slide).
 
     The child's cylinder: its points within ``child_window_m`` (along its axis) of its lowest seen point, of its
     median radius over its first 6 cm. The parent's: ``parent_points`` (its cloud points; ``parent`` may be an
     ``extended`` copy without them) whose projection on its axis lies within ``parent_window_m`` below
     ``around_s`` (the emergence as estimated without the model), of the parent's median radius (its far side is
     hidden under the canes at its top, so its diameters there are measured small), or with ``fit_parent_radius``
-    fitted from that median (and kept within half and twice it)."""
+    fitted from that median (and kept within half and twice it); with ``fit_child_radius`` the child's radius is
+    fitted likewise (a cane's first centimetres merge with its parent's wood in the cloud and its measured
+    diameters there come out large)."""
     pts = np.asarray(parent_points, float).reshape(-1, 3)
     if len(child.points) < min_points or len(pts) < min_points or len(child.axis) < 2 or len(parent.axis) < 2:
         return None
@@ -88,9 +100,11 @@ def junction_emergence(child: Organ, parent: Organ, parent_points: np.ndarray, a
     low = child.points[s_child <= s_low + child_window_m]
     if r_parent is None or r_child is None or len(low) < min_points:
         return None
-    c_child, t_child, misfit, _ = fit_cylinder_axis(low, child.point_at(s_low + 0.5 * child_window_m),
-                                                    child.point_at(s_low + child_window_m) - child.point_at(s_low), r_child)
-    if misfit > max_misfit_m:
+    r_child_median = r_child
+    c_child, t_child, misfit, r_child = fit_cylinder_axis(low, child.point_at(s_low + 0.5 * child_window_m),
+                                                          child.point_at(s_low + child_window_m) - child.point_at(s_low),
+                                                          r_child, fit_child_radius)
+    if misfit > max_misfit_m or not 0.5 * r_child_median <= r_child <= 2.0 * r_child_median:
         return None
     if t_child @ (child.end - child.origin) < 0.0:
         t_child = -t_child
@@ -118,4 +132,5 @@ def junction_emergence(child: Organ, parent: Organ, parent_points: np.ndarray, a
     out = np.flatnonzero(d[k:] >= r_parent)
     if not out.size:
         return None
-    return float(parent.closest(line[k + out[0]])[0])
+    exit_point = line[k + out[0]]
+    return Junction(float(parent.closest(exit_point)[0]), exit_point)

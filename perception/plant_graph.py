@@ -269,7 +269,9 @@ def set_base(child: Organ, parent: Organ, cfg: PlantGraphConfig | None = None) -
     of its own (a cane behind its spur is seen to start higher). The mean of the two is the better of the three
     (``docs/rules.md``, "Where an organ emerges"). With ``cfg.junction_window_m`` > 0 a cane on a spur or an arm
     emerges where the junction model puts it (``junction.junction_emergence``: a cylinder fitted to each organ's
-    points at the junction), where its points allow the fit; the cues' mean is its fallback."""
+    points at the junction), where its points allow the fit; the cues' mean is its fallback. With
+    ``cfg.junction_moves_base`` its ``base_s`` moves with it, to where the model's axis leaves the parent's wood
+    (the base-bud cut, the vigour window and the base bud's margin start there)."""
     r = np.where(np.isfinite(parent.diameters), parent.diameters / 2.0, parent.radius)
     child.base_s = leave_s(child.axis, parent.axis, r)
     child.emerge_s = max(child.parent_s, parent.closest(child.point_at(child.base_s))[0])
@@ -284,9 +286,11 @@ def set_base(child: Organ, parent: Organ, cfg: PlantGraphConfig | None = None) -
     if cfg.junction_window_m > 0.0 and child.class_name == "cane" and parent.class_name in ("spur", "arm"):
         model = junction_emergence(child, reach, parent.points, child.emerge_s, cfg.junction_window_m,
                                    cfg.junction_parent_window_m, cfg.junction_min_points, cfg.junction_max_misfit_m,
-                                   cfg.junction_fit_parent_radius)
+                                   cfg.junction_fit_parent_radius, cfg.junction_fit_child_radius)
         if model is not None:
-            child.emerge_s = float(np.clip(model, 0.0, reach.length))
+            child.emerge_s = float(np.clip(model.emerge_s, 0.0, reach.length))
+            if cfg.junction_moves_base:
+                child.base_s = child.closest(model.exit)[0]
 
 
 def visible_emergence(child: Organ, parent: Organ, window_m: float, gap_m: float) -> float | None:

@@ -358,7 +358,11 @@ def parent_cut_point(parent: Organ, cane: Organ, a: float, b: float, min_clearan
     clear0 = clearance(cane, mid, radius) - parent.diameter_at(s_mid) / 2.0
     if not np.isfinite(clear0) or clear0 >= min_clearance:
         return mid, clear0
-    for s in np.arange(s_mid + step, b - max(0.5 * step, below_next - 1e-9), step):
+    top = b - max(0.5 * step, below_next - 1e-9)  # the highest point allowed: the search ends there, not a step short
+    ss = np.arange(s_mid + step, top, step)
+    if top > s_mid and (len(ss) == 0 or top - ss[-1] > 1e-9):
+        ss = np.append(ss, top)
+    for s in ss:
         q = parent.point_at(float(s))
         if clearance(cane, q, radius) - parent.diameter_at(float(s)) / 2.0 >= min_clearance:
             return q, clear0

@@ -106,8 +106,20 @@ class PlantGraphConfig(Strict):
         "within half and twice it; false: the median of its measured diameters, which canes hiding the parent's top "
         "pull small)",
     )
+    junction_fit_child_radius: bool = Field(
+        False,
+        description="the junction model fits the cane cylinder's radius too (from the cane's median one over its first "
+        "6 cm, kept within half and twice it; false: that median, which the parent's wood merged into the cane's "
+        "first centimetres can pull large)",
+    )
+    junction_moves_base: bool = Field(
+        True,
+        description="where the junction model places a cane's emergence, its base (base_s: where its axis leaves the "
+        "parent's wood, along the cane) moves there too: the base-bud cut, the vigour window and the base bud's "
+        "margin start from it (false: the base stays where the cane's perceived axis leaves the parent)",
+    )
     junction_min_points: int = Field(
-        20, ge=6, le=10000,
+        12, ge=6, le=10000,
         description="the junction model needs this many points of each organ in its window, else the cues' mean is "
         "kept",
     )

@@ -7,7 +7,8 @@ extrapolated back to the parent's surface (``axis``), their weighted means with 
 (``visible_emergence``) over several windows (``wW winNmm``; ``w1.00``: the seen base alone), the configured mean
 (``mean``), the junction model (``junction``: the two fitted cylinders, where both fit their points within
 ``junction_max_misfit_m``; ``junction ungated``: wherever the fit runs; ``junction, parent r ...``: with the
-other choice of ``junction_fit_parent_radius``; ``junction|mean ...``: the model where it passes, else the mean)
+other choice of ``junction_fit_parent_radius``; ``junction, cane r ...``: of ``junction_fit_child_radius``;
+``junction|mean ...``: the model where it passes, else the mean)
 and what the graph uses (``used``). Each region's scan has its own graph: a true cane seen in several
 counts once per scan, and spans are between neighbours in one scan's graph. It prints the mean absolute error of
 each against the true emergence (where the true axis leaves the true parent's surface) and of the span between a
@@ -116,13 +117,15 @@ def measure_vine(args: tuple[int, int, str, str | None]) -> list[dict]:
             cues = {"axis": _in_truth(tp, parent, axis), "mean": _in_truth(tp, parent, mean),
                     "used": _in_truth(tp, parent, o.emerge_s)}
             if pc.junction_window_m > 0.0:
-                fit_r, gated = pc.junction_fit_parent_radius, pc.junction_max_misfit_m
+                fit_r, fit_c, gated = pc.junction_fit_parent_radius, pc.junction_fit_child_radius, pc.junction_max_misfit_m
                 other = "junction, parent r " + ("median" if fit_r else "fitted")
-                for gate, fr, name in ((gated, fit_r, "junction"), (np.inf, fit_r, "junction ungated"), (gated, not fit_r, other)):
+                other_c = "junction, cane r " + ("median" if fit_c else "fitted")
+                for gate, fr, fc, name in ((gated, fit_r, fit_c, "junction"), (np.inf, fit_r, fit_c, "junction ungated"),
+                                           (gated, not fit_r, fit_c, other), (gated, fit_r, not fit_c, other_c)):
                     j = junction_emergence(o, reach, parent.points, mean, pc.junction_window_m,
-                                           pc.junction_parent_window_m, pc.junction_min_points, gate, fr)
+                                           pc.junction_parent_window_m, pc.junction_min_points, gate, fr, fc)
                     if j is not None:
-                        cues[name] = _in_truth(tp, parent, float(np.clip(j, 0.0, reach.length)))
+                        cues[name] = _in_truth(tp, parent, float(np.clip(j.emerge_s, 0.0, reach.length)))
                     if gate == gated:
                         cues[name.replace("junction", "junction|mean")] = cues.get(name, cues["mean"])
             for win in LINE_WINDOWS:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from perception.rules import assess_regions, clearance, decide, eq45_point, parent_span, plan_cuts
+from perception.rules import assess_regions, clearance, decide, eq45_point, parent_cut_point, parent_span, plan_cuts
 from perception.rules_config import Conditions, DecisionRow, RulesConfig
 from tests.rules_helpers import CORDON_X, CORDON_Z, UP, Builder, spur_region, unit
 
@@ -157,6 +157,27 @@ def test_a_second_cut_moved_up_to_clear_the_kept_cane_stays_next_organ_margin_m_
     cfg.placement.next_organ_margin_m = top - moved + 0.002  # the clearing point is too near the next cane
     plan, _, _ = plan_of(b, ids["spur"], cfg)
     assert [c.role for c in plan.cuts] == ["base_bud"] and any("kept_clearance_m" in w for w in plan.warnings)
+
+
+def test_the_second_cuts_search_ends_at_next_organ_margin_m_below_the_next_organ_not_a_step_short():
+    """The first point clearing the kept cane lies between two of the search's 1 mm steps, and the margin below the
+    next organ ends the search just above it: the cut goes at that highest allowed point."""
+    b, ids = spur_region(lean=(0.0, 0.5, 1.0), cane_d=0.020)
+    g = b.graph()
+    cane, spur = g.organs[ids["cane"]], g.organs[ids["spur"]]
+    a, top = parent_span(g, cane)
+    radius, need = 0.010, RulesConfig().placement.kept_clearance_m
+    fine = np.arange(a, top, 1e-5)
+    first = next(s for s in fine if clearance(cane, spur.point_at(s), radius) - spur.diameter_at(s) / 2.0 >= need)
+    mid = spur.closest(eq45_point(spur.point_at(a), spur.point_at(top), float(np.linalg.norm(spur.point_at(top)
+                                                                                               - spur.point_at(a))) / 2.0))[0]
+    grid = np.arange(mid + 0.001, top, 0.001)
+    above = grid[grid >= first][0]  # the first step point at or above it
+    end = first + 0.25 * (above - first)  # the margin ends the search between the two
+    assert first < end < above - 1e-5
+    q, _ = parent_cut_point(spur, cane, a, top, need, radius, below_next=top - end)
+    assert q is not None and spur.closest(q)[0] == pytest.approx(end, abs=1e-6)
+    assert parent_cut_point(spur, cane, a, top, need, radius, below_next=top - first + 2e-4)[0] is None  # below it
 
 
 def test_verticality_and_vigour_band_edges():

@@ -274,12 +274,18 @@ def test_the_junction_model_finds_where_a_thick_cane_leaves_a_thin_spur_at_a_sha
     cane = Organ(3, "cane", bad, np.full(len(bad), 2 * r_cane), 2, 0.0, points=pts)
     cane.parent_s = perceived_spur.closest(bad[0])[0]
     set_base(cane, perceived_spur, PlantGraphConfig(junction_window_m=0.0))
-    cues = cane.emerge_s
+    cues, base_cues = cane.emerge_s, cane.point_at(cane.base_s)
+    true_base = spur.point_at(0.035) + np.array([0.0, np.sin(a), np.cos(a)]) * r_spur / np.sin(a)
+    set_base(cane, perceived_spur, PlantGraphConfig(junction_moves_base=False))
+    assert np.allclose(cane.point_at(cane.base_s), base_cues)
     set_base(cane, perceived_spur, PlantGraphConfig())
     assert abs(cues - exit_s) > 0.005  # the cues alone: more than 5 mm off
     assert cane.emerge_s == pytest.approx(exit_s, abs=0.001)
+    # The cane's base moves with it: where the base-bud cut, the vigour window and the base bud's margin start.
+    assert np.linalg.norm(base_cues - true_base) > 0.005
+    assert np.linalg.norm(cane.point_at(cane.base_s) - true_base) < 0.002
     model = junction_emergence(cane, perceived_spur, seen_spur, cues, 0.02, 0.03, 20)
-    assert model == pytest.approx(cane.emerge_s)
+    assert model is not None and model.emerge_s == pytest.approx(cane.emerge_s)
     # Too few points of either organ in its window: no model, the cues' mean stands.
     assert junction_emergence(cane, perceived_spur, seen_spur[:10], cues, 0.02, 0.03, 20) is None
     set_base(cane, perceived_spur, PlantGraphConfig(junction_min_points=10000))
@@ -321,5 +327,26 @@ def test_the_junction_model_can_fit_the_parents_radius_where_most_of_it_is_measu
     around = exit_s - 0.005
     median = junction_emergence(cane, small, seen_spur, around, 0.02, 0.03, 20)
     fitted = junction_emergence(cane, small, seen_spur, around, 0.02, 0.03, 20, fit_parent_radius=True)
-    assert median is not None and median < exit_s - 0.005  # a 3.5 mm radius: the cane leaves it early
-    assert fitted == pytest.approx(exit_s, abs=0.001)
+    assert median is not None and median.emerge_s < exit_s - 0.005  # a 3.5 mm radius: the cane leaves it early
+    assert fitted is not None and fitted.emerge_s == pytest.approx(exit_s, abs=0.001)
+
+
+def test_the_junction_model_can_fit_the_canes_radius_where_its_first_centimetres_are_measured_large():
+    """The parent's wood merged into a cane's first centimetres: its measured diameters there are half as large
+    again, its cylinder misfits the points and the model is gated off; with ``fit_child_radius`` the cane's
+    cylinder finds its radius from its points and the emergence."""
+    r_spur, r_cane = 0.006, 0.0085
+    spur, axis, pts, exit_s = cane_leaving_a_spur(25.0, r_spur, r_cane, 0.035)
+    seen_spur = spur_points_seen(spur, axis, r_cane)
+    parent = Organ(2, "spur", spur.axis, np.full(len(spur.axis), 2 * r_spur), 1, 0.3, points=seen_spur)
+    cane = Organ(3, "cane", axis, np.full(len(axis), 3 * r_cane), 2, 0.035, points=pts)
+    around = exit_s - 0.005
+    assert junction_emergence(cane, parent, seen_spur, around, 0.02, 0.03, 20, 0.0005) is None  # misfit: gated
+    fitted = junction_emergence(cane, parent, seen_spur, around, 0.02, 0.03, 20, 0.0005, fit_child_radius=True)
+    assert fitted is not None and fitted.emerge_s == pytest.approx(exit_s, abs=0.001)
+    true_base = spur.point_at(0.035) + pl.unit(axis[-1] - axis[0]) * r_spur / np.sin(np.radians(25.0))
+    assert np.linalg.norm(fitted.exit - true_base) < 0.001
+    # Within half and twice the median: a cane measured three times too thin is not fitted back.
+    thin = Organ(3, "cane", axis, np.full(len(axis), 0.6 * r_cane), 2, 0.035, points=pts)
+    assert junction_emergence(thin, parent, seen_spur, around, 0.02, 0.03, 20, fit_child_radius=True) is None
+    assert junction_emergence(thin, parent, seen_spur, around, 0.02, 0.03, 20) is not None  # ungated, not fitted
