@@ -83,6 +83,10 @@ class MissionConfig(Strict):
     defer_blocked_cuts: bool = Field(
         True, description="a cut no plan reaches is tried once more after the region's later cuts (they may remove "
         "what blocks it)")
+    follow_up_scans: bool = Field(
+        True, description="when the rules ask for it (a kept cane's node N + 1 not seen, its seen end close above node "
+        "N: ``rules.placement.follow_up_within_m``), scan the region again centred on the cane's seen end and place "
+        "its cut from what both scans show; a follow-up that cannot be planned or fused leaves the first plan")
     sequential_cuts: bool = Field(
         True, description="go cut to cut (plan_to_cut_sequential); false: back to detect after every cut, as the thesis did")
     segmentation_noise: str = Field("thesis", pattern="^(perfect|thesis)$",

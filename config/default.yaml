@@ -170,6 +170,7 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     next_organ_margin_m: 0.005  # a second cut moved up the parent to clear the kept cane stays this far below where the next organ up is *measured* to emerge: above, it may pass over the next organ's true emergence and leave it on the plant (the expert, who sees the true geometry, uses 0) (m)
     kept_clearance_m: 0.002  # the second cut is not made when the parent's surface there comes closer than this to the kept cane: the blades would hit it (m)
     clean_cut_offset_m: 0.01  # a clean cut goes this far outside the cordon's surface, on the root (m)
+    follow_up_within_m: 0.15  # when the node a cut is placed above is missing (the kept cane's node N + 1, a base-bud cut's first node) and the cane's seen end lies less than this beyond the last node seen (its base for a base-bud cut), the plan asks for a follow-up scan centred on that end (``CutPlan.follow_up``): the cane may run on out of the scan's views; 0: never (m)
   decision_table:  # rows tried in order; the first whose conditions all hold decides; the last must have none
     - when:
         location: [ventral]
@@ -242,6 +243,7 @@ mission:  # How the mission tree sequences and recovers.
   max_found_regions: 4  # regions added from scans at most, per mission
   cut_window_margin_m: 0.005  # a cut slid along its organ to find a collision-free pose stays this far inside the rules' bounds (the node or base it is placed between) (m)
   defer_blocked_cuts: true  # a cut no plan reaches is tried once more after the region's later cuts (they may remove what blocks it)
+  follow_up_scans: true  # when the rules ask for it (a kept cane's node N + 1 not seen, its seen end close above node N: ``rules.placement.follow_up_within_m``), scan the region again centred on the cane's seen end and place its cut from what both scans show; a follow-up that cannot be planned or fused leaves the first plan
   sequential_cuts: true  # go cut to cut (plan_to_cut_sequential); false: back to detect after every cut, as the thesis did
   segmentation_noise: thesis  # the simulator's oracle segmenter: perfect or thesis-level noise
 sim:  # The simulated vineyard and the kinematic fake.

@@ -352,7 +352,10 @@ class CutPlan:
     """The decision for one region and its cuts in execution order (the kept-cane cut first).
 
     ``rule``: the index of the decision-table row that fired and ``reason`` its description; ``warnings``:
-    what placement had to improvise (a missing node, a skipped second cut).
+    what placement had to improvise (a missing node, a skipped second cut); ``follow_up``: a point (the graph's
+    frame, m) a further scan should look at because placement missed a node there (the kept cane's node N + 1,
+    or a base-bud cut's first node, where the cane's seen end is close above the last node seen: the cane may
+    run on out of the scan's views), or None.
     """
 
     plant: int
@@ -362,7 +365,9 @@ class CutPlan:
     reason: str
     cuts: list[Cut]
     warnings: list[str] = field(default_factory=list)
+    follow_up: np.ndarray | None = None
 
     def to_json(self) -> dict:
         return {"plant": self.plant, "region": self.region.to_json(), "decision": self.decision, "rule": self.rule,
-                "reason": self.reason, "cuts": [c.to_json() for c in self.cuts], "warnings": self.warnings}
+                "reason": self.reason, "cuts": [c.to_json() for c in self.cuts], "warnings": self.warnings,
+                "follow_up_m": None if self.follow_up is None else [round(float(v), 5) for v in self.follow_up]}

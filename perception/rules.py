@@ -41,7 +41,11 @@ axis (``Cut.moved_m`` says how far); the cut direction is across the organ's axi
 in 3D). Cuts are ordered with the cut on the kept cane first, so a failed second cut leaves a plant a person can
 finish, and designated ``Plant.Region.Order``.
 
-``plan_region(fusion, target, config, ...) -> CutPlan`` is the whole stage for one scanned region.
+``plan_region(fusion, target, config, ...) -> CutPlan`` is the whole stage for one scanned region. When the node a
+kept-cane or base-bud cut is placed above was not seen and the cane's seen end lies close above the last node seen
+(``placement.follow_up_within_m``), the plan's ``follow_up`` names that end: the caller scans again centred there,
+fuses both scans' views together and places the cuts again on the kept cane extended from that cloud (once;
+``perception.follow_up``, called by ``trees.eval_rules`` and the mission's region subtree).
 """
 
 from __future__ import annotations
@@ -379,12 +383,36 @@ def clearance(cane: Organ, p: np.ndarray, radius: float | None = None) -> float:
     return d - (cane.radius if radius is None else radius)
 
 
+def follow_up_target(graph: PlantGraph, region: PruningRegion, decision: str,
+                     config: RulesConfig | None = None) -> np.ndarray | None:
+    """Where a further scan should look (the kept cane's seen end, graph frame) when the node its cut is placed
+    above was not seen and the cane's seen end lies within ``placement.follow_up_within_m`` of the last node seen
+    (of its base, for a base-bud cut): the cane may run on out of the views. None otherwise."""
+    p = (config or RulesConfig()).placement
+    if p.follow_up_within_m <= 0.0 or region.basal_cane is None or decision not in ("spur_cut", "replacement_cut",
+                                                                                     "base_bud_cut"):
+        return None
+    cane = graph.organs[region.basal_cane]
+    s_nodes = count_nodes_of(graph, cane)
+    if decision == "base_bud_cut":
+        if any(s > cane.base_s for s in s_nodes):
+            return None
+        last = cane.base_s
+    else:
+        if len(s_nodes) > p.count_nodes:
+            return None
+        last = s_nodes[-1] if s_nodes else cane.base_s
+    return cane.end.copy() if cane.length - last < p.follow_up_within_m else None
+
+
 def plan_cuts(graph: PlantGraph, region: PruningRegion, config: RulesConfig | None = None, plant: int = 1,
               number: int | None = None) -> CutPlan:
-    """Decide and place the cuts of one assessed region."""
+    """Decide and place the cuts of one assessed region (and say where a follow-up scan should look, if anywhere:
+    ``follow_up_target``)."""
     decision, row, reason = decide(region, config)
     cuts, warnings = place_cuts(graph, region, decision, config, plant, number)
-    return CutPlan(plant, region, decision, row, reason, cuts, warnings)
+    return CutPlan(plant, region, decision, row, reason, cuts, warnings,
+                   follow_up_target(graph, region, decision, config))
 
 
 # ---------------------------------------------------------------------------------------------- the stage

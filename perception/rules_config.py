@@ -283,6 +283,13 @@ class PlacementConfig(Strict):
     clean_cut_offset_m: float = Field(
         0.01, ge=0.0, le=0.1, description="a clean cut goes this far outside the cordon's surface, on the root (m)"
     )
+    follow_up_within_m: float = Field(
+        0.15, ge=0.0, le=0.5,
+        description="when the node a cut is placed above is missing (the kept cane's node N + 1, a base-bud cut's "
+        "first node) and the cane's seen end lies less than this beyond the last node seen (its base for a base-bud "
+        "cut), the plan asks for a follow-up scan centred on that end (``CutPlan.follow_up``): the cane may run on "
+        "out of the scan's views; 0: never (m)",
+    )
 
 
 class Conditions(Strict):

@@ -3,7 +3,8 @@
 Runs the missions the mission benchmark runs (seeds seed+1 ... seed+vines, thesis-level segmentation noise, our
 way only) and prints one line per true region in reach: the category, the expected and perceived decision, the
 plan's own score before execution (a region whose plan was right but a cut was not executed counts as incomplete),
-and each cut's status and reason. The closing lines count the incomplete regions by cause.
+what a follow-up scan changed, if one was made, and each cut's status and reason. The closing lines count the
+incomplete regions by cause.
 
     .venv/bin/python scripts/diag_mission_regions.py --vines 10 --seed 0 --workers 2
 """
@@ -61,6 +62,7 @@ def _one(args: tuple[str | None, int]) -> list[dict]:
         rows.append({"seed": seed, "region": exp.index, "category": cat, "plan_category": plan_cat,
                      "expected": exp.decision, "decision": None if plan is None else plan.decision,
                      "cause": _cause(plan_cat, rec) if cat == "incomplete_pruning" else "",
+                     "follow_up": "" if rec is None else rec.follow_up,
                      "cuts": [] if rec is None else [(c.designation, c.status, c.reason[:70]) for c in rec.cuts]})
     return rows
 
@@ -80,6 +82,8 @@ def main() -> None:
             cats[r["category"]] += 1
             print(f"seed {r['seed']} region {r['region']}: {r['category']} (plan {r['plan_category']}; expected "
                   f"{r['expected']}, decided {r['decision']}) {r['cause']}")
+            if r["follow_up"]:
+                print(f"    follow-up: {r['follow_up'][:110]}")
             for c in r["cuts"]:
                 print(f"    {c[0]} {c[1]} {c[2]}")
             if r["cause"]:

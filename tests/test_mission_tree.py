@@ -394,3 +394,59 @@ def test_the_rules_stages_organ_volumes_join_the_planning_scene() -> None:
     for ring in rules.rings:
         d = np.linalg.norm(fused[None, :, :] - ring[:, None, :], axis=2).min(axis=1)
         assert np.all(d < 0.006), d.max()
+
+
+class FollowUpRules:
+    """``simple_rules`` asking for a follow-up scan ``offset`` from its cut; the follow-up moves the cut 1 cm along
+    the cane and says so. Counts the views each follow-up fused."""
+
+    def __init__(self, offset=(0.0, 0.0, 0.06)) -> None:
+        self.offset = np.asarray(offset, float)
+        self.follow_up = None
+        self.cuts: dict[int, list[MissionCut]] = {}
+        self.fused_views: list[int] = []
+
+    def __call__(self, fusion, region, regions, views=None):
+        decision, cuts = simple_rules(fusion, region, regions, views)
+        self.cuts[region.id] = cuts
+        self.follow_up = cuts[0].point + self.offset if cuts else None
+        return decision, cuts
+
+    def follow_up_of(self, fusion, region):
+        self.fused_views.append(len(fusion.registration.views))
+        c = self.cuts[region.id][0]
+        return "spur cut", [MissionCut(c.designation, c.kind, c.organ_class, c.point + 0.01 * c.axis, c.axis)], "moved"
+
+
+def test_a_follow_up_scan_the_rules_ask_for_is_made_and_its_cuts_are_the_ones_executed(tmp_path: Path) -> None:
+    rules = FollowUpRules()
+    result, sim, _ = run_mission(rules=rules, report_dir=tmp_path)
+    assert result.outcome == "completed", result.reason
+    asked = [r for r in result.record.regions if rules.cuts.get(r.id)]
+    assert asked and all(r.follow_up == "moved" for r in asked)
+    views = small_config().planning.tasks.scan_views
+    assert rules.fused_views and all(n == 2 * views for n in rules.fused_views), rules.fused_views  # both scans
+    assert all(r.fusion["follow_up"]["accepted_views"] > r.fusion["accepted_views"] for r in asked)
+    executed = [c.point for r in asked for c in r.cuts if c.status == "executed"]
+    moved = [c.point + 0.01 * c.axis for r in asked for c in rules.cuts[r.id]]
+    assert executed and all(any(np.allclose(p, m) for m in moved) for p in executed)
+    assert {e["kind"] for e in read_events(tmp_path)} >= {"follow_up"}
+    assert sim.report()["collisions"] == []
+
+
+def test_a_follow_up_that_cannot_be_planned_keeps_the_first_plan_and_the_mission_goes_on() -> None:
+    rules = FollowUpRules(offset=(3.0, 0.0, 0.0))  # out of reach
+    result, sim, _ = run_mission(rules=rules)
+    assert result.outcome == "completed", result.reason
+    assert not rules.fused_views and all(r.follow_up == "" for r in result.record.regions)
+    first = [c.point for cuts in rules.cuts.values() for c in cuts]
+    executed = [c.point for r in result.record.regions for c in r.cuts if c.status == "executed"]
+    assert executed and all(any(np.allclose(p, f) for f in first) for p in executed)
+
+
+def test_follow_up_scans_can_be_turned_off() -> None:
+    cfg = small_config()
+    cfg.mission.follow_up_scans = False
+    rules = FollowUpRules()
+    result, _, _ = run_mission(cfg, rules=rules)
+    assert result.outcome == "completed" and not rules.fused_views

@@ -57,3 +57,17 @@ def test_replay_without_media_still_has_the_tree_and_scene(tmp_path: Path) -> No
     assert "/world/camera/rgb" not in ents  # frames are kept only with --report-media
     bad = CliRunner().invoke(app, ["replay", str(tmp_path)])
     assert bad.exit_code == 2 and "events.jsonl" in bad.output
+
+
+def test_cuts_placed_again_after_a_follow_up_scan_replace_the_decisions_in_the_scene(tmp_path: Path) -> None:
+    from trees.recorder import RerunRecorder
+
+    rrd = tmp_path / "f.rrd"
+    stream = open_stream(f"save:{rrd}")
+    rec = RerunRecorder(stream)
+    cut = {"designation": "1.2.1", "kind": "spur_cut", "point_m": [0.4, 0.0, 0.6], "axis": [0.0, 0.0, 1.0]}
+    rec({"kind": "follow_up", "robot_time": 3.0, "decision": "spur_cut", "what": "cane 7: extended", "cuts": [cut]})
+    stream.flush()
+    stream.disconnect()
+    ents = _entities(rrd)
+    assert {"/world/cuts", "/tree/log"} <= set(ents)

@@ -10,7 +10,11 @@ every pruning region of a vine it:
    ``perfect``, and segments each view with the oracle segmenter at the same preset (``perfect``: the true masks;
    ``thesis``: thesis Tables 4.4 / 4.7); the arm's poses are exact unless ``pose_error_mm`` / ``pose_error_deg``;
 2. fuses the views (``perception.fusion.fuse_views``, default ``FusionConfig``), builds the plant graph and plans
-   the region (``perception.rules.plan_region``: the region is the one at the scan's target);
+   the region (``perception.rules.plan_region``: the region is the one at the scan's target); when the plan asks
+   for a follow-up (``CutPlan.follow_up``: the kept cane's node N + 1 not seen, its seen end close above node N),
+   renders the same square scan centred on the cane's seen end, fuses both scans' views and places the cuts again
+   on the kept cane extended from that cloud (``perception.follow_up``; the record's ``details.follow_up``), as
+   the mission does (``rules.placement.follow_up_within_m: 0`` turns it off);
 3. scores the plan against the expected cuts (``sim_hw.expected_cuts.score_region``: a cut is placed right on the
    right organ, between the right nodes, within ``tolerance_m`` of the expected point).
 
@@ -36,6 +40,7 @@ import numpy as np
 
 from perception import polyline as pl
 from perception.config import FusionConfig
+from perception.follow_up import replan_with_follow_up
 from perception.fusion import fuse_views
 from perception.plant_graph import build_plant_graph
 from perception.plant_types import CutPlan, PlantGraph, PlantGraphError
@@ -64,6 +69,7 @@ from trees.bench_fusion import pose_perturbation
 from trees.parallel import map_jobs
 
 NOISE_PRESETS = ("perfect", "thesis")
+FOLLOW_UP_FRAMES = 100_000  # a region's follow-up frames are numbered from this times (its index + 1) for the segmenter
 
 
 @dataclass
@@ -94,10 +100,10 @@ class RegionResult:
 
 def scan(vine: Vine, renderer: VineRenderer, target_world: np.ndarray, T_world_base: np.ndarray, K: CameraIntrinsics,
          sim: SimConfig, segmenter: OracleSegmenter, rng: np.random.Generator, distance_m: float = 0.30,
-         n_views: int = 12, pose_error_mm: float = 0.0, pose_error_deg: float = 0.0) -> tuple[list[RGBDFrame],
-                                                                                                list[list[Instance]]]:
+         n_views: int = 12, pose_error_mm: float = 0.0, pose_error_deg: float = 0.0,
+         t0_s: float = 0.0) -> tuple[list[RGBDFrame], list[list[Instance]]]:
     """The square scan of a target (world): rendered, noisy, segmented frames with poses in base_link (the true
-    pose, composed with an injected error when ``pose_error_*`` are set)."""
+    pose, composed with an injected error when ``pose_error_*`` are set), stamped from ``t0_s``."""
     T_base_world = np.linalg.inv(T_world_base)
     frames, instances = [], []
     for k, T_world_camera in enumerate(square_scan_views(target_world, distance_m, n_views)):
@@ -106,7 +112,7 @@ def scan(vine: Vine, renderer: VineRenderer, target_world: np.ndarray, T_world_b
         T = T_base_world @ T_world_camera
         if pose_error_mm or pose_error_deg:
             T = T @ pose_perturbation(rng, pose_error_mm, pose_error_deg)
-        frame = RGBDFrame(res.rgb, depth, K, T, k * sim.camera.frame_period_s,
+        frame = RGBDFrame(res.rgb, depth, K, T, t0_s + k * sim.camera.frame_period_s,
                           extras={"class_ids": res.class_ids, "instance_ids": res.instance_ids})
         frames.append(frame)
         instances.append(segmenter.segment(frame))
@@ -179,17 +185,35 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
         plan: CutPlan | None = None
         graph: PlantGraph | None = None
         error = None
+        followed = False
         try:
             result = fuse_views(frames, instances, fcfg)
             graph = build_plant_graph(result, rcfg.plant, frames[0].intrinsics, rcfg.vigour)
             plan = plan_region(result, target, rcfg, plant=k + 1, number=truth.index + 1, frames=frames,
                                instances_per_frame=instances, graph=graph)
+            if plan.follow_up is not None:
+                # Once: scan again centred on the kept cane's seen end, fuse both scans' views, and extend the kept
+                # cane from what they show (perception.follow_up): the decision stays the first scan's. The
+                # follow-up draws its noise from streams of its own, so that the other regions' stay those of a run
+                # without follow-ups; its segmenter is the vine's (the same organs missed throughout), its frames
+                # numbered apart.
+                up_world = T_world_base[:3, :3] @ plan.follow_up + T_world_base[:3, 3]
+                follow_seg = OracleSegmenter(noise, seed=vine_seed)
+                follow_seg.frames = FOLLOW_UP_FRAMES * (truth.index + 1)
+                f2, i2 = scan(vine, renderer, up_world, T_world_base, K, s, follow_seg,
+                              np.random.default_rng([seed, k, 0xF0, truth.index]), distance_m, n_views, pose_error_mm,
+                              pose_error_deg, t0_s=len(frames) * s.camera.frame_period_s)
+                both = fuse_views(frames + f2, instances + i2, fcfg)
+                other = build_plant_graph(both, rcfg.plant, frames[0].intrinsics, rcfg.vigour)
+                plan = replan_with_follow_up(graph, plan, other, rcfg, truth.index + 1)
+                followed = True
         except (PlantGraphError, RegionNotFoundError) as e:
             error = f"{type(e).__name__}: {e}"
         if keep is not None:
             keep.append((exp, plan, graph))
         category, details = score_region(exp, plan, vine, T_world_base, tolerance_m)
         details["warnings"] = [] if plan is None else list(plan.warnings)
+        details["follow_up"] = followed
         v_true = v_est = v_base = None
         if plan is not None:
             v_true = true_vigour_of_perceived(plan, exp, vine, T_world_base, rcfg, tgraph)

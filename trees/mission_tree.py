@@ -16,6 +16,7 @@ from py_trees.composites import Parallel, Selector, Sequence
 from py_trees.decorators import EternalGuard, FailureIsSuccess, Retry
 
 from behaviours import keys
+from behaviours.actions.apply_follow_up import ApplyFollowUp
 from behaviours.actions.apply_rules import ApplyRules
 from behaviours.actions.capture_frame import CaptureDetectFrame
 from behaviours.actions.capture_scan_frames import CaptureScanFrames
@@ -38,6 +39,7 @@ from behaviours.actions.widen_scan import WidenScan
 from behaviours.base import MissionBehaviour
 from behaviours.conditions.is_engaged import IsEngaged
 from behaviours.conditions.is_error import IsError
+from behaviours.conditions.is_set import IsSet
 from behaviours.config import MissionConfig
 from trees.composites import ForEach, RecoveryNode
 
@@ -108,6 +110,21 @@ def create_scan_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
     return RecoveryNode("ScanWithRescan", scan, rescan, max_retries=config.max_rescans)
 
 
+def create_follow_up_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
+    """When the rules asked for it (FOLLOW_UP set): scan again centred on the kept cane's seen end, fuse both
+    scans, place the cuts again. Never fails: a follow-up that cannot be planned, executed or fused leaves the
+    first plan's cuts (an aborted motion leaves the arm where it stopped: the next plan starts from there)."""
+    follow = Sequence(name="FollowUpScan", memory=True, children=[
+        IsSet("FollowUpWanted?", keys.FOLLOW_UP),
+        PlanScan("PlanFollowUpScan", target_key=keys.FOLLOW_UP),
+        Parallel(name="FollowUpWhileCapturing", policy=py_trees.common.ParallelPolicy.SuccessOnAll(synchronise=True),
+                 children=[ExecuteTrajectory("ExecuteFollowUpScan"), CaptureScanFrames("CaptureFollowUpFrames", append=True)]),
+        FuseScan("FuseFollowUp", follow_up=True),
+        ApplyFollowUp("ApplyFollowUp"),
+    ])
+    return FailureIsSuccess("FollowUpIfAsked", follow)
+
+
 def create_cut_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
     """One cut: plan (next pose, then sampling, on failure), execute (stop and re-plan on an abort), close
     (retract and retry on a jam), open, record; a cut no plan reaches is deferred once to after the region's
@@ -142,6 +159,7 @@ def create_region_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour
         WaitWhilePaused("RegionPausePoint"),
         create_scan_subtree(config),
         ApplyRules("ApplyRules"),
+        create_follow_up_subtree(config),
         ForEach("ForEachCut", create_cut_subtree(config), keys.CUTS, keys.CUT),
         _move("BackToDetect", "detect"),
         RecordRegion("RegionDone", "done"),

@@ -11,7 +11,7 @@ The recorder consumes the mission's events (the same ones the JSONL log holds), 
 | ``world/robot/tcp`` | the blade centre |
 | ``world/camera`` | the camera pose and pinhole, with ``rgb``, ``depth``, ``segmentation`` images |
 | ``world/fused/by_class``, ``world/fused/by_instance`` | the fused cloud of the region being pruned |
-| ``world/cuts`` | the pruning points as arrows across the organ, labelled ``P.R.C kind`` |
+| ``world/cuts`` | the pruning points as arrows across the organ, labelled ``P.R.C kind`` (again after a follow-up scan) |
 | ``world/plan`` | the planned tool path of the last plan |
 | ``world/regions`` | the detected pruning regions |
 | ``truth/vine``, ``truth/expected_cuts`` | the simulator's ground truth (fake only), to compare |
@@ -161,6 +161,11 @@ class RerunRecorder:
             vectors.append(2 * across)
             labels.append(f"{c['designation']} {c['kind']}")
         self.rec.log("world/cuts", rr.Arrows3D(origins=origins, vectors=vectors, labels=labels, colors=[(255, 60, 60)]))
+
+    def _on_follow_up(self, e: dict) -> None:
+        """The cuts placed again after a follow-up scan replace the decision's; what changed goes to the log."""
+        self._on_decision(e)
+        self.rec.log("tree/log", rr.TextLog(f"follow_up: {e.get('what', '')}", level="INFO"))
 
     def _on_plan(self, e: dict) -> None:
         path = e.get("tool_path")

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from behaviours.record import MissionCut
+from perception.follow_up import replan_with_follow_up
 from perception.measurements import organ_surface_points, removed_surface_points
 from perception.plant_graph import build_plant_graph
-from perception.plant_types import CutPlan, PlantGraphError
+from perception.plant_types import CutPlan, PlantGraph, PlantGraphError
 from perception.rules import RegionNotFoundError, plan_region
 
 DUPLICATE = "duplicate"
@@ -26,7 +27,9 @@ class RulesStage:
     detected twice: the decision is ``duplicate``, with no cuts (it was pruned, or is being pruned, once).
     ``discovered`` lists the regions the scan's plant graph holds that no detection accounts for (the tree adds
     them to the mission's regions); ``volume_points``, the surface all round the plant graph's cordon, arms, spurs
-    and canes (the cameras saw their front halves; the tree adds them to the planning scene)."""
+    and canes (the cameras saw their front halves; the tree adds them to the planning scene); ``follow_up``, where
+    the last plan asks a follow-up scan to look (``CutPlan.follow_up``, or None), and ``follow_up_of(fusion,
+    region)`` places that region's cuts again from the fusion of both scans (``perception.follow_up``)."""
 
     def __init__(self, config, intrinsics=None, plant: int = 1) -> None:
         self.config = config
@@ -36,6 +39,8 @@ class RulesStage:
         self.duplicates: dict[int, int] = {}  # region id -> the region it duplicates
         self.discovered: list[tuple[str, np.ndarray]] = []  # regions the last scan showed that nobody detected
         self.volume_points = np.zeros((0, 3))  # the last plant graph's arms, spurs and canes all round (base_link)
+        self.follow_up: np.ndarray | None = None  # where the last plan asks a follow-up scan to look (base_link)
+        self.graphs: dict[int, PlantGraph] = {}  # region id -> the plant graph its plan was made on
 
     def neighbours(self, origin: np.ndarray, region, regions) -> list[np.ndarray]:
         """The other regions' origins for the spacing (eq. 4.4): the fused origin of those already planned, the
@@ -88,20 +93,44 @@ class RulesStage:
         except (PlantGraphError, RegionNotFoundError) as e:
             self.discovered = []
             self.volume_points = np.zeros((0, 3))
+            self.follow_up = None
             raise ValueError(f"rules: {e}") from None
+        self.follow_up = None
         self.discovered = self.undetected_roots(graph, plan.region.origin, region, regions)
         same = [rid for rid, p in self.plans.items() if rid != region.id
                 and float(np.linalg.norm(p.region.origin - plan.region.origin)) < self.config.mission.duplicate_region_m]
         if same:  # detected twice (e.g. as a spur and as a cane on the cordon): pruned once, when first planned
             self.duplicates[region.id] = same[0]
             return DUPLICATE, []
-        self.plans[region.id] = plan
-        margin = mission.cut_window_margin_m
-        cuts = [MissionCut(c.designation, c.kind, c.organ_class, c.point, c.axis,
+        self.plans[region.id], self.graphs[region.id] = plan, graph
+        self.follow_up = plan.follow_up
+        return plan.decision, self.mission_cuts(graph, plan)
+
+    def mission_cuts(self, graph: PlantGraph, plan: CutPlan) -> list[MissionCut]:
+        """The plan's cuts as the mission executes them: with the window they may slide in and what they remove."""
+        margin = self.config.mission.cut_window_margin_m
+        return [MissionCut(c.designation, c.kind, c.organ_class, c.point, c.axis,
                            extras={"role": c.role, "organ": c.organ, "direction": [round(float(v), 4) for v in c.direction]},
                            slide=cut_window(c, margin), removes=_removes_points(graph, c))
                 for c in plan.cuts]
-        return plan.decision, cuts
+
+    def follow_up_of(self, fusion, region) -> tuple[str, list[MissionCut], str]:
+        """(decision, cuts, what changed) of ``region`` placed again from ``fusion``, the cloud of its first scan and
+        of the follow-up scan together: its basal cane is extended from that cloud's plant graph beyond where the
+        first scan saw it end, and its cuts placed anew (the decision stays the first scan's). Raises ValueError
+        when the region was not planned or the cloud holds no plant graph."""
+        if region.id not in self.plans:
+            raise ValueError(f"rules: follow-up of region {region.id}, which has no plan")
+        rules = self.config.rules
+        try:
+            other = build_plant_graph(fusion, rules.plant, self.intrinsics, rules.vigour)
+        except PlantGraphError as e:
+            raise ValueError(f"rules: follow-up: {e}") from None
+        graph = self.graphs[region.id]
+        plan = replan_with_follow_up(graph, self.plans[region.id], other, rules, region.id)
+        self.plans[region.id] = plan
+        self.follow_up = None
+        return plan.decision, self.mission_cuts(graph, plan), plan.warnings[0] if plan.warnings else ""
 
 
 def _removes_points(graph, cut) -> np.ndarray | None:

@@ -20,12 +20,17 @@ class ApplyRules(JobBehaviour):
     REGIONS: the region loop scans and prunes them after the others. The plant graph's arms, spurs and canes,
     all round (``rules.volume_points``), join the planning scene's fused layer: the scan saw their front halves.
     Reads FUSION, REGION, REGIONS, SCAN_FRAMES, SCAN_INSTANCES (the segmented views, for the vigour); writes
-    CUTS, CUT_ATTEMPT and REGIONS (the regions found in the scan).
+    CUTS, CUT_ATTEMPT, REGIONS (the regions found in the scan) and FOLLOW_UP (where the plan asks a follow-up
+    scan to look, ``rules.follow_up``, when ``mission.follow_up_scans``; else None).
     """
 
     reads = (keys.FUSION, keys.REGION, keys.REGIONS, keys.SCAN_FRAMES, keys.SCAN_INSTANCES)
-    writes = (keys.CUTS, keys.CUT_ATTEMPT, keys.REGIONS)
+    writes = (keys.CUTS, keys.CUT_ATTEMPT, keys.REGIONS, keys.FOLLOW_UP)
     error_code = keys.NO_VALID_CUT
+
+    def initialise(self) -> None:
+        self.bb.set(keys.FOLLOW_UP, None)  # a failed rules stage asks for no follow-up
+        super().initialise()
 
     def start(self):
         fusion, region, regions = self.bb.get(keys.FUSION), self.bb.get(keys.REGION), self.bb.get(keys.REGIONS)
@@ -66,6 +71,8 @@ class ApplyRules(JobBehaviour):
                 rec.status, rec.reason = "no_cut", "no valid cut"
         self.bb.set(keys.CUTS, list(cuts))
         self.bb.set(keys.CUT_ATTEMPT, 0)
+        follow = getattr(self.services.rules, "follow_up", None) if self.services.mission.follow_up_scans else None
+        self.bb.set(keys.FOLLOW_UP, None if follow is None or not cuts else np.asarray(follow, float))
         self.add_found_regions(getattr(self.services.rules, "discovered", None) or [])
         volume = getattr(self.services.rules, "volume_points", None)
         if volume is not None and len(volume):  # the organs' unseen backs: the jaws reach round them

@@ -12,14 +12,17 @@ class CaptureScanFrames(MissionBehaviour):
     ExecuteTrajectory in a Parallel). A dropped frame is skipped and counted.
 
     RUNNING until every capture time has passed; then SUCCESS (fusion decides whether enough views came).
-    Reads CAPTURE_TIMES; writes SCAN_FRAMES.
+    ``append``: the frames go after those already in SCAN_FRAMES (a follow-up scan of the same region) instead
+    of replacing them. Reads CAPTURE_TIMES, SCAN_FRAMES; writes SCAN_FRAMES.
     """
 
-    reads = (keys.CAPTURE_TIMES,)
+    reads = (keys.CAPTURE_TIMES, keys.SCAN_FRAMES)
     writes = (keys.SCAN_FRAMES,)
 
-    def __init__(self, name: str = "CaptureScanFrames") -> None:
+    def __init__(self, name: str = "CaptureScanFrames", append: bool = False) -> None:
         super().__init__(name)
+        self.append = append
+        self.before: list = []
         self.t0 = 0.0
         self.times: list[float] = []
         self.frames: list = []
@@ -29,7 +32,8 @@ class CaptureScanFrames(MissionBehaviour):
         self.t0 = self.now()
         self.times = list(self.bb.get(keys.CAPTURE_TIMES) or [])
         self.frames, self.dropped = [], 0
-        self.bb.set(keys.SCAN_FRAMES, [])
+        self.before = list(self.bb.get(keys.SCAN_FRAMES) or []) if self.append else []
+        self.bb.set(keys.SCAN_FRAMES, list(self.before))
 
     def update(self) -> Status:
         elapsed = self.now() - self.t0
@@ -39,9 +43,9 @@ class CaptureScanFrames(MissionBehaviour):
                 self.frames.append(self.hardware.camera.capture())
             except CameraError:
                 self.dropped += 1
-        self.bb.set(keys.SCAN_FRAMES, list(self.frames))
+        self.bb.set(keys.SCAN_FRAMES, self.before + self.frames)
         if self.times:
             self.feedback_message = f"{len(self.frames)} frames"
             return Status.RUNNING
-        self.event("scan_frames", frames=len(self.frames), dropped=self.dropped)
+        self.event("scan_frames", frames=len(self.frames), dropped=self.dropped, appended=self.append)
         return self.ok(f"{len(self.frames)} frames, {self.dropped} dropped")

@@ -14,22 +14,32 @@ class FuseScan(JobBehaviour):
     surface the accepted views saw, joins the planning scene (but the points many accepted views looked straight past,
     ``mission.fused_free_views``) and replaces the detect depth near it inside the accepted views' images and where
     they looked through (``mission.fused_seen_views``). SUCCESS with FUSION; FAILURE ``too_few_views``
-    when registration accepted fewer than ``mission.min_fused_views`` views. RUNNING while the job runs. Reads
-    SCAN_FRAMES; writes FUSION and SCAN_INSTANCES (the rules measure the canes' width on the masks).
+    when registration accepted fewer than ``mission.min_fused_views`` views. RUNNING while the job runs.
+    ``follow_up``: SCAN_FRAMES holds the first scan's frames and then a follow-up scan's; only the new ones are
+    segmented (the first ones' segmentation is SCAN_INSTANCES) and the region's record keeps the first fusion's
+    figures, with the follow-up's beside them. Reads SCAN_FRAMES, SCAN_INSTANCES; writes FUSION and SCAN_INSTANCES
+    (the rules measure the canes' width on the masks).
     """
 
-    reads = (keys.SCAN_FRAMES, keys.REGION)
+    reads = (keys.SCAN_FRAMES, keys.SCAN_INSTANCES, keys.REGION)
     writes = (keys.FUSION, keys.SCAN_INSTANCES)
     error_code = keys.TOO_FEW_VIEWS
+
+    def __init__(self, name: str = "FuseScan", follow_up: bool = False) -> None:
+        super().__init__(name)
+        self.follow_up = follow_up
 
     def start(self):
         sv = self.services
         frames = list(self.bb.get(keys.SCAN_FRAMES) or [])
+        known = list(self.bb.get(keys.SCAN_INSTANCES) or []) if self.follow_up else []
+        known = known[:len(frames)]
 
         def job():
-            instances = [sv.segmenter.segment(f) for f in frames]
-            for f, inst in zip(frames, instances, strict=True):
-                self.emit_frame(f, inst, "scan")
+            new = [sv.segmenter.segment(f) for f in frames[len(known):]]
+            for f, inst in zip(frames[len(known):], new, strict=True):
+                self.emit_frame(f, inst, "follow_up" if self.follow_up else "scan")
+            instances = known + new
             return (fuse_views(frames, instances, sv.fusion) if frames else None), instances
 
         return job
@@ -39,8 +49,12 @@ class FuseScan(JobBehaviour):
         accepted = 0 if res is None else len(res.registration.accepted)
         region = self.current_region()
         if res is not None and region is not None:
-            region.fusion = {"points": len(res.cloud), "instances": len(res.instances), "accepted_views": accepted,
-                             "fuse_s": round(res.timings.get("total", 0.0), 3)}
+            figures = {"points": len(res.cloud), "instances": len(res.instances), "accepted_views": accepted,
+                       "fuse_s": round(res.timings.get("total", 0.0), 3)}
+            if self.follow_up:
+                region.fusion = {**region.fusion, "follow_up": figures}
+            else:
+                region.fusion = figures
         if accepted < self.services.mission.min_fused_views:
             return self.fail(keys.TOO_FEW_VIEWS, f"{accepted} views accepted (< {self.services.mission.min_fused_views})")
         self.bb.set(keys.FUSION, res)

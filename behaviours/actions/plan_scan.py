@@ -7,27 +7,35 @@ from behaviours.base import JobBehaviour
 
 
 class PlanScan(JobBehaviour):
-    """Plan the scan of the current region (aim at its target, square pattern scaled by SCAN_SCALE); when the
-    shears are still engaged on a cut (the region is retried after a failure there), the plan first retreats
-    along the tool axis.
+    """Plan the scan of the current region (aim at its target, or at the point in ``target_key`` for a follow-up
+    scan; square pattern scaled by SCAN_SCALE); when the shears are still engaged on a cut (the region is retried
+    after a failure there), the plan first retreats along the tool axis.
 
-    SUCCESS with PLAN and CAPTURE_TIMES; FAILURE ``plan_failed``. RUNNING while the job runs.
-    Reads REGION, SCAN_SCALE, ENGAGED; writes PLAN, CAPTURE_TIMES.
+    SUCCESS with PLAN and CAPTURE_TIMES; FAILURE ``plan_failed`` (also when ``target_key`` holds no point).
+    RUNNING while the job runs. Reads REGION, SCAN_SCALE, ENGAGED, FOLLOW_UP; writes PLAN, CAPTURE_TIMES.
     """
 
-    reads = (keys.REGION, keys.SCAN_SCALE, keys.ENGAGED)
+    reads = (keys.REGION, keys.SCAN_SCALE, keys.ENGAGED, keys.FOLLOW_UP)
     writes = (keys.PLAN, keys.CAPTURE_TIMES)
 
+    def __init__(self, name: str = "PlanScan", target_key: str | None = None) -> None:
+        super().__init__(name)
+        self.target_key = target_key
+
     def start(self):
-        region = self.bb.get(keys.REGION)
+        target = self.bb.get(keys.REGION).target if self.target_key is None else self.bb.get(self.target_key)
+        if target is None:
+            return lambda: None
         scale = float(self.bb.get(keys.SCAN_SCALE) or 1.0)
         q = self.hardware.arm.joint_state().q
         engaged = self.bb.get(keys.ENGAGED)
         t = self.services.planning.tasks
-        return lambda: self.planner().plan_to_scan(q, region.target, yaw_deg=t.scan_yaw_deg * scale,
+        return lambda: self.planner().plan_to_scan(q, target, yaw_deg=t.scan_yaw_deg * scale,
                                                    pitch_deg=t.scan_pitch_deg * scale, cut_point=engaged)
 
     def finish(self, res) -> Status:
+        if res is None:
+            return self.fail(keys.PLAN_FAILED, f"scan: no target in {self.target_key}")
         if not res.ok:
             return self.fail(keys.PLAN_FAILED, f"scan: {res.reason.value}: {res.message}")
         self.bb.set(keys.CAPTURE_TIMES, list(res.info["capture_times"]))
