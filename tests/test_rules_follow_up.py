@@ -6,9 +6,19 @@ import numpy as np
 import pytest
 
 from perception.follow_up import continuation, extend_cane, replan_with_follow_up
+from perception.fusion import fuse_views
+from perception.regions import RegionTarget
 from perception.rules import assess_regions, plan_cuts
 from perception.rules_config import RulesConfig
+from sim_hw.fake_camera import intrinsics_from_config
+from sim_hw.oracle_segmenter import OracleSegmenter
+from sim_hw.procedural import generate_vine
+from sim_hw.renderer import VineRenderer
+from sim_hw.world import base_transform
 from tests.rules_helpers import UP, Builder
+from trees.config import Config
+from trees.eval_rules import evaluate_vine, scan, sim_for
+from trees.stages import RulesStage
 
 
 def spur_with_cane(cane_length: float, nodes: tuple[float, ...], shift=(0.0, 0.0, 0.0)) -> tuple[Builder, dict]:
@@ -79,3 +89,42 @@ def test_extend_cane_refuses_an_organ_that_is_not_a_cane() -> None:
     g = b.graph()
     with pytest.raises(ValueError, match=f"organ {ids['spur']} is not a cane"):
         extend_cane(g, ids["spur"], g)
+
+
+def test_on_a_simulated_arm_region_the_follow_up_finds_node_3_in_eval_and_in_the_missions_rules_stage() -> None:
+    """Vine 35 (seed 0), region 6: a replacement cut whose kept cane runs out of the scan's views 4 cm above its
+    node 2. Without the follow-up its cut lies 35 mm above node 2, 12 mm below the expected midpoint."""
+    cfg = Config()
+    sim = sim_for("perfect", cfg.sim)
+    keep: list = []
+    (res,) = evaluate_vine(35, 0, "perfect", sim, cfg.perception.fusion, cfg.rules, regions={6}, keep=keep)
+    assert res.details["follow_up"] and res.category == "correct_cut", res.details
+    assert "adds nodes" in res.details["warnings"][0]
+    off = cfg.rules.model_copy(deep=True)
+    off.placement.follow_up_within_m = 0.0
+    (res_off,) = evaluate_vine(35, 0, "perfect", sim, cfg.perception.fusion, off, regions={6})
+    assert not res_off.details["follow_up"] and res_off.category == "incorrect_length"
+
+    # the mission's rules stage on the same two scans: the kept-cane cut moves to where eval put it
+    exp, plan, _ = keep[0]
+    vine = generate_vine(sim.procedural, 35)
+    T = base_transform(sim.base)
+    Tb = np.linalg.inv(T)
+    K = intrinsics_from_config(sim.camera)
+    renderer = VineRenderer(vine, sim.camera.min_range_m, sim.camera.max_range_m)
+    seg = OracleSegmenter("perfect", seed=35)
+    target_world = exp.truth.origin + np.array([0.0, 0.0, 0.10])
+    frames, inst = scan(vine, renderer, target_world, T, K, sim, seg, np.random.default_rng(0))
+    target = Tb[:3, :3] @ target_world + Tb[:3, 3]
+    region = RegionTarget(7, "arm", target - np.array([0.0, 0.0, 0.10]), target, 1.0)
+    stage = RulesStage(cfg, K)
+    _, first = stage(fuse_views(frames, inst, cfg.perception.fusion), region, [region], views=(frames, inst))
+    assert stage.follow_up is not None
+    f2, i2 = scan(vine, renderer, T[:3, :3] @ stage.follow_up + T[:3, 3], T, K, sim, seg, np.random.default_rng(1))
+    decision, cuts, what = stage.follow_up_of(fuse_views(frames + f2, inst + i2, cfg.perception.fusion), region)
+    assert decision == "replacement_cut" and "adds nodes" in what and stage.follow_up is None
+    kept = next(c for c in cuts if c.extras["role"] == "kept_cane")
+    assert np.linalg.norm(kept.point - plan.cuts[0].point) < 0.003, (kept.point, plan.cuts[0].point)
+    assert np.linalg.norm(kept.point - first[0].point) > 0.008  # it moved up towards the midpoint of nodes 2 and 3
+    with pytest.raises(ValueError, match="not the region planned last"):
+        stage.follow_up_of(None, RegionTarget(8, "spur", target, target, 1.0))

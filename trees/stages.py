@@ -40,7 +40,7 @@ class RulesStage:
         self.discovered: list[tuple[str, np.ndarray]] = []  # regions the last scan showed that nobody detected
         self.volume_points = np.zeros((0, 3))  # the last plant graph's arms, spurs and canes all round (base_link)
         self.follow_up: np.ndarray | None = None  # where the last plan asks a follow-up scan to look (base_link)
-        self.graphs: dict[int, PlantGraph] = {}  # region id -> the plant graph its plan was made on
+        self.last_graph: tuple[int, PlantGraph] | None = None  # (region id, the plant graph its plan was made on)
 
     def neighbours(self, origin: np.ndarray, region, regions) -> list[np.ndarray]:
         """The other regions' origins for the spacing (eq. 4.4): the fused origin of those already planned, the
@@ -102,7 +102,7 @@ class RulesStage:
         if same:  # detected twice (e.g. as a spur and as a cane on the cordon): pruned once, when first planned
             self.duplicates[region.id] = same[0]
             return DUPLICATE, []
-        self.plans[region.id], self.graphs[region.id] = plan, graph
+        self.plans[region.id], self.last_graph = plan, (region.id, graph)
         self.follow_up = plan.follow_up
         return plan.decision, self.mission_cuts(graph, plan)
 
@@ -118,15 +118,15 @@ class RulesStage:
         """(decision, cuts, what changed) of ``region`` placed again from ``fusion``, the cloud of its first scan and
         of the follow-up scan together: its basal cane is extended from that cloud's plant graph beyond where the
         first scan saw it end, and its cuts placed anew (the decision stays the first scan's). Raises ValueError
-        when the region was not planned or the cloud holds no plant graph."""
-        if region.id not in self.plans:
-            raise ValueError(f"rules: follow-up of region {region.id}, which has no plan")
+        when the region is not the one planned last or the cloud holds no plant graph."""
+        if self.last_graph is None or self.last_graph[0] != region.id or region.id not in self.plans:
+            raise ValueError(f"rules: follow-up of region {region.id}, which is not the region planned last")
         rules = self.config.rules
         try:
             other = build_plant_graph(fusion, rules.plant, self.intrinsics, rules.vigour)
         except PlantGraphError as e:
             raise ValueError(f"rules: follow-up: {e}") from None
-        graph = self.graphs[region.id]
+        graph = self.last_graph[1]
         plan = replan_with_follow_up(graph, self.plans[region.id], other, rules, region.id)
         self.plans[region.id] = plan
         self.follow_up = None
