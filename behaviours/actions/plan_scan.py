@@ -12,15 +12,17 @@ class PlanScan(JobBehaviour):
     after a failure there), the plan first retreats along the tool axis.
 
     SUCCESS with PLAN and CAPTURE_TIMES; FAILURE ``plan_failed`` (also when ``target_key`` holds no point).
-    RUNNING while the job runs. Reads REGION, SCAN_SCALE, ENGAGED, FOLLOW_UP; writes PLAN, CAPTURE_TIMES.
+    RUNNING while the job runs. Reads REGION, SCAN_SCALE, ENGAGED (and ``target_key``); writes PLAN, CAPTURE_TIMES.
     """
 
-    reads = (keys.REGION, keys.SCAN_SCALE, keys.ENGAGED, keys.FOLLOW_UP)
+    reads = (keys.REGION, keys.SCAN_SCALE, keys.ENGAGED)
     writes = (keys.PLAN, keys.CAPTURE_TIMES)
 
     def __init__(self, name: str = "PlanScan", target_key: str | None = None) -> None:
-        super().__init__(name)
         self.target_key = target_key
+        if target_key is not None:  # registered by MissionBehaviour.__init__
+            self.reads = (*type(self).reads, target_key)
+        super().__init__(name)
 
     def start(self):
         target = self.bb.get(keys.REGION).target if self.target_key is None else self.bb.get(self.target_key)
