@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from hardware.interfaces import Camera, CameraError
 from perception.types import CameraIntrinsics, RGBDFrame
 from sim_hw.clock import SimClock
@@ -11,6 +9,7 @@ from sim_hw.config import CameraConfig, DepthNoiseConfig
 from sim_hw.depth_noise import apply_depth_noise
 from sim_hw.fake_arm import FakeArm
 from sim_hw.faults import FaultPlan
+from sim_hw.pose_streams import PoseStreams
 from sim_hw.renderer import VineRenderer
 from sim_hw.world import SimWorld
 
@@ -20,7 +19,9 @@ def intrinsics_from_config(cfg: CameraConfig) -> CameraIntrinsics:
 
 
 class FakeCamera(Camera):
-    """Each capture renders colour, noisy depth and the true class / instance ids (in ``extras``)."""
+    """Each capture renders colour, noisy depth and the true class / instance ids (in ``extras``). A capture's noise
+    is drawn from the stream of its camera pose (``sim_hw.pose_streams``): the same view gets the same noise
+    whatever the mission did before it."""
 
     def __init__(self, world: SimWorld, arm: FakeArm, clock: SimClock, cfg: CameraConfig | None = None,
                  noise: DepthNoiseConfig | None = None, faults: FaultPlan | None = None, seed: int = 0) -> None:
@@ -32,7 +33,7 @@ class FakeCamera(Camera):
         self.faults = faults or FaultPlan()
         self.intrinsics = intrinsics_from_config(self.cfg)
         self.renderer = VineRenderer(world.vine, self.cfg.min_range_m, self.cfg.max_range_m)
-        self.rng = np.random.default_rng(seed + 31)
+        self.streams = PoseStreams(seed, 31)
         self.captures = 0
 
     def capture(self) -> RGBDFrame:
@@ -41,9 +42,10 @@ class FakeCamera(Camera):
             raise CameraError("frame dropped")
         q = self.arm.q.copy()
         T_base_camera = self.world.robot.fk(q, "camera_color_optical_frame")
-        res = self.renderer.render(self.world.T_world_base @ T_base_camera, self.intrinsics, self.rng)
-        depth = apply_depth_noise(res.depth_m, res.cos_incidence, res.radius_m, self.intrinsics.fx, self.noise,
-                                  self.rng)
+        T_world_camera = self.world.T_world_base @ T_base_camera
+        rng = self.streams.next(T_world_camera)
+        res = self.renderer.render(T_world_camera, self.intrinsics, rng)
+        depth = apply_depth_noise(res.depth_m, res.cos_incidence, res.radius_m, self.intrinsics.fx, self.noise, rng)
         self.captures += 1
         return RGBDFrame(
             res.rgb, depth, self.intrinsics, T_base_camera, now,

@@ -15,8 +15,11 @@ For each organ visible in a frame (at least ``min_visible_px`` pixels in ``frame
   confidence of its row; when the row's source is not in view, the false positive goes on the background;
 - instance ids are random and change from frame to frame, as a network's do.
 
-Everything is seeded: the same seed and the same sequence of frames give the same instances. The persistent
-draws are keyed by organ id, so use one segmenter per vine (or call ``reset`` with a new seed for a new vine).
+Everything is seeded. A frame's draws come from the stream of its camera pose (``frame.T_base_camera``, rounded:
+``sim_hw.pose_streams``), so the same view gets the same instances whatever frames came before it (a follow-up
+scan added in one region leaves the other regions' segmentation as it was); a view taken again at the same pose
+gets fresh draws. The persistent draws are keyed by organ id, so use one segmenter per vine (or call ``reset``
+with a new seed for a new vine).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from scipy import ndimage
 from perception.segmenter import Segmenter, SegmenterError
 from perception.types import CLASS_IDS, ORGAN_CLASSES, Instance, RGBDFrame
 from sim_hw.config_oracle import SegmentationNoiseConfig
+from sim_hw.pose_streams import PoseStreams
 
 CLASS_NAMES = {v: k for k, v in CLASS_IDS.items()}
 _CROSS = ndimage.generate_binary_structure(2, 1)
@@ -46,16 +50,19 @@ class OracleSegmenter(Segmenter):
         self.noise = noise or SegmentationNoiseConfig()
         self.seed = int(seed)
         self.frames = 0
+        self._streams = PoseStreams(self.seed, 0x5E9)
         self._persistent: dict[int, float] = {}
         self._fp_rows: dict[str, list[tuple[str, float, float]]] = {}
         for det, src, count, conf in self.noise.false_positives:
             self._fp_rows.setdefault(det, []).append((src, float(count), float(conf)))
 
     def reset(self, seed: int | None = None) -> None:
-        """Forget the persistent draws and restart the frame sequence (for a new vine)."""
+        """Forget the persistent draws and the views seen (for a new vine)."""
         if seed is not None:
             self.seed = int(seed)
         self.frames = 0
+        self._streams.reset(self.seed)
+        self._streams = PoseStreams(self.seed, 0x5E9)
         self._persistent.clear()
 
     # ------------------------------------------------------------------ helpers
@@ -188,7 +195,7 @@ class OracleSegmenter(Segmenter):
         shape = (frame.intrinsics.height, frame.intrinsics.width)
         if ids.shape != shape or classes.shape != shape:
             raise SegmenterError(f"oracle segmenter: true id images of shape {ids.shape}, expected {shape}")
-        rng = np.random.default_rng([self.seed, self.frames])
+        rng = self._streams.next(frame.T_base_camera)
         self.frames += 1
         nz = ids.reshape(-1) > 0
         organ_ids, first, counts = np.unique(ids.reshape(-1)[nz], return_index=True, return_counts=True)

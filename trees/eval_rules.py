@@ -69,7 +69,6 @@ from trees.bench_fusion import pose_perturbation
 from trees.parallel import map_jobs
 
 NOISE_PRESETS = ("perfect", "thesis")
-FOLLOW_UP_FRAMES = 100_000  # a region's follow-up frames are numbered from this times (its index + 1) for the segmenter
 
 
 @dataclass
@@ -194,13 +193,11 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
             if plan.follow_up is not None:
                 # Once: scan again centred on the kept cane's seen end, fuse both scans' views, and extend the kept
                 # cane from what they show (perception.follow_up): the decision stays the first scan's. The
-                # follow-up draws its noise from streams of its own, so that the other regions' stay those of a run
-                # without follow-ups; its segmenter is the vine's (the same organs missed throughout), its frames
-                # numbered apart.
+                # follow-up's pose errors come from a stream of its own, so that the other regions' stay those of a run
+                # without follow-ups; the segmenter is the vine's (the same organs missed throughout; its draws are
+                # keyed on each view's pose).
                 up_world = T_world_base[:3, :3] @ plan.follow_up + T_world_base[:3, 3]
-                follow_seg = OracleSegmenter(noise, seed=vine_seed)
-                follow_seg.frames = FOLLOW_UP_FRAMES * (truth.index + 1)
-                f2, i2 = scan(vine, renderer, up_world, T_world_base, K, s, follow_seg,
+                f2, i2 = scan(vine, renderer, up_world, T_world_base, K, s, segmenter,
                               np.random.default_rng([seed, k, 0xF0, truth.index]), distance_m, n_views, pose_error_mm,
                               pose_error_deg, t0_s=len(frames) * s.camera.frame_period_s)
                 both = fuse_views(frames + f2, instances + i2, fcfg)
