@@ -15,7 +15,8 @@
    sight by pi/4 of the radius (the mean depth of a half-cylinder's visible surface seen frontally).
 3. **Diameters** along the axis by the silhouette estimator (``measurements``).
 4. **Parentage** (Table 4.2), growing up or down: arms, then spurs, then canes are attached to the allowed parent
-   whose surface is closest to one of their two ends (an arm or spur within ``branch_preference_m`` of the
+   whose surface is closest to one of their two ends (where several come within ``attach_tie_m`` of that, the
+   one closest to the organ's points near its end; an arm or spur within ``branch_preference_m`` of the
    cordon's gap wins over the cordon); that end becomes the origin, and the axis is extended to
    the parent's axis (the organ's origin is where it grows from, as in the simulated vine). A child farther than
    ``attach_tolerance_m`` from every allowed parent stays unattached (``graph.unattached``). A cane piece that
@@ -390,15 +391,7 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
         pending = []
         for o in candidates[cls]:
             finish_geometry(o)
-            best = None
-            for end in (0, 1):
-                q = o.axis[0] if end == 0 else o.axis[-1]
-                for par in parents:
-                    gap, _ = _surface_gap(extended(par, cfg.tip_extension_m), q)
-                    if best is None or gap < best[0]:
-                        best = (gap, end, par)
-            if best is not None and best[2].class_name == "cordon":
-                best = _prefer_branch(o, best, parents, cfg)
+            best = choose_parent(o, parents, cfg)
             if best is None or best[0] > cfg.attach_tolerance_m:
                 pending.append((o, best))
                 continue
@@ -419,6 +412,59 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
     _place_nodes(graph, candidates["node"], cfg, loose)
     graph.validate()
     return graph
+
+
+def choose_parent(o: Organ, parents: list[Organ], cfg: PlantGraphConfig) -> tuple[float, int, Organ] | None:
+    """(gap, end, parent): the allowed parent whose surface is closest to one of the organ's two axis ends (0: its
+    first vertex, 1: its last), with the ties broken by its points (``_break_tie``) and the cordon giving way to
+    a branch about as close (``_prefer_branch``); None without parents. The caller checks the gap against
+    ``attach_tolerance_m``."""
+    best = None
+    ends: list[tuple[float, int, Organ]] = []
+    for end in (0, 1):
+        q = o.axis[0] if end == 0 else o.axis[-1]
+        for par in parents:
+            gap, _ = _surface_gap(extended(par, cfg.tip_extension_m), q)
+            ends.append((gap, end, par))
+            if best is None or gap < best[0]:
+                best = (gap, end, par)
+    if best is None:
+        return None
+    best = _break_tie(o, best, ends, cfg)
+    if best[2].class_name == "cordon":
+        best = _prefer_branch(o, best, parents, cfg)
+    return best
+
+
+def points_gap(o: Organ, end: int, parent: Organ, window_m: float) -> float:
+    """The smallest gap (m) between ``parent``'s surface and the organ's points within ``window_m`` (along its axis)
+    of its ``end`` (0: first vertex, 1: last); inf when it has no points there."""
+    if len(o.points) == 0 or len(o.axis) < 2 or len(parent.axis) < 2:
+        return float("inf")
+    s, _, _ = pl.closest(o.axis, o.points)
+    near = o.points[s <= window_m] if end == 0 else o.points[s >= o.length - window_m]
+    if len(near) == 0:
+        return float("inf")
+    s_par, d, _ = pl.closest(parent.axis, near)
+    known = np.isfinite(parent.diameters)
+    r = (np.interp(s_par, pl.arc_lengths(parent.axis)[known], parent.diameters[known] / 2.0) if known.any()
+         else np.zeros(len(s_par)))
+    return float(np.min(d - r))
+
+
+def _break_tie(o: Organ, best: tuple, ends: list[tuple], cfg: PlantGraphConfig) -> tuple:
+    """``best`` (gap, end, parent), or, when other parents come within ``attach_tie_m`` of its gap at an axis end
+    (and within ``attach_tolerance_m``), the one of them closest to the organ's own points near that end
+    (``points_gap`` over ``emerge_window_m``). At a junction of several organs the fitted axis' last centimetre is
+    the least certain part of it (a thick cane's end cells spread across its section, and the fit may hook
+    sideways); the points themselves show which surface the organ leaves."""
+    if cfg.attach_tie_m <= 0.0 or cfg.emerge_window_m <= 0.0:
+        return best
+    near = [e for e in ends if e[0] <= min(best[0] + cfg.attach_tie_m, cfg.attach_tolerance_m)]
+    if len({(e[1], e[2].id) for e in near}) < 2:
+        return best
+    scored = [(points_gap(o, e[1], extended(e[2], cfg.tip_extension_m), cfg.emerge_window_m), k) for k, e in enumerate(near)]
+    return near[min(scored)[1]]
 
 
 def _prefer_branch(o: Organ, best: tuple, parents: list[Organ], cfg: PlantGraphConfig) -> tuple:

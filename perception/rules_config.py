@@ -56,6 +56,12 @@ class PlantGraphConfig(Strict):
         description="an organ whose end lies about as close (within this) to an arm or spur as to the cordon grows "
         "from the arm or spur: the cordon's thick wood is near every organ's start at a region's base (m)",
     )
+    attach_tie_m: float = Field(
+        0.005, ge=0.0, le=0.05,
+        description="parents whose surfaces lie within this of the closest one to an organ's axis end are told apart "
+        "by the organ's own points within emerge_window_m of that end: the closest to them wins (0: the axis end "
+        "alone decides) (m)",
+    )
     reach_back_m: float = Field(
         0.06, ge=0.0, le=0.3,
         description="an arm, spur or cane starting farther than attach_tolerance_m from every allowed parent (its base "

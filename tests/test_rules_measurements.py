@@ -20,11 +20,11 @@ from perception.measurements import (
     vigour_mask_width,
     vigour_silhouette,
 )
-from perception.plant_graph import build_plant_graph, fit_axis
+from perception.plant_graph import build_plant_graph, choose_parent, fit_axis, points_gap
 from perception.plant_types import Organ, PlantGraph, PlantGraphError
 from perception.polyline import arc_lengths, closest, length
 from perception.registration import RegistrationReport, ViewRegistration
-from perception.rules_config import AssessmentConfig, VigourConfig
+from perception.rules_config import AssessmentConfig, PlantGraphConfig, VigourConfig
 from perception.types import CLASS_IDS, CameraIntrinsics, Instance, RGBDFrame
 
 K = CameraIntrinsics.from_hfov(848, 480, 87.0)
@@ -274,6 +274,28 @@ def test_build_plant_graph_parentage_nodes_and_false_positives():
     assert cane.radius * 2 == pytest.approx(0.010, abs=1.5e-3)
     assert g.row @ [0, 1.0, 0] == pytest.approx(1.0, abs=1e-3)
     assert arc_lengths(cane.axis)[-1] == pytest.approx(0.2, abs=0.02)
+
+
+def test_parents_about_as_close_to_an_axis_end_are_told_apart_by_the_organs_points_there():
+    # A spur (6 mm radius) and an arm (9 mm) 35 mm apart; the cane grows from the spur, but its fitted axis hooks
+    # sideways at its base: its first vertex lies 1 mm closer to the arm's surface than to the spur's.
+    def organ(oid, name, a, b, d, pts=None):
+        axis = np.linspace(a, b, 11)
+        return Organ(oid, name, axis, np.full(11, d), points=np.zeros((0, 3)) if pts is None else pts)
+    spur = organ(1, "spur", [0.4, 0.0, 0.45], [0.4, 0.0, 0.50], 0.012)
+    arm = organ(2, "arm", [0.4, 0.035, 0.45], [0.4, 0.035, 0.56], 0.018)
+    seen = np.linspace([0.4, 0.0075, 0.492], [0.4, 0.02, 0.6], 200)  # the cane's points, from the spur's surface up
+    axis = np.vstack([[0.4, 0.0165, 0.49], seen[10::20]])
+    cane = Organ(3, "cane", axis, np.full(len(axis), 0.01), points=seen)
+    cfg = PlantGraphConfig(tip_extension_m=0.0)
+    assert points_gap(cane, 0, spur, 0.02) == pytest.approx(0.0015, abs=5e-4)
+    assert points_gap(cane, 0, arm, 0.02) > 0.012
+    gap, end, parent = choose_parent(cane, [spur, arm], cfg)
+    assert (end, parent.id) == (0, 1) and gap == pytest.approx(0.0105, abs=1e-4)  # the axis end's gap to the spur
+    assert choose_parent(cane, [spur, arm], cfg.model_copy(update={"attach_tie_m": 0.0}))[2].id == 2  # the axis alone
+    far = cfg.model_copy(update={"attach_tie_m": 0.0005})  # the arm is 1 mm closer: no tie within 0.5 mm
+    assert choose_parent(cane, [spur, arm], far)[2].id == 2
+    assert points_gap(Organ(4, "cane", axis, np.full(len(axis), 0.01)), 0, spur, 0.02) == np.inf  # no points
 
 
 def test_build_plant_graph_without_cordon_is_a_clear_error():
