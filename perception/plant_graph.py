@@ -501,15 +501,16 @@ def points_gap(o: Organ, end: int, parent: Organ, window_m: float) -> float:
 
 
 def _break_tie(o: Organ, best: tuple, ends: list[tuple], cfg: PlantGraphConfig) -> tuple:
-    """``best`` (gap, end, parent), or, when other parents come within ``attach_tie_m`` of its gap at an axis end
-    (and within ``attach_tolerance_m``), the one of them closest to the organ's own points near that end
-    (``points_gap`` over ``emerge_window_m``). At a junction of several organs the fitted axis' last centimetre is
-    the least certain part of it (a thick cane's end cells spread across its section, and the fit may hook
-    sideways); the points themselves show which surface the organ leaves."""
+    """``best`` (gap, end, parent), or, when other parents come within ``attach_tie_m`` of its gap at the same axis
+    end (and within ``attach_tolerance_m``), the one of them closest to the organ's own points near that end
+    (``points_gap`` over ``emerge_window_m``). Which end the organ grows from stays the axis' choice (a short
+    spur lying along its arm has points near the arm at both ends). At a junction of several organs the fitted
+    axis' last centimetre is the least certain part of it (a thick cane's end cells spread across its section,
+    and the fit may hook sideways); the points themselves show which surface the organ leaves."""
     if cfg.attach_tie_m <= 0.0 or cfg.emerge_window_m <= 0.0:
         return best
-    near = [e for e in ends if e[0] <= min(best[0] + cfg.attach_tie_m, cfg.attach_tolerance_m)]
-    if len({(e[1], e[2].id) for e in near}) < 2:
+    near = [e for e in ends if e[1] == best[1] and e[0] <= min(best[0] + cfg.attach_tie_m, cfg.attach_tolerance_m)]
+    if len({e[2].id for e in near}) < 2:
         return best
     scored = [(points_gap(o, e[1], extended(e[2], cfg.tip_extension_m), cfg.emerge_window_m), k) for k, e in enumerate(near)]
     return near[min(scored)[1]]
