@@ -118,7 +118,6 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     cordon_bandwidth_widths: 3.0  # the same for the cordon, whose top the regions' roots hide (organ widths)
     attach_tolerance_m: 0.02  # a child's origin may lie this far outside its parent's surface and still grow from it (m)
     branch_preference_m: 0.005  # an organ whose end lies about as close (within this) to an arm or spur as to the cordon grows from the arm or spur: the cordon's thick wood is near every organ's start at a region's base (m)
-    axis_end_window_widths: 3.0  # an arm's, spur's or cane's axis ends are straightened on the line fitted to its points within this many organ widths of each end (half of it replaced; 0: off, the regression's ends as they are) (widths)
     attach_tie_m: 0.005  # parents whose surfaces lie within this of the closest one to an organ's axis end are told apart by the organ's own points within emerge_window_m of that end: the closest to them wins (0: the axis end alone decides) (m)
     reach_back_m: 0.06  # an arm, spur or cane starting farther than attach_tolerance_m from every allowed parent (its base hidden) grows from the parent its axis, extended straight back this far, runs into (0: off) (m)
     tip_extension_m: 0.03  # canes hide the tip of the arm or spur they grow from: its axis may go on this far past its seen end to meet them (m)

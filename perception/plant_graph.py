@@ -10,9 +10,7 @@
 2. **Axis** of each elongated organ (``fit_axis``): the points are averaged on a coarse grid, the grid cells are
    joined by a minimum spanning tree, and the tree's longest path orders them from one end to the other (it
    follows bends, and the trunk-to-cordon elbow); the points are then binned by their arc length along that path
-   and the bin centroids, lightly smoothed, are the axis; an arm's, spur's or cane's last ``axis_end_window_widths``
-   / 2 widths at either end are the line fitted to its points there (a fit's end hooks sideways where organs
-   meet). The camera only sees the front half of an organ, so the
+   and the bin centroids, lightly smoothed, are the axis. The camera only sees the front half of an organ, so the
    centroids sit in front of the true axis: with ``depth_bias_correction`` the axis moves back along the line of
    sight by pi/4 of the radius (the mean depth of a half-cylinder's visible surface seen frontally).
 3. **Diameters** along the axis by the silhouette estimator (``measurements``).
@@ -154,57 +152,12 @@ def _smooth_axis(t: np.ndarray, p: np.ndarray, step: float, h: float) -> np.ndar
     return pos + slope * (at - inner)[:, None]
 
 
-def straight_ends(axis: np.ndarray, points: np.ndarray, window: float, step: float) -> np.ndarray:
-    """``axis`` with the ``window / 2`` at each end replaced by the line fitted (principal direction) to the points
-    lying within ``window`` of that end along it, out to the farthest of them along the line. Where several organs
-    meet, the spanning tree's longest path may end on a cell at the side of a thick organ's section, short of its
-    end, and the points beyond it all take the end's parameter: the regression then runs the last centimetre or
-    two sideways (a hook), the end lies off the organ, and its parent and base are judged from there. An end with
-    fewer than 10 points there, or whose points are not elongated along one direction, is left as it was; so is
-    an axis shorter than 2.5 windows."""
-    length = pl.length(axis)
-    if window <= 0.0 or length < 2.5 * window or len(axis) < 4:
-        return axis
-    t, _, _ = pl.closest(axis, points)
-    s_ax = pl.arc_lengths(axis)
-    keep = np.ones(len(axis), bool)
-    tips: list[np.ndarray | None] = []
-    for end in (0, 1):
-        q = points[t <= window] if end == 0 else points[t >= length - window]
-        tip = None
-        if len(q) >= 10:
-            c = q.mean(axis=0)
-            _, sv, vt = np.linalg.svd(q - c, full_matrices=False)
-            if sv[0] >= 2.0 * sv[1]:
-                d = vt[0]
-                outward = axis[0] - pl.point_at(axis, window) if end == 0 else axis[-1] - pl.point_at(axis, length - window)
-                d = d if float(d @ outward) >= 0.0 else -d
-                tip = c + d * float(np.max((q - c) @ d))
-                keep &= (s_ax > window / 2.0) if end == 0 else (s_ax < length - window / 2.0)
-        tips.append(tip)
-    mid = axis[keep]
-    if len(mid) < 2:
-        return axis
-    parts = []
-    for tip, inner, first in ((tips[0], mid[0], True), (tips[1], mid[-1], False)):
-        if tip is None:
-            continue
-        n = max(2, int(np.ceil(float(np.linalg.norm(inner - tip)) / step)) + 1)
-        seg = np.linspace(tip, inner, n)[:-1]
-        parts.append((first, seg if first else seg[::-1]))
-    head = [seg for first, seg in parts if first]
-    tail = [seg for first, seg in parts if not first]
-    return np.vstack(head + [mid] + tail)
-
-
-def fit_axis(points: np.ndarray, voxel: float, step: float, bandwidth: float | None = None,
-             end_window: float = 0.0) -> np.ndarray:
+def fit_axis(points: np.ndarray, voxel: float, step: float, bandwidth: float | None = None) -> np.ndarray:
     """An axis polyline through an elongated point set (module docstring, step 2); at least 2 vertices.
 
     The points are parametrised by their arc length along the longest path of the spanning tree of their grid
     cells, then the axis is a local linear regression of the points on that parameter (bandwidth ``bandwidth``,
-    default ``2 step``), refined once on its own parametrisation; with ``end_window`` > 0 its ends are then
-    straightened on the points near them (``straight_ends``). The direction of the result (which end comes
+    default ``2 step``), refined once on its own parametrisation. The direction of the result (which end comes
     first) is arbitrary; parentage orients it.
     """
     p = np.asarray(points, float).reshape(-1, 3)
@@ -230,7 +183,7 @@ def fit_axis(points: np.ndarray, voxel: float, step: float, bandwidth: float | N
         if pl.length(new) < 1e-6:
             break
         axis = new
-    return straight_ends(axis, p, end_window, step) if end_window > 0.0 else axis
+    return axis
 
 
 # ---------------------------------------------------------------------------------------------- helpers
@@ -405,8 +358,7 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
             voxel = max(cfg.skeleton_voxel_m, 0.8 * hint)
             step = max(cfg.axis_step_m, 0.5 * hint)
             h = max(2.0 * step, (cfg.cordon_bandwidth_widths if cls == "cordon" else cfg.bandwidth_widths) * hint)
-            end_window = 0.0 if cls == "cordon" else max(cfg.axis_end_window_widths * hint, 2.0 * step)
-            organ.axis = fit_axis(pts, voxel, step, h, end_window if cfg.axis_end_window_widths > 0.0 else 0.0)
+            organ.axis = fit_axis(pts, voxel, step, h)
         organ.diameters = np.full(len(organ.axis), np.nan)
         candidates[cls].append(organ)
     if not candidates["cordon"]:

@@ -56,11 +56,6 @@ class PlantGraphConfig(Strict):
         description="an organ whose end lies about as close (within this) to an arm or spur as to the cordon grows "
         "from the arm or spur: the cordon's thick wood is near every organ's start at a region's base (m)",
     )
-    axis_end_window_widths: float = Field(
-        3.0, ge=0.0, le=10.0,
-        description="an arm's, spur's or cane's axis ends are straightened on the line fitted to its points within this "
-        "many organ widths of each end (half of it replaced; 0: off, the regression's ends as they are) (widths)",
-    )
     attach_tie_m: float = Field(
         0.005, ge=0.0, le=0.05,
         description="parents whose surfaces lie within this of the closest one to an organ's axis end are told apart "

@@ -20,7 +20,7 @@ from perception.measurements import (
     vigour_mask_width,
     vigour_silhouette,
 )
-from perception.plant_graph import build_plant_graph, choose_parent, fit_axis, points_gap, straight_ends
+from perception.plant_graph import build_plant_graph, choose_parent, fit_axis, points_gap
 from perception.plant_types import Organ, PlantGraph, PlantGraphError
 from perception.polyline import arc_lengths, closest, length
 from perception.registration import RegistrationReport, ViewRegistration
@@ -227,25 +227,6 @@ def test_fit_axis_follows_a_bend_and_an_elbow():
     axis = fit_axis(np.vstack([trunk, arm]), 0.016, 0.02, 0.06)
     assert length(axis) == pytest.approx(0.9, rel=0.06)
     assert abs(axis[0][2] - axis[-1][2]) > 0.3  # one end on the trunk, the other on the arm
-
-
-def test_a_hooked_axis_end_is_straightened_on_the_points_near_it():
-    rng = np.random.default_rng(3)
-    d = np.array([0.0, 0.64, 0.77]) / np.linalg.norm([0.0, 0.64, 0.77])  # a cane leaning 40 deg, 7 mm radius
-    base = np.array([0.43, 0.088, 0.462])
-    pts = front(rng, base, base + 0.24 * d, 0.007, 3000)
-    # The centroids' line every 8 mm (the seen half's centroids lie pi / 4 r in front of the axis, towards -x):
-    line = base - [np.pi / 4 * 0.007, 0.0, 0.0] + np.linspace(0.0, 0.24, 31)[:, None] * d
-    hooked = line.copy()
-    hooked[0] = base + 0.012 * d + [0.0, 0.016, -0.006]  # the regression's end run sideways, 1.7 cm off the cane
-    hooked[1] = base + 0.014 * d + [0.0, 0.008, -0.003]
-    fixed = straight_ends(hooked, pts, 0.036, 0.008)
-    assert closest(line, fixed[0])[1][0] < 0.003 and np.linalg.norm(fixed[0] - line[0]) < 0.004
-    first = (fixed[2] - fixed[0]) / np.linalg.norm(fixed[2] - fixed[0])
-    assert float(first @ d) > np.cos(np.radians(8))  # along the cane, not sideways
-    assert np.max(closest(line, fixed)[1]) < 0.003  # and the far end, straight already, stays on it
-    assert np.array_equal(straight_ends(hooked, pts, 0.0, 0.008), hooked)  # 0: off
-    assert np.array_equal(straight_ends(hooked[:8], pts, 0.036, 0.008), hooked[:8])  # shorter than 2.5 windows
 
 
 def fusion_of(parts: list[tuple[str, np.ndarray, tuple[int, ...]]], cams: dict[int, np.ndarray]) -> FusionResult:
