@@ -98,6 +98,9 @@ class CollisionWorld:
         # configuration, the vine spheres the jaws were allowed to touch there, and the blade centre.
         self._anchors: dict[str, tuple[np.ndarray, set[int], np.ndarray]] = {}
         self._anchor_radius = 0.15
+        # How far the blade centre may move from an anchor while its spheres stay allowed: a jaw slides along its own
+        # length past wood lying against its face, farther than the allowance round the blade centre.
+        self._slide_reach = max([self.cfg.allowed_radius_m] + [float(self._bodies[i].dims[2]) for i in self._jaw_idx])
         self.checks = 0
 
     # ------------------------------------------------------------------ building the world
@@ -278,8 +281,8 @@ class CollisionWorld:
         """Contacts the arm already has at ``q_start`` (a stale or noisy perceived scene around where it
         stands) are ignored within ``radius_rad`` (max joint distance) of it, so it can leave; so are the vine
         spheres the jaws were allowed to touch there (the organ they are on) and those lying against the jaws there
-        (``anchor_tolerance_m``), while the blade centre is still within ``allowed_radius_m`` of where it started:
-        jaws sliding off a cut touch what they touched at it farther from the blade centre. Every other contact still
+        (``anchor_tolerance_m``), while the blade centre is still within a jaw's length of where it started: jaws
+        sliding off a cut touch what they touched at it farther from the blade centre. Every other contact still
         counts. None clears the exemption."""
         self._start_q, self._start_pairs = None, set()
         self._anchors.pop("start", None)
@@ -291,20 +294,25 @@ class CollisionWorld:
     def exempt_end(self, q_end: np.ndarray | None) -> None:
         """The approach's counterpart of ``exempt_start``'s sliding: the vine spheres the jaws are allowed to touch at
         the cut configuration ``q_end``, and those lying against them there, may be touched on the way onto it, within
-        0.15 rad of it and while the blade centre is within ``allowed_radius_m`` of where it ends. None clears it."""
+        0.15 rad of it and while the blade centre is within a jaw's length of where it ends. None clears it."""
         self._anchors.pop("end", None)
         if q_end is not None:
             self._anchor(self.robot.check_q(q_end, "q_end"), "end")
 
     def _anchor(self, q: np.ndarray, name: str) -> set[tuple[str, str]]:
         """Record the jaws' allowed spheres at q, and those against them, as the anchor ``name``; returns the contact
-        categories at q."""
+        categories at q. The jaws are on a cut when they touch an allowed sphere there, or when the blade centre lies
+        within ``allowed_radius_m`` of an allowed point: after the cut the part it took off has left the scene, and the
+        jaws may touch nothing there, but the wood lying against them is as close as before."""
         touched: set[int] = set()
         pairs = {_category(p) for p in self.contacts(q, allowed_out=touched)}
-        if touched:
-            tcp = self.robot.fk(q, "shears_tcp")[:3, 3].copy()
+        tcp = self.robot.fk(q, "shears_tcp")[:3, 3].copy()
+        on_cut = bool(touched) or bool(len(self.allowed_points)) and float(
+            np.min(np.linalg.norm(self.allowed_points - tcp, axis=1))) <= self.cfg.allowed_radius_m
+        if on_cut:
             touched |= self._against_jaws(q, tcp)
-            self._anchors[name] = (q.copy(), touched, tcp)
+            if touched:
+                self._anchors[name] = (q.copy(), touched, tcp)
         return pairs
 
     def _against_jaws(self, q: np.ndarray, tcp: np.ndarray) -> set[int]:
@@ -415,8 +423,9 @@ class CollisionWorld:
 
     def _sliding_off(self, q: np.ndarray) -> set[int]:
         """The vine spheres the jaws may touch at q because it lies on the way off or onto a cut: within 0.15 rad
-        of an anchor and its blade centre within ``allowed_radius_m`` of the anchor's (``exempt_start``,
-        ``exempt_end``)."""
+        of an anchor and its blade centre within a jaw's length (at least ``allowed_radius_m``) of the anchor's
+        (``exempt_start``, ``exempt_end``): wood against a jaw's face at the cut stays against it until the jaw
+        has slid past it."""
         out: set[int] = set()
         tcp: np.ndarray | None = None
         for q_a, touched, tcp_a in self._anchors.values():
@@ -424,7 +433,7 @@ class CollisionWorld:
                 continue
             if tcp is None:
                 tcp = self.robot.fk(q, "shears_tcp")[:3, 3]
-            if np.linalg.norm(tcp - tcp_a) <= self.cfg.allowed_radius_m:
+            if np.linalg.norm(tcp - tcp_a) <= self._slide_reach:
                 out |= touched
         return out
 

@@ -171,8 +171,8 @@ def test_wood_a_hair_off_a_jaw_on_a_cut_may_be_brushed_on_the_way_off(robot: Rob
     off = T[:3, 3] + 0.0245 * T[:3, 0] + 0.011 * T[:3, 1] + 0.004 * T[:3, 2]  # 3 mm off the face
     ik = IKSolver(robot)
 
-    def back(drift_m: float) -> np.ndarray:
-        Tb = translate_along_tool(T, -0.005)
+    def back(drift_m: float, by_m: float = 0.005) -> np.ndarray:
+        Tb = translate_along_tool(T, -by_m)
         Tb[:3, 3] += drift_m * T[:3, 1]
         r = ik.solve_from(Tb, Q_A)
         assert r.ok
@@ -185,12 +185,45 @@ def test_wood_a_hair_off_a_jaw_on_a_cut_may_be_brushed_on_the_way_off(robot: Rob
         assert w.contacts(Q_A) == [] and w.contacts(back(0.001)) != []
         w.exempt_start(Q_A)
         assert w.in_collision(back(0.001)) is brushed
+    # after the cut the part it took off has left the scene: the jaws touch nothing there, the wood against jaw a
+    # may still be brushed on the way off (the mission stuck on cut 1.5.2 of seed 0, 2026-12-21), but not once the
+    # arm is away from the cut (no allowed point near the blade centre)
+    for allowed, brushed in (([T[:3, 3]], False), ([T[:3, 3] + [0.0, 0.0, 0.2]], True)):
+        w = CollisionWorld(robot)
+        w.set_vine_points(against[None, :])
+        w.set_allowed(allowed)
+        w.exempt_start(Q_A)
+        assert w.contacts(Q_A) == [] and w.in_collision(back(0.001)) is brushed
     # wood farther off the jaw than the tolerance still counts when the arm moves into it
     w = CollisionWorld(robot)
     w.set_vine_points(np.vstack([on_cut, off]))
     w.set_allowed([T[:3, 3]])
     w.exempt_start(Q_A)
     assert w.contacts(Q_A) == [] and w.in_collision(back(0.0035))
+
+
+def test_wood_against_a_jaw_on_a_cut_may_be_brushed_until_the_jaw_has_slid_past_it(robot: RobotModel) -> None:
+    # wood between the jaws, 1.3 mm off jaw a's inner face and 2.4 cm behind the blade centre (2.8 cm from it, outside
+    # the spheres the jaws may touch but within the 3 cm of wood lying against them that they may brush): backing
+    # out 3.3 cm along the tool axis with a 2 mm drift towards it, the jaw's front part still runs along it, past the
+    # 3 cm round the blade centre (vine seed 0's mission stuck on cut 1.5.2 there, 2026-12-21)
+    from planning.cut_poses import translate_along_tool
+
+    T = robot.fk(Q_A, "shears_tcp")
+    wood = T[:3, 3] + 0.012 * T[:3, 0] + 0.0085 * T[:3, 1] - 0.024 * T[:3, 2]
+    Tb = translate_along_tool(T, -0.033)
+    Tb[:3, 3] += 0.002 * T[:3, 1]
+    r = IKSolver(robot).solve_from(Tb, Q_A)
+    assert r.ok
+    w = CollisionWorld(robot)
+    w.set_vine_points(wood[None, :])
+    w.set_allowed([T[:3, 3]])
+    assert w.contacts(Q_A) == [] and {b for b, _ in w.contacts(r.q)} == {"shears_jaw_a"}
+    w.exempt_start(Q_A)
+    assert not w.in_collision(r.q)
+    w.exempt_start(None)
+    w.exempt_end(Q_A)  # and the same on the way onto the cut
+    assert not w.in_collision(r.q)
 
 
 def test_self_collision_prefilter_agrees_with_checking_every_pair(robot: RobotModel) -> None:
