@@ -104,8 +104,10 @@ def test_a_blocked_cut_is_tried_again_after_the_regions_later_cuts_and_they_clea
     for r in regions:
         far, good = r.cuts
         assert order.index((good.designation, "executed")) < order.index((far.designation, "missed"))
-    # every executed cut with something to remove cleared it: nothing within 6 mm of it stayed an obstacle
-    assert len(cleared) == sum(len(p) > 0 for p in removed) and all(n > 0 and gap > 0.006 for n, gap in cleared)
+    # every executed cut with something to remove cleared it: nothing within 6 mm of it stayed an obstacle (the part
+    # above the cut, cleared first along the organ's axis, may already have taken all of it: then none is left here)
+    assert len(cleared) == sum(len(p) > 0 for p in removed) and all(gap > 0.006 for _, gap in cleared)
+    assert sum(n for n, _ in cleared) > 0
     assert sim.world.collisions == [] and sim.shears.state() == ShearsState.OPEN
 
 
