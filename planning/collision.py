@@ -307,8 +307,9 @@ class CollisionWorld:
         touched: set[int] = set()
         pairs = {_category(p) for p in self.contacts(q, allowed_out=touched)}
         tcp = self.robot.fk(q, "shears_tcp")[:3, 3].copy()
-        on_cut = bool(touched) or bool(len(self.allowed_points)) and float(
+        near_allowed = bool(len(self.allowed_points)) and float(
             np.min(np.linalg.norm(self.allowed_points - tcp, axis=1))) <= self.cfg.allowed_radius_m
+        on_cut = bool(touched) or near_allowed
         if on_cut:
             touched |= self._against_jaws(q, tcp)
             if touched:

@@ -62,7 +62,6 @@ class OracleSegmenter(Segmenter):
             self.seed = int(seed)
         self.frames = 0
         self._streams.reset(self.seed)
-        self._streams = PoseStreams(self.seed, 0x5E9)
         self._persistent.clear()
 
     # ------------------------------------------------------------------ helpers
