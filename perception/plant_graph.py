@@ -303,13 +303,20 @@ def visible_emergence(child: Organ, parent: Organ, window_m: float, gap_m: float
         return None
     s_child, _, _ = pl.closest(child.axis, child.points)
     low = child.points[s_child <= float(np.min(s_child)) + window_m]
-    s_par, d, _ = pl.closest(parent.axis, low)
+    gaps, s_par = surface_gaps(parent, low)
+    if float(np.min(gaps)) > gap_m:
+        return None
+    return float(np.median(s_par))
+
+
+def surface_gaps(parent: Organ, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(gap between each point and the parent's surface, arc length of its closest axis point) (m); the radius is
+    0 where the parent's diameters are unknown (``_surface_gap`` for one point)."""
+    s_par, d, _ = pl.closest(parent.axis, points)
     known = np.isfinite(parent.diameters)
     r = (np.interp(s_par, pl.arc_lengths(parent.axis)[known], parent.diameters[known] / 2.0) if known.any()
          else np.zeros(len(s_par)))
-    if float(np.min(d - r)) > gap_m:
-        return None
-    return float(np.median(s_par))
+    return d - r, s_par
 
 
 def _reverse(o: Organ) -> None:
@@ -445,11 +452,7 @@ def points_gap(o: Organ, end: int, parent: Organ, window_m: float) -> float:
     near = o.points[s <= window_m] if end == 0 else o.points[s >= o.length - window_m]
     if len(near) == 0:
         return float("inf")
-    s_par, d, _ = pl.closest(parent.axis, near)
-    known = np.isfinite(parent.diameters)
-    r = (np.interp(s_par, pl.arc_lengths(parent.axis)[known], parent.diameters[known] / 2.0) if known.any()
-         else np.zeros(len(s_par)))
-    return float(np.min(d - r))
+    return float(np.min(surface_gaps(parent, near)[0]))
 
 
 def _break_tie(o: Organ, best: tuple, ends: list[tuple], cfg: PlantGraphConfig) -> tuple:
