@@ -93,6 +93,41 @@ def test_mask_pixels_behind_their_own_mask_are_dropped() -> None:
     assert not behind_edges(lab, d, 0.01).any()
 
 
+def reference_behind_edges(labels: np.ndarray, depth: np.ndarray, jump: float, wp: int, q: float) -> np.ndarray:
+    """behind_edges pixel by pixel: the quantile read off each window's sorted same-label depths."""
+    h, w = labels.shape
+    d = np.where(np.isfinite(depth) & (depth > 0), depth, np.nan).astype(np.float32)
+    out = np.zeros((h, w), bool)
+
+    def edge(r: int, c: int) -> bool:
+        return labels[r, c] >= 0 and any(0 <= r + a < h and 0 <= c + b < w and labels[r + a, c + b] == labels[r, c]
+                                         and d[r, c] - d[r + a, c + b] > jump for a, b in ((-1, 0), (1, 0), (0, -1), (0, 1)))
+    edges = {(r, c) for r in range(h) for c in range(w) if edge(r, c)}
+    for r in range(h):
+        for c in range(w):
+            if labels[r, c] < 0 or not np.isfinite(d[r, c]):
+                continue
+            win = [(r + a, c + b) for a in range(-wp, wp + 1) for b in range(-wp, wp + 1)]
+            if not any(p in edges for p in win):
+                continue
+            vals = sorted(float(d[p]) for p in win if 0 <= p[0] < h and 0 <= p[1] < w
+                          and labels[p] == labels[r, c] and np.isfinite(d[p]))
+            out[r, c] = d[r, c] - np.float32(vals[int(np.floor(q * (len(vals) - 1)))]) > jump
+    return out
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_behind_edges_counts_the_nearer_neighbours_as_a_sorted_window_would(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    labels = rng.integers(-1, 3, (18, 23)).astype(np.int32)
+    labels[4:14, 5:17] = 1  # one large mask with a step in depth inside it, at the image's edge too
+    depth = rng.uniform(0.28, 0.36, labels.shape).astype(np.float32)
+    depth[rng.random(labels.shape) < 0.1] = np.nan  # no depth
+    depth[:, :3] = 0.0
+    for wp, q in ((1, 0.0), (2, 0.25), (3, 0.5), (2, 1.0)):
+        assert np.array_equal(behind_edges(labels, depth, 0.02, wp, q), reference_behind_edges(labels, depth, 0.02, wp, q))
+
+
 def test_no_masks_and_semantic_masks() -> None:
     empty = process_view(frame(0.3), [], ViewProcessingConfig())
     assert len(empty) == 0 and empty.instances == [] and empty.stats.masks_in == 0
