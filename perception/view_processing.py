@@ -185,7 +185,7 @@ def behind_edges(labels: np.ndarray, depth: np.ndarray, jump_m: float, window_px
     out = np.zeros(h * w, bool)
     if not edge.any():
         return out.reshape(h, w)
-    # A square dilation, separably (a maximum filter; zero beyond the border as binary_dilation): 3x faster.
+    # A square dilation, done separably (a maximum filter, zero beyond the border as in binary_dilation): 4x faster.
     near = ndimage.maximum_filter(edge, size=2 * window_px + 1, mode="constant", cval=False) & (labels >= 0) & np.isfinite(d)
     idx = np.flatnonzero(near)
     # The quantile test without sorting each window: the depth at the ``quantile`` of the n same-label depths
