@@ -120,8 +120,8 @@ def reference_behind_edges(labels: np.ndarray, depth: np.ndarray, jump: float, w
 def test_behind_edges_counts_the_nearer_neighbours_as_a_sorted_window_would(seed: int) -> None:
     rng = np.random.default_rng(seed)
     labels = rng.integers(-1, 3, (18, 23)).astype(np.int32)
-    labels[4:14, 5:17] = 1  # one large mask with a step in depth inside it, at the image's edge too
-    depth = rng.uniform(0.28, 0.36, labels.shape).astype(np.float32)
+    labels[4:14, 5:17] = 1  # one large mask among small ones that reach the image's border
+    depth = rng.uniform(0.28, 0.36, labels.shape).astype(np.float32)  # depth edges (> 2 cm) inside every mask
     depth[rng.random(labels.shape) < 0.1] = np.nan  # no depth
     depth[:, :3] = 0.0
     for wp, q in ((1, 0.0), (2, 0.25), (3, 0.5), (2, 1.0)):
