@@ -153,7 +153,8 @@ def associate_instances(positions: np.ndarray, class_id: np.ndarray, view: np.nd
                 iou = np.where(union > 0, inter / union, 0.0)
                 cont_l = np.where(l_size[:, None] > 0, inter / l_size[:, None], 0.0)
                 cont_g = np.where(g_size[None, :] > 0, inter / np.maximum(g_size[None, :], 1), 0.0)
-            same = np.array([[uid_class[u] == g_class[g] and uf.find(g) == g for g in range(n_glob)] for u in locs])
+            # The same class, and a global not merged into another one (its own root).
+            same = (uid_class[locs][:, None] == np.asarray(g_class)[None, :]) & (roots == np.arange(n_glob))[None, :]
             candidate = same & ((iou >= c.iou_threshold) | (np.maximum(cont_l, cont_g) >= c.containment_threshold))
             cand_iou = np.where(candidate, iou, -1.0)
             bridge = same & ((iou >= c.iou_threshold) | (cont_g >= c.containment_threshold))
