@@ -197,10 +197,10 @@ def _line_of_sight(fusion: FusionResult) -> tuple[dict[int, np.ndarray], np.ndar
 
 
 def _surface_gap(parent: Organ, p: np.ndarray) -> tuple[float, float]:
-    """(gap between ``p`` and the parent's surface, arc length of the closest axis point) (m)."""
-    s, d, _ = parent.closest(p)
-    r = parent.diameter_at(s) / 2.0
-    return d - (r if np.isfinite(r) else 0.0), s
+    """(gap between ``p`` and the parent's surface, arc length of the closest axis point) (m): ``surface_gaps`` of one
+    point."""
+    gaps, s = surface_gaps(parent, np.asarray(p, float).reshape(1, 3))
+    return float(gaps[0]), float(s[0])
 
 
 def origin_on_parent(axis: np.ndarray, parent: Organ, back_m: float = 0.06, min_angle_deg: float = 15.0,
@@ -311,7 +311,7 @@ def visible_emergence(child: Organ, parent: Organ, window_m: float, gap_m: float
 
 def surface_gaps(parent: Organ, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(gap between each point and the parent's surface, arc length of its closest axis point) (m); the radius is
-    0 where the parent's diameters are unknown (``_surface_gap`` for one point)."""
+    0 where the parent's diameters are unknown."""
     s_par, d, _ = pl.closest(parent.axis, points)
     known = np.isfinite(parent.diameters)
     r = (np.interp(s_par, pl.arc_lengths(parent.axis)[known], parent.diameters[known] / 2.0) if known.any()
