@@ -144,9 +144,10 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     from_m: 0.01  # vigour is the mean diameter from here (m above where the cane leaves its parent)
     to_m: 0.06  # ... to here (m above where the cane leaves its parent)
     min_mask_views: 2  # mask_width: views that must measure the cane (views)
-    occluder_px: 0.0  # mask_width: a width sample whose run ends this close to another organ's mask in front (the parent the cane grows out of, a neighbour) is left out: it measures a sliver (0: keep them) (px)
+    occluder_px: 2.0  # mask_width: a width sample whose run ends this close to another organ's mask in front (the parent the cane grows out of, a neighbour) is left out: it measures a sliver (0: keep them) (px)
     depth_edge_px: 2.0  # mask_width: each edge of the mask's run across the cane moves by up to this onto the depth image's edge of the cane (a segmenter's boundary is off by a pixel or two; 0: the mask's edges) (px)
     depth_edge_m: 0.015  # mask_width: depth within the cane's radius plus this of its axis' depth is the cane's (m)
+    seen_gap_m: 0.004  # mask_width: the cane's mask is read only at axis samples within this of one of its own cloud points (along the axis): where no point of it lies the cane was hidden in every view, its axis is interpolated there, and the mask on that axis is the occluder's (0: every sample) (m)
     hidden_step_m: 0.05  # mask_width: when too few views measure the window, the cane is measured over this stretch just above it instead (0: no fallback) (m)
     baseline_segments: 20  # vertical segments of the baseline estimator
     baseline_outlier_iqr: 1.5  # baseline: segment widths beyond this many IQRs of the quartiles are outliers
@@ -169,6 +170,7 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     min_parent_span_m: 0.02  # the second cut on the parent is made only when the parent extends this far above where the kept cane emerges (the cut, half way, is then half of it from the kept cane) (m)
     span_uncertainty_m: 0.005  # a *measured* span counts as reaching min_parent_span_m when it is at most this much shorter: where the parent is short the second cut is optional, so a perceived graph errs on the side of making it (the expert, who sees the true span, does not) (m)
     next_organ_margin_m: 0.005  # a second cut moved up the parent to clear the kept cane stays this far below where the next organ up is *measured* to emerge: above, it may pass over the next organ's true emergence and leave it on the plant (the expert, who sees the true geometry, uses 0) (m)
+    next_organ_margin_fallback_m: 0.0015  # when no point of the span clears the kept cane next_organ_margin_m below the next organ, the search goes on up to this far below it, rather than leave the parent above the kept cane uncut; at most next_organ_margin_m (larger: never used) (m)
     kept_clearance_m: 0.002  # the second cut is not made when the parent's surface there comes closer than this to the kept cane: the blades would hit it (m)
     clean_cut_offset_m: 0.01  # a clean cut goes this far outside the cordon's surface, on the root (m)
     follow_up_within_m: 0.15  # when the node a cut is placed above is missing (the kept cane's node N + 1, a base-bud cut's first node) and the cane's seen end lies less than this beyond the last node seen (its base for a base-bud cut), the plan asks for a follow-up scan centred on that end (``CutPlan.follow_up``): the cane may run on out of the scan's views; 0: never (m)

@@ -245,7 +245,7 @@ def _run_length(mask: np.ndarray, u: float, v: float, du: float, dv: float, reac
 
 def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: float = 0.002,
                 reach_m: float = 0.04, min_coverage: float = 0.5, occluder_px: float = 0.0,
-                depth_edge_m: float = 0.0, depth_edge_px: float = 0.0) -> list[float]:
+                depth_edge_m: float = 0.0, depth_edge_px: float = 0.0, seen_gap_m: float = 0.0) -> list[float]:
     """Per view, the width (m) of the organ's mask across its projected axis over ``[s0, s1]`` (the 75th
     percentile of the samples: another organ in front only ever narrows it).
 
@@ -257,8 +257,12 @@ def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: 
     run ends within that many pixels of another organ's mask in front are left out (``_run_length``): a cane
     growing out of its parent's wood, or behind a neighbour, shows only a sliver there. With ``depth_edge_px`` >
     0, each run's ends move by up to that many pixels onto where the depth image leaves the organ (depth within
-    the organ's radius plus ``depth_edge_m`` of its axis' depth)."""
+    the organ's radius plus ``depth_edge_m`` of its axis' depth). With ``seen_gap_m`` > 0 (and the organ's cloud
+    points known), only the samples within that arc length of one of its points are read: where none lies, the
+    organ was hidden in every view (its axis bridges the gap) and the mask on its projected axis is whatever hid it."""
     ss = np.arange(s0, min(s1, organ.length) + 1e-9, sample_m)
+    if seen_gap_m > 0.0 and len(ss) and len(organ.points):
+        ss = ss[seen_samples(organ, ss, seen_gap_m)]
     if len(ss) < 2:
         return []
     P = pl.points_at(organ.axis, ss)
@@ -312,6 +316,15 @@ def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: 
     return out
 
 
+def seen_samples(organ: Organ, ss: np.ndarray, gap_m: float) -> np.ndarray:
+    """Which arc lengths ``ss`` along the organ's axis lie within ``gap_m`` of the arc length of one of its cloud
+    points (projected on the axis): the stretches of it some view saw (bool mask)."""
+    s_pts = np.sort(pl.closest(organ.axis, organ.points)[0])
+    k = np.clip(np.searchsorted(s_pts, ss), 1, len(s_pts) - 1) if len(s_pts) > 1 else np.zeros(len(ss), int)
+    near = np.minimum(np.abs(s_pts[k] - ss), np.abs(s_pts[np.maximum(k - 1, 0)] - ss))
+    return near <= gap_m
+
+
 def vigour_mask_width(organ: Organ, views: MaskViews, cfg: VigourConfig | None = None,
                       s0: float | None = None, s1: float | None = None) -> float | None:
     """Mean diameter (m) over ``[s0, s1]`` (default: the vigour window from the cane's base): the mean over the
@@ -320,7 +333,8 @@ def vigour_mask_width(organ: Organ, views: MaskViews, cfg: VigourConfig | None =
     fewer than ``min_mask_views`` views measured it."""
     cfg = cfg or VigourConfig()
     a, b = vigour_window(organ, cfg) if s0 is None or s1 is None else (s0, s1)
-    edges = dict(occluder_px=cfg.occluder_px, depth_edge_m=cfg.depth_edge_m, depth_edge_px=cfg.depth_edge_px)
+    edges = dict(occluder_px=cfg.occluder_px, depth_edge_m=cfg.depth_edge_m, depth_edge_px=cfg.depth_edge_px,
+                 seen_gap_m=cfg.seen_gap_m)
     w = mask_widths(organ, views, a, b, **edges)
     if len(w) < cfg.min_mask_views and cfg.hidden_step_m > 0.0 and s0 is None:
         # The window is hidden (the parent's wood, a neighbour in front): measure the next stretch up the cane.

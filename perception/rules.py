@@ -331,6 +331,13 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
                     radius = None if region.vigour_mm is None else region.vigour_mm / 2000.0
                     nxt = p.next_organ_margin_m if b < parent.length - 1e-9 else 0.0  # b: a next organ, not the end
                     mid, clear = parent_cut_point(parent, cane, a, b, p.kept_clearance_m, radius, below_next=nxt)
+                    if mid is None and nxt > p.next_organ_margin_fallback_m:
+                        nxt = p.next_organ_margin_fallback_m
+                        mid, clear = parent_cut_point(parent, cane, a, b, p.kept_clearance_m, radius, below_next=nxt)
+                        if mid is not None:
+                            warnings.append(f"{parent.class_name} {parent.id}: no point next_organ_margin_m "
+                                            f"({p.next_organ_margin_m} m) below the next organ clears the kept cane; "
+                                            f"the second cut is nearer it, next_organ_margin_fallback_m ({nxt} m) at least")
                     if mid is None:
                         warnings.append(f"{parent.class_name} {parent.id}: the second cut would pass {max(clear, 0.0):.3f} m "
                                         f"from the kept cane, less than kept_clearance_m ({p.kept_clearance_m} m), "

@@ -175,7 +175,7 @@ class VigourConfig(Strict):
     to_m: float = Field(0.06, gt=0.0, le=0.3, description="... to here (m above where the cane leaves its parent)")
     min_mask_views: int = Field(2, ge=1, le=100, description="mask_width: views that must measure the cane (views)")
     occluder_px: float = Field(
-        0.0, ge=0.0, le=20.0,
+        2.0, ge=0.0, le=20.0,
         description="mask_width: a width sample whose run ends this close to another organ's mask in front (the "
         "parent the cane grows out of, a neighbour) is left out: it measures a sliver (0: keep them) (px)",
     )
@@ -187,6 +187,12 @@ class VigourConfig(Strict):
     depth_edge_m: float = Field(
         0.015, gt=0.0, le=0.1,
         description="mask_width: depth within the cane's radius plus this of its axis' depth is the cane's (m)",
+    )
+    seen_gap_m: float = Field(
+        0.004, ge=0.0, le=0.05,
+        description="mask_width: the cane's mask is read only at axis samples within this of one of its own cloud "
+        "points (along the axis): where no point of it lies the cane was hidden in every view, its axis is "
+        "interpolated there, and the mask on that axis is the occluder's (0: every sample) (m)",
     )
     hidden_step_m: float = Field(
         0.05, ge=0.0, le=0.2,
@@ -280,6 +286,12 @@ class PlacementConfig(Strict):
         description="a second cut moved up the parent to clear the kept cane stays this far below where the next "
         "organ up is *measured* to emerge: above, it may pass over the next organ's true emergence and leave it on "
         "the plant (the expert, who sees the true geometry, uses 0) (m)",
+    )
+    next_organ_margin_fallback_m: float = Field(
+        0.0015, ge=0.0, le=0.05,
+        description="when no point of the span clears the kept cane next_organ_margin_m below the next organ, the "
+        "search goes on up to this far below it, rather than leave the parent above the kept cane uncut; at most "
+        "next_organ_margin_m (larger: never used) (m)",
     )
     kept_clearance_m: float = Field(
         0.002, ge=0.0, le=0.05,

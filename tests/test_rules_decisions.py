@@ -154,9 +154,30 @@ def test_a_second_cut_moved_up_to_clear_the_kept_cane_stays_next_organ_margin_m_
     cfg = RulesConfig()
     cfg.placement.next_organ_margin_m = top - moved - 0.002  # room enough: the same cut
     assert plan_of(b, ids["spur"], cfg)[0].cuts[1].s == pytest.approx(moved, abs=1e-6)
-    cfg.placement.next_organ_margin_m = top - moved + 0.002  # the clearing point is too near the next cane
+    cfg.placement.next_organ_margin_m = top - moved + 0.002  # the clearing point is too near the next cane ...
+    cfg.placement.next_organ_margin_fallback_m = cfg.placement.next_organ_margin_m  # ... and no fallback
     plan, _, _ = plan_of(b, ids["spur"], cfg)
     assert [c.role for c in plan.cuts] == ["base_bud"] and any("kept_clearance_m" in w for w in plan.warnings)
+
+
+def test_where_no_point_clears_next_organ_margin_m_below_the_next_organ_the_fallback_margin_is_tried():
+    b, ids = spur_region(lean=(0.0, 0.5, 1.0), cane_d=0.020)
+    plan, _, g = plan_of(b, ids["spur"])
+    a, top = parent_span(g, g.organs[ids["cane"]])
+    moved = plan.cuts[1].s  # the first point clearing the kept cane
+    assert not any("fallback" in w for w in plan.warnings)
+    cfg = RulesConfig()
+    cfg.placement.next_organ_margin_m = top - moved + 0.002  # the 5 mm margin's case: nothing clears below it
+    cfg.placement.next_organ_margin_fallback_m = top - moved - 0.002  # the fallback leaves room: the same cut
+    plan, _, _ = plan_of(b, ids["spur"], cfg)
+    assert [c.role for c in plan.cuts] == ["base_bud", "parent"]
+    assert plan.cuts[1].s == pytest.approx(moved, abs=1e-6)
+    assert top - plan.cuts[1].s >= cfg.placement.next_organ_margin_fallback_m
+    assert any("next_organ_margin_fallback_m" in w for w in plan.warnings)
+    cfg.placement.next_organ_margin_fallback_m = top - moved + 0.001  # the fallback is too near as well: no cut
+    plan, _, _ = plan_of(b, ids["spur"], cfg)
+    assert [c.role for c in plan.cuts] == ["base_bud"] and any("kept_clearance_m" in w for w in plan.warnings)
+    assert not any("fallback" in w for w in plan.warnings)
 
 
 def test_the_second_cuts_search_ends_at_next_organ_margin_m_below_the_next_organ_not_a_step_short():

@@ -147,6 +147,35 @@ def test_mask_width_vigour_is_median_over_views_of_width_times_depth():
         MaskViews.of_scan(frames, instances[:3])
 
 
+def test_mask_width_reads_the_mask_only_where_the_canes_own_points_are():
+    """A cane hidden behind a thicker one over most of its vigour window: its axis bridges the hidden stretch,
+    where the mask on it is the occluder's (the per-view mask covering most of the axis samples); only the
+    samples where the cane's own cloud points lie measure the cane."""
+    centre, r, r_front = (0.40, 0.02), 0.0045, 0.010
+    hidden = (0.478, 0.53)
+    cams = [look_at([0.12, 0.02 + 0.03 * np.sin(k), 0.52], [0.40, 0.02, 0.50]) for k in range(6)]
+    frames, instances, pts = [], [], []
+    for T in cams:
+        p, mask = ray_cast_cylinder(T, centre, r, (0.44, 0.60), erode_px=0)
+        _, front = ray_cast_cylinder(T, centre, r_front, hidden, erode_px=0)  # drawn over the cane: it hides it
+        frames.append(frame_with(mask & ~front, T))
+        instances.append([Instance("cane", mask & ~front, 0.9, 1), Instance("cane", front, 0.9, 2)])
+        pts.append(p[(p[:, 2] < hidden[0]) | (p[:, 2] > hidden[1])])
+    pts = np.vstack(pts)[::5]
+    cane = cane_organ(pts, centre, 0.45, 0.60, np.zeros(len(pts), int))
+    views = MaskViews.of_scan(frames, instances)
+    blind = mask_widths(cane, views, 0.01, 0.08)
+    seen = mask_widths(cane, views, 0.01, 0.08, seen_gap_m=0.004)
+    assert len(blind) == 6 and np.median(blind) == pytest.approx(2 * r_front, abs=0.6e-3)  # the occluder's width
+    assert len(seen) == 6 and np.median(seen) == pytest.approx(2 * r, abs=0.5e-3)
+    assert vigour_mask_width(cane, views, VigourConfig(), 0.01, 0.08) == pytest.approx(2 * r, abs=0.5e-3)
+    assert vigour_mask_width(cane, views, VigourConfig(seen_gap_m=0.0), 0.01, 0.08) == pytest.approx(2 * r_front,
+                                                                                                     abs=0.6e-3)
+    # A hand-built organ without points: every sample is read.
+    bare = cane_organ(np.zeros((0, 3)), centre, 0.45, 0.60, np.zeros(0, int))
+    assert mask_widths(bare, views, 0.01, 0.08, seen_gap_m=0.004) == pytest.approx(blind)
+
+
 @pytest.mark.parametrize("sigma", [0.0, 0.0036])
 def test_mask_width_takes_the_canes_edges_from_the_depth_image_where_the_mask_is_off(sigma):
     rng = np.random.default_rng(5)
