@@ -21,7 +21,9 @@ first matching row wins). The default table:
 
 - **kept cane** (spur and replacement cuts): the first ``count_nodes`` (N) nodes of the basal cane are kept: the
   cut is at the midpoint between node N and node N + 1, or ``cut_above_node_m`` (d) above node N when node N + 1
-  is missing (fewer than N nodes: d above the last one, with a warning);
+  is missing (fewer than N nodes: d above the last one, with a warning). A cane whose first node seen lies more
+  than ``first_node_within_m`` above its base, across a stretch of over ``hidden_stretch_m`` no view saw, has a
+  first node presumed hidden there and counted (``hidden_first_node``, with a warning);
 - **base bud** (base-bud cut): the basal cane is cut at the midpoint between where it emerges from its parent and
   its first node above that, or d above where it emerges without a node;
 - **parent** (the second cut of spur, replacement and base-bud cuts, not when the parent is the cordon): on the
@@ -71,7 +73,7 @@ from perception.measurements import (
 )
 from perception.plant_graph import build_plant_graph
 from perception.plant_types import Cut, CutPlan, Organ, PlantGraph, PlantGraphError, PruningRegion
-from perception.rules_config import Conditions, RulesConfig
+from perception.rules_config import Conditions, PlacementConfig, RulesConfig
 from perception.types import CameraIntrinsics, Instance, RGBDFrame
 
 
@@ -227,18 +229,48 @@ def _cut_on(organ: Organ, straight: np.ndarray, s_range: tuple[float, float], vi
     return s, q, organ.tangent_at(s), float(np.linalg.norm(q - straight))
 
 
-def count_nodes_of(graph: PlantGraph, cane: Organ) -> list[float]:
-    """Arc lengths of the cane's count nodes: its nodes in the graph, in order from its origin. (A perceived graph
-    only holds the nodes the cameras saw; a true one has its nodes buried in the parent's wood taken out.)"""
-    return [n.parent_s for n in graph.nodes_of(cane.id)]
+def hidden_first_node(graph: PlantGraph, cane: Organ, placement: PlacementConfig) -> float | None:
+    """Arc length where a count node hidden in every view is presumed, below the cane's first node seen; None when
+    none is.
+
+    A cane's first count node lies within ``first_node_within_m`` of where it leaves its parent (its base buds
+    below it). When the first node seen lies further up and the stretch between the cane's base and that node
+    holds a gap longer than ``hidden_stretch_m`` with no cloud point of the cane (the parent's wood or another cane
+    in front in every view; from the base itself when the cane's lowest points are above it), the first node was
+    hidden there: it is presumed in the middle of that gap's part within ``first_node_within_m`` of the base (of
+    the whole gap when it lies above). A cane without cloud points (a graph built from known geometry) has every
+    node in the graph."""
+    if placement.first_node_within_m <= 0.0 or len(cane.points) == 0:
+        return None
+    base = cane.base_s
+    first = next((n.parent_s for n in graph.nodes_of(cane.id) if n.parent_s > base), None)
+    if first is None or first - base <= placement.first_node_within_m:
+        return None
+    s_pts = pl.closest(cane.axis, cane.points)[0]
+    seen = np.sort(np.concatenate([[base], s_pts[(s_pts > base) & (s_pts < first)], [first]]))
+    i = int(np.argmax(np.diff(seen)))
+    lo, hi = float(seen[i]), float(seen[i + 1])
+    if hi - lo <= placement.hidden_stretch_m:
+        return None
+    top = min(hi, base + placement.first_node_within_m)
+    return (lo + top) / 2.0 if top > lo else (lo + hi) / 2.0
 
 
-def kept_cane_s(graph: PlantGraph, cane: Organ, count_nodes: int, d: float) -> tuple[float, float, list[str]]:
+def count_nodes_of(graph: PlantGraph, cane: Organ, placement: PlacementConfig | None = None) -> list[float]:
+    """Arc lengths of the cane's count nodes: its nodes in the graph, in order from its origin, with a first node
+    presumed hidden (``hidden_first_node``) when ``placement`` is given and one is. (A perceived graph only holds
+    the nodes the cameras saw; a true one has its nodes buried in the parent's wood taken out.)"""
+    nodes = [n.parent_s for n in graph.nodes_of(cane.id)]
+    hidden = None if placement is None else hidden_first_node(graph, cane, placement)
+    return nodes if hidden is None else sorted([*nodes, hidden])
+
+
+def kept_cane_s(graph: PlantGraph, cane: Organ, placement: PlacementConfig) -> tuple[float, float, list[str]]:
     """Arc lengths (p1, p2) along the cane of the two points eq. 4.5 places the kept-cane cut between; p2 is
     ``p1 + d`` when node N + 1 is missing. The cut itself is the midpoint, or ``p2`` when it is the d-point."""
     warnings: list[str] = []
-    s_nodes = count_nodes_of(graph, cane)
-    n = count_nodes
+    s_nodes = count_nodes_of(graph, cane, placement)
+    n, d = placement.count_nodes, placement.cut_above_node_m
     if len(s_nodes) >= n + 1:
         return s_nodes[n - 1], s_nodes[n], warnings
     if len(s_nodes) == n:
@@ -250,13 +282,13 @@ def kept_cane_s(graph: PlantGraph, cane: Organ, count_nodes: int, d: float) -> t
     return base, base + d, warnings
 
 
-def base_bud_s(graph: PlantGraph, cane: Organ, d: float) -> tuple[float, float, bool]:
+def base_bud_s(graph: PlantGraph, cane: Organ, placement: PlacementConfig) -> tuple[float, float, bool]:
     """(p1, p2, midpoint?) of the base-bud cut: where the cane emerges and its first node above that (or the base
     + d): the base buds stay, everything above them goes."""
-    s_nodes = [s for s in count_nodes_of(graph, cane) if s > cane.base_s]
+    s_nodes = [s for s in count_nodes_of(graph, cane, placement) if s > cane.base_s]
     if s_nodes:
         return cane.base_s, s_nodes[0], True
-    return cane.base_s, cane.base_s + d, False
+    return cane.base_s, cane.base_s + placement.cut_above_node_m, False
 
 
 def parent_span(graph: PlantGraph, cane: Organ) -> tuple[float, float]:
@@ -305,14 +337,18 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
             warnings.append(f"region {number}: {decision} needs a basal cane and none was seen; no cut placed")
         else:
             cane = graph.organs[region.basal_cane]
+            hidden = hidden_first_node(graph, cane, p)
+            if hidden is not None:
+                warnings.append(f"cane {cane.id}: its first node seen is more than {p.first_node_within_m:.3f} m above its "
+                                f"base across a stretch no view saw; a first node presumed hidden at s = {hidden:.3f} m")
             if decision == "base_bud_cut":
-                s1, s2, mid = base_bud_s(graph, cane, p.cut_above_node_m)
+                s1, s2, mid = base_bud_s(graph, cane, p)
                 if not mid:
                     warnings.append(f"cane {cane.id}: no node seen; base-bud cut {p.cut_above_node_m:.3f} m above its base")
                 straight = eq45_point(cane.point_at(s1), cane.point_at(s2), (s2 - s1) / 2.0 if mid else p.cut_above_node_m)
                 specs.append((cane, straight, (s1, s2), "base_bud"))
             else:
-                s1, s2, w = kept_cane_s(graph, cane, p.count_nodes, p.cut_above_node_m)
+                s1, s2, w = kept_cane_s(graph, cane, p)
                 warnings.extend(w)
                 d = (s2 - s1) / 2.0 if not w else p.cut_above_node_m
                 straight = eq45_point(cane.point_at(s1), cane.point_at(s2), d)
@@ -330,14 +366,14 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
                     # The kept cane's radius there: its vigour (the diameter measured 1-6 cm above its base).
                     radius = None if region.vigour_mm is None else region.vigour_mm / 2000.0
                     nxt = p.next_organ_margin_m if b < parent.length - 1e-9 else 0.0  # b: a next organ, not the end
-                    mid, clear = parent_cut_point(parent, cane, a, b, p.kept_clearance_m, radius, below_next=nxt)
-                    if mid is None and nxt > p.next_organ_margin_fallback_m:
-                        nxt = p.next_organ_margin_fallback_m
-                        mid, clear = parent_cut_point(parent, cane, a, b, p.kept_clearance_m, radius, below_next=nxt)
-                        if mid is not None:
-                            warnings.append(f"{parent.class_name} {parent.id}: no point next_organ_margin_m "
-                                            f"({p.next_organ_margin_m} m) below the next organ clears the kept cane; "
-                                            f"the second cut is nearer it, next_organ_margin_fallback_m ({nxt} m) at least")
+                    mid, clear, fell_back = parent_cut_point(parent, cane, a, b, p.kept_clearance_m, radius, below_next=nxt,
+                                                             fallback_below_next=p.next_organ_margin_fallback_m)
+                    if fell_back:
+                        warnings.append(f"{parent.class_name} {parent.id}: no point next_organ_margin_m "
+                                        f"({p.next_organ_margin_m} m) below the next organ clears the kept cane; the "
+                                        f"second cut is nearer it, next_organ_margin_fallback_m "
+                                        f"({p.next_organ_margin_fallback_m} m) at least")
+                    nxt = min(nxt, p.next_organ_margin_fallback_m)  # the last margin searched
                     if mid is None:
                         warnings.append(f"{parent.class_name} {parent.id}: the second cut would pass {max(clear, 0.0):.3f} m "
                                         f"from the kept cane, less than kept_clearance_m ({p.kept_clearance_m} m), "
@@ -355,29 +391,38 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
 
 
 def parent_cut_point(parent: Organ, cane: Organ, a: float, b: float, min_clearance: float, radius: float | None = None,
-                     step: float = 0.001, below_next: float = 0.0) -> tuple[np.ndarray | None, float]:
-    """The second cut's straight-line point on the parent and the blades' clearance from the kept cane there.
+                     step: float = 0.001, below_next: float = 0.0,
+                     fallback_below_next: float | None = None) -> tuple[np.ndarray | None, float, bool]:
+    """The second cut's straight-line point on the parent, the blades' clearance from the kept cane at the span's
+    midpoint and whether the point lies above ``below_next`` (the fallback's stretch).
 
     Fig. 5.6's midpoint between where the kept cane and the next organ up emerge (``a``, ``b``); where the parent's
     surface there comes closer than ``min_clearance`` to the kept cane (a cane leaving its parent at a shallow
     angle hugs it for a centimetre or two), the cut moves up the parent, in ``step``s, to the first point that
     clears it, in the upper half of the span (it still removes everything above the kept cane) and at least
-    ``below_next`` below ``b``. ``None`` when no point there clears it (the clearance returned is then the
-    midpoint's)."""
+    ``below_next`` below ``b`` (the highest such point included); where none does, the search goes on, in the same
+    steps, up to ``fallback_below_next`` below ``b`` when that is given and smaller. ``None`` when no point there
+    clears it."""
     mid = eq45_point(parent.point_at(a), parent.point_at(b), float(np.linalg.norm(parent.point_at(b) - parent.point_at(a))) / 2.0)
     s_mid = parent.closest(mid)[0]
     clear0 = clearance(cane, mid, radius) - parent.diameter_at(s_mid) / 2.0
     if not np.isfinite(clear0) or clear0 >= min_clearance:
-        return mid, clear0
-    top = b - max(0.5 * step, below_next - 1e-9)  # the highest point allowed: the search ends there, not a step short
-    ss = np.arange(s_mid + step, top, step)
-    if top > s_mid and (len(ss) == 0 or top - ss[-1] > 1e-9):
-        ss = np.append(ss, top)
-    for s in ss:
-        q = parent.point_at(float(s))
-        if clearance(cane, q, radius) - parent.diameter_at(float(s)) / 2.0 >= min_clearance:
-            return q, clear0
-    return None, clear0
+        return mid, clear0, False
+    margins = [below_next]
+    if fallback_below_next is not None and fallback_below_next < below_next:
+        margins.append(fallback_below_next)
+    searched = s_mid  # the stretch up to here was searched (a margin's highest point included)
+    for k, margin in enumerate(margins):
+        top = b - max(0.5 * step, margin - 1e-9)  # the highest point allowed: the search ends there, not a step short
+        ss = np.arange(s_mid + step, top, step)
+        if top > s_mid and (len(ss) == 0 or top - ss[-1] > 1e-9):
+            ss = np.append(ss, top)
+        for s in ss[ss > searched]:
+            q = parent.point_at(float(s))
+            if clearance(cane, q, radius) - parent.diameter_at(float(s)) / 2.0 >= min_clearance:
+                return q, clear0, k > 0
+        searched = max(searched, top)
+    return None, clear0, False
 
 
 def clearance(cane: Organ, p: np.ndarray, radius: float | None = None) -> float:
@@ -400,7 +445,7 @@ def follow_up_target(graph: PlantGraph, region: PruningRegion, decision: str,
                                                                                      "base_bud_cut"):
         return None
     cane = graph.organs[region.basal_cane]
-    s_nodes = count_nodes_of(graph, cane)
+    s_nodes = count_nodes_of(graph, cane, p)
     if decision == "base_bud_cut":
         if any(s > cane.base_s for s in s_nodes):
             return None

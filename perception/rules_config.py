@@ -293,6 +293,18 @@ class PlacementConfig(Strict):
         "search goes on up to this far below it, rather than leave the parent above the kept cane uncut; at most "
         "next_organ_margin_m (larger: never used) (m)",
     )
+    first_node_within_m: float = Field(
+        0.06, ge=0.0, le=0.3,
+        description="a cane's first count node lies within this of where it leaves its parent (its base buds below "
+        "it): when the first node seen lies further up and the cane has a stretch below it longer than "
+        "hidden_stretch_m that no view saw (no cloud point of it), one node is presumed hidden there and counted "
+        "(0: count only the nodes seen) (m)",
+    )
+    hidden_stretch_m: float = Field(
+        0.02, gt=0.0, le=0.2,
+        description="the shortest stretch of a cane, from its base up to its first node seen, with no cloud point of "
+        "it that can hide a node (first_node_within_m) (m)",
+    )
     kept_clearance_m: float = Field(
         0.002, ge=0.0, le=0.05,
         description="the second cut is not made when the parent's surface there comes closer than this to the kept "

@@ -2,11 +2,22 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from perception.rules import assess_regions, clearance, decide, eq45_point, parent_cut_point, parent_span, plan_cuts
+from perception.rules import (
+    assess_regions,
+    clearance,
+    decide,
+    eq45_point,
+    hidden_first_node,
+    parent_cut_point,
+    parent_span,
+    plan_cuts,
+)
 from perception.rules_config import Conditions, DecisionRow, RulesConfig
 from tests.rules_helpers import CORDON_X, CORDON_Z, UP, Builder, spur_region, unit
 
@@ -196,9 +207,14 @@ def test_the_second_cuts_search_ends_at_next_organ_margin_m_below_the_next_organ
     above = grid[grid >= first][0]  # the first step point at or above it
     end = first + 0.25 * (above - first)  # the margin ends the search between the two
     assert first < end < above - 1e-5
-    q, _ = parent_cut_point(spur, cane, a, top, need, radius, below_next=top - end)
+    q, _, _ = parent_cut_point(spur, cane, a, top, need, radius, below_next=top - end)
     assert q is not None and spur.closest(q)[0] == pytest.approx(end, abs=1e-6)
     assert parent_cut_point(spur, cane, a, top, need, radius, below_next=top - first + 2e-4)[0] is None  # below it
+    # The search goes on from there to the fallback margin, which reaches the point: the cut and "fell back".
+    q, _, fell_back = parent_cut_point(spur, cane, a, top, need, radius, below_next=top - first + 2e-4,
+                                       fallback_below_next=top - end)
+    assert fell_back and q is not None and spur.closest(q)[0] == pytest.approx(end, abs=1e-6)
+    assert not parent_cut_point(spur, cane, a, top, need, radius, below_next=top - end, fallback_below_next=0.0)[2]
 
 
 def test_verticality_and_vigour_band_edges():
@@ -242,6 +258,49 @@ def test_fewer_nodes_than_count_nodes_cuts_d_above_the_last_and_warns():
     plan, _, _ = plan_of(b, ids["spur"])
     assert plan.cuts[0].s == pytest.approx(0.03 + 0.035, abs=1e-3)
     assert any("only 1 of 2" in w for w in plan.warnings)
+
+
+def _seen_except(b: Builder, cane: int, hidden: tuple[float, float]) -> None:
+    """Give the cane cloud points on its surface everywhere along it but over ``hidden`` (arc lengths)."""
+    c = b.organs[cane]
+    ss = [s for s in np.arange(0.0, c.length, 0.003) if not hidden[0] < s < hidden[1]]
+    ring = [np.array([0.0, np.cos(a), np.sin(a)]) for a in np.linspace(0.0, 2.0 * np.pi, 8, endpoint=False)]
+    c.points = np.array([c.point_at(s) + 0.9 * c.radius * np.cross(c.tangent_at(s), r) for s in ss for r in ring])
+
+
+@pytest.mark.parametrize("decision", ["spur_cut", "base_bud_cut"])
+def test_a_first_node_hidden_in_every_view_is_presumed_and_counted(decision):
+    # The cane's first node seen is 7.7 cm above its base (0.0134): a node 1 hidden between 2 and 8 cm is presumed.
+    b, ids = spur_region(nodes=(0.09, 0.16, 0.24))
+    _seen_except(b, ids["cane"], (0.02, 0.08))
+    g = b.graph()
+    region = next(r for r in assess_regions(g) if r.root == ids["spur"])
+    region = replace(region, vertical=decision == "spur_cut", vigour_in_band=True, vigour_mm=10.0)
+    cane = g.organs[ids["cane"]]
+    plan = plan_cuts(g, region)
+    assert plan.decision == decision
+    hidden = hidden_first_node(g, cane, RulesConfig().placement)
+    assert hidden == pytest.approx((0.02 + cane.base_s + 0.06) / 2.0, abs=2e-3)  # its part within 6 cm of the base
+    assert any("presumed hidden" in w for w in plan.warnings)
+    if decision == "spur_cut":  # the nodes seen are nodes 2, 3 and 4: the cut between 2 and 3
+        assert plan.cuts[0].between == pytest.approx((0.09, 0.16))
+    else:  # between the base and the presumed node 1, not the node seen at 9 cm
+        assert plan.cuts[0].between == pytest.approx((cane.base_s, hidden))
+    # Seen all along, the same node is node 1; so it is with the inference off.
+    _seen_except(b, ids["cane"], (0.0, 0.0))
+    g = b.graph()
+    assert hidden_first_node(g, g.organs[ids["cane"]], RulesConfig().placement) is None
+    assert plan_cuts(g, region).cuts[0].between == pytest.approx((0.16, 0.24) if decision == "spur_cut" else
+                                                                 (cane.base_s, 0.09))
+    _seen_except(b, ids["cane"], (0.02, 0.08))
+    cfg = RulesConfig()
+    cfg.placement.first_node_within_m = 0.0
+    g = b.graph()
+    assert not any("presumed" in w for w in plan_cuts(g, region, cfg).warnings)
+    cfg.placement.first_node_within_m = 0.08  # the node seen lies within reach of the base: it is node 1
+    assert hidden_first_node(g, g.organs[ids["cane"]], cfg.placement) is None
+    cfg.placement.first_node_within_m, cfg.placement.hidden_stretch_m = 0.06, 0.07  # the gap is too short to hide it
+    assert hidden_first_node(g, g.organs[ids["cane"]], cfg.placement) is None
 
 
 def test_count_nodes_is_configurable():
