@@ -144,7 +144,7 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     from_m: 0.01  # vigour is the mean diameter from here (m above where the cane leaves its parent)
     to_m: 0.06  # ... to here (m above where the cane leaves its parent)
     min_mask_views: 2  # mask_width: views that must measure the cane (views)
-    occluder_px: 2.0  # mask_width: a width sample whose run ends this close to another organ's mask in front (the parent the cane grows out of, a neighbour) is left out: it measures a sliver (0: keep them) (px)
+    occluder_px: 2.0  # mask_width: a width sample whose run ends this close to another organ's mask in front (the parent the cane grows out of, a neighbour) is left out: it measures a sliver; so is one whose projected axis lies behind another surface in that view (depth nearer than the axis by more than the cane's radius plus depth_edge_m: the mask there is what hides it) (0: keep them all) (px)
     depth_edge_px: 2.0  # mask_width: each edge of the mask's run across the cane moves by up to this onto the depth image's edge of the cane (a segmenter's boundary is off by a pixel or two; 0: the mask's edges) (px)
     depth_edge_m: 0.015  # mask_width: depth within the cane's radius plus this of its axis' depth is the cane's (m)
     seen_gap_m: 0.004  # mask_width: the cane's mask is read only at axis samples within this of one of its own cloud points (along the axis): where no point of it lies the cane was hidden in every view, its axis is interpolated there, and the mask on that axis is the occluder's (0: every sample) (m)

@@ -255,7 +255,9 @@ def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: 
     (the depth is the fitted axis'), and a segmenter's boundary error, which differs from view to view, is
     averaged out by the median over the views (``vigour_mask_width``). With ``occluder_px`` > 0, samples whose
     run ends within that many pixels of another organ's mask in front are left out (``_run_length``): a cane
-    growing out of its parent's wood, or behind a neighbour, shows only a sliver there. With ``depth_edge_px`` >
+    growing out of its parent's wood, or behind a neighbour, shows only a sliver there; so are the samples whose
+    projected axis lies behind another surface in that view (the depth there nearer than the organ's axis by more
+    than its radius plus ``depth_edge_m``: the mask on the axis is what hides it). With ``depth_edge_px`` >
     0, each run's ends move by up to that many pixels onto where the depth image leaves the organ (depth within
     the organ's radius plus ``depth_edge_m`` of its axis' depth). With ``seen_gap_m`` > 0 (and the organ's cloud
     points known), only the samples within that arc length of one of its points are read: where none lies, the
@@ -304,7 +306,13 @@ def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: 
                 if inst is not best:
                     blocker |= inst.mask
         widths = []
-        for i in np.flatnonzero(ok):
+        idx = np.flatnonzero(ok)
+        if occluder_px > 0.0 and frame.depth_m is not None:
+            # The organ is behind another surface at its projected axis (the depth there is nearer than its front
+            # by more than depth_edge_m): the mask covering the axis is whatever hides it, not the organ.
+            dz = frame.depth_m[vi, ui].astype(float)
+            idx = idx[~(np.isfinite(dz) & (dz > 0.0) & (dz < pc[idx, 2] - tol_m))]
+        for i in idx:
             reach = reach_m * K.fx / pc[i, 2]
             run = _run_length(best.mask, u[i], v[i], -dv[i] / n[i], du[i] / n[i], reach, blocker=blocker,
                               depth=frame.depth_m, axis_depth=float(pc[i, 2]), edge_px=occluder_px,

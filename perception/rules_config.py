@@ -177,7 +177,9 @@ class VigourConfig(Strict):
     occluder_px: float = Field(
         2.0, ge=0.0, le=20.0,
         description="mask_width: a width sample whose run ends this close to another organ's mask in front (the "
-        "parent the cane grows out of, a neighbour) is left out: it measures a sliver (0: keep them) (px)",
+        "parent the cane grows out of, a neighbour) is left out: it measures a sliver; so is one whose projected axis "
+        "lies behind another surface in that view (depth nearer than the axis by more than the cane's radius plus "
+        "depth_edge_m: the mask there is what hides it) (0: keep them all) (px)",
     )
     depth_edge_px: float = Field(
         2.0, ge=0.0, le=10.0,

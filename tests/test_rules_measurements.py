@@ -176,6 +176,38 @@ def test_mask_width_reads_the_mask_only_where_the_canes_own_points_are():
     assert mask_widths(bare, views, 0.01, 0.08, seen_gap_m=0.004) == pytest.approx(blind)
 
 
+def _depth_of(T: np.ndarray, pts: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    depth = np.full(mask.shape, np.inf)
+    depth[mask] = ((pts - T[:3, 3]) @ T[:3, :3])[:, 2]
+    return depth
+
+
+def test_mask_width_leaves_out_views_where_a_cane_in_front_covers_the_axis():
+    """A thicker cane 10 cm in front hides the vigour window in the views from one side only: in those views the
+    class mask covering the projected axis is the front cane's; its depth there says so."""
+    centre, r, r_front = (0.40, 0.02), 0.0045, 0.010
+    cams = [look_at([0.12, 0.02 + 0.015 * (k - 3), 0.52], [0.40, 0.02, 0.50]) for k in range(7)]
+    frames, instances, pts = [], [], []
+    for T in cams:
+        p, mask = ray_cast_cylinder(T, centre, r, (0.44, 0.60), erode_px=0)
+        pf, front = ray_cast_cylinder(T, (0.30, 0.03), r_front, (0.47, 0.53), erode_px=0)
+        depth = np.minimum(_depth_of(T, p, mask), _depth_of(T, pf, front))
+        depth[~np.isfinite(depth)] = 0.0
+        frames.append(frame_with(mask & ~front, T, depth))
+        instances.append([Instance("cane", mask & ~front, 0.9, 1), Instance("cane", front, 0.9, 2)])
+        keep = np.ones(len(p), bool)
+        keep[np.flatnonzero(front[mask])] = False  # the cane's points the front cane hides in this view
+        pts.append(p[keep])
+    pts = np.vstack(pts)[::5]
+    cane = cane_organ(pts, centre, 0.45, 0.60, np.zeros(len(pts), int))
+    views = MaskViews.of_scan(frames, instances)
+    blind = mask_widths(cane, views, 0.01, 0.08, depth_edge_m=0.015, seen_gap_m=0.004)
+    assert max(blind) > 2 * r_front  # some views read the front cane (scaled by the hidden cane's depth: wider)
+    checked = mask_widths(cane, views, 0.01, 0.08, occluder_px=2.0, depth_edge_m=0.015, seen_gap_m=0.004)
+    assert 2 <= len(checked) < len(blind) and max(checked) == pytest.approx(2 * r, abs=0.5e-3)
+    assert vigour_mask_width(cane, views, VigourConfig(), 0.01, 0.08) == pytest.approx(2 * r, abs=0.5e-3)
+
+
 @pytest.mark.parametrize("sigma", [0.0, 0.0036])
 def test_mask_width_takes_the_canes_edges_from_the_depth_image_where_the_mask_is_off(sigma):
     rng = np.random.default_rng(5)
