@@ -148,7 +148,10 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     depth_edge_px: 2.0  # mask_width: each edge of the mask's run across the cane moves by up to this onto the depth image's edge of the cane (a segmenter's boundary is off by a pixel or two; 0: the mask's edges) (px)
     depth_edge_m: 0.015  # mask_width: depth within the cane's radius plus this of its axis' depth is the cane's (m)
     seen_gap_m: 0.004  # mask_width: the cane's mask is read only at axis samples within this of one of its own cloud points (along the axis): where no point of it lies the cane was hidden in every view, its axis is interpolated there, and the mask on that axis is the occluder's (0: every sample) (m)
-    hidden_step_m: 0.05  # mask_width: when too few views measure the window, the cane is measured over this stretch just above it instead (0: no fallback) (m)
+    hidden_step_m: 0.05  # mask_width: the cane is measured over this stretch just above the window as well: its widths, brought down to the window along the cane's measured taper, join the window's (a window hidden in most views is measured there) (0: the window alone) (m)
+    width_percentile: 65.0  # mask_width: a view's width is this percentile of its samples across the cane: above the median, since an organ in front only ever narrows a sample; not far above it, since the widths come in whole pixels and a high percentile of them leans wide (%)
+    taper_min_span_m: 0.02  # mask_width: the cane's taper (the slope of its widths along its axis, Theil-Sen over every view's samples) is fitted when they span this much of it, else taken as none (m)
+    taper_max_per_m: 4.0  # mask_width: a fitted taper steeper than this fraction of the cane's width per metre is not its taper (a neighbour hiding more of it further up, an axis leaving it): none is used then (1/m)
     baseline_segments: 20  # vertical segments of the baseline estimator
     baseline_outlier_iqr: 1.5  # baseline: segment widths beyond this many IQRs of the quartiles are outliers
     slice_m: 0.01  # silhouette: length of the slices along the axis (m)

@@ -10,7 +10,9 @@
     cane's width; depth noise moves points along the camera's rays and adds to it.
   * ``vigour_mask_width`` (the default when the segmented views are at hand): in each view the cane's mask is
     measured across its projected axis and the width in pixels is scaled by the depth of the fitted axis over
-    the focal length; the mean over the views (10 % trimmed) is the vigour. The scale is the fitted axis' depth,
+    the focal length, at samples every 2 mm over the window and the stretch above it; each sample is carried to
+    the window's middle along the cane's taper (fitted on all of them), each view's widths give their 65th
+    percentile, and the mean over the views (10 % trimmed) is the vigour. The scale is the fitted axis' depth,
     not the noisy pixels', and a segmenter's boundary error, which differs from view to view, averages out;
     each end of a run across the cane moves (by ``depth_edge_px`` at most) onto the depth image's edge of the
     cane, which a segmenter's boundary error does not move.
@@ -37,7 +39,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import trim_mean
+from scipy.stats import theilslopes, trim_mean
 
 from perception import polyline as pl
 from perception.plant_types import Organ, PlantGraph
@@ -243,17 +245,18 @@ def _run_length(mask: np.ndarray, u: float, v: float, du: float, dv: float, reac
     return length
 
 
-def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: float = 0.002,
-                reach_m: float = 0.04, min_coverage: float = 0.5, occluder_px: float = 0.0,
-                depth_edge_m: float = 0.0, depth_edge_px: float = 0.0, seen_gap_m: float = 0.0) -> list[float]:
-    """Per view, the width (m) of the organ's mask across its projected axis over ``[s0, s1]`` (the 75th
-    percentile of the samples: another organ in front only ever narrows it).
+def mask_width_samples(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: float = 0.002,
+                       reach_m: float = 0.04, min_coverage: float = 0.5, occluder_px: float = 0.0,
+                       depth_edge_m: float = 0.0, depth_edge_px: float = 0.0,
+                       seen_gap_m: float = 0.0) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Per view (its index) that measured at least two samples over ``[s0, s1]``: (their arc lengths along the
+    organ's axis, the width (m) of the organ's mask across its projected axis there).
 
     In each view the mask of the organ's class covering most of the projected axis samples (at least
     ``min_coverage`` of them) is the organ's; at each sample the run of mask pixels across the projected axis is
     measured and scaled by the axis' depth in that camera over the focal length. Depth noise does not enter
     (the depth is the fitted axis'), and a segmenter's boundary error, which differs from view to view, is
-    averaged out by the median over the views (``vigour_mask_width``). With ``occluder_px`` > 0, samples whose
+    averaged out by the mean over the views (``vigour_mask_width``). With ``occluder_px`` > 0, samples whose
     run ends within that many pixels of another organ's mask in front are left out (``_run_length``): a cane
     growing out of its parent's wood, or behind a neighbour, shows only a sliver there; so are the samples whose
     projected axis lies behind another surface in that view (the depth there nearer than the organ's axis by more
@@ -266,12 +269,12 @@ def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: 
     if seen_gap_m > 0.0 and len(ss) and len(organ.points):
         ss = ss[seen_samples(organ, ss, seen_gap_m)]
     if len(ss) < 2:
-        return []
+        return {}
     P = pl.points_at(organ.axis, ss)
     T = pl.tangents_at(organ.axis, ss, 0.005)
     r = organ.radius
     tol_m = depth_edge_m + (r if np.isfinite(r) else 0.0)
-    out = []
+    out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for k, frame in enumerate(views.frames):
         K = frame.intrinsics
         pose = views.poses.get(k, frame.T_base_camera)
@@ -305,7 +308,7 @@ def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: 
             for inst in views.instances[k]:
                 if inst is not best:
                     blocker |= inst.mask
-        widths = []
+        widths, at = [], []
         idx = np.flatnonzero(ok)
         if occluder_px > 0.0 and frame.depth_m is not None:
             # The organ is behind another surface at its projected axis (the depth there is nearer than its front
@@ -319,9 +322,37 @@ def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, sample_m: 
                               depth_tol_m=tol_m, edge_slack_px=depth_edge_px)
             if run is not None:
                 widths.append(run * pc[i, 2] / K.fx)
+                at.append(ss[i])
         if len(widths) >= 2:
-            out.append(float(np.percentile(widths, 75)))  # occluders only narrow a mask: lean to the wider samples
+            out[k] = (np.asarray(at), np.asarray(widths))
     return out
+
+
+def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, percentile: float = 65.0,
+                **kwargs: float) -> list[float]:
+    """Per view, the width (m) of the organ's mask across its projected axis over ``[s0, s1]``: the ``percentile``
+    of its samples (``mask_width_samples``, whose keyword arguments it takes; another organ in front only ever
+    narrows a sample)."""
+    return [float(np.percentile(w, percentile)) for _, w in mask_width_samples(organ, views, s0, s1, **kwargs).values()]
+
+
+def taper_slope(samples: Sequence[tuple[np.ndarray, np.ndarray]], min_span_m: float, max_per_m: float = np.inf,
+                min_samples: int = 10) -> float:
+    """The slope (m of width per m along the axis) of an organ's widths, Theil-Sen over every view's samples, each
+    view's less its median (a view's scale and a segmenter's boundary error shift all of its widths alike); 0 when
+    the samples span less than ``min_span_m`` of the axis or number fewer than ``min_samples``, and when the slope
+    is steeper than ``max_per_m`` times their median width per metre: widths falling that fast along a cane are a
+    neighbour hiding more of it further up, or an axis leaving it, not its taper (the simulated canes, which halve
+    their diameter over 22-50 cm, taper by at most 3 per metre; real ones by less)."""
+    if not samples:
+        return 0.0
+    s = np.concatenate([a for a, _ in samples])
+    w = np.concatenate([b - np.median(b) for _, b in samples])
+    if len(s) < min_samples or float(s.max() - s.min()) < max(min_span_m, 1e-9):
+        return 0.0
+    slope = float(theilslopes(w, s)[0])
+    width = float(np.median(np.concatenate([b for _, b in samples])))
+    return slope if abs(slope) <= max_per_m * width else 0.0
 
 
 def seen_samples(organ: Organ, ss: np.ndarray, gap_m: float) -> np.ndarray:
@@ -335,20 +366,47 @@ def seen_samples(organ: Organ, ss: np.ndarray, gap_m: float) -> np.ndarray:
 
 def vigour_mask_width(organ: Organ, views: MaskViews, cfg: VigourConfig | None = None,
                       s0: float | None = None, s1: float | None = None) -> float | None:
-    """Mean diameter (m) over ``[s0, s1]`` (default: the vigour window from the cane's base): the mean over the
-    views of ``mask_widths``, the lowest and highest 10 % left out. A segmenter's boundary error (a mask a pixel
-    or two too wide or too narrow) changes from view to view: the mean over the views averages it out. None when
-    fewer than ``min_mask_views`` views measured it."""
+    """Mean diameter (m) over ``[s0, s1]`` (default: the vigour window from the cane's base, read over it and the
+    ``hidden_step_m`` above it): the mean over the views, the lowest and highest 10 % left out, of each view's
+    ``width_percentile`` of its samples (``vigour_samples``), every sample first brought to the middle of the
+    window along the cane's taper (``width_of_samples``). A segmenter's boundary error (a mask a pixel or two too
+    wide or too narrow) changes from view to view: the mean over the views averages it out. A cane tapers (some
+    tenths of a millimetre per centimetre near its base): where a view sees only part of the window, or only the
+    stretch above it (the parent's wood, a neighbour in front), its widths are those of that part, and the taper
+    carries them to the window's. None when fewer than ``min_mask_views`` views measured it."""
     cfg = cfg or VigourConfig()
+    samples, a, b = vigour_samples(organ, views, cfg, s0, s1)
+    if len(samples) < cfg.min_mask_views:
+        return None
+    return width_of_samples(list(samples.values()), 0.5 * (a + b), cfg.width_percentile, cfg.taper_min_span_m,
+                            cfg.taper_max_per_m)
+
+
+def vigour_samples(organ: Organ, views: MaskViews, cfg: VigourConfig, s0: float | None = None,
+                   s1: float | None = None, step: float = 0.002) -> tuple[dict[int, tuple[np.ndarray, np.ndarray]],
+                                                                             float, float]:
+    """The width samples per view the mask-width vigour reads (``mask_width_samples``) and its window ``(a, b)``:
+    over ``[s0, s1]``, or over the vigour window and the ``hidden_step_m`` above it, each stretch with its own
+    mask per view (where a neighbour in front hides the window in a view, the class mask covering most of the
+    window's projected axis there is the neighbour's)."""
     a, b = vigour_window(organ, cfg) if s0 is None or s1 is None else (s0, s1)
     edges = dict(occluder_px=cfg.occluder_px, depth_edge_m=cfg.depth_edge_m, depth_edge_px=cfg.depth_edge_px,
                  seen_gap_m=cfg.seen_gap_m)
-    w = mask_widths(organ, views, a, b, **edges)
-    if len(w) < cfg.min_mask_views and cfg.hidden_step_m > 0.0 and s0 is None:
-        # The window is hidden (the parent's wood, a neighbour in front): measure the next stretch up the cane.
-        w = mask_widths(organ, views, b, b + cfg.hidden_step_m, **edges)
-    if len(w) < cfg.min_mask_views:
-        return None
+    samples = mask_width_samples(organ, views, a, b, step, **edges)
+    if cfg.hidden_step_m > 0.0 and (s0 is None or s1 is None):
+        for k, (sv, wv) in mask_width_samples(organ, views, b + step, b + cfg.hidden_step_m, step, **edges).items():
+            old = samples.get(k)
+            samples[k] = (sv, wv) if old is None else (np.concatenate([old[0], sv]), np.concatenate([old[1], wv]))
+    return samples, a, b
+
+
+def width_of_samples(samples: Sequence[tuple[np.ndarray, np.ndarray]], at_s: float, percentile: float,
+                     taper_min_span_m: float, taper_max_per_m: float = np.inf) -> float:
+    """The organ's width (m) at arc length ``at_s`` from its views' width samples (``mask_width_samples``): every
+    sample carried to ``at_s`` along the fitted taper (``taper_slope``), each view's ``percentile`` of them, the
+    mean over the views with the lowest and highest 10 % left out."""
+    slope = taper_slope(samples, taper_min_span_m, taper_max_per_m)
+    w = [float(np.percentile(wv - slope * (sv - at_s), percentile)) for sv, wv in samples]
     return float(trim_mean(np.asarray(w), 0.1))
 
 

@@ -198,8 +198,25 @@ class VigourConfig(Strict):
     )
     hidden_step_m: float = Field(
         0.05, ge=0.0, le=0.2,
-        description="mask_width: when too few views measure the window, the cane is measured over this stretch just "
-        "above it instead (0: no fallback) (m)",
+        description="mask_width: the cane is measured over this stretch just above the window as well: its widths, "
+        "brought down to the window along the cane's measured taper, join the window's (a window hidden in most "
+        "views is measured there) (0: the window alone) (m)",
+    )
+    width_percentile: float = Field(
+        65.0, ge=50.0, le=95.0,
+        description="mask_width: a view's width is this percentile of its samples across the cane: above the median, "
+        "since an organ in front only ever narrows a sample; not far above it, since the widths come in whole pixels "
+        "and a high percentile of them leans wide (%)",
+    )
+    taper_min_span_m: float = Field(
+        0.02, ge=0.0, le=0.2,
+        description="mask_width: the cane's taper (the slope of its widths along its axis, Theil-Sen over every view's "
+        "samples) is fitted when they span this much of it, else taken as none (m)",
+    )
+    taper_max_per_m: float = Field(
+        4.0, gt=0.0, le=100.0,
+        description="mask_width: a fitted taper steeper than this fraction of the cane's width per metre is not its "
+        "taper (a neighbour hiding more of it further up, an axis leaving it): none is used then (1/m)",
     )
     baseline_segments: int = Field(20, ge=2, le=200, description="vertical segments of the baseline estimator")
     baseline_outlier_iqr: float = Field(

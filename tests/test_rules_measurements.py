@@ -15,6 +15,7 @@ from perception.measurements import (
     organ_surface_points,
     removed_surface_points,
     spacing,
+    taper_slope,
     verticality,
     vigour_baseline,
     vigour_mask_width,
@@ -232,6 +233,54 @@ def test_mask_width_takes_the_canes_edges_from_the_depth_image_where_the_mask_is
     assert np.ptp(on_depth) < 0.8e-3 and np.median(on_depth) == pytest.approx(2 * r, abs=0.35e-3)
     assert mask_widths(cane, views, 0.01, 0.08) == pytest.approx(on_mask)  # depth_edge_px 0: the mask's edges
     assert vigour_mask_width(cane, views, VigourConfig(), 0.01, 0.08) == pytest.approx(2 * r, abs=0.25e-3)
+
+
+def ray_cast_cone(T: np.ndarray, centre_xy, r0: float, taper: float, z0: float, z_range) -> np.ndarray:
+    """The hit mask of a vertical cone of radius ``r0 + taper * (z - z0)`` seen by the camera T (pixel-exact)."""
+    v, u = np.mgrid[0:K.height, 0:K.width]
+    d = np.stack([(u - K.cx) / K.fx, (v - K.cy) / K.fy, np.ones_like(u, float)], axis=-1) @ T[:3, :3].T
+    o = T[:3, 3]
+    x0, y0, R0 = o[0] - centre_xy[0], o[1] - centre_xy[1], r0 + taper * (o[2] - z0)
+    a = d[..., 0] ** 2 + d[..., 1] ** 2 - (taper * d[..., 2]) ** 2
+    b = 2.0 * (x0 * d[..., 0] + y0 * d[..., 1] - R0 * taper * d[..., 2])
+    disc = b * b - 4.0 * a * (x0**2 + y0**2 - R0**2)
+    t = np.where(disc >= 0, (-b - np.sqrt(np.maximum(disc, 0.0))) / (2.0 * a), np.nan)
+    z = o[2] + t * d[..., 2]
+    return (disc >= 0) & (z >= z_range[0]) & (z <= z_range[1])
+
+
+def test_mask_width_carries_a_part_of_the_window_to_its_middle_along_the_canes_taper():
+    """A tapering cane (0.2 mm of diameter per cm, as near a cane's base) whose vigour window's upper 2 cm are
+    hidden in every view by a cane 2 cm in front: the views see the window's thicker bottom and the thinner
+    stretch above it. Their widths, brought to the window's middle along the taper fitted on them, give the
+    window's mean; read as they are, the stretch above outnumbers the bottom and the cane reads thin."""
+    centre, r_mid, taper, z_mid = (0.40, 0.02), 0.0040, -0.01, 0.485  # window 0.46 .. 0.51 (base at 0.45)
+    cams = [look_at([0.20, 0.02 + 0.03 * np.sin(k), 0.50], [0.40, 0.02, 0.50], 5.0 * k - 15.0) for k in range(7)]
+    frames, instances = [], []
+    for T in cams:
+        mask = ray_cast_cone(T, centre, r_mid, taper, z_mid, (0.44, 0.62))
+        front = ray_cast_cone(T, (0.38, 0.02), 0.009, 0.0, z_mid, (0.49, 0.51))  # hides 0.489 .. 0.511 of the cane
+        frames.append(frame_with(mask & ~front, T))
+        instances.append([Instance("cane", mask & ~front, 0.9, 1), Instance("cane", front, 0.9, 2)])
+    cane = cane_organ(np.zeros((0, 3)), centre, 0.45, 0.62, np.zeros(0, int))
+    views = MaskViews.of_scan(frames, instances)
+    cfg = VigourConfig(occluder_px=0.0)
+    d = vigour_mask_width(cane, views, cfg)
+    assert d == pytest.approx(2 * r_mid, abs=0.1e-3)  # a pixel is 0.45 mm there
+    flat = vigour_mask_width(cane, views, cfg.model_copy(update={"taper_min_span_m": 0.2}))  # no taper fitted
+    assert 2 * r_mid - flat > 0.12e-3 and 2 * r_mid - flat > abs(d - 2 * r_mid) + 0.08e-3
+    # A taper steeper than taper_max_per_m (here 1 % of the width per metre) is not believed: none is used.
+    assert vigour_mask_width(cane, views, cfg.model_copy(update={"taper_max_per_m": 1.0})) == pytest.approx(flat)
+
+
+def test_taper_slope_fits_the_views_together_and_rejects_what_cannot_be_a_taper():
+    s = np.arange(0.0, 0.1, 0.002)
+    views = [(s, 0.008 - 0.02 * s + off) for off in (-0.0006, 0.0, 0.0009)]  # each view's boundary error apart
+    assert taper_slope(views, 0.02) == pytest.approx(-0.02, abs=1e-6)
+    assert taper_slope([(v[0][:8], v[1][:8]) for v in views], 0.02) == 0.0  # 1.4 cm of samples: too short
+    assert taper_slope(views, 0.02, max_per_m=2.0) == 0.0  # 0.02 / 0.0072 m = 2.8 per metre: steeper than 2
+    hidden = [(s[:20], 0.008 - 0.12 * s[:20])]  # 57 % of the width lost over 3.8 cm: a neighbour hiding more of it
+    assert taper_slope(hidden, 0.02, max_per_m=4.0) == 0.0
 
 
 # ---------------------------------------------------------------------------------------------- eqs 4.1 / 4.2 / 4.4
