@@ -37,13 +37,14 @@ def _vine(args: tuple[int, int, str]) -> list[dict]:
     k, seed, noise = args
     cfg = load_config(None)
     sim = sim_for(noise, cfg.sim)
+    # Keyed by the organ object (kept alive here, so its id() is not reused): organ ids are per region's graph.
     seen: dict[int, tuple] = {}
     original = rules_mod.vigour_mask_width
 
     def recording(cane, views, vcfg=None, s0=None, s1=None):  # noqa: ANN001, ANN202 (the rules' own signature)
         if vcfg is not None and s0 is None:
             samples, a, b = vigour_samples(cane, views, vcfg)
-            seen[cane.id] = (samples, a, b, pl.points_at(cane.axis, np.linspace(a, min(b, cane.length), 11)))
+            seen[id(cane)] = (cane, samples, a, b, pl.points_at(cane.axis, np.linspace(a, min(b, cane.length), 11)))
         return original(cane, views, vcfg, s0, s1)
 
     rules_mod.vigour_mask_width = recording
@@ -54,13 +55,14 @@ def _vine(args: tuple[int, int, str]) -> list[dict]:
         rules_mod.vigour_mask_width = original
     tg = truth_graph(generate_vine(sim.procedural, seed * 1000 + k), base_transform(sim.base))
     rows = []
-    for res, (exp, plan, _graph) in zip(results, keep, strict=True):
-        if plan is None or plan.region.basal_cane not in seen or res.vigour_true_mm is None:
+    for res, (exp, plan, graph) in zip(results, keep, strict=True):
+        if plan is None or graph is None or plan.region.basal_cane is None or res.vigour_true_mm is None:
             continue
+        cane = graph.organs[plan.region.basal_cane]
         true_cane = exp.plans[0].region.basal_cane
-        if true_cane is None:
+        if id(cane) not in seen or seen[id(cane)][0] is not cane or true_cane is None:
             continue
-        samples, a, b, window_pts = seen[plan.region.basal_cane]
+        _, samples, a, b, window_pts = seen[id(cane)]
         off = float(np.median(pl.closest(tg.organs[true_cane].axis, window_pts)[1]))
         rows.append({"region": f"{k}:{res.region}", "category": res.category, "true": res.vigour_true_mm,
                      "samples": list(samples.values()), "mid": 0.5 * (a + b), "off_m": off})
