@@ -350,7 +350,8 @@ def taper_slope(samples: Sequence[tuple[np.ndarray, np.ndarray]], min_span_m: fl
     w = np.concatenate([b - np.median(b) for _, b in samples])
     if len(s) < min_samples or float(s.max() - s.min()) < max(min_span_m, 1e-9):
         return 0.0
-    slope = float(theilslopes(w, s)[0])
+    with np.errstate(invalid="ignore", divide="ignore"):  # its confidence interval, unused, of constant widths
+        slope = float(theilslopes(w, s)[0])
     width = float(np.median(np.concatenate([b for _, b in samples])))
     return slope if abs(slope) <= max_per_m * width else 0.0
 
@@ -367,37 +368,56 @@ def seen_samples(organ: Organ, ss: np.ndarray, gap_m: float) -> np.ndarray:
 def vigour_mask_width(organ: Organ, views: MaskViews, cfg: VigourConfig | None = None,
                       s0: float | None = None, s1: float | None = None) -> float | None:
     """Mean diameter (m) over ``[s0, s1]`` (default: the vigour window from the cane's base, read over it and the
-    ``hidden_step_m`` above it): the mean over the views, the lowest and highest 10 % left out, of each view's
-    ``width_percentile`` of its samples (``vigour_samples``), every sample first brought to the middle of the
-    window along the cane's taper (``width_of_samples``). A segmenter's boundary error (a mask a pixel or two too
-    wide or too narrow) changes from view to view: the mean over the views averages it out. A cane tapers (some
-    tenths of a millimetre per centimetre near its base): where a view sees only part of the window, or only the
-    stretch above it (the parent's wood, a neighbour in front), its widths are those of that part, and the taper
-    carries them to the window's. None when fewer than ``min_mask_views`` views measured it."""
+    ``hidden_step_m`` above it, and further up when that is hidden: ``vigour_samples``): the mean over the views,
+    the lowest and highest 10 % left out, of each view's ``width_percentile`` of its samples, every sample first
+    brought to the middle of the window along the cane's taper (``width_of_samples``). A segmenter's boundary error
+    (a mask a pixel or two too wide or too narrow) changes from view to view: the mean over the views averages it
+    out. A cane tapers (some tenths of a millimetre per centimetre near its base): where a view sees only part of
+    the window, or only the stretch above it (the parent's wood, a neighbour in front), its widths are those of
+    that part, and the taper carries them to the window's. None when fewer than ``min_mask_views`` views measured
+    it."""
+    return vigour_mask_width_read(organ, views, cfg, s0, s1)[0]
+
+
+def vigour_mask_width_read(organ: Organ, views: MaskViews, cfg: VigourConfig | None = None,
+                           s0: float | None = None, s1: float | None = None
+                           ) -> tuple[float | None, tuple[float, float] | None]:
+    """``vigour_mask_width`` and, when it had to read the cane above the window and the ``hidden_step_m`` over it,
+    the stretch ``(s0, s1)`` of arc length (m, along the axis) it read there (else None)."""
     cfg = cfg or VigourConfig()
-    samples, a, b = vigour_samples(organ, views, cfg, s0, s1)
+    samples, a, b, above = vigour_samples(organ, views, cfg, s0, s1)
     if len(samples) < cfg.min_mask_views:
-        return None
+        return None, None
     return width_of_samples(list(samples.values()), 0.5 * (a + b), cfg.width_percentile, cfg.taper_min_span_m,
-                            cfg.taper_max_per_m)
+                            cfg.taper_max_per_m), above
 
 
 def vigour_samples(organ: Organ, views: MaskViews, cfg: VigourConfig, s0: float | None = None,
-                   s1: float | None = None, step: float = 0.002) -> tuple[dict[int, tuple[np.ndarray, np.ndarray]],
-                                                                             float, float]:
-    """The width samples per view the mask-width vigour reads (``mask_width_samples``) and its window ``(a, b)``:
-    over ``[s0, s1]``, or over the vigour window and the ``hidden_step_m`` above it, each stretch with its own
-    mask per view (where a neighbour in front hides the window in a view, the class mask covering most of the
-    window's projected axis there is the neighbour's)."""
+                   s1: float | None = None, step: float = 0.002
+                   ) -> tuple[dict[int, tuple[np.ndarray, np.ndarray]], float, float, tuple[float, float] | None]:
+    """The width samples per view the mask-width vigour reads (``mask_width_samples``), its window ``(a, b)`` and
+    the stretch read beyond the window's ``hidden_step_m`` (None when none was). Over ``[s0, s1]``, or over the
+    vigour window and the ``hidden_step_m`` above it, each stretch with its own mask per view (where a neighbour in
+    front hides the window in a view, the class mask covering most of the window's projected axis there is the
+    neighbour's). When fewer than ``min_mask_views`` views measured those (a neighbour in front of the cane's base in
+    every view), the cane is read further up, ``hidden_step_m`` at a time, until that many views have measured it
+    or ``hidden_reach_m`` above the window: the taper carries those widths down to the window."""
     a, b = vigour_window(organ, cfg) if s0 is None or s1 is None else (s0, s1)
     edges = dict(occluder_px=cfg.occluder_px, depth_edge_m=cfg.depth_edge_m, depth_edge_px=cfg.depth_edge_px,
                  seen_gap_m=cfg.seen_gap_m)
     samples = mask_width_samples(organ, views, a, b, step, **edges)
+    above: tuple[float, float] | None = None
     if cfg.hidden_step_m > 0.0 and (s0 is None or s1 is None):
-        for k, (sv, wv) in mask_width_samples(organ, views, b + step, b + cfg.hidden_step_m, step, **edges).items():
-            old = samples.get(k)
-            samples[k] = (sv, wv) if old is None else (np.concatenate([old[0], sv]), np.concatenate([old[1], wv]))
-    return samples, a, b
+        lo, hi = b + step, b + cfg.hidden_step_m
+        while True:
+            for k, (sv, wv) in mask_width_samples(organ, views, lo, hi, step, **edges).items():
+                old = samples.get(k)
+                samples[k] = (sv, wv) if old is None else (np.concatenate([old[0], sv]), np.concatenate([old[1], wv]))
+            if len(samples) >= cfg.min_mask_views or hi >= min(b + cfg.hidden_reach_m, organ.length) - 1e-9:
+                break
+            lo, hi = hi + step, min(hi + cfg.hidden_step_m, b + cfg.hidden_reach_m)
+            above = (b + cfg.hidden_step_m + step, hi)
+    return samples, a, b, above
 
 
 def width_of_samples(samples: Sequence[tuple[np.ndarray, np.ndarray]], at_s: float, percentile: float,

@@ -117,9 +117,12 @@ def thickness_hint(points: np.ndarray, samples: int = 40, radius: float = 0.03) 
     return float(np.median(widths)) if widths else 0.0
 
 
-def _local_linear(t: np.ndarray, p: np.ndarray, at: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+def _local_linear(t: np.ndarray, p: np.ndarray, at: np.ndarray, h: float
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Local linear regression of the points ``p`` on their parameter ``t`` at ``at`` (tricube weights of
-    bandwidth ``h``): (positions, slopes)."""
+    bandwidth ``h``): (positions, slopes, whether each fit is posed: ``at`` lies within one weighted standard
+    deviation of its points' mean parameter, not extrapolated from points on one side of it; whether any point
+    lies within ``h``; the weighted mean parameter and position of those points)."""
     u = np.abs(at[:, None] - t[None, :]) / h
     w = np.where(u < 1.0, (1.0 - u**3) ** 3, 0.0)  # (A, N)
     empty = w.sum(axis=1) < 1e-9
@@ -131,7 +134,8 @@ def _local_linear(t: np.ndarray, p: np.ndarray, at: np.ndarray, h: float) -> tup
     var = np.einsum("an,an->a", w, dt * dt) / sw
     cov = np.einsum("an,and->ad", w * dt, p[None, :, :] - mp[:, None, :]) / sw[:, None]
     slope = np.where(var[:, None] > 1e-12, cov / np.maximum(var, 1e-12)[:, None], 0.0)
-    return mp + slope * (at - mt)[:, None], slope
+    posed = ~empty & (np.abs(at - mt) <= np.sqrt(np.maximum(var, 0.0)))
+    return mp + slope * (at - mt)[:, None], slope, posed, ~empty, mt, mp
 
 
 def _smooth_axis(t: np.ndarray, p: np.ndarray, step: float, h: float) -> np.ndarray:
@@ -148,8 +152,38 @@ def _smooth_axis(t: np.ndarray, p: np.ndarray, step: float, h: float) -> np.ndar
         tm = float(np.mean(t))
         return c[None, :] + d[None, :] * (at - tm)[:, None]
     inner = np.clip(at, lo + h, hi - h)
-    pos, slope = _local_linear(t, p, inner, h)
-    return pos + slope * (at - inner)[:, None]
+    pos, slope, posed, near, mt, mp = _local_linear(t, p, inner, h)
+    out = pos + slope * (at - inner)[:, None]
+    # Beside a stretch hidden in every view, longer than the bandwidth, the points within h lie on one side (or
+    # one stray point on the other): a local line through the few of them nearest the gap (a sliver of surface)
+    # has an ill-defined slope, and its extrapolation runs centimetres off (the next pass, parametrised on it,
+    # folds the axis back on itself). There the axis is interpolated instead, straight between the posed fits and
+    # the mean points of those one-sided neighbourhoods (a small group seen alone, the cane's base below a hidden
+    # stretch, keeps its place on the axis).
+    bad = ~posed
+    if bad.any():
+        at_t = np.concatenate([inner[posed], mt[bad & near]])
+        at_p = np.vstack([pos[posed], mp[bad & near]])
+        at_t, first = np.unique(np.round(at_t, 9), return_index=True)
+        at_p = at_p[first]
+        if len(at_t) >= 2:
+            out[bad] = _interpolate(at[bad], at_t, at_p, h)
+    return out
+
+
+def _interpolate(x: np.ndarray, xp: np.ndarray, fp: np.ndarray, span: float) -> np.ndarray:
+    """Piecewise linear through the points ``fp`` at increasing ``xp``; beyond either end, straight on along the
+    chord from that end to the first point at least ``span`` inside (or the far end)."""
+    out = np.column_stack([np.interp(x, xp, fp[:, d]) for d in range(fp.shape[1])])
+    for end, sign in ((0, -1.0), (len(xp) - 1, 1.0)):
+        beyond = (x < xp[0]) if sign < 0 else (x > xp[-1])
+        if not beyond.any():
+            continue
+        inside = np.flatnonzero(np.abs(xp - xp[end]) >= span)
+        k = (inside[0] if sign < 0 else inside[-1]) if len(inside) else (len(xp) - 1 - end)
+        g = (fp[end] - fp[k]) / (xp[end] - xp[k])
+        out[beyond] = fp[end] + g * (x[beyond] - xp[end])[:, None]
+    return out
 
 
 def fit_axis(points: np.ndarray, voxel: float, step: float, bandwidth: float | None = None) -> np.ndarray:

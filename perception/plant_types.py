@@ -269,7 +269,9 @@ class PruningRegion:
     ``vigour_mm``: basal cane diameter by the configured estimator, ``vigour_mm_baseline`` by the thesis' 20
     segments; ``spacing_m``: eq. 4.4 distance to the adjacent regions (None without a neighbour);
     ``vigour_point``: the basal cane's axis point in the middle of the vigour window (where it was measured);
-    ``basal_axis``: the basal cane's axis polyline from where it emerges (base_link, m).
+    ``basal_axis``: the basal cane's axis polyline from where it emerges (base_link, m); ``vigour_read_m``: the
+    stretch (m above where the basal cane emerges) its vigour was read on when no view saw its window or the stretch
+    above it (None when they did).
     """
 
     index: int
@@ -295,6 +297,7 @@ class PruningRegion:
     vigour_point: np.ndarray | None = None
     vigour_estimator: str | None = None
     basal_axis: np.ndarray | None = None
+    vigour_read_m: tuple[float, float] | None = None
 
     def to_json(self) -> dict:
         def r(v: float | None, n: int = 4) -> float | None:
@@ -308,6 +311,7 @@ class PruningRegion:
                 "verticality_ratios": None if self.verticality is None else [r(v) for v in self.verticality],
                 "vigour_mm": r(self.vigour_mm, 2), "vigour_mm_baseline": r(self.vigour_mm_baseline, 2),
                 "vigour_estimator": self.vigour_estimator,
+                "vigour_read_m": None if self.vigour_read_m is None else [r(v) for v in self.vigour_read_m],
                 "vigour_in_band": self.vigour_in_band, "spacing_m": r(self.spacing_m), "too_close": self.too_close,
                 "vigour_point_m": None if self.vigour_point is None else [round(float(v), 4) for v in self.vigour_point]}
 

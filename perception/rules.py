@@ -66,7 +66,7 @@ from perception.measurements import (
     verticality,
     verticality_chord,
     vigour_baseline,
-    vigour_mask_width,
+    vigour_mask_width_read,
     vigour_profile,
     vigour_silhouette,
     vigour_window,
@@ -90,8 +90,11 @@ def _basal(graph: PlantGraph, canes: list[int]) -> int | None:
 
 
 def measure_vigour(cane: Organ, graph: PlantGraph, config: RulesConfig | None = None,
-                   views: MaskViews | None = None) -> tuple[float | None, float | None, str | None]:
-    """(vigour by the configured estimator, vigour by the thesis' baseline, the estimator used), in mm.
+                   views: MaskViews | None = None
+                   ) -> tuple[float | None, float | None, str | None, tuple[float, float] | None]:
+    """(vigour by the configured estimator, vigour by the thesis' baseline, the estimator used), in mm, and the
+    stretch (m above where the cane emerges) the mask-width estimator read above its window and ``hidden_step_m``
+    when those were hidden in every view (``measurements.vigour_samples``; else None).
 
     ``mask_width`` needs ``views`` and falls back to ``silhouette``; a cane without points (a graph built from
     known geometry) is measured on its diameter profile (``profile``)."""
@@ -99,17 +102,18 @@ def measure_vigour(cane: Organ, graph: PlantGraph, config: RulesConfig | None = 
     est = cfg.vigour.estimator
     if len(cane.points) == 0:
         v = vigour_profile(cane, cfg.vigour)
-        return (None, None, None) if v is None else (1000.0 * v, 1000.0 * v, "profile")
+        return (None, None, None, None) if v is None else (1000.0 * v, 1000.0 * v, "profile", None)
     base = vigour_baseline(cane, graph, cfg.vigour)
     base_mm = None if base is None else 1000.0 * base
     if est == "baseline":
-        return base_mm, base_mm, "baseline"
+        return base_mm, base_mm, "baseline", None
     if est == "mask_width" and views is not None:
-        m = vigour_mask_width(cane, views, cfg.vigour)
+        m, above = vigour_mask_width_read(cane, views, cfg.vigour)
         if m is not None:
-            return 1000.0 * m, base_mm, "mask_width"
+            read = None if above is None else (above[0] - cane.base_s, above[1] - cane.base_s)
+            return 1000.0 * m, base_mm, "mask_width", read
     sil = vigour_silhouette(cane, graph, cfg.vigour)
-    return (None if sil is None else 1000.0 * sil), base_mm, "silhouette"
+    return (None if sil is None else 1000.0 * sil), base_mm, "silhouette", None
 
 
 def assess_region(graph: PlantGraph, root: Organ, index: int, neighbours: Sequence[np.ndarray],
@@ -125,7 +129,7 @@ def assess_region(graph: PlantGraph, root: Organ, index: int, neighbours: Sequen
     sub = [root.id, *graph.descendants(root.id)]
     canes = [i for i in sub if graph.organs[i].class_name == "cane"]
     basal = _basal(graph, canes)
-    basal_parent = growth = vertical = ratios = vig = vig_b = vpoint = estimator = basal_axis = None
+    basal_parent = growth = vertical = ratios = vig = vig_b = vpoint = estimator = basal_axis = read = None
     new = replacement = False
     if basal is not None:
         c = graph.organs[basal]
@@ -136,7 +140,7 @@ def assess_region(graph: PlantGraph, root: Organ, index: int, neighbours: Sequen
         growth = "up" if float(d @ graph.up) >= 0.0 else "down"
         vertical, ratios = verticality(*verticality_chord(c, a.verticality_length_m), graph.up, graph.row,
                                        a.alpha_lateral_deg, a.alpha_cross_deg)
-        vig, vig_b, estimator = measure_vigour(c, graph, cfg, views)
+        vig, vig_b, estimator, read = measure_vigour(c, graph, cfg, views)
         vpoint = c.point_at(float(np.mean(vigour_window(c, cfg.vigour))))
         basal_axis = pl.after(c.axis, c.base_s)
     sp = spacing(root.origin, neighbours, a.spacing_aggregate)
@@ -147,7 +151,7 @@ def assess_region(graph: PlantGraph, root: Organ, index: int, neighbours: Sequen
         basal_parent=basal_parent, new=new, replacement=replacement, growth=growth, vertical=vertical,
         verticality=ratios, vigour_mm=vig, vigour_mm_baseline=vig_b, spacing_m=sp, vigour_in_band=in_band,
         too_close=bool(sp is not None and sp < a.spacing_threshold_m), vigour_point=vpoint, vigour_estimator=estimator,
-        basal_axis=basal_axis,
+        basal_axis=basal_axis, vigour_read_m=read,
     )
 
 
@@ -463,6 +467,11 @@ def plan_cuts(graph: PlantGraph, region: PruningRegion, config: RulesConfig | No
     ``follow_up_target``)."""
     decision, row, reason = decide(region, config)
     cuts, warnings = place_cuts(graph, region, decision, config, plant, number)
+    if region.vigour_read_m is not None and region.vigour_mm is not None:
+        lo, hi = region.vigour_read_m
+        warnings.insert(0, f"cane {region.basal_cane}: no view saw its vigour window or the stretch above it; its "
+                           f"vigour ({region.vigour_mm:.1f} mm) was read {lo:.3f}-{hi:.3f} m above its base and carried "
+                           "down along its taper")
     return CutPlan(plant, region, decision, row, reason, cuts, warnings,
                    follow_up_target(graph, region, decision, config))
 

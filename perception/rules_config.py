@@ -202,6 +202,13 @@ class VigourConfig(Strict):
         "brought down to the window along the cane's measured taper, join the window's (a window hidden in most "
         "views is measured there) (0: the window alone) (m)",
     )
+    hidden_reach_m: float = Field(
+        0.2, ge=0.0, le=0.5,
+        description="mask_width: when fewer than min_mask_views views measured the window and the hidden_step_m above "
+        "it (a neighbour in front of the cane's base in every view), the cane is read further up, hidden_step_m at a "
+        "time, until that many views have, or this far above the window; the taper carries those widths down to it, "
+        "and the plan warns (0: no further) (m)",
+    )
     width_percentile: float = Field(
         65.0, ge=50.0, le=95.0,
         description="mask_width: a view's width is this percentile of its samples across the cane: above the median, "

@@ -43,7 +43,7 @@ def _vine(args: tuple[int, int, str]) -> list[dict]:
 
     def recording(cane, views, vcfg=None, s0=None, s1=None):  # noqa: ANN001, ANN202 (the rules' own signature)
         if vcfg is not None and s0 is None:
-            samples, a, b = vigour_samples(cane, views, vcfg)
+            samples, a, b, _ = vigour_samples(cane, views, vcfg)
             seen[id(cane)] = (cane, samples, a, b, pl.points_at(cane.axis, np.linspace(a, min(b, cane.length), 11)))
         return original(cane, views, vcfg, s0, s1)
 

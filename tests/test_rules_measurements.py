@@ -339,6 +339,45 @@ def test_fit_axis_follows_a_bend_and_an_elbow():
     assert abs(axis[0][2] - axis[-1][2]) > 0.3  # one end on the trunk, the other on the arm
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_fit_axis_runs_straight_across_a_stretch_hidden_in_every_view(seed: int):
+    # A 6 mm cane hidden in every view over 2.7 cm (more than the bandwidth, less than twice it), a sliver of its
+    # side seen just above the gap: a local line through the few points beside the gap had an ill-defined slope,
+    # its extrapolation ran 2-6 cm off, and the axis' next pass folded back on itself (seed 0's 34:2 at perfect:
+    # the perceived cane 4 cm longer between its nodes 2 and 3, the cut 23 mm off).
+    rng = np.random.default_rng(seed)
+    a, b, r = np.array([0.0, 0.0, 0.0]), np.array([0.03, 0.09, 0.28]), 0.003
+    t = (b - a) / np.linalg.norm(b - a)
+    pts = front(rng, a, b, r, 1500)
+    s = (pts - a) @ t
+    pts = pts[(s < 0.12) | (s > 0.147)]
+    side = np.cross(t, [1.0, 0.0, 0.0])
+    side /= np.linalg.norm(side)
+    sliver = a + rng.uniform(0.147, 0.151, 12)[:, None] * t + r * side + rng.normal(0.0, 0.0005, (12, 3))
+    axis = fit_axis(np.vstack([pts, sliver]), 0.006, 0.008, 0.016)
+    _, d, _ = closest(np.array([a, b]), axis)
+    assert np.max(d) < 0.006
+    assert length(axis) == pytest.approx(np.linalg.norm(b - a), rel=0.03)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_fit_axis_keeps_a_small_group_seen_alone_below_a_hidden_stretch(seed: int):
+    # A 6 mm cane whose base shows over 6 mm, then hidden over 5 cm by a neighbour in front (seed 0's 13:6): the
+    # axis runs straight from that group to the rest, neither zigzagging across the gap (15 mm off before) nor
+    # dropping the group (the cane then lost its base, 2.8 cm from every parent).
+    rng = np.random.default_rng(seed)
+    a, b, r = np.array([0.0, 0.0, 0.0]), np.array([-0.02, 0.06, 0.24]), 0.003
+    t = (b - a) / np.linalg.norm(b - a)
+    pts = front(rng, a, b, r, 1400)
+    s = (pts - a) @ t
+    pts = pts[(s < 0.006) | (s > 0.056)]
+    axis = fit_axis(pts, 0.006, 0.008, 0.016)
+    _, d, _ = closest(np.array([a, b]), axis)
+    assert np.max(d) < 0.006
+    assert min(np.linalg.norm(axis[0] - a), np.linalg.norm(axis[-1] - a)) < 0.006
+    assert length(axis) == pytest.approx(np.linalg.norm(b - a), rel=0.04)
+
+
 def fusion_of(parts: list[tuple[str, np.ndarray, tuple[int, ...]]], cams: dict[int, np.ndarray]) -> FusionResult:
     pts, cls, inst, view, instances = [], [], [], [], []
     rng = np.random.default_rng(5)

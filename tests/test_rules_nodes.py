@@ -4,12 +4,14 @@ cuts where canes overlap."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from perception import polyline as pl
 from perception.junction import fit_cylinder_axis, junction_emergence
-from perception.measurements import MaskViews, vigour_mask_width
+from perception.measurements import MaskViews, vigour_mask_width, vigour_mask_width_read
 from perception.plant_graph import (
     _place_nodes,
     _prefer_branch,
@@ -24,11 +26,13 @@ from perception.plant_graph import (
     visible_emergence,
 )
 from perception.plant_types import Cut, Organ
+from perception.rules import assess_regions, plan_cuts
 from perception.rules_config import PlantGraphConfig, VigourConfig
 from perception.types import Instance
 from sim_hw.expected_cuts import check_cut
 from sim_hw.vine import Organ as TrueOrgan
 from sim_hw.vine import Vine
+from tests.rules_helpers import spur_region
 from tests.test_rules_measurements import frame_with, look_at, ray_cast_cylinder
 
 VIEW = np.array([1.0, 0.0, 0.0])  # the cameras look along +x
@@ -227,6 +231,40 @@ def test_mask_width_measures_just_above_a_hidden_window():
     cfg = VigourConfig()  # window 0.46-0.51: hidden
     assert vigour_mask_width(cane, views, cfg.model_copy(update={"hidden_step_m": 0.0})) is None
     assert vigour_mask_width(cane, views, cfg) == pytest.approx(2 * r, abs=0.4e-3)
+
+
+def test_mask_width_reads_further_up_a_cane_hidden_in_every_view_up_to_its_reach():
+    # Window 0.46-0.51 and the stretch above it (to 0.56) hidden in every view (seed 1's 7:2 at perfect: a
+    # neighbour in front of the cane's first 17 cm): the cane is read further up, 5 cm at a time, as far as
+    # hidden_reach_m above the window, and the plan says where its vigour came from.
+    centre, r = (0.40, 0.02), 0.0045
+    cams = [look_at([0.12, 0.02 + 0.03 * np.sin(k), 0.67], [0.40, 0.02, 0.67]) for k in range(6)]
+    frames, instances = [], []
+    for T in cams:
+        _, mask = ray_cast_cylinder(T, centre, r, (0.63, 0.72), erode_px=0)  # nothing seen below 0.63
+        frames.append(frame_with(mask, T))
+        instances.append([Instance("cane", mask, 0.9, 1)])
+    axis = np.array([[centre[0], centre[1], z] for z in np.linspace(0.45, 0.72, 55)])
+    cane = Organ(5, "cane", axis, np.full(55, np.nan))
+    views = MaskViews.of_scan(frames, instances)
+    cfg = VigourConfig()
+    d, read = vigour_mask_width_read(cane, views, cfg)
+    assert d == pytest.approx(2 * r, abs=0.4e-3)
+    assert read is not None and read[0] == pytest.approx(0.112, abs=1e-3) and 0.63 < 0.45 + read[1] <= 0.71 + 1e-9
+    assert vigour_mask_width(cane, views, cfg.model_copy(update={"hidden_reach_m": 0.1})) is None  # to 0.61 only
+    assert vigour_mask_width(cane, views, cfg.model_copy(update={"hidden_reach_m": 0.0})) is None
+    assert vigour_mask_width_read(cane, views, cfg, 0.01, 0.06) == (None, None)  # a stretch given: that stretch
+
+
+def test_a_vigour_read_above_a_hidden_window_is_said_in_the_plan():
+    b, ids = spur_region()
+    g = b.graph()
+    region = next(r for r in assess_regions(g) if r.root == ids["spur"])
+    assert region.vigour_read_m is None and not any("vigour window" in w for w in plan_cuts(g, region).warnings)
+    read = replace(region, vigour_read_m=(0.112, 0.21))
+    plan = plan_cuts(g, read)
+    assert plan.warnings[0].startswith(f"cane {ids['cane']}: no view saw its vigour window") and "0.112-0.210 m" in plan.warnings[0]
+    assert read.to_json()["vigour_read_m"] == [0.112, 0.21]
 
 
 def test_a_cut_inside_the_expected_canes_wood_is_on_it_where_a_thicker_neighbour_overlaps():
