@@ -116,6 +116,7 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     axis_step_m: 0.008  # spacing of the fitted axis vertices (m)
     bandwidth_widths: 1.5  # axis smoothing bandwidth of arms, spurs and canes, in organ widths
     cordon_bandwidth_widths: 3.0  # the same for the cordon, whose top the regions' roots hide (organ widths)
+    axis_interpolate_one_sided: false  # where the axis' local fit has its points on one side only (beside a stretch hidden in every view, longer than the bandwidth), interpolate the axis between the fits on either side and the one-sided neighbourhoods' mean points instead of extrapolating the one-sided fit, which can fold the axis back on itself (off by default: measured net even on eval rules, and the mission benchmark's vine 4 got a wrong second cut from it, docs/rules.md Results)
     attach_tolerance_m: 0.02  # a child's origin may lie this far outside its parent's surface and still grow from it (m)
     branch_preference_m: 0.005  # an organ whose end lies about as close (within this) to an arm or spur as to the cordon grows from the arm or spur: the cordon's thick wood is near every organ's start at a region's base (m)
     attach_tie_m: 0.005  # parents whose surfaces lie within this of the closest one to an organ's axis end are told apart by the organ's own points within emerge_window_m of that end: the closest to them wins (0: the axis end alone decides) (m)

@@ -138,10 +138,11 @@ def _local_linear(t: np.ndarray, p: np.ndarray, at: np.ndarray, h: float
     return mp + slope * (at - mt)[:, None], slope, posed, ~empty, mt, mp
 
 
-def _smooth_axis(t: np.ndarray, p: np.ndarray, step: float, h: float) -> np.ndarray:
+def _smooth_axis(t: np.ndarray, p: np.ndarray, step: float, h: float, one_sided: bool = False) -> np.ndarray:
     """The axis sampled every ``step`` over the points' parameter range. Within ``h`` of either end the local fit
     is extrapolated from ``h`` inside: an organ's tips are partly hidden (by its parent, by the frame's edge), so
-    their cross-sections are one-sided and would pull a local fit sideways."""
+    their cross-sections are one-sided and would pull a local fit sideways. ``one_sided``: interpolate where a fit
+    has its points on one side only (below)."""
     lo, hi = float(t.min()), float(t.max())
     n = max(2, int(np.ceil((hi - lo) / step)) + 1)
     at = np.linspace(lo, hi, n)
@@ -161,7 +162,7 @@ def _smooth_axis(t: np.ndarray, p: np.ndarray, step: float, h: float) -> np.ndar
     # the mean points of those one-sided neighbourhoods (a small group seen alone, the cane's base below a hidden
     # stretch, keeps its place on the axis).
     bad = ~posed
-    if bad.any():
+    if one_sided and bad.any():
         at_t = np.concatenate([inner[posed], mt[bad & near]])
         at_p = np.vstack([pos[posed], mp[bad & near]])
         at_t, first = np.unique(np.round(at_t, 9), return_index=True)
@@ -186,13 +187,15 @@ def _interpolate(x: np.ndarray, xp: np.ndarray, fp: np.ndarray, span: float) -> 
     return out
 
 
-def fit_axis(points: np.ndarray, voxel: float, step: float, bandwidth: float | None = None) -> np.ndarray:
+def fit_axis(points: np.ndarray, voxel: float, step: float, bandwidth: float | None = None,
+             one_sided: bool = False) -> np.ndarray:
     """An axis polyline through an elongated point set (module docstring, step 2); at least 2 vertices.
 
     The points are parametrised by their arc length along the longest path of the spanning tree of their grid
     cells, then the axis is a local linear regression of the points on that parameter (bandwidth ``bandwidth``,
-    default ``2 step``), refined once on its own parametrisation. The direction of the result (which end comes
-    first) is arbitrary; parentage orients it.
+    default ``2 step``), refined once on its own parametrisation; ``one_sided``: interpolated where a fit has its
+    points on one side only (``PlantGraphConfig.axis_interpolate_one_sided``). The direction of the result (which
+    end comes first) is arbitrary; parentage orients it.
     """
     p = np.asarray(points, float).reshape(-1, 3)
     if len(p) < 2:
@@ -213,7 +216,7 @@ def fit_axis(points: np.ndarray, voxel: float, step: float, bandwidth: float | N
     axis = path
     for _ in range(2):
         t, _, _ = pl.closest(axis, p)
-        new = _smooth_axis(t, p, step, h)
+        new = _smooth_axis(t, p, step, h, one_sided)
         if pl.length(new) < 1e-6:
             break
         axis = new
@@ -399,7 +402,7 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
             voxel = max(cfg.skeleton_voxel_m, 0.8 * hint)
             step = max(cfg.axis_step_m, 0.5 * hint)
             h = max(2.0 * step, (cfg.cordon_bandwidth_widths if cls == "cordon" else cfg.bandwidth_widths) * hint)
-            organ.axis = fit_axis(pts, voxel, step, h)
+            organ.axis = fit_axis(pts, voxel, step, h, cfg.axis_interpolate_one_sided)
         organ.diameters = np.full(len(organ.axis), np.nan)
         candidates[cls].append(organ)
     if not candidates["cordon"]:

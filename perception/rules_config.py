@@ -47,6 +47,14 @@ class PlantGraphConfig(Strict):
     cordon_bandwidth_widths: float = Field(
         3.0, gt=0.1, le=50.0, description="the same for the cordon, whose top the regions' roots hide (organ widths)"
     )
+    axis_interpolate_one_sided: bool = Field(
+        False,
+        description="where the axis' local fit has its points on one side only (beside a stretch hidden in every "
+        "view, longer than the bandwidth), interpolate the axis between the fits on either side and the one-sided "
+        "neighbourhoods' mean points instead of extrapolating the one-sided fit, which can fold the axis back on "
+        "itself (off by default: measured net even on eval rules, and the mission benchmark's vine 4 got a wrong "
+        "second cut from it, docs/rules.md Results)",
+    )
     attach_tolerance_m: float = Field(
         0.02, gt=0.0, le=0.2,
         description="a child's origin may lie this far outside its parent's surface and still grow from it (m)",

@@ -39,7 +39,7 @@ def _vine(args: tuple[int, int, str]) -> list[dict]:
     sim = sim_for(noise, cfg.sim)
     # Keyed by the organ object (kept alive here, so its id() is not reused): organ ids are per region's graph.
     seen: dict[int, tuple] = {}
-    original = rules_mod.vigour_mask_width
+    original = rules_mod.vigour_mask_width_read
 
     def recording(cane, views, vcfg=None, s0=None, s1=None):  # noqa: ANN001, ANN202 (the rules' own signature)
         if vcfg is not None and s0 is None:
@@ -47,12 +47,12 @@ def _vine(args: tuple[int, int, str]) -> list[dict]:
             seen[id(cane)] = (cane, samples, a, b, pl.points_at(cane.axis, np.linspace(a, min(b, cane.length), 11)))
         return original(cane, views, vcfg, s0, s1)
 
-    rules_mod.vigour_mask_width = recording
+    rules_mod.vigour_mask_width_read = recording
     keep: list = []
     try:
         results = evaluate_vine(k, seed, noise, sim, cfg.perception.fusion, cfg.rules, keep=keep)
     finally:
-        rules_mod.vigour_mask_width = original
+        rules_mod.vigour_mask_width_read = original
     tg = truth_graph(generate_vine(sim.procedural, seed * 1000 + k), base_transform(sim.base))
     rows = []
     for res, (exp, plan, graph) in zip(results, keep, strict=True):

@@ -340,7 +340,7 @@ def test_fit_axis_follows_a_bend_and_an_elbow():
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_fit_axis_runs_straight_across_a_stretch_hidden_in_every_view(seed: int):
+def test_fit_axis_with_one_sided_fits_interpolated_runs_straight_across_a_stretch_hidden_in_every_view(seed: int):
     # A 6 mm cane hidden in every view over 2.7 cm (more than the bandwidth, less than twice it), a sliver of its
     # side seen just above the gap: a local line through the few points beside the gap had an ill-defined slope,
     # its extrapolation ran 2-6 cm off, and the axis' next pass folded back on itself (seed 0's 34:2 at perfect:
@@ -354,14 +354,16 @@ def test_fit_axis_runs_straight_across_a_stretch_hidden_in_every_view(seed: int)
     side = np.cross(t, [1.0, 0.0, 0.0])
     side /= np.linalg.norm(side)
     sliver = a + rng.uniform(0.147, 0.151, 12)[:, None] * t + r * side + rng.normal(0.0, 0.0005, (12, 3))
-    axis = fit_axis(np.vstack([pts, sliver]), 0.006, 0.008, 0.016)
+    axis = fit_axis(np.vstack([pts, sliver]), 0.006, 0.008, 0.016, one_sided=True)
     _, d, _ = closest(np.array([a, b]), axis)
     assert np.max(d) < 0.006
     assert length(axis) == pytest.approx(np.linalg.norm(b - a), rel=0.03)
+    _, d, _ = closest(np.array([a, b]), fit_axis(np.vstack([pts, sliver]), 0.006, 0.008, 0.016))
+    assert np.max(d) > 0.006  # the default extrapolates the one-sided fit: its fold
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_fit_axis_keeps_a_small_group_seen_alone_below_a_hidden_stretch(seed: int):
+def test_fit_axis_with_one_sided_fits_interpolated_keeps_a_small_group_seen_alone_below_a_hidden_stretch(seed: int):
     # A 6 mm cane whose base shows over 6 mm, then hidden over 5 cm by a neighbour in front (seed 0's 13:6): the
     # axis runs straight from that group to the rest, neither zigzagging across the gap (15 mm off before) nor
     # dropping the group (the cane then lost its base, 2.8 cm from every parent).
@@ -371,7 +373,7 @@ def test_fit_axis_keeps_a_small_group_seen_alone_below_a_hidden_stretch(seed: in
     pts = front(rng, a, b, r, 1400)
     s = (pts - a) @ t
     pts = pts[(s < 0.006) | (s > 0.056)]
-    axis = fit_axis(pts, 0.006, 0.008, 0.016)
+    axis = fit_axis(pts, 0.006, 0.008, 0.016, one_sided=True)
     _, d, _ = closest(np.array([a, b]), axis)
     assert np.max(d) < 0.006
     assert min(np.linalg.norm(axis[0] - a), np.linalg.norm(axis[-1] - a)) < 0.006

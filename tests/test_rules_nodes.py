@@ -217,17 +217,25 @@ def test_a_cane_about_as_close_to_its_spur_as_to_the_cordon_grows_from_the_spur(
     assert _prefer_branch(cane, (gap_c, 0, cordon), [cordon, spur], far)[2] is cordon
 
 
-def test_mask_width_measures_just_above_a_hidden_window():
-    centre, r = (0.40, 0.02), 0.0045
-    cams = [look_at([0.12, 0.02 + 0.03 * np.sin(k), 0.52], [0.40, 0.02, 0.50]) for k in range(6)]
+def vertical_cane_seen_from(z_seen: float, top: float, cam_z: tuple[float, float], r: float = 0.0045
+                            ) -> tuple[Organ, MaskViews]:
+    """A vertical cane of radius ``r`` from z = 0.45 (its base) to ``top``, seen by 6 cameras (at height
+    ``cam_z[0]``, looking at ``cam_z[1]``) only above ``z_seen``: its organ (no points) and the views."""
+    centre = (0.40, 0.02)
+    cams = [look_at([0.12, 0.02 + 0.03 * np.sin(k), cam_z[0]], [0.40, 0.02, cam_z[1]]) for k in range(6)]
     frames, instances = [], []
     for T in cams:
-        _, mask = ray_cast_cylinder(T, centre, r, (0.51, 0.60), erode_px=0)  # nothing seen below 0.51
+        _, mask = ray_cast_cylinder(T, centre, r, (z_seen, top), erode_px=0)  # nothing seen below z_seen
         frames.append(frame_with(mask, T))
         instances.append([Instance("cane", mask, 0.9, 1)])
-    axis = np.array([[centre[0], centre[1], z] for z in np.linspace(0.45, 0.60, 31)])
-    cane = Organ(5, "cane", axis, np.full(31, np.nan))
-    views = MaskViews.of_scan(frames, instances)
+    n = int(round((top - 0.45) / 0.005)) + 1
+    axis = np.array([[centre[0], centre[1], z] for z in np.linspace(0.45, top, n)])
+    return Organ(5, "cane", axis, np.full(n, np.nan)), MaskViews.of_scan(frames, instances)
+
+
+def test_mask_width_measures_just_above_a_hidden_window():
+    r = 0.0045
+    cane, views = vertical_cane_seen_from(0.51, 0.60, (0.52, 0.50), r)
     cfg = VigourConfig()  # window 0.46-0.51: hidden
     assert vigour_mask_width(cane, views, cfg.model_copy(update={"hidden_step_m": 0.0})) is None
     assert vigour_mask_width(cane, views, cfg) == pytest.approx(2 * r, abs=0.4e-3)
@@ -237,16 +245,8 @@ def test_mask_width_reads_further_up_a_cane_hidden_in_every_view_up_to_its_reach
     # Window 0.46-0.51 and the stretch above it (to 0.56) hidden in every view (seed 1's 7:2 at perfect: a
     # neighbour in front of the cane's first 17 cm): the cane is read further up, 5 cm at a time, as far as
     # hidden_reach_m above the window, and the plan says where its vigour came from.
-    centre, r = (0.40, 0.02), 0.0045
-    cams = [look_at([0.12, 0.02 + 0.03 * np.sin(k), 0.67], [0.40, 0.02, 0.67]) for k in range(6)]
-    frames, instances = [], []
-    for T in cams:
-        _, mask = ray_cast_cylinder(T, centre, r, (0.63, 0.72), erode_px=0)  # nothing seen below 0.63
-        frames.append(frame_with(mask, T))
-        instances.append([Instance("cane", mask, 0.9, 1)])
-    axis = np.array([[centre[0], centre[1], z] for z in np.linspace(0.45, 0.72, 55)])
-    cane = Organ(5, "cane", axis, np.full(55, np.nan))
-    views = MaskViews.of_scan(frames, instances)
+    r = 0.0045
+    cane, views = vertical_cane_seen_from(0.63, 0.72, (0.67, 0.67), r)
     cfg = VigourConfig()
     d, read = vigour_mask_width_read(cane, views, cfg)
     assert d == pytest.approx(2 * r, abs=0.4e-3)
