@@ -116,7 +116,8 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     axis_step_m: 0.008  # spacing of the fitted axis vertices (m)
     bandwidth_widths: 1.5  # axis smoothing bandwidth of arms, spurs and canes, in organ widths
     cordon_bandwidth_widths: 3.0  # the same for the cordon, whose top the regions' roots hide (organ widths)
-    axis_interpolate_one_sided: false  # where the axis' local fit has its points on one side only (beside a stretch hidden in every view, longer than the bandwidth), interpolate the axis between the fits on either side and the one-sided neighbourhoods' mean points instead of extrapolating the one-sided fit, which can fold the axis back on itself (off by default: measured net even on eval rules, and the mission benchmark's vine 4 got a wrong second cut from it, docs/rules.md Results)
+    axis_interpolate_one_sided: false  # where the axis' local fit has its points on one side only (beside a stretch hidden in every view, longer than the bandwidth) and its extrapolation runs off (axis_one_sided_tolerance), interpolate the axis between the fits on either side and the one-sided neighbourhoods' mean points instead: the extrapolation can fold the axis back on itself (off by default: net even on eval rules at perfect, docs/rules.md Results)
+    axis_one_sided_tolerance: 0.5  # with axis_interpolate_one_sided, a run of one-sided fits is replaced only where its extrapolation lies more than this many bandwidths (about 1.5 organ widths each) off the interpolated course; 0: every one-sided fit (with 0 the mission benchmark's vine 4 got a wrong second cut and a collision)
     attach_tolerance_m: 0.02  # a child's origin may lie this far outside its parent's surface and still grow from it (m)
     branch_preference_m: 0.005  # an organ whose end lies about as close (within this) to an arm or spur as to the cordon grows from the arm or spur: the cordon's thick wood is near every organ's start at a region's base (m)
     attach_tie_m: 0.005  # parents whose surfaces lie within this of the closest one to an organ's axis end are told apart by the organ's own points within emerge_window_m of that end: the closest to them wins (0: the axis end alone decides) (m)
@@ -166,6 +167,8 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     alpha_lateral_deg: 30.0  # eq. 4.2: largest lean along the row of a vertical basal cane (deg)
     alpha_cross_deg: 30.0  # eq. 4.2: largest lean across the row of a vertical basal cane (deg)
     verticality_length_m: 0.15  # eq. 4.2 is measured on the chord from where the basal cane emerges to this far along it (its seen end when shorter); 0: the whole seen cane, as the thesis did (whose top depends on the framing) (m)
+    verticality_start: junction  # where the perceived chord starts: junction: where the junction model's cylinder axis of the basal cane leaves its parent's wood, where the model fitted it (the fitted axis' first centimetres, where the cane's underside merges into its parent, are pulled sideways); axis: on the fitted axis (with verticality_base_skip_m); the expert's truth takes the true axis point
+    verticality_base_skip_m: 0.01  # where the chord starts on the fitted axis, its start is carried back down from this far above where the basal cane emerges, along the axis' chord over the next 3 cm; 0: the axis point itself (m)
     vigour_band_mm: [7.0, 18.0]  # basal canes with vigour inside [min, max] are kept (mm)
     spacing_threshold_m: 0.075  # eq. 4.4: a new region closer than this to its neighbour is too close (m)
     spacing_aggregate: min  # eq. 4.4 over the two adjacent regions: min (the text: closer than the threshold to a neighbour) or max (the thesis' formula)

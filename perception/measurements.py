@@ -24,7 +24,13 @@
 
 - **Verticality** (eq. 4.2) on the chord d from where the cane emerges to ``verticality_length_m`` along it
   (``verticality_chord``; the whole cane with 0): lateral ratio ``|d . row| / |d . up|`` and cross ratio
-  ``|d . (up x row)| / |d . up|``, vertical when both are at most ``tan(alpha_L)``, ``tan(alpha_C)``.
+  ``|d . (up x row)| / |d . up|``, vertical when both are at most ``tan(alpha_L)``, ``tan(alpha_C)``. The fitted
+  axis' first centimetres, where the cane's underside merges into its parent, are pulled sideways by millimetres,
+  and a 3 mm sideways error moves the ratio of a 15 cm chord by 0.02 (seed 1's 5:5 at perfect: 0.572 for a true
+  0.603, the threshold 0.577). So, perceived, the chord starts where the junction model's cylinder axis of the cane
+  leaves its parent's wood (``Organ.base_point``, ``verticality_start: junction``) and, where the model did not fit
+  (a cane on the cordon, too few points), at the axis' chord from ``verticality_base_skip_m`` above where the cane
+  emerges over the next ``VERTICALITY_BASE_FIT_M``, carried straight back down.
 - **Location** (eq. 4.1 in 3D): the angle between the vertical and the root's direction, read just outside the
   cordon's surface and projected across the cordon axis: dorsal within ``alpha_D / 2`` of the top, ventral within
   ``alpha_V / 2`` of the bottom, intermediate otherwise.
@@ -515,12 +521,32 @@ def verticality(origin: np.ndarray, end: np.ndarray, up: np.ndarray, row: np.nda
     return bool(vertical), ratios
 
 
-def verticality_chord(cane: Organ, length_m: float) -> tuple[np.ndarray, np.ndarray]:
+#: The stretch of axis (m) above ``verticality_base_skip_m`` whose chord carries the verticality chord's start down
+#: to where the cane emerges.
+VERTICALITY_BASE_FIT_M = 0.03
+
+
+def verticality_chord(cane: Organ, length_m: float, base_skip_m: float = 0.0, junction: bool = False
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """The chord eq. 4.2 measures: from where the cane emerges (``base_s``) to ``length_m`` along it, or its end
-    when shorter; ``length_m`` 0: the whole axis."""
+    when shorter; ``length_m`` 0: the whole axis. The start (module docstring): with ``junction``, the cane's
+    ``base_point`` where it has one; otherwise, with ``base_skip_m`` > 0, the axis' chord from ``base_skip_m`` to
+    ``base_skip_m + VERTICALITY_BASE_FIT_M`` above it carried straight back down to it (the axis point where the
+    cane is too short for that); else the axis point."""
     if length_m <= 0.0:
-        return cane.origin, cane.end
-    return cane.point_at(cane.base_s), cane.point_at(min(cane.length, cane.base_s + length_m))
+        start, end = cane.origin, cane.end
+        s_start = 0.0
+    else:
+        s_start = cane.base_s
+        start, end = cane.point_at(s_start), cane.point_at(min(cane.length, s_start + length_m))
+    if junction and cane.base_point is not None and length_m > 0.0:
+        return np.asarray(cane.base_point, float).copy(), end
+    s0 = s_start + base_skip_m
+    s1 = min(cane.length, s0 + VERTICALITY_BASE_FIT_M)
+    if base_skip_m > 0.0 and s1 - s0 >= VERTICALITY_BASE_FIT_M / 3.0:
+        a, b = cane.point_at(s0), cane.point_at(s1)
+        start = a - pl.unit(b - a) * base_skip_m
+    return start, end
 
 
 def _tube_points(o: Organ, s_from: float, step_m: float) -> list[np.ndarray]:

@@ -138,11 +138,13 @@ def _local_linear(t: np.ndarray, p: np.ndarray, at: np.ndarray, h: float
     return mp + slope * (at - mt)[:, None], slope, posed, ~empty, mt, mp
 
 
-def _smooth_axis(t: np.ndarray, p: np.ndarray, step: float, h: float, one_sided: bool = False) -> np.ndarray:
+def _smooth_axis(t: np.ndarray, p: np.ndarray, step: float, h: float, one_sided: bool = False,
+                 tolerance: float = 0.0) -> np.ndarray:
     """The axis sampled every ``step`` over the points' parameter range. Within ``h`` of either end the local fit
     is extrapolated from ``h`` inside: an organ's tips are partly hidden (by its parent, by the frame's edge), so
     their cross-sections are one-sided and would pull a local fit sideways. ``one_sided``: interpolate where a fit
-    has its points on one side only (below)."""
+    has its points on one side only and its extrapolation lies more than ``tolerance`` bandwidths off the
+    interpolated course (below)."""
     lo, hi = float(t.min()), float(t.max())
     n = max(2, int(np.ceil((hi - lo) / step)) + 1)
     at = np.linspace(lo, hi, n)
@@ -160,7 +162,8 @@ def _smooth_axis(t: np.ndarray, p: np.ndarray, step: float, h: float, one_sided:
     # has an ill-defined slope, and its extrapolation runs centimetres off (the next pass, parametrised on it,
     # folds the axis back on itself). There the axis is interpolated instead, straight between the posed fits and
     # the mean points of those one-sided neighbourhoods (a small group seen alone, the cane's base below a hidden
-    # stretch, keeps its place on the axis).
+    # stretch, keeps its place on the axis). Only where the two disagree by more than ``tolerance`` bandwidths (h is
+    # about 1.5 organ widths): elsewhere the one-sided fit is kept, the interpolation being no better there.
     bad = ~posed
     if one_sided and bad.any():
         at_t = np.concatenate([inner[posed], mt[bad & near]])
@@ -168,7 +171,12 @@ def _smooth_axis(t: np.ndarray, p: np.ndarray, step: float, h: float, one_sided:
         at_t, first = np.unique(np.round(at_t, 9), return_index=True)
         at_p = at_p[first]
         if len(at_t) >= 2:
-            out[bad] = _interpolate(at[bad], at_t, at_p, h)
+            idx = np.flatnonzero(bad)
+            line = _interpolate(at[idx], at_t, at_p, h)
+            off = np.linalg.norm(out[idx] - line, axis=1) > tolerance * h
+            run = np.cumsum(np.r_[True, np.diff(idx) > 1])  # runs of consecutive one-sided fits: each as a whole
+            swap = np.isin(run, run[off])
+            out[idx[swap]] = line[swap]
     return out
 
 
@@ -188,13 +196,14 @@ def _interpolate(x: np.ndarray, xp: np.ndarray, fp: np.ndarray, span: float) -> 
 
 
 def fit_axis(points: np.ndarray, voxel: float, step: float, bandwidth: float | None = None,
-             one_sided: bool = False) -> np.ndarray:
+             one_sided: bool = False, one_sided_tolerance: float = 0.0) -> np.ndarray:
     """An axis polyline through an elongated point set (module docstring, step 2); at least 2 vertices.
 
     The points are parametrised by their arc length along the longest path of the spanning tree of their grid
     cells, then the axis is a local linear regression of the points on that parameter (bandwidth ``bandwidth``,
     default ``2 step``), refined once on its own parametrisation; ``one_sided``: interpolated where a fit has its
-    points on one side only (``PlantGraphConfig.axis_interpolate_one_sided``). The direction of the result (which
+    points on one side only and its extrapolation runs more than ``one_sided_tolerance`` bandwidths off
+    (``PlantGraphConfig.axis_interpolate_one_sided``, ``axis_one_sided_tolerance``). The direction of the result (which
     end comes first) is arbitrary; parentage orients it.
     """
     p = np.asarray(points, float).reshape(-1, 3)
@@ -216,7 +225,7 @@ def fit_axis(points: np.ndarray, voxel: float, step: float, bandwidth: float | N
     axis = path
     for _ in range(2):
         t, _, _ = pl.closest(axis, p)
-        new = _smooth_axis(t, p, step, h, one_sided)
+        new = _smooth_axis(t, p, step, h, one_sided, one_sided_tolerance)
         if pl.length(new) < 1e-6:
             break
         axis = new
@@ -312,6 +321,7 @@ def set_base(child: Organ, parent: Organ, cfg: PlantGraphConfig | None = None) -
     (the base-bud cut, the vigour window and the base bud's margin start there)."""
     r = np.where(np.isfinite(parent.diameters), parent.diameters / 2.0, parent.radius)
     child.base_s = leave_s(child.axis, parent.axis, r)
+    child.base_point = None
     child.emerge_s = max(child.parent_s, parent.closest(child.point_at(child.base_s))[0])
     if cfg is None:
         return
@@ -327,6 +337,7 @@ def set_base(child: Organ, parent: Organ, cfg: PlantGraphConfig | None = None) -
                                    cfg.junction_fit_parent_radius, cfg.junction_fit_child_radius)
         if model is not None:
             child.emerge_s = float(np.clip(model.emerge_s, 0.0, reach.length))
+            child.base_point = np.asarray(model.exit, float).copy()
             if cfg.junction_moves_base:
                 child.base_s = child.closest(model.exit)[0]
 
@@ -402,7 +413,7 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
             voxel = max(cfg.skeleton_voxel_m, 0.8 * hint)
             step = max(cfg.axis_step_m, 0.5 * hint)
             h = max(2.0 * step, (cfg.cordon_bandwidth_widths if cls == "cordon" else cfg.bandwidth_widths) * hint)
-            organ.axis = fit_axis(pts, voxel, step, h, cfg.axis_interpolate_one_sided)
+            organ.axis = fit_axis(pts, voxel, step, h, cfg.axis_interpolate_one_sided, cfg.axis_one_sided_tolerance)
         organ.diameters = np.full(len(organ.axis), np.nan)
         candidates[cls].append(organ)
     if not candidates["cordon"]:

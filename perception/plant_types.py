@@ -44,7 +44,8 @@ class Organ:
     projected on the parent's axis (m; None: ``parent_s``). A cane can start inside its spur's wood and run in it
     for centimetres; what an agronomist (and a camera) sees is where it emerges. ``points``: the cloud points of
     the organ (N, 3), kept for the measurements (may be empty for a hand-built organ). ``instances``: the fused
-    instance ids it was made from.
+    instance ids it was made from. ``base_point``: where the junction model's cylinder axis of the organ leaves its
+    parent's wood (m; None where the model did not fit, or for an organ of known geometry).
     """
 
     id: int
@@ -55,6 +56,7 @@ class Organ:
     parent_s: float = 0.0
     base_s: float = 0.0
     emerge_s: float | None = None
+    base_point: np.ndarray | None = None
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     point_views: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
     instances: tuple[int, ...] = ()

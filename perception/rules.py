@@ -138,8 +138,9 @@ def assess_region(graph: PlantGraph, root: Organ, index: int, neighbours: Sequen
         replacement = basal_parent == "arm"
         d = c.end - c.origin
         growth = "up" if float(d @ graph.up) >= 0.0 else "down"
-        vertical, ratios = verticality(*verticality_chord(c, a.verticality_length_m), graph.up, graph.row,
-                                       a.alpha_lateral_deg, a.alpha_cross_deg)
+        chord = verticality_chord(c, a.verticality_length_m, a.verticality_base_skip_m,
+                                  a.verticality_start == "junction")
+        vertical, ratios = verticality(*chord, graph.up, graph.row, a.alpha_lateral_deg, a.alpha_cross_deg)
         vig, vig_b, estimator, read = measure_vigour(c, graph, cfg, views)
         vpoint = c.point_at(float(np.mean(vigour_window(c, cfg.vigour))))
         basal_axis = pl.after(c.axis, c.base_s)

@@ -50,10 +50,17 @@ class PlantGraphConfig(Strict):
     axis_interpolate_one_sided: bool = Field(
         False,
         description="where the axis' local fit has its points on one side only (beside a stretch hidden in every "
-        "view, longer than the bandwidth), interpolate the axis between the fits on either side and the one-sided "
-        "neighbourhoods' mean points instead of extrapolating the one-sided fit, which can fold the axis back on "
-        "itself (off by default: measured net even on eval rules, and the mission benchmark's vine 4 got a wrong "
-        "second cut from it, docs/rules.md Results)",
+        "view, longer than the bandwidth) and its extrapolation runs off (axis_one_sided_tolerance), interpolate the "
+        "axis between the fits on either side and the one-sided neighbourhoods' mean points instead: the "
+        "extrapolation can fold the axis back on itself (off by default: net even on eval rules at perfect, "
+        "docs/rules.md Results)",
+    )
+    axis_one_sided_tolerance: float = Field(
+        0.5, ge=0.0, le=5.0,
+        description="with axis_interpolate_one_sided, a run of one-sided fits is replaced only where its "
+        "extrapolation lies more than this many bandwidths (about 1.5 organ widths each) off the interpolated "
+        "course; 0: every one-sided fit (with 0 the mission benchmark's vine 4 got a wrong second cut and a "
+        "collision)",
     )
     attach_tolerance_m: float = Field(
         0.02, gt=0.0, le=0.2,
@@ -274,6 +281,18 @@ class AssessmentConfig(Strict):
         0.15, ge=0.0, le=1.0,
         description="eq. 4.2 is measured on the chord from where the basal cane emerges to this far along it (its "
         "seen end when shorter); 0: the whole seen cane, as the thesis did (whose top depends on the framing) (m)",
+    )
+    verticality_start: Literal["junction", "axis"] = Field(
+        "junction",
+        description="where the perceived chord starts: junction: where the junction model's cylinder axis of the "
+        "basal cane leaves its parent's wood, where the model fitted it (the fitted axis' first centimetres, where "
+        "the cane's underside merges into its parent, are pulled sideways); axis: on the fitted axis (with "
+        "verticality_base_skip_m); the expert's truth takes the true axis point",
+    )
+    verticality_base_skip_m: float = Field(
+        0.01, ge=0.0, le=0.1,
+        description="where the chord starts on the fitted axis, its start is carried back down from this far above "
+        "where the basal cane emerges, along the axis' chord over the next 3 cm; 0: the axis point itself (m)",
     )
     vigour_band_mm: tuple[float, float] = Field(
         (7.0, 18.0), description="basal canes with vigour inside [min, max] are kept (mm)"

@@ -17,6 +17,7 @@ from perception.measurements import (
     spacing,
     taper_slope,
     verticality,
+    verticality_chord,
     vigour_baseline,
     vigour_mask_width,
     vigour_silhouette,
@@ -293,6 +294,31 @@ def test_verticality_eq_4_2():
     assert verticality([0, 0, 0], [0.0, 0.01, -0.10], up, row, 30.0, 30.0)[0]  # |dz|: straight down counts too
 
 
+def test_verticality_chord_carries_its_start_down_from_above_a_hooked_base():
+    # A cane leaning 31 deg along the row (ratio 0.60, not vertical at 30 deg) whose fitted axis hooks 3 mm sideways
+    # over its first centimetre above where it emerges (its underside merged into the spur): the axis point there
+    # makes it read 0.58, vertical (seed 1's 5:5); the start carried down from 1 cm up reads it right.
+    up, row = np.array([0, 0, 1.0]), np.array([0, 1.0, 0])
+    direction = np.array([0.0, 0.6, 1.0]) / np.linalg.norm([0.0, 0.6, 1.0])
+    s = np.linspace(0.0, 0.25, 126)
+    axis = s[:, None] * direction[None, :]
+    axis[:, 1] += 0.003 * np.clip(1.0 - (s - 0.02) / 0.01, 0.0, 1.0)  # the hook: 3 mm at s <= 2 cm, none from 3 cm
+    cane = Organ(3, "cane", axis, np.full(len(s), 0.012), base_s=0.02)
+    truth = verticality(cane.point_at(0.02) - [0.0, 0.003, 0.0], cane.point_at(0.17), up, row, 30.0, 30.0)
+    assert truth[1][0] == pytest.approx(0.6, abs=1e-3) and not truth[0]
+    hooked = verticality(*verticality_chord(cane, 0.15), up, row, 30.0, 30.0)
+    assert hooked[0] and hooked[1][0] < 0.58  # the axis point itself: the hook
+    start, end = verticality_chord(cane, 0.15, base_skip_m=0.01)
+    assert np.linalg.norm(start - (0.02 * direction)) < 0.002 and np.allclose(end, cane.point_at(0.17))  # on the line
+    carried = verticality(start, end, up, row, 30.0, 30.0)
+    assert not carried[0] and carried[1][0] == pytest.approx(0.6, abs=0.005)
+    short = Organ(4, "cane", axis[:9], np.full(9, 0.012), base_s=0.0)  # 1.6 cm: too short to carry it: the axis point
+    assert np.allclose(verticality_chord(short, 0.15, base_skip_m=0.01)[0], short.point_at(0.0))
+    cane.base_point = 0.02 * direction  # where the junction model's cylinder axis leaves the parent: taken first
+    assert np.allclose(verticality_chord(cane, 0.15, 0.01, junction=True)[0], cane.base_point)
+    assert np.allclose(verticality_chord(cane, 0.15, 0.01)[0], start)  # not asked for: carried down as before
+
+
 @pytest.mark.parametrize(("deg", "expected"), [(0, "dorsal"), (55, "dorsal"), (65, "intermediate"), (90, "intermediate"),
                                                (-115, "intermediate"), (125, "ventral"), (180, "ventral")])
 def test_location_eq_4_1_in_3d(deg, expected):
@@ -339,45 +365,65 @@ def test_fit_axis_follows_a_bend_and_an_elbow():
     assert abs(axis[0][2] - axis[-1][2]) > 0.3  # one end on the trunk, the other on the arm
 
 
+def cane_hidden_over(seed: int, b, hidden: tuple[float, float], n: int = 1500):
+    """(rng, a, b, unit direction, radius, points): the front of a 6 mm cane from the origin to ``b`` (the cameras
+    look along +x) with the stretch ``hidden`` (arc lengths, m) seen in no view."""
+    rng = np.random.default_rng(seed)
+    a, b, r = np.zeros(3), np.asarray(b, float), 0.003
+    t = (b - a) / np.linalg.norm(b - a)
+    pts = front(rng, a, b, r, n)
+    s = (pts - a) @ t
+    return rng, a, b, t, r, pts[(s < hidden[0]) | (s > hidden[1])]
+
+
+@pytest.mark.parametrize("tolerance", [0.0, 0.5])
 @pytest.mark.parametrize("seed", range(6))
-def test_fit_axis_with_one_sided_fits_interpolated_runs_straight_across_a_stretch_hidden_in_every_view(seed: int):
+def test_fit_axis_with_one_sided_fits_interpolated_runs_straight_across_a_stretch_hidden_in_every_view(
+        seed: int, tolerance: float):
     # A 6 mm cane hidden in every view over 2.7 cm (more than the bandwidth, less than twice it), a sliver of its
     # side seen just above the gap: a local line through the few points beside the gap had an ill-defined slope,
     # its extrapolation ran 2-6 cm off, and the axis' next pass folded back on itself (seed 0's 34:2 at perfect:
     # the perceived cane 4 cm longer between its nodes 2 and 3, the cut 23 mm off).
-    rng = np.random.default_rng(seed)
-    a, b, r = np.array([0.0, 0.0, 0.0]), np.array([0.03, 0.09, 0.28]), 0.003
-    t = (b - a) / np.linalg.norm(b - a)
-    pts = front(rng, a, b, r, 1500)
-    s = (pts - a) @ t
-    pts = pts[(s < 0.12) | (s > 0.147)]
+    rng, a, b, t, r, pts = cane_hidden_over(seed, [0.03, 0.09, 0.28], (0.12, 0.147))
     side = np.cross(t, [1.0, 0.0, 0.0])
     side /= np.linalg.norm(side)
     sliver = a + rng.uniform(0.147, 0.151, 12)[:, None] * t + r * side + rng.normal(0.0, 0.0005, (12, 3))
-    axis = fit_axis(np.vstack([pts, sliver]), 0.006, 0.008, 0.016, one_sided=True)
+    axis = fit_axis(np.vstack([pts, sliver]), 0.006, 0.008, 0.016, one_sided=True, one_sided_tolerance=tolerance)
     _, d, _ = closest(np.array([a, b]), axis)
-    assert np.max(d) < 0.006
+    assert np.max(d) < 0.006 + tolerance * 0.016  # a one-sided fit within the tolerance of the straight course is kept
     assert length(axis) == pytest.approx(np.linalg.norm(b - a), rel=0.03)
     _, d, _ = closest(np.array([a, b]), fit_axis(np.vstack([pts, sliver]), 0.006, 0.008, 0.016))
-    assert np.max(d) > 0.006  # the default extrapolates the one-sided fit: its fold
+    assert np.max(d) > 0.006  # without the option the one-sided fit is extrapolated: its fold
 
 
+@pytest.mark.parametrize("tolerance", [0.0, 0.5])
 @pytest.mark.parametrize("seed", range(4))
-def test_fit_axis_with_one_sided_fits_interpolated_keeps_a_small_group_seen_alone_below_a_hidden_stretch(seed: int):
+def test_fit_axis_with_one_sided_fits_interpolated_keeps_a_small_group_seen_alone_below_a_hidden_stretch(
+        seed: int, tolerance: float):
     # A 6 mm cane whose base shows over 6 mm, then hidden over 5 cm by a neighbour in front (seed 0's 13:6): the
     # axis runs straight from that group to the rest, neither zigzagging across the gap (15 mm off before) nor
     # dropping the group (the cane then lost its base, 2.8 cm from every parent).
-    rng = np.random.default_rng(seed)
-    a, b, r = np.array([0.0, 0.0, 0.0]), np.array([-0.02, 0.06, 0.24]), 0.003
-    t = (b - a) / np.linalg.norm(b - a)
-    pts = front(rng, a, b, r, 1400)
-    s = (pts - a) @ t
-    pts = pts[(s < 0.006) | (s > 0.056)]
-    axis = fit_axis(pts, 0.006, 0.008, 0.016, one_sided=True)
+    _, a, b, _, _, pts = cane_hidden_over(seed, [-0.02, 0.06, 0.24], (0.006, 0.056), 1400)
+    axis = fit_axis(pts, 0.006, 0.008, 0.016, one_sided=True, one_sided_tolerance=tolerance)
     _, d, _ = closest(np.array([a, b]), axis)
-    assert np.max(d) < 0.006
+    assert np.max(d) < 0.006 + tolerance * 0.016
     assert min(np.linalg.norm(axis[0] - a), np.linalg.norm(axis[-1] - a)) < 0.006
     assert length(axis) == pytest.approx(np.linalg.norm(b - a), rel=0.04)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_fit_axis_keeps_one_sided_fits_that_run_within_the_tolerance_of_the_interpolated_course(seed: int):
+    # A 6 mm cane hidden over 2 cm (more than the bandwidth): the one-sided fits beside the gap extrapolate along
+    # the cane within half a bandwidth of the interpolated course and are kept as they are (replacing such fits
+    # moved a clean cut by a fraction of a millimetre, across the scoring's bound: seed 1's 15:0 at perfect).
+    _, a, b, _, _, pts = cane_hidden_over(seed, [0.02, 0.05, 0.30], (0.12, 0.14))
+    plain = fit_axis(pts, 0.006, 0.008, 0.016)
+    kept = fit_axis(pts, 0.006, 0.008, 0.016, one_sided=True, one_sided_tolerance=0.5)
+    every = fit_axis(pts, 0.006, 0.008, 0.016, one_sided=True, one_sided_tolerance=0.0)
+    assert np.array_equal(kept, plain)
+    assert not np.array_equal(every, plain)  # the gap's fits are one-sided: tolerance 0 replaces them
+    _, d, _ = closest(np.array([a, b]), kept)
+    assert np.max(d) < 0.006
 
 
 def fusion_of(parts: list[tuple[str, np.ndarray, tuple[int, ...]]], cams: dict[int, np.ndarray]) -> FusionResult:

@@ -11,7 +11,7 @@ import pytest
 
 from perception import polyline as pl
 from perception.junction import fit_cylinder_axis, junction_emergence
-from perception.measurements import MaskViews, vigour_mask_width, vigour_mask_width_read
+from perception.measurements import MaskViews, verticality_chord, vigour_mask_width, vigour_mask_width_read
 from perception.plant_graph import (
     _place_nodes,
     _prefer_branch,
@@ -322,12 +322,16 @@ def test_the_junction_model_finds_where_a_thick_cane_leaves_a_thin_spur_at_a_sha
     # The cane's base moves with it: where the base-bud cut, the vigour window and the base bud's margin start.
     assert np.linalg.norm(base_cues - true_base) > 0.005
     assert np.linalg.norm(cane.point_at(cane.base_s) - true_base) < 0.002
+    # And the verticality chord starts at the model's base point (on its cylinder axis, not the fitted polyline).
+    assert cane.base_point is not None and np.linalg.norm(cane.base_point - true_base) < 0.002
+    assert np.allclose(verticality_chord(cane, 0.15, 0.01, junction=True)[0], cane.base_point)
+    assert not np.allclose(verticality_chord(cane, 0.15, 0.01)[0], cane.base_point)
     model = junction_emergence(cane, perceived_spur, seen_spur, cues, 0.02, 0.03, 20)
     assert model is not None and model.emerge_s == pytest.approx(cane.emerge_s)
     # Too few points of either organ in its window: no model, the cues' mean stands.
     assert junction_emergence(cane, perceived_spur, seen_spur[:10], cues, 0.02, 0.03, 20) is None
     set_base(cane, perceived_spur, PlantGraphConfig(junction_min_points=10000))
-    assert cane.emerge_s == pytest.approx(cues)
+    assert cane.emerge_s == pytest.approx(cues) and cane.base_point is None
     # Depth noise of a millimetre and a half: the cylinders misfit their points, the cues' mean stands.
     noisy = pts + np.random.default_rng(3).normal(0.0, 0.0015, pts.shape)
     cane = Organ(3, "cane", bad, np.full(len(bad), 2 * r_cane), 2, cane.parent_s, points=noisy)

@@ -211,6 +211,9 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
         category, details = score_region(exp, plan, vine, T_world_base, tolerance_m)
         details["warnings"] = [] if plan is None else list(plan.warnings)
         details["follow_up"] = followed
+        ratios = (None if plan is None else plan.region.verticality, exp.plans[0].region.verticality)
+        if all(v is not None for v in ratios):  # eq. 4.2's (lateral, cross) ratios, perceived and the expert's
+            details["verticality"] = [[round(float(x), 4) for x in v] for v in ratios]  # type: ignore[union-attr]
         v_true = v_est = v_base = None
         if plan is not None:
             v_true = true_vigour_of_perceived(plan, exp, vine, T_world_base, rcfg, tgraph)
