@@ -529,8 +529,8 @@ VERTICALITY_BASE_FIT_M = 0.03
 def verticality_chord(cane: Organ, length_m: float, base_skip_m: float = 0.0, junction: bool = False
                       ) -> tuple[np.ndarray, np.ndarray]:
     """The chord eq. 4.2 measures: from where the cane emerges (``base_s``) to ``length_m`` along it, or its end
-    when shorter; ``length_m`` 0: the whole axis. The start (module docstring): with ``junction``, the cane's
-    ``base_point`` where it has one; otherwise, with ``base_skip_m`` > 0, the axis' chord from ``base_skip_m`` to
+    when shorter; ``length_m`` 0: the whole axis. The start (module docstring): with ``junction`` and a length, the
+    cane's ``base_point`` where it has one; otherwise, with ``base_skip_m`` > 0, the axis' chord from ``base_skip_m`` to
     ``base_skip_m + VERTICALITY_BASE_FIT_M`` above it carried straight back down to it (the axis point where the
     cane is too short for that); else the axis point."""
     if length_m <= 0.0:
