@@ -17,7 +17,9 @@
 4. **Parentage** (Table 4.2), growing up or down: arms, then spurs, then canes are attached to the allowed parent
    whose surface is closest to one of their two ends (where several come within ``attach_tie_m`` of that, the
    one closest to the organ's points near its end; an arm or spur within ``branch_preference_m`` of the
-   cordon's gap wins over the cordon); that end becomes the origin, and the axis is extended to
+   cordon's gap wins over the cordon; an organ in line with its parent's hidden tip, touching the parent's
+   ``tip_extension_m`` with one end and the parent lower down with the other, grows from the lower end:
+   ``_prefer_seen_end``); that end becomes the origin, and the axis is extended to
    the parent's axis (the organ's origin is where it grows from, as in the simulated vine). A child farther than
    ``attach_tolerance_m`` from every allowed parent stays unattached (``graph.unattached``). A cane piece that
    starts within ``join_gap_m`` of the end of an attached cane, in line with it, continues that cane (a cane seen
@@ -485,10 +487,30 @@ def choose_parent(o: Organ, parents: list[Organ], cfg: PlantGraphConfig) -> tupl
                 best = (gap, end, par)
     if best is None:
         return None
+    best = _prefer_seen_end(o, best, cfg)
     best = _break_tie(o, best, ends, cfg)
     if best[2].class_name == "cordon":
         best = _prefer_branch(o, best, parents, cfg)
     return best
+
+
+def _prefer_seen_end(o: Organ, best: tuple[float, int, Organ], cfg: PlantGraphConfig) -> tuple[float, int, Organ]:
+    """``best`` (gap, end, parent), or the organ's other end when ``best``'s end meets the parent past its seen end
+    (on its tip extension, ``tip_extension_m``) and the other end meets it too (within ``attach_tolerance_m``),
+    lower along it: the organ then carries on from the parent's seen end in line with it (a spur at its arm's
+    tip) and grows from the lower end, away from the parent's base. The extension's surface takes the parent's end
+    radius, so the far end of an organ in line with it can lie deeper inside than the end that grows from it."""
+    _, end, par = best
+    if cfg.tip_extension_m <= 0.0 or len(par.axis) < 2:
+        return best
+    reach = extended(par, cfg.tip_extension_m)
+    s_here = _surface_gap(reach, o.axis[0] if end == 0 else o.axis[-1])[1]
+    if s_here <= par.length + 1e-9:
+        return best
+    g_there, s_there = _surface_gap(reach, o.axis[-1] if end == 0 else o.axis[0])
+    if g_there > cfg.attach_tolerance_m or s_there >= s_here:
+        return best
+    return g_there, 1 - end, par
 
 
 def points_gap(o: Organ, end: int, parent: Organ, window_m: float) -> float:

@@ -31,7 +31,7 @@ from sim_hw.renderer import VineRenderer
 from sim_hw.vine import VineError
 from sim_hw.vine_yaml import load_vine_file, vine_from_dict
 from sim_hw.world import base_transform
-from trees.eval_rules import eval_rules, evaluate_vine, scan, sim_for
+from trees.eval_rules import eval_rules, evaluate_vine, scan, sim_for, summarise
 
 VINE = Path(__file__).resolve().parents[1] / "examples" / "vines" / "two_regions.yaml"
 T_WB = base_transform(SimConfig().base)
@@ -169,12 +169,28 @@ def test_rules_stage_on_a_rendered_scan_of_the_two_region_vine():
     assert results == ["correct_cut", "correct_cut"]
 
 
+def test_the_summary_gives_the_verticality_errors_over_the_regions_that_kept_the_experts_cane():
+    def record(category: str, perceived: list[float] | None, expert: list[float]) -> dict:
+        details = {} if perceived is None else {"verticality": [perceived, expert]}
+        return {"category": category, "expected": "spur_cut", "vigour_mm": None, "vigour_true_mm": None,
+                "vigour_baseline_mm": None, "error": None, "details": details}
+
+    records = [record("correct_cut", [0.10, 0.20], [0.11, 0.25]), record("incorrect_length", [0.30, 0.00], [0.33, 0.01]),
+               record("correct_cut", [0.50, 0.40], [0.45, 0.40]), record("incorrect_cane", [0.90, 0.90], [0.10, 0.10]),
+               record("incomplete_pruning", None, [0.2, 0.2])]
+    res = summarise(records, 1, 0, "perfect", SimConfig(), 1.0)
+    assert res["verticality_regions"] == 3  # the wrong cane's ratios and the unplanned region left out
+    assert res["verticality_median_error"] == pytest.approx([0.03, 0.01])
+    assert summarise(records[3:], 1, 0, "perfect", SimConfig(), 1.0)["verticality_median_error"] is None
+
+
 @pytest.mark.slow
 def test_eval_rules_json():
     sim = low_res_sim()
     records: list = []
     res = eval_rules(vines=1, seed=2, noise="perfect", sim=sim, workers=1, records=records)
-    for key in ("regions", "correct_rate", "counts", "thickness_mae_mm", "thickness_mae_mm_baseline"):
+    for key in ("regions", "correct_rate", "counts", "thickness_mae_mm", "thickness_mae_mm_baseline",
+                "verticality_median_error"):
         assert key in res
     assert res["regions"] == len(records) == len(generate_vine(SimConfig().procedural, 2000).region_roots())
     assert sum(res["counts"].values()) == res["regions"] and set(res["counts"]) == set(CATEGORIES)

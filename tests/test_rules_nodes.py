@@ -16,6 +16,7 @@ from perception.plant_graph import (
     _place_nodes,
     _prefer_branch,
     _surface_gap,
+    choose_parent,
     extended,
     graph_from_organs,
     line_reach,
@@ -215,6 +216,25 @@ def test_a_cane_about_as_close_to_its_spur_as_to_the_cordon_grows_from_the_spur(
     assert _prefer_branch(cane, (gap_c, 0, cordon), [cordon, spur], cfg)[2] is spur
     far = PlantGraphConfig(branch_preference_m=0.001)  # the cordon is closer by more than the preference
     assert _prefer_branch(cane, (gap_c, 0, cordon), [cordon, spur], far)[2] is cordon
+
+
+def test_a_spur_in_line_with_its_arms_tip_grows_from_its_lower_end():
+    cfg = PlantGraphConfig()
+    cordon = Organ(1, "cordon", straight([0.4, -0.3, 0.45], [0, 1, 0], 0.6), np.full(41, 0.05))
+    arm = Organ(2, "arm", straight([0.4, 0.0, 0.45], [0, 0.1, 1], 0.17), np.full(41, 0.021), 1, 0.3)
+    # The spur starts 1 mm past the arm's seen end and runs 2.9 cm on in line with it (thinner: 8 mm); its axis
+    # was fitted from the top down.
+    t = pl.unit(arm.end - arm.point_at(arm.length - 0.01))
+    spur = Organ(3, "spur", straight(arm.end + 0.030 * t, -t, 0.029), np.full(41, 0.008))
+    reach = extended(arm, cfg.tip_extension_m)
+    top, low = _surface_gap(reach, spur.axis[0])[0], _surface_gap(reach, spur.axis[-1])[0]
+    assert top < low <= 0.0  # the top lies deeper inside the extension (the arm's end radius) than the foot
+    assert choose_parent(spur, [cordon, arm], cfg)[1:] == (1, arm)  # the foot: the lower end along the arm
+    # A cane growing from the hidden tip and away from the arm keeps the end on the extension.
+    cane = Organ(4, "cane", straight(arm.end + 0.02 * t, [0, 1, 0.3], 0.2), np.full(41, 0.008))
+    assert choose_parent(cane, [cordon, arm], cfg)[1:] == (0, arm)
+    off = cfg.model_copy(update={"tip_extension_m": 0.0})  # no extension: the foot is the nearer end anyway
+    assert choose_parent(spur, [cordon, arm], off)[1:] == (1, arm)
 
 
 def vertical_cane_seen_from(z_seen: float, top: float, cam_z: tuple[float, float], r: float = 0.0045

@@ -22,7 +22,9 @@ The JSON: ``regions``, ``correct_rate`` (correct cuts over regions), ``counts`` 
 (the configured vigour estimator, default the silhouette one) and ``thickness_mae_mm_baseline`` (the thesis' 20
 segments), both over the regions whose basal cane was found (the perceived basal cane is one of the expected
 basal canes), against the true mean diameter over the vigour window; plus the run's context: the median absolute
-thickness errors, how many regions had their thickness measured (``thickness_regions``), the expected decisions,
+thickness errors, how many regions had their thickness measured (``thickness_regions``), the median absolute errors
+of eq. 4.2's (lateral, cross) ratios against the expert's (``verticality_median_error``, over the
+``verticality_regions`` whose kept cane is not an incorrect cane), the expected decisions,
 how many regions could not be planned (``errors``: no cordon, no region at the target), vines, seed, noise, image
 size and wall time.
 
@@ -237,6 +239,10 @@ def summarise(records: list[dict], vines: int, seed: int, noise: str, sim: SimCo
            if r["vigour_true_mm"] is not None and r["vigour_mm"] is not None]
     err_b = [abs(r["vigour_baseline_mm"] - r["vigour_true_mm"]) for r in records
              if r["vigour_true_mm"] is not None and r["vigour_baseline_mm"] is not None]
+    # eq. 4.2's ratios perceived against the expert's, on the regions whose kept cane is the expert's (not an
+    # incorrect cane: a wrong cane's ratios are another cane's)
+    vert = np.array([np.abs(np.subtract(*r["details"]["verticality"])) for r in records
+                     if r["category"] != "incorrect_cane" and "verticality" in r.get("details", {})]).reshape(-1, 2)
     return {
         "eval": "rules",
         "regions": n,
@@ -247,6 +253,8 @@ def summarise(records: list[dict], vines: int, seed: int, noise: str, sim: SimCo
         "thickness_median_error_mm": round(float(np.median(err)), 3) if err else None,
         "thickness_median_error_mm_baseline": round(float(np.median(err_b)), 3) if err_b else None,
         "thickness_regions": len(err),
+        "verticality_median_error": [round(float(x), 4) for x in np.median(vert, axis=0)] if len(vert) else None,
+        "verticality_regions": len(vert),
         "vines": vines,
         "seed": seed,
         "noise": noise,
