@@ -87,6 +87,11 @@ class MissionConfig(Strict):
         True, description="when the rules ask for it (a kept cane's node N + 1 not seen, its seen end close above node "
         "N: ``rules.placement.follow_up_within_m``), scan the region again centred on the cane's seen end and place "
         "its cut from what both scans show; a follow-up that cannot be planned or fused leaves the first plan")
+    second_look_scans: bool = Field(
+        True, description="when the rules ask for it (a second cut dropped: no point of its span clears the kept cane, "
+        "``rules.placement.second_look_scale``), scan the region again with the pattern that many times wider and plan "
+        "it again from both scans, before any follow-up; a second look that cannot be planned, executed or fused "
+        "leaves the first plan")
     sequential_cuts: bool = Field(
         True, description="go cut to cut (plan_to_cut_sequential); false: back to detect after every cut, as the thesis did")
     segmentation_noise: str = Field("thesis", pattern="^(perfect|thesis)$",

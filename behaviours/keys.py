@@ -13,6 +13,7 @@ SCAN_FRAMES = "/mission/scan_frames"  # list[RGBDFrame] captured during the scan
 SCAN_INSTANCES = "/mission/scan_instances"  # list[list[Instance]]: the segmentation of each scan frame
 FUSION = "/mission/fusion"  # FusionResult of the current region
 FOLLOW_UP = "/mission/follow_up"  # np.ndarray (3,) | None: where a follow-up scan of the region should look (base_link)
+SECOND_LOOK = "/mission/second_look"  # float | None: the region wants a second look, its pattern this many times wider
 CUTS = "/mission/cuts"  # list[MissionCut] ordered for the current region
 CUT = "/mission/cut"  # MissionCut being executed
 CUT_ATTEMPT = "/mission/cut_attempt"  # int: 0 best pose, 1 skip the first ranked pose, 2 sampling transits
@@ -23,7 +24,7 @@ PAUSED = "/operator/paused"  # bool: the operator paused the mission
 RECORD = "/mission/record"  # MissionRecord: what happened, region by region
 
 ALL_KEYS = (DETECT_FRAMES, REGIONS, REGION, SCAN_SCALE, PLAN, CAPTURE_TIMES, SCAN_FRAMES, SCAN_INSTANCES, FUSION,
-            FOLLOW_UP, CUTS, CUT, CUT_ATTEMPT, ENGAGED, ERROR, PAUSED, RECORD)
+            FOLLOW_UP, SECOND_LOOK, CUTS, CUT, CUT_ATTEMPT, ENGAGED, ERROR, PAUSED, RECORD)
 
 # ---------------------------------------------------------------------------------------------- error codes
 TOO_FEW_VIEWS = "too_few_views"  # fusion accepted fewer views than required

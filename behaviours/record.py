@@ -50,13 +50,15 @@ class RegionRecord:
     attempts: int = 0
     found: bool = False  # added from a scan's plant graph (the detection missed it)
     follow_up: str = ""  # what a follow-up scan changed ("" when none was made)
+    second_look: str = ""  # what a second look changed ("" when none was made)
 
     def to_json(self) -> dict:
         return {"id": self.id, "class": self.class_name, "origin_m": [round(float(v), 4) for v in self.origin],
                 "found_in_scan": self.found, "status": self.status, "decision": self.decision, "reason": self.reason,
                 "cuts_planned": len(self.cuts), "cuts_executed": sum(c.status == "executed" for c in self.cuts),
                 "cuts_missed": sum(c.status == "missed" for c in self.cuts), "recoveries": self.recoveries,
-                "cuts": [c.to_json() for c in self.cuts], "fusion": self.fusion, "follow_up": self.follow_up}
+                "cuts": [c.to_json() for c in self.cuts], "fusion": self.fusion, "follow_up": self.follow_up,
+                "second_look": self.second_look}
 
 
 @dataclass

@@ -184,6 +184,7 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
     kept_clearance_m: 0.002  # the second cut is not made when the parent's surface there comes closer than this to the kept cane: the blades would hit it (m)
     clean_cut_offset_m: 0.01  # a clean cut goes this far outside the cordon's surface, on the root (m)
     follow_up_within_m: 0.15  # when the node a cut is placed above is missing (the kept cane's node N + 1, a base-bud cut's first node) and the cane's seen end lies less than this beyond the last node seen (its base for a base-bud cut), the plan asks for a follow-up scan centred on that end (``CutPlan.follow_up``): the cane may run on out of the scan's views; 0: never (m)
+    second_look_scale: 1.6  # when a second cut is dropped because the parent's surface comes closer than kept_clearance_m to the kept cane everywhere it may go, the plan asks for a second look (``CutPlan.second_look``): the region is scanned again, centred on the same target, with the square pattern this many times wider, and its cuts are planned again from both scans (a cane seen to hug its parent is often one whose gap to it, or a neighbour touching it, the first views did not separate); 0: never (factor)
   decision_table:  # rows tried in order; the first whose conditions all hold decides; the last must have none
     - when:
         location: [ventral]
@@ -257,6 +258,7 @@ mission:  # How the mission tree sequences and recovers.
   cut_window_margin_m: 0.005  # a cut slid along its organ to find a collision-free pose stays this far inside the rules' bounds (the node or base it is placed between) (m)
   defer_blocked_cuts: true  # a cut no plan reaches is tried once more after the region's later cuts (they may remove what blocks it)
   follow_up_scans: true  # when the rules ask for it (a kept cane's node N + 1 not seen, its seen end close above node N: ``rules.placement.follow_up_within_m``), scan the region again centred on the cane's seen end and place its cut from what both scans show; a follow-up that cannot be planned or fused leaves the first plan
+  second_look_scans: true  # when the rules ask for it (a second cut dropped: no point of its span clears the kept cane, ``rules.placement.second_look_scale``), scan the region again with the pattern that many times wider and plan it again from both scans, before any follow-up; a second look that cannot be planned, executed or fused leaves the first plan
   sequential_cuts: true  # go cut to cut (plan_to_cut_sequential); false: back to detect after every cut, as the thesis did
   segmentation_noise: thesis  # the simulator's oracle segmenter: perfect or thesis-level noise
 sim:  # The simulated vineyard and the kinematic fake.

@@ -80,12 +80,12 @@ def replan_with_follow_up(graph: PlantGraph, plan: CutPlan, other: PlantGraph, c
                           number: int | None = None) -> CutPlan:
     """``plan`` placed again after its basal cane was extended from ``other`` (``extend_cane``; ``graph`` is
     changed in place): the same region, assessments and decision, the cuts placed anew, the extension's message
-    first among the warnings, and no further ``follow_up``; ``number``: the region's number in the designations
-    (as given to ``plan_region``). A plan without a basal cane comes back unchanged."""
+    first among the warnings, and no further ``follow_up`` or ``second_look``; ``number``: the region's number in
+    the designations (as given to ``plan_region``). A plan without a basal cane comes back unchanged."""
     if plan.region.basal_cane is None:
         return plan
     msgs = extend_cane(graph, plan.region.basal_cane, other, (config or RulesConfig()).plant.node_merge_m)
     new = plan_cuts(graph, plan.region, config, plan.plant, number)
     new.warnings = msgs + new.warnings
-    new.follow_up = None
+    new.follow_up, new.second_look = None, False
     return new

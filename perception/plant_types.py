@@ -361,7 +361,9 @@ class CutPlan:
     what placement had to improvise (a missing node, a skipped second cut); ``follow_up``: a point (the graph's
     frame, m) a further scan should look at because placement missed a node there (the kept cane's node N + 1,
     or a base-bud cut's first node, where the cane's seen end is close above the last node seen: the cane may
-    run on out of the scan's views), or None.
+    run on out of the scan's views), or None; ``second_look``: the second cut was dropped because the parent's
+    surface came closer than ``kept_clearance_m`` to the kept cane everywhere it may go, and the region should be
+    scanned again with a wider pattern (``placement.second_look_scale``) and planned from both scans.
     """
 
     plant: int
@@ -372,8 +374,10 @@ class CutPlan:
     cuts: list[Cut]
     warnings: list[str] = field(default_factory=list)
     follow_up: np.ndarray | None = None
+    second_look: bool = False
 
     def to_json(self) -> dict:
         return {"plant": self.plant, "region": self.region.to_json(), "decision": self.decision, "rule": self.rule,
                 "reason": self.reason, "cuts": [c.to_json() for c in self.cuts], "warnings": self.warnings,
-                "follow_up_m": None if self.follow_up is None else [round(float(v), 5) for v in self.follow_up]}
+                "follow_up_m": None if self.follow_up is None else [round(float(v), 5) for v in self.follow_up],
+                "second_look": self.second_look}

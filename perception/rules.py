@@ -34,7 +34,7 @@ first matching row wins). The default table:
   first point in the upper half of the span that clears it, at least ``next_organ_margin_m`` below where the next
   organ emerges when there is one (a measured emergence is a few mm off: above that the cut may pass over the
   next organ's true emergence and leave it on the plant); where none clears, the blades would cut into the kept
-  cane: no second cut, a warning;
+  cane: no second cut, a warning, and the plan asks for a second look (``CutPlan.second_look``, below);
 - **clean** (clean cut): on the region's root, ``clean_cut_offset_m`` outside the cordon's surface, and below the
   root's first branch or node.
 
@@ -47,7 +47,14 @@ finish, and designated ``Plant.Region.Order``.
 kept-cane or base-bud cut is placed above was not seen and the cane's seen end lies close above the last node seen
 (``placement.follow_up_within_m``), the plan's ``follow_up`` names that end: the caller scans again centred there,
 fuses both scans' views together and places the cuts again on the kept cane extended from that cloud (once;
-``perception.follow_up``, called by ``trees.eval_rules`` and the mission's region subtree).
+``perception.follow_up``, called by ``trees.eval_rules`` and the mission's region subtree). When a second cut was
+dropped because no point of its span clears the kept cane (``kept_clearance_m``), the plan's ``second_look`` is
+set (``placement.second_look_scale`` > 0): the caller scans the region again, centred on the same target, with the
+square pattern ``second_look_scale`` times wider, fuses both scans' views and plans the region again from that
+cloud, decision included (once; before a follow-up, which the new plan may then ask for). A kept cane that seems
+to hug its parent is most often one whose gap to it, or a touching neighbour's points, the first views did not
+resolve: at perfect segmentation and depth, 2 of the 24 regions that asked for it in ``eval rules --vines 40``
+(seeds 0 and 1) came out right where they had failed, and none that was right went wrong (docs/rules.md).
 """
 
 from __future__ import annotations
@@ -327,11 +334,20 @@ def clean_cut_s(graph: PlantGraph, root: Organ, offset: float) -> float:
 def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: RulesConfig | None = None,
                plant: int = 1, number: int | None = None) -> tuple[list[Cut], list[str]]:
     """The ordered cuts of a decision (module docstring) and the placement warnings."""
+    cuts, warnings, _ = place_cuts_blocked(graph, region, decision, config, plant, number)
+    return cuts, warnings
+
+
+def place_cuts_blocked(graph: PlantGraph, region: PruningRegion, decision: str, config: RulesConfig | None = None,
+                       plant: int = 1, number: int | None = None) -> tuple[list[Cut], list[str], bool]:
+    """``place_cuts`` and whether a second cut was dropped because no point of its span clears the kept cane
+    (``kept_clearance_m``): what asks for a second look (``CutPlan.second_look``)."""
     cfg = config or RulesConfig()
     p = cfg.placement
     number = region.index + 1 if number is None else number
     specs: list[tuple[Organ, np.ndarray, tuple[float, float], str]] = []  # organ, straight point, range, role
     warnings: list[str] = []
+    blocked = False
     root = graph.organs[region.root]
     if decision == "clean_cut":
         s = clean_cut_s(graph, root, p.clean_cut_offset_m)
@@ -384,6 +400,7 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
                                         f"from the kept cane, less than kept_clearance_m ({p.kept_clearance_m} m), "
                                         "anywhere in the upper half of the span"
                                         + (f" up to {nxt} m below the next organ" if nxt > 0.0 else "") + "; no second cut")
+                        blocked = True
                     else:
                         specs.append((parent, mid, (a, b), "parent"))
     cuts = []
@@ -392,7 +409,7 @@ def place_cuts(graph: PlantGraph, region: PruningRegion, decision: str, config: 
         cuts.append(Cut(point=q, axis=t, direction=pl.across(t, graph.view), kind=decision, role=role,
                         designation=f"{plant}.{number}.{k + 1}", organ=organ.id, organ_class=organ.class_name, s=s,
                         between=(float(rng[0]), float(rng[1])), order=k + 1, moved_m=moved))
-    return cuts, warnings
+    return cuts, warnings, blocked
 
 
 def parent_cut_point(parent: Organ, cane: Organ, a: float, b: float, min_clearance: float, radius: float | None = None,
@@ -465,16 +482,17 @@ def follow_up_target(graph: PlantGraph, region: PruningRegion, decision: str,
 def plan_cuts(graph: PlantGraph, region: PruningRegion, config: RulesConfig | None = None, plant: int = 1,
               number: int | None = None) -> CutPlan:
     """Decide and place the cuts of one assessed region (and say where a follow-up scan should look, if anywhere:
-    ``follow_up_target``)."""
+    ``follow_up_target``, and whether the region wants a second look: ``CutPlan.second_look``)."""
     decision, row, reason = decide(region, config)
-    cuts, warnings = place_cuts(graph, region, decision, config, plant, number)
+    cuts, warnings, blocked = place_cuts_blocked(graph, region, decision, config, plant, number)
     if region.vigour_read_m is not None and region.vigour_mm is not None:
         lo, hi = region.vigour_read_m
         warnings.insert(0, f"cane {region.basal_cane}: no view saw its vigour window or the stretch above it; its "
                            f"vigour ({region.vigour_mm:.1f} mm) was read {lo:.3f}-{hi:.3f} m above its base and carried "
                            "down along its taper")
     return CutPlan(plant, region, decision, row, reason, cuts, warnings,
-                   follow_up_target(graph, region, decision, config))
+                   follow_up_target(graph, region, decision, config),
+                   second_look=blocked and (config or RulesConfig()).placement.second_look_scale > 0.0)
 
 
 # ---------------------------------------------------------------------------------------------- the stage

@@ -373,6 +373,20 @@ class PlacementConfig(Strict):
         "cut), the plan asks for a follow-up scan centred on that end (``CutPlan.follow_up``): the cane may run on "
         "out of the scan's views; 0: never (m)",
     )
+    second_look_scale: float = Field(
+        1.6, ge=0.0, le=4.0,
+        description="when a second cut is dropped because the parent's surface comes closer than kept_clearance_m to "
+        "the kept cane everywhere it may go, the plan asks for a second look (``CutPlan.second_look``): the region is "
+        "scanned again, centred on the same target, with the square pattern this many times wider, and its cuts are "
+        "planned again from both scans (a cane seen to hug its parent is often one whose gap to it, or a neighbour "
+        "touching it, the first views did not separate); 0: never (factor)",
+    )
+
+    @model_validator(mode="after")
+    def _second_look(self) -> PlacementConfig:
+        if 0.0 < self.second_look_scale < 1.0:
+            raise ValueError(f"second_look_scale: expected 0 (off) or at least 1 (a wider pattern), got {self.second_look_scale}")
+        return self
 
 
 class Conditions(Strict):

@@ -12,8 +12,11 @@ import numpy as np
 
 from sim_hw.views import look_at
 
+SCAN_YAW_DEG = 10.0  # the thesis' square: yaw half-width (deg)
+SCAN_PITCH_DEG = 5.0  # ... and pitch half-height (deg)
 
-def square_scan_angles(n_views: int = 12, yaw_deg: float = 10.0, pitch_deg: float = 5.0) -> np.ndarray:
+
+def square_scan_angles(n_views: int = 12, yaw_deg: float = SCAN_YAW_DEG, pitch_deg: float = SCAN_PITCH_DEG) -> np.ndarray:
     """(n_views, 2) yaw and pitch (deg) evenly spaced along the square's perimeter, clockwise from top-left."""
     if n_views < 1:
         raise ValueError(f"n_views: expected at least 1, got {n_views}")
@@ -27,8 +30,8 @@ def square_scan_angles(n_views: int = 12, yaw_deg: float = 10.0, pitch_deg: floa
     return np.column_stack([np.interp(s, cum, corners[:, 0]), np.interp(s, cum, corners[:, 1])])
 
 
-def square_scan_views(target: np.ndarray, distance_m: float = 0.30, n_views: int = 12, yaw_deg: float = 10.0,
-                      pitch_deg: float = 5.0, facing: np.ndarray | None = None) -> list[np.ndarray]:
+def square_scan_views(target: np.ndarray, distance_m: float = 0.30, n_views: int = 12, yaw_deg: float = SCAN_YAW_DEG,
+                      pitch_deg: float = SCAN_PITCH_DEG, facing: np.ndarray | None = None) -> list[np.ndarray]:
     """``T_world_camera`` of each view of the scan of ``target``.
 
     ``facing`` is the horizontal direction the camera looks along at zero yaw and pitch (default +y: from the

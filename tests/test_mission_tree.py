@@ -452,3 +452,73 @@ def test_follow_up_scans_can_be_turned_off() -> None:
     rules = FollowUpRules()
     result, _, _ = run_mission(cfg, rules=rules)
     assert result.outcome == "completed" and not rules.fused_views
+
+
+class SecondLookRules:
+    """``simple_rules`` asking for a second look (pattern ``factor`` times wider) on every region's first plan and on
+    every plan after it (the tree must look once); the plan after the second look moves the cut 1 cm along the cane.
+    Keeps the camera positions each call saw; ``fail_again``: the call on both scans raises, as a rules stage that
+    cannot read the cloud does."""
+
+    def __init__(self, factor: float = 1.6, fail_again: bool = False) -> None:
+        self.factor, self.fail_again = factor, fail_again
+        self.second_look: float | None = None
+        self.calls: dict[int, list[np.ndarray]] = {}
+        self.cuts: dict[int, list[MissionCut]] = {}  # the first plan's
+        self.after: dict[int, list[MissionCut]] = {}  # the plan after the second look
+
+    def __call__(self, fusion, region, regions, views=None):
+        frames = views[0] if views is not None else []
+        self.calls.setdefault(region.id, []).append(np.array([f.T_base_camera[:3, 3] for f in frames]))
+        again = len(self.calls[region.id]) > 1
+        if again and self.fail_again:
+            self.second_look = None
+            raise ValueError("rules: no cordon in the cloud")
+        decision, cuts = simple_rules(fusion, region, regions, views)
+        if again and cuts:
+            cuts = [MissionCut(c.designation, c.kind, c.organ_class, c.point + 0.01 * c.axis, c.axis) for c in cuts]
+            self.after[region.id] = cuts
+        elif cuts:
+            self.cuts[region.id] = cuts
+        self.second_look = self.factor
+        return decision, cuts
+
+
+def test_a_second_look_the_rules_ask_for_scans_wider_and_its_plan_is_the_one_executed(tmp_path: Path) -> None:
+    rules = SecondLookRules()
+    result, sim, _ = run_mission(rules=rules, report_dir=tmp_path)
+    assert result.outcome == "completed", result.reason
+    views = small_config().planning.tasks.scan_views
+    looked = [r for r in result.record.regions if r.id in rules.cuts]
+    assert looked and all(len(rules.calls[r.id]) == 2 for r in looked)  # once each, though every plan asks again
+    for r in looked:
+        first, both = rules.calls[r.id]
+        assert len(first) == views and len(both) == 2 * views  # the first scan's frames, then both scans'
+        spread = [float(np.ptp(p, axis=0).sum()) for p in (both[:views], both[views:])]  # the cameras' box
+        assert spread[1] > 1.3 * spread[0], spread  # the second pattern is wider (1.6 times its angles)
+        assert r.second_look.startswith("second look made") and r.fusion["second_look"]["accepted_views"] > views
+    executed = [c.point for r in looked for c in r.cuts if c.status == "executed"]
+    after = [c.point for cuts in rules.after.values() for c in cuts]
+    assert executed and all(any(np.allclose(p, m) for m in after) for p in executed)
+    assert any(e["kind"] == "decision" and e.get("second_look") for e in read_events(tmp_path))
+    assert sim.report()["collisions"] == []
+
+
+def test_a_second_look_the_rules_cannot_read_keeps_the_first_plan_and_the_mission_goes_on() -> None:
+    rules = SecondLookRules(fail_again=True)
+    result, sim, _ = run_mission(rules=rules)
+    assert result.outcome == "completed", result.reason
+    assert rules.cuts and all(len(rules.calls[rid]) == 2 for rid in rules.cuts)
+    assert all(r.second_look == "" for r in result.record.regions)
+    first = [c.point for cuts in rules.cuts.values() for c in cuts]
+    executed = [c.point for r in result.record.regions for c in r.cuts if c.status == "executed"]
+    assert executed and all(any(np.allclose(p, f) for f in first) for p in executed)
+    assert sim.report()["collisions"] == [] and sim.shears.state() == ShearsState.OPEN
+
+
+def test_second_looks_can_be_turned_off() -> None:
+    cfg = small_config()
+    cfg.mission.second_look_scans = False
+    rules = SecondLookRules()
+    result, _, _ = run_mission(cfg, rules=rules)
+    assert result.outcome == "completed" and rules.calls and all(len(c) == 1 for c in rules.calls.values())

@@ -18,7 +18,7 @@ from perception.rules import (
     parent_span,
     plan_cuts,
 )
-from perception.rules_config import Conditions, DecisionRow, RulesConfig
+from perception.rules_config import Conditions, DecisionRow, PlacementConfig, RulesConfig
 from tests.rules_helpers import CORDON_X, CORDON_Z, UP, Builder, spur_region, unit
 
 
@@ -148,12 +148,33 @@ def test_base_bud_cut_keeps_the_base_buds_and_cuts_the_spur(lean, diameter, why)
         assert clear >= RulesConfig().placement.kept_clearance_m - 1e-4
 
 
-def test_no_second_cut_where_the_blades_would_cut_into_the_kept_cane() -> None:
+def test_no_second_cut_where_the_blades_would_cut_into_the_kept_cane_and_the_plan_asks_for_a_second_look() -> None:
     # The 20 mm cane hugs the spur up to where the next cane grows: no point of the span's upper half clears it.
     b, ids = spur_region(lean=(0.0, 0.5, 1.0), cane_d=0.020, second_cane_s=0.052)
     plan, _, _ = plan_of(b, ids["spur"])
     assert plan.decision == "base_bud_cut"
     assert [c.role for c in plan.cuts] == ["base_bud"] and any("kept_clearance_m" in w for w in plan.warnings)
+    assert plan.second_look and plan.to_json()["second_look"] is True
+    cfg = RulesConfig()
+    cfg.placement.second_look_scale = 0.0  # off: the same plan, no second look
+    off, _, _ = plan_of(b, ids["spur"], cfg)
+    assert [c.role for c in off.cuts] == ["base_bud"] and not off.second_look
+
+
+def test_a_second_cut_placed_or_left_out_for_another_reason_asks_for_no_second_look() -> None:
+    b, ids = spur_region(lean=(0.0, 0.5, 1.0), cane_d=0.020)  # moved up the spur, clear of the kept cane
+    placed, _, _ = plan_of(b, ids["spur"])
+    assert [c.role for c in placed.cuts] == ["base_bud", "parent"] and not placed.second_look
+    b, ids = spur_region(second_cane_s=0.041)  # the span above the kept cane is too short for a second cut
+    short, _, _ = plan_of(b, ids["spur"])
+    assert [c.role for c in short.cuts] == ["kept_cane"] and not short.second_look
+    assert any("min_parent_span_m" in w for w in short.warnings)
+
+
+@pytest.mark.parametrize("scale", [0.5, 0.99, -1.0, 5.0])
+def test_a_second_look_narrower_than_the_scan_or_out_of_range_is_refused_by_name(scale: float) -> None:
+    with pytest.raises(ValidationError, match="second_look_scale"):
+        PlacementConfig(second_look_scale=scale)
 
 
 def test_a_second_cut_moved_up_to_clear_the_kept_cane_stays_next_organ_margin_m_below_the_next_organ():

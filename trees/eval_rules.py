@@ -14,7 +14,10 @@ every pruning region of a vine it:
    for a follow-up (``CutPlan.follow_up``: the kept cane's node N + 1 not seen, its seen end close above node N),
    renders the same square scan centred on the cane's seen end, fuses both scans' views and places the cuts again
    on the kept cane extended from that cloud (``perception.follow_up``; the record's ``details.follow_up``), as
-   the mission does (``rules.placement.follow_up_within_m: 0`` turns it off);
+   the mission does (``rules.placement.follow_up_within_m: 0`` turns it off). Before that, when the plan asks for
+   a second look (``CutPlan.second_look``: a second cut dropped, no point of its span clearing the kept cane),
+   renders the square scan of the same target ``rules.placement.second_look_scale`` times wider, fuses both scans'
+   views and plans the region again from them (``details.second_look``; a scale of 0 turns it off);
 3. scores the plan against the expected cuts (``sim_hw.expected_cuts.score_region``: a cut is placed right on the
    right organ, between the right nodes, within ``tolerance_m`` of the expected point).
 
@@ -64,7 +67,7 @@ from sim_hw.fake_camera import intrinsics_from_config
 from sim_hw.oracle_segmenter import OracleSegmenter
 from sim_hw.procedural import generate_vine
 from sim_hw.renderer import VineRenderer
-from sim_hw.scan_views import square_scan_views
+from sim_hw.scan_views import SCAN_PITCH_DEG, SCAN_YAW_DEG, square_scan_views
 from sim_hw.vine import Vine
 from sim_hw.world import base_transform
 from trees.bench_fusion import pose_perturbation
@@ -102,12 +105,14 @@ class RegionResult:
 def scan(vine: Vine, renderer: VineRenderer, target_world: np.ndarray, T_world_base: np.ndarray, K: CameraIntrinsics,
          sim: SimConfig, segmenter: OracleSegmenter, rng: np.random.Generator, distance_m: float = 0.30,
          n_views: int = 12, pose_error_mm: float = 0.0, pose_error_deg: float = 0.0,
-         t0_s: float = 0.0) -> tuple[list[RGBDFrame], list[list[Instance]]]:
+         t0_s: float = 0.0, scale: float = 1.0) -> tuple[list[RGBDFrame], list[list[Instance]]]:
     """The square scan of a target (world): rendered, noisy, segmented frames with poses in base_link (the true
-    pose, composed with an injected error when ``pose_error_*`` are set), stamped from ``t0_s``."""
+    pose, composed with an injected error when ``pose_error_*`` are set), stamped from ``t0_s``; ``scale``: the
+    pattern's yaw and pitch (10 and 5 deg) times this."""
     T_base_world = np.linalg.inv(T_world_base)
     frames, instances = [], []
-    for k, T_world_camera in enumerate(square_scan_views(target_world, distance_m, n_views)):
+    views = square_scan_views(target_world, distance_m, n_views, SCAN_YAW_DEG * scale, SCAN_PITCH_DEG * scale)
+    for k, T_world_camera in enumerate(views):
         res = renderer.render(T_world_camera, K, rng)
         depth = apply_depth_noise(res.depth_m, res.cos_incidence, res.radius_m, K.fx, sim.depth_noise, rng)
         T = T_base_world @ T_world_camera
@@ -187,11 +192,26 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
         graph: PlantGraph | None = None
         error = None
         followed = False
+        looked = False
         try:
             result = fuse_views(frames, instances, fcfg)
             graph = build_plant_graph(result, rcfg.plant, frames[0].intrinsics, rcfg.vigour)
             plan = plan_region(result, target, rcfg, plant=k + 1, number=truth.index + 1, frames=frames,
                                instances_per_frame=instances, graph=graph)
+            if plan.second_look:
+                # Once: the same target scanned with a wider pattern, both scans' views fused, the region planned
+                # again from that cloud (decision included), as the mission does. Its depth noise comes from a
+                # stream of its own, so that the other regions' stay those of a run without second looks.
+                f2, i2 = scan(vine, renderer, target_world, T_world_base, K, s, segmenter,
+                              np.random.default_rng([seed, k, 0x5E, truth.index]), distance_m, n_views, pose_error_mm,
+                              pose_error_deg, t0_s=len(frames) * s.camera.frame_period_s,
+                              scale=rcfg.placement.second_look_scale)
+                frames, instances = frames + f2, instances + i2
+                result = fuse_views(frames, instances, fcfg)
+                graph = build_plant_graph(result, rcfg.plant, frames[0].intrinsics, rcfg.vigour)
+                plan = plan_region(result, target, rcfg, plant=k + 1, number=truth.index + 1, frames=frames,
+                                   instances_per_frame=instances, graph=graph)
+                looked = True
             if plan.follow_up is not None:
                 # Once: scan again centred on the kept cane's seen end, fuse both scans' views, and extend the kept
                 # cane from what they show (perception.follow_up): the decision stays the first scan's. The
@@ -213,6 +233,7 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
         category, details = score_region(exp, plan, vine, T_world_base, tolerance_m)
         details["warnings"] = [] if plan is None else list(plan.warnings)
         details["follow_up"] = followed
+        details["second_look"] = looked
         ratios = (None if plan is None else plan.region.verticality, exp.plans[0].region.verticality)
         if all(v is not None for v in ratios):  # eq. 4.2's (lateral, cross) ratios, perceived and the expert's
             details["verticality"] = [[round(float(x), 4) for x in v] for v in ratios]  # type: ignore[union-attr]

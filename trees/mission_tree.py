@@ -110,6 +110,23 @@ def create_scan_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
     return RecoveryNode("ScanWithRescan", scan, rescan, max_retries=config.max_rescans)
 
 
+def create_second_look_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
+    """When the rules asked for it (SECOND_LOOK set: a second cut found no point clear of the kept cane): scan the
+    region again, centred on its target, with the pattern SECOND_LOOK times wider, fuse both scans and plan the
+    region again from them. Never fails: a second look that cannot be planned, executed or fused leaves the first
+    plan (an aborted motion leaves the arm where it stopped: the next plan starts from there)."""
+    look = Sequence(name="SecondLookScan", memory=True, children=[
+        IsSet("SecondLookWanted?", keys.SECOND_LOOK),
+        PlanScan("PlanSecondLookScan", scale_key=keys.SECOND_LOOK),
+        Parallel(name="SecondLookWhileCapturing", policy=py_trees.common.ParallelPolicy.SuccessOnAll(synchronise=True),
+                 children=[ExecuteTrajectory("ExecuteSecondLookScan"),
+                           CaptureScanFrames("CaptureSecondLookFrames", append=True)]),
+        FuseScan("FuseSecondLook", follow_up=True, record_as="second_look"),
+        ApplyRules("ApplySecondLook", second_look=True),
+    ])
+    return FailureIsSuccess("SecondLookIfAsked", look)
+
+
 def create_follow_up_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
     """When the rules asked for it (FOLLOW_UP set): scan again centred on the kept cane's seen end, fuse both
     scans, place the cuts again. Never fails: a follow-up that cannot be planned, executed or fused leaves the
@@ -159,6 +176,7 @@ def create_region_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour
         WaitWhilePaused("RegionPausePoint"),
         create_scan_subtree(config),
         ApplyRules("ApplyRules"),
+        create_second_look_subtree(config),
         create_follow_up_subtree(config),
         ForEach("ForEachCut", create_cut_subtree(config), keys.CUTS, keys.CUT),
         _move("BackToDetect", "detect"),

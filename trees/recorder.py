@@ -147,6 +147,10 @@ class RerunRecorder:
                                                       labels=[f"region {r['id']} ({r['class']})" for r in regs]))
 
     def _on_decision(self, e: dict) -> None:
+        """The region's cuts as arrows (a second look's replace the first plan's; it goes to the log too)."""
+        if e.get("second_look"):
+            self.rec.log("tree/log", rr.TextLog(f"second_look: {e.get('decision', '')}, {len(e.get('cuts', []))} cuts",
+                                                level="INFO"))
         cuts = e.get("cuts", [])
         if not cuts:
             self.rec.log("world/cuts", rr.Clear(recursive=False))

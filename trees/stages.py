@@ -29,7 +29,10 @@ class RulesStage:
     them to the mission's regions); ``volume_points``, the surface all round the plant graph's cordon, arms, spurs
     and canes (the cameras saw their front halves; the tree adds them to the planning scene); ``follow_up``, where
     the last plan asks a follow-up scan to look (``CutPlan.follow_up``, or None), and ``follow_up_of(fusion,
-    region)`` places that region's cuts again from the fusion of both scans (``perception.follow_up``)."""
+    region)`` places that region's cuts again from the fusion of both scans (``perception.follow_up``);
+    ``second_look``, the factor the last plan asks a second look's pattern to be widened by (``CutPlan.second_look``:
+    ``rules.placement.second_look_scale``), or None: the tree scans again and calls the stage on both scans'
+    fusion."""
 
     def __init__(self, config, intrinsics=None, plant: int = 1) -> None:
         self.config = config
@@ -40,6 +43,7 @@ class RulesStage:
         self.discovered: list[tuple[str, np.ndarray]] = []  # regions the last scan showed that nobody detected
         self.volume_points = np.zeros((0, 3))  # the last plant graph's arms, spurs and canes all round (base_link)
         self.follow_up: np.ndarray | None = None  # where the last plan asks a follow-up scan to look (base_link)
+        self.second_look: float | None = None  # the pattern factor of the second look the last plan asks for
         self.last_graph: tuple[int, PlantGraph] | None = None  # (region id, the plant graph its plan was made on)
 
     def neighbours(self, origin: np.ndarray, region, regions) -> list[np.ndarray]:
@@ -93,9 +97,9 @@ class RulesStage:
         except (PlantGraphError, RegionNotFoundError) as e:
             self.discovered = []
             self.volume_points = np.zeros((0, 3))
-            self.follow_up = None
+            self.follow_up = self.second_look = None
             raise ValueError(f"rules: {e}") from None
-        self.follow_up = None
+        self.follow_up = self.second_look = None
         self.discovered = self.undetected_roots(graph, plan.region.origin, region, regions)
         same = [rid for rid, p in self.plans.items() if rid != region.id
                 and float(np.linalg.norm(p.region.origin - plan.region.origin)) < self.config.mission.duplicate_region_m]
@@ -104,6 +108,7 @@ class RulesStage:
             return DUPLICATE, []
         self.plans[region.id], self.last_graph = plan, (region.id, graph)
         self.follow_up = plan.follow_up
+        self.second_look = rules.placement.second_look_scale if plan.second_look else None
         return plan.decision, self.mission_cuts(graph, plan)
 
     def mission_cuts(self, graph: PlantGraph, plan: CutPlan) -> list[MissionCut]:
@@ -129,7 +134,7 @@ class RulesStage:
         graph = self.last_graph[1]
         plan = replan_with_follow_up(graph, self.plans[region.id], other, rules, region.id)
         self.plans[region.id] = plan
-        self.follow_up = None
+        self.follow_up = self.second_look = None
         return plan.decision, self.mission_cuts(graph, plan), plan.warnings[0] if plan.warnings else ""
 
 

@@ -20,16 +20,28 @@ class ApplyRules(JobBehaviour):
     REGIONS: the region loop scans and prunes them after the others. The plant graph's arms, spurs and canes,
     all round (``rules.volume_points``), join the planning scene's fused layer: the scan saw their front halves.
     Reads FUSION, REGION, REGIONS, SCAN_FRAMES, SCAN_INSTANCES (the segmented views, for the vigour); writes
-    CUTS, CUT_ATTEMPT, REGIONS (the regions found in the scan) and FOLLOW_UP (where the plan asks a follow-up
-    scan to look, ``rules.follow_up``, when ``mission.follow_up_scans``; else None).
+    CUTS, CUT_ATTEMPT, REGIONS (the regions found in the scan), FOLLOW_UP (where the plan asks a follow-up scan
+    to look, ``rules.follow_up``, when ``mission.follow_up_scans``; else None) and SECOND_LOOK (the pattern factor
+    of the second look the plan asks for, ``rules.second_look``, when ``mission.second_look_scans`` and the plan has
+    cuts; else None).
+
+    ``second_look``: the region planned again from the fusion of its first scan and of its second look (the
+    decision may change); SECOND_LOOK is cleared (one per region) and FOLLOW_UP is the new plan's. A failure here
+    leaves the first plan's CUTS and FOLLOW_UP as they were (the tree goes on with them).
     """
 
     reads = (keys.FUSION, keys.REGION, keys.REGIONS, keys.SCAN_FRAMES, keys.SCAN_INSTANCES)
-    writes = (keys.CUTS, keys.CUT_ATTEMPT, keys.REGIONS, keys.FOLLOW_UP)
+    writes = (keys.CUTS, keys.CUT_ATTEMPT, keys.REGIONS, keys.FOLLOW_UP, keys.SECOND_LOOK)
     error_code = keys.NO_VALID_CUT
 
+    def __init__(self, name: str = "ApplyRules", second_look: bool = False) -> None:
+        super().__init__(name)
+        self.second_look = second_look
+
     def initialise(self) -> None:
-        self.bb.set(keys.FOLLOW_UP, None)  # a failed rules stage asks for no follow-up
+        self.bb.set(keys.SECOND_LOOK, None)  # a failed rules stage asks for no second look; a second look is once
+        if not self.second_look:
+            self.bb.set(keys.FOLLOW_UP, None)  # ... nor for a follow-up
         super().initialise()
 
     def start(self):
@@ -63,6 +75,9 @@ class ApplyRules(JobBehaviour):
         decision, cuts = result
         rec = self.current_region()
         if rec is not None:
+            if self.second_look:
+                rec.second_look = (f"second look made: {rec.decision} with {len(rec.cuts)} cuts before, {decision} with "
+                                   f"{len(cuts)} after")
             rec.decision = decision
             rec.cuts = list(cuts)
             if decision == "duplicate":
@@ -73,9 +88,12 @@ class ApplyRules(JobBehaviour):
         self.bb.set(keys.CUT_ATTEMPT, 0)
         follow = getattr(self.services.rules, "follow_up", None) if self.services.mission.follow_up_scans else None
         self.bb.set(keys.FOLLOW_UP, None if follow is None or not cuts else np.asarray(follow, float))
+        look = getattr(self.services.rules, "second_look", None) if self.services.mission.second_look_scans else None
+        if not self.second_look and look is not None and cuts:
+            self.bb.set(keys.SECOND_LOOK, float(look))
         self.add_found_regions(getattr(self.services.rules, "discovered", None) or [])
         volume = getattr(self.services.rules, "volume_points", None)
         if volume is not None and len(volume):  # the organs' unseen backs: the jaws reach round them
             self.services.scene.add_points(np.asarray(volume, float), "fused")
-        self.event("decision", decision=decision, cuts=[c.to_json() for c in cuts])
-        return self.ok(f"{decision}: {len(cuts)} cuts")
+        self.event("decision", decision=decision, cuts=[c.to_json() for c in cuts], second_look=self.second_look)
+        return self.ok(f"{decision}: {len(cuts)} cuts" + (" after the second look" if self.second_look else ""))

@@ -15,19 +15,19 @@ class FuseScan(JobBehaviour):
     ``mission.fused_free_views``) and replaces the detect depth near it inside the accepted views' images and where
     they looked through (``mission.fused_seen_views``). SUCCESS with FUSION; FAILURE ``too_few_views``
     when registration accepted fewer than ``mission.min_fused_views`` views. RUNNING while the job runs.
-    ``follow_up``: SCAN_FRAMES holds the first scan's frames and then a follow-up scan's; only the new ones are
-    segmented (the first ones' segmentation is SCAN_INSTANCES) and the region's record keeps the first fusion's
-    figures, with the follow-up's beside them. Reads SCAN_FRAMES, SCAN_INSTANCES; writes FUSION and SCAN_INSTANCES
-    (the rules measure the canes' width on the masks).
+    ``follow_up``: SCAN_FRAMES holds the first scan's frames and then a further scan's (a second look, a follow-up);
+    only the new ones are segmented (the earlier ones' segmentation is SCAN_INSTANCES) and the region's record keeps
+    the first fusion's figures, with the further one's beside them under ``record_as``. Reads SCAN_FRAMES,
+    SCAN_INSTANCES; writes FUSION and SCAN_INSTANCES (the rules measure the canes' width on the masks).
     """
 
     reads = (keys.SCAN_FRAMES, keys.SCAN_INSTANCES, keys.REGION)
     writes = (keys.FUSION, keys.SCAN_INSTANCES)
     error_code = keys.TOO_FEW_VIEWS
 
-    def __init__(self, name: str = "FuseScan", follow_up: bool = False) -> None:
+    def __init__(self, name: str = "FuseScan", follow_up: bool = False, record_as: str = "follow_up") -> None:
         super().__init__(name)
-        self.follow_up = follow_up
+        self.follow_up, self.record_as = follow_up, record_as
 
     def start(self):
         sv = self.services
@@ -38,7 +38,7 @@ class FuseScan(JobBehaviour):
         def job():
             new = [sv.segmenter.segment(f) for f in frames[len(known):]]
             for f, inst in zip(frames[len(known):], new, strict=True):
-                self.emit_frame(f, inst, "follow_up" if self.follow_up else "scan")
+                self.emit_frame(f, inst, self.record_as if self.follow_up else "scan")
             instances = known + new
             return (fuse_views(frames, instances, sv.fusion) if frames else None), instances
 
@@ -52,7 +52,7 @@ class FuseScan(JobBehaviour):
             figures = {"points": len(res.cloud), "instances": len(res.instances), "accepted_views": accepted,
                        "fuse_s": round(res.timings.get("total", 0.0), 3)}
             if self.follow_up:
-                region.fusion = {**region.fusion, "follow_up": figures}
+                region.fusion = {**region.fusion, self.record_as: figures}
             else:
                 region.fusion = figures
         if accepted < self.services.mission.min_fused_views:

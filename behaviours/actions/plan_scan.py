@@ -8,27 +8,31 @@ from behaviours.base import JobBehaviour
 
 class PlanScan(JobBehaviour):
     """Plan the scan of the current region (aim at its target, or at the point in ``target_key`` for a follow-up
-    scan; square pattern scaled by SCAN_SCALE); when the shears are still engaged on a cut (the region is retried
-    after a failure there), the plan first retreats along the tool axis.
+    scan; square pattern scaled by SCAN_SCALE, and by the factor in ``scale_key`` for a second look); when the
+    shears are still engaged on a cut (the region is retried after a failure there), the plan first retreats along
+    the tool axis.
 
-    SUCCESS with PLAN and CAPTURE_TIMES; FAILURE ``plan_failed`` (also when ``target_key`` holds no point).
-    RUNNING while the job runs. Reads REGION, SCAN_SCALE, ENGAGED (and ``target_key``); writes PLAN, CAPTURE_TIMES.
+    SUCCESS with PLAN and CAPTURE_TIMES; FAILURE ``plan_failed`` (also when ``target_key`` holds no point or
+    ``scale_key`` no factor). RUNNING while the job runs. Reads REGION, SCAN_SCALE, ENGAGED (and ``target_key``,
+    ``scale_key``); writes PLAN, CAPTURE_TIMES.
     """
 
     reads = (keys.REGION, keys.SCAN_SCALE, keys.ENGAGED)
     writes = (keys.PLAN, keys.CAPTURE_TIMES)
 
-    def __init__(self, name: str = "PlanScan", target_key: str | None = None) -> None:
-        self.target_key = target_key
-        if target_key is not None:  # registered by MissionBehaviour.__init__
-            self.reads = (*type(self).reads, target_key)
+    def __init__(self, name: str = "PlanScan", target_key: str | None = None, scale_key: str | None = None) -> None:
+        self.target_key, self.scale_key = target_key, scale_key
+        extra = tuple(k for k in (target_key, scale_key) if k is not None)
+        if extra:  # registered by MissionBehaviour.__init__
+            self.reads = (*type(self).reads, *extra)
         super().__init__(name)
 
     def start(self):
         target = self.bb.get(keys.REGION).target if self.target_key is None else self.bb.get(self.target_key)
-        if target is None:
+        factor = 1.0 if self.scale_key is None else self.bb.get(self.scale_key)
+        if target is None or factor is None:
             return lambda: None
-        scale = float(self.bb.get(keys.SCAN_SCALE) or 1.0)
+        scale = float(self.bb.get(keys.SCAN_SCALE) or 1.0) * float(factor)
         q = self.hardware.arm.joint_state().q
         engaged = self.bb.get(keys.ENGAGED)
         t = self.services.planning.tasks
@@ -37,7 +41,8 @@ class PlanScan(JobBehaviour):
 
     def finish(self, res) -> Status:
         if res is None:
-            return self.fail(keys.PLAN_FAILED, f"scan: no target in {self.target_key}")
+            return self.fail(keys.PLAN_FAILED, f"scan: no target in {self.target_key}" if self.scale_key is None
+                             else f"scan: no target in {self.target_key} or no factor in {self.scale_key}")
         if not res.ok:
             return self.fail(keys.PLAN_FAILED, f"scan: {res.reason.value}: {res.message}")
         self.bb.set(keys.CAPTURE_TIMES, list(res.info["capture_times"]))
