@@ -5,8 +5,11 @@ rules stage."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+import trees.eval_rules as eval_rules
 from perception.fusion import fuse_views
+from perception.plant_types import PlantGraphError
 from perception.regions import RegionTarget
 from sim_hw.fake_camera import intrinsics_from_config
 from sim_hw.oracle_segmenter import OracleSegmenter
@@ -18,7 +21,8 @@ from trees.eval_rules import evaluate_vine, scan, sim_for
 from trees.stages import RulesStage
 
 
-def test_a_basal_cane_fused_into_its_spur_is_told_apart_by_the_second_look_in_eval_and_in_the_missions_stage() -> None:
+def test_a_basal_cane_fused_into_its_spur_is_told_apart_by_the_second_look_in_eval_and_in_the_missions_stage(
+        monkeypatch: pytest.MonkeyPatch) -> None:
     """Vine 39 (seed 0), region 3: the first scan fuses the basal cane's lower part into its spur; the cane's piece
     starts 4 cm up, unattached, and another cane is kept. Its spur's second cut then finds no point clear of it:
     the second look, 1.6 times wider, separates them, and the base-bud cut lands on the expected cane."""
@@ -48,3 +52,18 @@ def test_a_basal_cane_fused_into_its_spur_is_told_apart_by_the_second_look_in_ev
     stage(fuse_views(frames, inst, cfg.perception.fusion), region, [region], views=(frames, inst))
     assert stage.second_look == cfg.rules.placement.second_look_scale == 1.6
     assert stage.plans[4].second_look
+
+    # a second look whose cloud the rules cannot read leaves the first plan, as the mission's branch does
+    real, calls = eval_rules.build_plant_graph, []
+
+    def fails_the_second_time(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise PlantGraphError("no cordon in the cloud")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(eval_rules, "build_plant_graph", fails_the_second_time)
+    (res_failed,) = evaluate_vine(39, 0, "perfect", sim, cfg.perception.fusion, cfg.rules, regions={3})
+    assert len(calls) == 2 and res_failed.error is None
+    assert not res_failed.details["second_look"] and res_failed.category == "incorrect_cane"
+    assert res_failed.details["checks"] == res_off.details["checks"]

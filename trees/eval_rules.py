@@ -17,7 +17,8 @@ every pruning region of a vine it:
    the mission does (``rules.placement.follow_up_within_m: 0`` turns it off). Before that, when the plan asks for
    a second look (``CutPlan.second_look``: a second cut dropped, no point of its span clearing the kept cane),
    renders the square scan of the same target ``rules.placement.second_look_scale`` times wider, fuses both scans'
-   views and plans the region again from them (``details.second_look``; a scale of 0 turns it off);
+   views and plans the region again from them (``details.second_look``; a cloud the rules cannot read leaves the
+   first plan; a scale of 0 turns it off);
 3. scores the plan against the expected cuts (``sim_hw.expected_cuts.score_region``: a cut is placed right on the
    right organ, between the right nodes, within ``tolerance_m`` of the expected point).
 
@@ -202,16 +203,19 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
                 # Once: the same target scanned with a wider pattern, both scans' views fused, the region planned
                 # again from that cloud (decision included), as the mission does. Its depth noise comes from a
                 # stream of its own, so that the other regions' stay those of a run without second looks.
+                # A cloud the rules cannot read leaves the first plan, as in the mission.
                 f2, i2 = scan(vine, renderer, target_world, T_world_base, K, s, segmenter,
                               np.random.default_rng([seed, k, 0x5E, truth.index]), distance_m, n_views, pose_error_mm,
                               pose_error_deg, t0_s=len(frames) * s.camera.frame_period_s,
                               scale=rcfg.placement.second_look_scale)
-                frames, instances = frames + f2, instances + i2
-                result = fuse_views(frames, instances, fcfg)
-                graph = build_plant_graph(result, rcfg.plant, frames[0].intrinsics, rcfg.vigour)
-                plan = plan_region(result, target, rcfg, plant=k + 1, number=truth.index + 1, frames=frames,
-                                   instances_per_frame=instances, graph=graph)
-                looked = True
+                try:
+                    both = fuse_views(frames + f2, instances + i2, fcfg)
+                    g2 = build_plant_graph(both, rcfg.plant, frames[0].intrinsics, rcfg.vigour)
+                    plan = plan_region(both, target, rcfg, plant=k + 1, number=truth.index + 1, frames=frames + f2,
+                                       instances_per_frame=instances + i2, graph=g2)
+                    frames, instances, result, graph, looked = frames + f2, instances + i2, both, g2, True
+                except (PlantGraphError, RegionNotFoundError):
+                    pass
             if plan.follow_up is not None:
                 # Once: scan again centred on the kept cane's seen end, fuse both scans' views, and extend the kept
                 # cane from what they show (perception.follow_up): the decision stays the first scan's. The
