@@ -13,6 +13,7 @@ from behaviours import keys
 from behaviours.config import MissionConfig
 from behaviours.jobs import InlineJobs
 from behaviours.record import MissionRecord
+from core.frames import SHEARS_TCP
 from hardware.interfaces import Hardware
 from perception.types import CLASS_IDS
 
@@ -83,7 +84,7 @@ class MissionBehaviour(py_trees.behaviour.Behaviour):
         """Log a plan with the tool path it makes the blade centre follow (for the recorder and replay)."""
         q = res.trajectory.q
         idx = np.linspace(0, len(q) - 1, min(len(q), 60)).astype(int)
-        path = [self.services.robot.fk(q[i], "shears_tcp")[:3, 3].round(4).tolist() for i in idx]
+        path = [self.services.robot.fk(q[i], SHEARS_TCP)[:3, 3].round(4).tolist() for i in idx]
         self.event("plan", what=what, planner=res.planner, duration_s=round(res.trajectory.duration, 3), tool_path=path)
 
     def emit_frame(self, frame: Any, instances: list | None, role: str) -> None:

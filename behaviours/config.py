@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import Field
 
-from planning.config import Strict
+from core.config import Strict
 
 
 class MissionConfig(Strict):

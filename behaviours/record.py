@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from perception.plant_types import Cut
+
 
 @dataclass
 class MissionCut:
@@ -27,6 +29,13 @@ class MissionCut:
     slide: tuple[float, float] = (0.0, 0.0)  # offsets along the axis the cut may move and keep its buds (m)
     # the plant model's surface of what the cut removes (N, 3, base_link): it leaves the planning scene once cut
     removes: np.ndarray | None = field(default=None, repr=False)
+
+    @classmethod
+    def from_cut(cls, cut: Cut) -> MissionCut:
+        """The mission's record of a rules stage's cut (``perception.plant_types.Cut``): its window becomes the slide."""
+        return cls(cut.designation, cut.kind, cut.organ_class, cut.point, cut.axis,
+                   extras={"role": cut.role, "organ": cut.organ, "direction": [round(float(v), 4) for v in cut.direction]},
+                   slide=cut.window, removes=cut.removes)
 
     def to_json(self) -> dict:
         return {"designation": self.designation, "kind": self.kind, "organ_class": self.organ_class,

@@ -6,7 +6,7 @@
 # Every section of config/default.yaml may appear here too (robot, planning, perception, mission); what is
 # left out keeps its default. The `ros2` section below is what the ROS 2 adapters read (model:
 # hardware/ros2/config.py, every key with its unit there). Validate the file with
-#   python -c "from trees.ros_mission import load_robot_config; load_robot_config('config/robot.yaml')"
+#   python -c "from mission.ros_mission import load_robot_config; load_robot_config('config/robot.yaml')"
 # See docs/ros2.md for the launch commands that go with it.
 
 robot:

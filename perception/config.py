@@ -11,7 +11,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from planning.config import Strict
+from core.config import Strict
 
 
 class ViewProcessingConfig(Strict):

@@ -329,7 +329,9 @@ class Cut:
     the kept cane) or ``clean`` (removes the region at the cordon); ``designation``: ``Plant.Region.Order``;
     ``organ`` / ``organ_class``: the organ cut; ``s``: arc length of the point along it; ``between``: the arc
     lengths of the two points it lies between (eq. 4.5's p1 and p2); ``moved_m``: how far the straight-line
-    point of eq. 4.5 was moved to lie on the organ.
+    point of eq. 4.5 was moved to lie on the organ; ``window``: the signed offsets along the axis (m) the cut may
+    move by and keep its buds (set by the mission's rules stage; (0, 0): the point only); ``removes``: the plant
+    model's surface of what the cut removes (N x 3, or None; it leaves the planning scene once cut).
     """
 
     point: np.ndarray
@@ -344,6 +346,8 @@ class Cut:
     between: tuple[float, float]
     order: int
     moved_m: float = 0.0
+    window: tuple[float, float] = (0.0, 0.0)
+    removes: np.ndarray | None = field(default=None, repr=False)
 
     def to_json(self) -> dict:
         return {"designation": self.designation, "kind": self.kind, "role": self.role, "organ": self.organ,

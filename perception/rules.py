@@ -47,7 +47,7 @@ finish, and designated ``Plant.Region.Order``.
 kept-cane or base-bud cut is placed above was not seen and the cane's seen end lies close above the last node seen
 (``placement.follow_up_within_m``), the plan's ``follow_up`` names that end: the caller scans again centred there,
 fuses both scans' views together and places the cuts again on the kept cane extended from that cloud (once;
-``perception.follow_up``, called by ``trees.eval_rules`` and the mission's region subtree). When a second cut was
+``perception.follow_up``, called by ``bench.eval_rules`` and the mission's region subtree). When a second cut was
 dropped because no point of its span clears the kept cane (``kept_clearance_m``), the plan's ``second_look`` is
 set (``placement.second_look_scale`` > 0): the caller scans the region again, centred on the same target, with the
 square pattern ``second_look_scale`` times wider, fuses both scans' views and plans the region again from that

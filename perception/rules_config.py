@@ -11,7 +11,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from planning.config import Strict
+from core.config import Strict
 
 Decision = Literal["clean_cut", "base_bud_cut", "spur_cut", "replacement_cut", "no_cut"]
 Location = Literal["dorsal", "intermediate", "ventral"]

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
+from core.frames import BASE, SHEARS_TCP
 from planning.config import CollisionConfig
 from planning.robot_model import ARM_LINKS, RobotModel, fcl_geometry
 
@@ -55,7 +56,7 @@ class CollisionWorld:
         self._jaw_idx = [i for i, b in enumerate(self._bodies) if b.name in JAWS]
         # base_link and shoulder_link cannot move into the world (joint_1 only spins the shoulder about the
         # base axis); they are checked for self-collision only.
-        fixed = ("base_link", "shoulder_link")
+        fixed = (BASE, "shoulder_link")
         self._other_idx = [i for i, b in enumerate(self._bodies) if b.name not in JAWS and b.frame not in fixed]
         self._arm_manager = fcl.DynamicAABBTreeCollisionManager()
         self._arm_manager.registerObjects(self._arm_objs)
@@ -306,7 +307,7 @@ class CollisionWorld:
         jaws may touch nothing there, but the wood lying against them is as close as before."""
         touched: set[int] = set()
         pairs = {_category(p) for p in self.contacts(q, allowed_out=touched)}
-        tcp = self.robot.fk(q, "shears_tcp")[:3, 3].copy()
+        tcp = self.robot.fk(q, SHEARS_TCP)[:3, 3].copy()
         near_allowed = bool(len(self.allowed_points)) and float(
             np.min(np.linalg.norm(self.allowed_points - tcp, axis=1))) <= self.cfg.allowed_radius_m
         on_cut = bool(touched) or near_allowed
@@ -400,7 +401,7 @@ class CollisionWorld:
                     # centre (the referee measures the contact point: within allowed_radius_m, less a margin)
                     if np.min(np.linalg.norm(self.allowed_points - center, axis=1)) <= reach:
                         if tcp is None:
-                            tcp = self.robot.fk(q, "shears_tcp")[:3, 3]
+                            tcp = self.robot.fk(q, SHEARS_TCP)[:3, 3]
                         if np.linalg.norm(np.asarray(c.pos) - tcp) <= near_tcp:
                             if allowed_out is not None:
                                 allowed_out.add(self._vine_index[gid])
@@ -433,7 +434,7 @@ class CollisionWorld:
             if np.max(np.abs(q - q_a)) > self._anchor_radius:
                 continue
             if tcp is None:
-                tcp = self.robot.fk(q, "shears_tcp")[:3, 3]
+                tcp = self.robot.fk(q, SHEARS_TCP)[:3, 3]
             if np.linalg.norm(tcp - tcp_a) <= self._slide_reach:
                 out |= touched
         return out

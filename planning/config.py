@@ -3,16 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import Field, field_validator
 
-Vec3 = tuple[float, float, float]
-Joints7 = tuple[float, float, float, float, float, float, float]
-
-
-class Strict(BaseModel):
-    """Base of every config model: unknown keys are errors, values are validated on assignment."""
-
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False)
+from core.config import Joints7, Strict, Vec3
 
 
 class HandEyeConfig(Strict):

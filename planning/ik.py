@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from core.frames import SHEARS_TCP
 from planning.config import IKConfig
 from planning.robot_model import RobotModel
 
@@ -45,7 +46,7 @@ LIMIT_INSET = 5e-3  # solutions stay this far (rad) inside the joint limits, so 
 
 
 class IKSolver:
-    def __init__(self, robot: RobotModel, cfg: IKConfig | None = None, frame: str = "shears_tcp") -> None:
+    def __init__(self, robot: RobotModel, cfg: IKConfig | None = None, frame: str = SHEARS_TCP) -> None:
         self.robot = robot
         self.cfg = cfg or IKConfig()
         self.frame = frame

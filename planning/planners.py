@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from core.frames import SHEARS_TCP
 from planning.collision import CollisionWorld
 from planning.config import PlanningConfig
 from planning.ik import IKSolver, check_pose
@@ -37,7 +38,7 @@ class Goal:
 
     q: np.ndarray | None = None
     T: np.ndarray | None = None
-    frame: str = "shears_tcp"
+    frame: str = SHEARS_TCP
     axis_only: bool = False  # pose goals: position and the frame's z axis; roll about z is free
 
     def __post_init__(self) -> None:
@@ -57,7 +58,7 @@ class PlanContext:
     time_results: bool = True  # False: planners return paths only (a task times the joined path once)
     _ik: dict[str, IKSolver] = field(default_factory=dict)
 
-    def ik(self, frame: str = "shears_tcp") -> IKSolver:
+    def ik(self, frame: str = SHEARS_TCP) -> IKSolver:
         if frame not in self._ik:
             self._ik[frame] = IKSolver(self.robot, self.cfg.ik, frame)
         return self._ik[frame]
@@ -252,7 +253,7 @@ def _densify_corners(pts: np.ndarray, step: float) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------- costs
-def path_length_cost(ctx: PlanContext, res: PlanResult, frame: str = "shears_tcp") -> float:
+def path_length_cost(ctx: PlanContext, res: PlanResult, frame: str = SHEARS_TCP) -> float:
     """Length (m) of the path the shears' blade centre travels."""
     q = res.trajectory.q if res.trajectory is not None else densify(res.path, 0.05)
     idx = np.linspace(0, len(q) - 1, min(len(q), 60)).astype(int)

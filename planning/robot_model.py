@@ -9,12 +9,13 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 
+from core.frames import BASE, END_EFFECTOR, SHEARS_TCP
 from planning.config import RobotConfig
 from planning.gen3_urdf import ToolSpec, gen3_urdf
 
 JOINT_NAMES: tuple[str, ...] = tuple(f"joint_{i}" for i in range(1, 8))
 ARM_LINKS: tuple[str, ...] = (
-    "base_link",
+    BASE,
     "shoulder_link",
     "half_arm_1_link",
     "half_arm_2_link",
@@ -158,7 +159,7 @@ class RobotModel:
     def _update(self, q: np.ndarray) -> None:
         pin.framesForwardKinematics(self.model, self.data, q)
 
-    def fk(self, q: np.ndarray, frame: str = "end_effector_link") -> np.ndarray:
+    def fk(self, q: np.ndarray, frame: str = END_EFFECTOR) -> np.ndarray:
         """T_base_frame at configuration q."""
         q = self.check_q(q)
         fid = self.frame_id(frame)
@@ -172,7 +173,22 @@ class RobotModel:
         self._update(q)
         return {f: np.array(self.data.oMf[i].homogeneous) for f, i in zip(frames, ids, strict=True)}
 
-    def jacobian(self, q: np.ndarray, frame: str = "shears_tcp", world_aligned: bool = True) -> np.ndarray:
+    def joint_origin(self, joint: str, q: np.ndarray | None = None) -> np.ndarray:
+        """Where ``joint``'s axis frame lies in base_link at configuration q (the zero configuration by default)."""
+        q = np.zeros(7) if q is None else self.check_q(q)
+        jid = self.model.getJointId(joint)
+        if jid >= self.model.njoints:
+            raise ValueError(f"unknown joint {joint!r}; known joints: {', '.join(self.model.names[1:])}")
+        pin.forwardKinematics(self.model, self.data, q)
+        return np.array(self.data.oMi[jid].translation)
+
+    def tool_axis_offset(self, joint: str, frame: str = SHEARS_TCP) -> float:
+        """How far ``frame`` lies ahead of ``joint``'s origin along the frame's z axis (the tool axis) at the zero
+        configuration, m (for a wrist joint: where the wrist centre lies behind the tool)."""
+        T = self.fk(np.zeros(7), frame)
+        return float((T[:3, 3] - self.joint_origin(joint)) @ T[:3, 2])
+
+    def jacobian(self, q: np.ndarray, frame: str = SHEARS_TCP, world_aligned: bool = True) -> np.ndarray:
         """6x7 frame Jacobian [linear; angular]; expressed in base_link axes at the frame origin by default."""
         q = self.check_q(q)
         fid = self.frame_id(frame)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from core.frames import CAMERA_OPTICAL, SHEARS_TCP
 from planning.collision import CollisionWorld
 from planning.config import PlanningConfig
 from planning.cut_poses import CutPose, iter_cut_pose_candidates, translate_along_tool
@@ -29,7 +30,6 @@ from planning.robot_model import RobotModel
 from planning.types import FailureReason, PlanResult
 from planning.validate import densify, validate_trajectory
 
-SHOULDER = np.array([0.0, -0.00538, 0.28481])  # joint_2 axis at q = 0 (base_link)
 WRIST_REACH_M = 0.75  # joint_2 axis to the joint_6 centre, arm stretched, plus a little
 
 
@@ -95,6 +95,9 @@ class MotionPlanner:
                                velocity_scale=self.cfg.tasks.velocity_scale, time_results=False)
         self.into_row = np.array([1.0, 0.0, 0.0]) if into_row is None else np.asarray(into_row, float)
         self._allowed_extra: list[np.ndarray] = []  # besides the cut point, where the jaws may touch (a cut they are on)
+        # the reach check before IK: the shoulder (joint_2's axis) and how far the blade centre lies ahead of the wrist
+        self._shoulder = robot.joint_origin("joint_2")
+        self._tcp_ahead_of_wrist = robot.tool_axis_offset("joint_6")
         self.cartesian = CartesianPlanner()
         self.joint = JointInterpolationPlanner()
         self.sampling = SamplingPlanner()
@@ -137,9 +140,8 @@ class MotionPlanner:
         self.world.set_allowed(np.vstack([np.reshape(np.asarray(point, float), (1, 3)), *self._allowed_extra]))
 
     def _reachable(self, T_tcp: np.ndarray) -> bool:
-        back = self.robot.config.shears.tcp_offset_m + 0.061525 + 0.10593
-        wrist = T_tcp[:3, 3] - back * T_tcp[:3, 2]
-        return bool(np.linalg.norm(wrist - SHOULDER) <= WRIST_REACH_M)
+        wrist = T_tcp[:3, 3] - self._tcp_ahead_of_wrist * T_tcp[:3, 2]
+        return bool(np.linalg.norm(wrist - self._shoulder) <= WRIST_REACH_M)
 
     def iter_cut_poses(self, q_start: np.ndarray, target: CutTarget, max_candidates: int = 150,
                        seeds: int = 3, stats: dict | None = None):
@@ -148,7 +150,7 @@ class MotionPlanner:
         target's window (``CutPose.slide_m``), ``max_candidates`` reachable candidates each. ``stats`` counts
         candidates with any IK solution."""
         q_start = self.robot.check_q(q_start, "q_start")
-        ik = self.ctx.ik("shears_tcp")
+        ik = self.ctx.ik(SHEARS_TCP)
         near: np.ndarray | None = None  # the last IK solution, valid or not: neighbouring candidates are close
         stats = stats if stats is not None else {}
         stats.setdefault("ik", 0)
@@ -200,7 +202,7 @@ class MotionPlanner:
         """Back-offs along the tool axis, one per approach distance (5-15 cm) that can be planned, Cartesian
         first, joint interpolation as fallback: (segment, None) each, then (None, first failure) when none
         could be planned."""
-        T = self.robot.fk(q_start, "shears_tcp")
+        T = self.robot.fk(q_start, SHEARS_TCP)
         failures = []
         for d in self.cfg.tasks.approach_distances_m:
             r = self.approach_planner.plan(self.ctx, q_start, Goal(T=translate_along_tool(T, -d)))
@@ -217,7 +219,7 @@ class MotionPlanner:
 
     def _approach_from(self, q_from: np.ndarray, poses: list[CutPose], with_sampling: bool) -> tuple[
             list[_Segment] | None, PlanResult | None, CutPose | None]:
-        ik = self.ctx.ik("shears_tcp")
+        ik = self.ctx.ik(SHEARS_TCP)
         transit = self.transit_planner if with_sampling else self.joint
         try:
             return self._approach_poses(q_from, poses, ik, transit)
@@ -490,7 +492,7 @@ class MotionPlanner:
         for qa, qb in zip(path[:-1], path[1:], strict=True):
             n = max(1, int(np.ceil(np.max(np.abs(qb - qa)) / 0.02)))
             qs.extend(qa + (qb - qa) * (k / n) for k in range(1, n + 1))
-        cams = np.array([self.robot.fk(q, "camera_color_optical_frame")[:3, 3] for q in qs])
+        cams = np.array([self.robot.fk(q, CAMERA_OPTICAL)[:3, 3] for q in qs])
         ab = b - a
         t = np.clip(((cams - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
         return float(np.max(np.linalg.norm(cams - (a + t[:, None] * ab), axis=1)))
@@ -503,7 +505,7 @@ class MotionPlanner:
         pre = pre or []
         q_from = q_start if q_from is None else q_from
         corners = self.scan_poses(target, yaw_deg, pitch_deg, distance_m, pitch_offset_deg)
-        cam = "camera_color_optical_frame"
+        cam = CAMERA_OPTICAL
         ik = self.ctx.ik(cam)
         sols = ik.solve(corners[0], q_from, rng=self.ctx.rng, axis_only=True, accept=self.world.is_valid)
         if not sols:
@@ -537,12 +539,12 @@ class MotionPlanner:
         tr = res.trajectory
         t0 = res.info["segments"][len(pre) + 1][2]
         i0 = int(np.searchsorted(tr.t, t0))
-        cams = np.array([self.robot.fk(qq, "camera_color_optical_frame")[:3, 3] for qq in tr.q[i0:]])
+        cams = np.array([self.robot.fk(qq, CAMERA_OPTICAL)[:3, 3] for qq in tr.q[i0:]])
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(cams, axis=0), axis=1))])
         n = self.cfg.tasks.scan_views
         fr = (np.arange(n) + 0.5) / n * arc[-1] if arc[-1] > 0 else np.zeros(n)
         idx = i0 + np.searchsorted(arc, fr).clip(0, len(cams) - 1)
         res.info["capture_times"] = [float(tr.t[i]) for i in idx]
-        res.info["capture_poses"] = [self.robot.fk(tr.q[i], "camera_color_optical_frame") for i in idx]
+        res.info["capture_poses"] = [self.robot.fk(tr.q[i], CAMERA_OPTICAL) for i in idx]
         res.info["scan_start_time"] = t0
         return res

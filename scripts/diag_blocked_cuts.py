@@ -31,11 +31,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import planning.tasks as tasks
+from mission.config import load_config
+from mission.sim_mission import build_sim_mission
 from planning.cut_poses import iter_cut_pose_candidates, translate_along_tool
 from sim_hw.geometry import closest_on_polyline, tangent_at, value_at
 from sim_hw.planning_scene import organ_surface_points, planning_world, to_base
-from trees.config import load_config
-from trees.sim_mission import build_sim_mission
 
 
 def _surface_distance(sim, p_base: np.ndarray) -> float:

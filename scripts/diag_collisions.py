@@ -19,10 +19,10 @@ import argparse
 import numpy as np
 
 import planning.tasks as tasks
+from mission.config import load_config
+from mission.sim_mission import build_sim_mission
 from sim_hw.geometry import tube_surface_points
 from sim_hw.world import SimWorld
-from trees.config import load_config
-from trees.sim_mission import build_sim_mission
 
 TASKS = ("plan_to_cut", "plan_to_cut_sequential", "plan_back", "plan_retreat", "plan_to_scan")
 

@@ -17,10 +17,10 @@ import argparse
 import numpy as np
 from scipy.spatial import cKDTree
 
+from mission.config import Config
 from perception.regions import frame_points
 from planning.scene import PerceivedScene
 from sim_hw.sim import build_sim
-from trees.config import Config
 from trees.mission_tree import detect_poses
 
 

@@ -26,6 +26,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from bench.eval_rules import evaluate_vine, sim_for
+from mission.config import load_config
 from perception import polyline as pl
 from perception.junction import junction_emergence
 from perception.measurements import leave_s
@@ -33,8 +35,6 @@ from perception.plant_graph import extended, set_base, visible_emergence
 from sim_hw.expected_cuts import nearest_organ, truth_graph
 from sim_hw.procedural import generate_vine
 from sim_hw.world import base_transform
-from trees.config import load_config
-from trees.eval_rules import evaluate_vine, sim_for
 
 WEIGHTS = (0.25, 0.5, 0.75, 1.0)
 WINDOWS = (0.005, 0.01, 0.02, 0.03)

@@ -16,11 +16,11 @@ from collections import Counter
 
 import numpy as np
 
+from bench.parallel import map_jobs
+from mission.config import load_config
+from mission.evaluation import _match
+from mission.sim_mission import build_sim_mission
 from sim_hw.expected_cuts import expected_regions, score_region
-from trees.config import load_config
-from trees.evaluation import _match
-from trees.parallel import map_jobs
-from trees.sim_mission import build_sim_mission
 
 
 def _cause(plan_category: str, rec) -> str:

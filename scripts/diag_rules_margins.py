@@ -27,12 +27,12 @@ import json
 
 import numpy as np
 
+from bench.eval_rules import sim_for
+from mission.config import load_config
 from perception.rules import parent_span
 from sim_hw.expected_cuts import ExpectedRegion, expected_regions, truth_graph
 from sim_hw.procedural import generate_vine
 from sim_hw.world import base_transform
-from trees.config import load_config
-from trees.eval_rules import sim_for
 
 
 def margins(exp: ExpectedRegion, graph, cfg, prec: dict[str, float]) -> list[str]:

@@ -22,6 +22,8 @@ from collections import defaultdict
 
 import numpy as np
 
+from bench.eval_rules import evaluate_vine, sim_for
+from mission.config import load_config
 from perception import polyline as pl
 from perception.plant_graph import set_base
 from perception.plant_types import CutPlan, Organ, PlantGraph, PruningRegion
@@ -31,8 +33,6 @@ from sim_hw.expected_cuts import score_region, truth_graph
 from sim_hw.geometry import closest_on_polyline
 from sim_hw.procedural import generate_vine
 from sim_hw.world import base_transform
-from trees.config import load_config
-from trees.eval_rules import evaluate_vine, sim_for
 
 
 def _region(r: PruningRegion) -> str:

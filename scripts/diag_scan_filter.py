@@ -16,9 +16,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import behaviours.actions.fuse_scan as fuse_scan
+from mission.config import load_config
+from mission.sim_mission import build_sim_mission
 from planning.scene import PerceivedScene
-from trees.config import load_config
-from trees.sim_mission import build_sim_mission
 
 
 def _surface(sim) -> tuple[cKDTree, np.ndarray]:

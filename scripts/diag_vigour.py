@@ -24,13 +24,13 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 import perception.rules as rules_mod
+from bench.eval_rules import evaluate_vine, sim_for
+from mission.config import load_config
 from perception import polyline as pl
 from perception.measurements import taper_slope, vigour_samples, width_of_samples
 from sim_hw.expected_cuts import truth_graph
 from sim_hw.procedural import generate_vine
 from sim_hw.world import base_transform
-from trees.config import load_config
-from trees.eval_rules import evaluate_vine, sim_for
 
 
 def _vine(args: tuple[int, int, str]) -> list[dict]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import Field, model_validator
 
-from planning.config import Strict, Vec3
+from core.config import Strict, Vec3
 
 Range = tuple[float, float]
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from pydantic import Field, model_validator
 
+from core.config import Strict
 from perception.types import ORGAN_CLASSES
-from planning.config import Strict
 
 FP_SOURCES = ("other_object", "other_organ", "other_node")
 FalsePositiveRow = tuple[str, str, float, float]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from core.frames import CAMERA_OPTICAL
 from hardware.interfaces import Camera, CameraError
 from perception.types import CameraIntrinsics, RGBDFrame
 from sim_hw.clock import SimClock
@@ -41,7 +42,7 @@ class FakeCamera(Camera):
         if self.faults.opportunity("camera_drop", now) is not None:
             raise CameraError("frame dropped")
         q = self.arm.q.copy()
-        T_base_camera = self.world.robot.fk(q, "camera_color_optical_frame")
+        T_base_camera = self.world.robot.fk(q, CAMERA_OPTICAL)
         T_world_camera = self.world.T_world_base @ T_base_camera
         rng = self.streams.next(T_world_camera)
         res = self.renderer.render(T_world_camera, self.intrinsics, rng)

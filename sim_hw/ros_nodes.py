@@ -36,6 +36,8 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from core.config import Strict
+from core.frames import CAMERA_OPTICAL
 from hardware.interfaces import HardwareError, MotionStatus, ShearsState
 from hardware.ros2.config import GEN3_JOINTS, Ros2Config
 from hardware.ros2.convert import (
@@ -48,7 +50,7 @@ from hardware.ros2.convert import (
     wrap_pi,
 )
 from hardware.ros2.runtime import RosRuntime, qos
-from planning.config import RobotConfig, Strict
+from planning.config import RobotConfig
 from sim_hw.config import SimConfig
 from sim_hw.depth_noise import apply_depth_noise
 from sim_hw.fake_camera import intrinsics_from_config
@@ -58,7 +60,7 @@ from sim_hw.sim import SimRobot, build_sim
 
 log = logging.getLogger(__name__)
 
-CAMERA_FRAME = "camera_color_optical_frame"
+CAMERA_FRAME = CAMERA_OPTICAL
 BAD_KINDS = ("nan", "encoding", "size", "stale")
 START_TOLERANCE_RAD = 0.02  # FakeArm.execute's: a trajectory must start this close to the arm
 PACE_S = 0.004  # pause per MB published in a burst of images (s): Fast DDS's shared-memory segment drains meanwhile

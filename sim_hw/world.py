@@ -12,6 +12,7 @@ import fcl
 import numpy as np
 from scipy.spatial import cKDTree
 
+from core.frames import SHEARS_TCP
 from planning.robot_model import RobotModel, fcl_geometry, rpy_to_matrix
 from sim_hw.config import BaseConfig
 from sim_hw.geometry import closest_on_polyline, tangent_at, tube_surface_points, value_at
@@ -178,7 +179,7 @@ class SimWorld:
             if body_.name in self._jaw_half:
                 jaw_pose[body_.name] = self.T_world_base @ pose
         self._arm_manager.update()
-        tcp = self.T_world(q, "shears_tcp")[:3, 3]
+        tcp = self.T_world(q, SHEARS_TCP)[:3, 3]
         req = fcl.CollisionRequest(num_max_contacts=200, enable_contact=True)
         cdata = fcl.CollisionData(request=req)
         self._arm_manager.collide(self._obstacles, cdata, fcl.defaultCollisionCallback)
@@ -231,7 +232,7 @@ class SimWorld:
 
     def near_vine(self, q: np.ndarray, within_m: float = 0.02) -> bool:
         """Whether the blade centre at q is within ``within_m`` of an organ's surface (a motion to a cut)."""
-        p = self.T_world(q, "shears_tcp")[:3, 3]
+        p = self.T_world(q, SHEARS_TCP)[:3, 3]
         for o in self.vine.organs.values():
             if o.kind == "node":
                 continue
@@ -243,7 +244,7 @@ class SimWorld:
     # ------------------------------------------------------------------ cutting
     def close_shears(self, q: np.ndarray, stamp: float) -> CutEvent:
         """Evaluate a close of the blades at q, cut the vine if an organ is between them, record it."""
-        T_tcp = self.T_world(q, "shears_tcp")
+        T_tcp = self.T_world(q, SHEARS_TCP)
         p = T_tcp[:3, 3]
         blade_normal = T_tcp[:3, 1]  # the organ must cross the blades' plane (tcp x-z)
         best: tuple[float, int, float, float] | None = None  # surface distance, organ id, s, radius

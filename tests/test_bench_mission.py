@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-import trees.bench_mission as bm
+import bench.mission as bm
 
 
 def _summary(robot_s: float, regions: list[dict], seq: bool) -> dict:

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from trees.config import DEFAULT_CONFIG_PATH, Config, ConfigError, commented_defaults, load_config
+from mission.config import DEFAULT_CONFIG_PATH, Config, ConfigError, commented_defaults, load_config
 
 
 def test_default_yaml_is_generated_from_the_models() -> None:

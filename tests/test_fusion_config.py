@@ -4,9 +4,9 @@ import pytest
 import yaml
 from pydantic import ValidationError
 
+from mission.config import commented_defaults
 from perception.config import FusionConfig, PerceptionConfig
 from sim_hw.config_oracle import SegmentationNoiseConfig
-from trees.config import commented_defaults
 
 
 @pytest.mark.parametrize("model", [PerceptionConfig, SegmentationNoiseConfig])

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from bench.fusion import bench_fusion, scan_region, score_region
 from perception.config import FusionConfig
 from perception.fusion import fuse_views
 from sim_hw.config import CameraConfig, SimConfig
@@ -17,7 +18,6 @@ from sim_hw.renderer import VineRenderer
 from sim_hw.scan_views import square_scan_angles, square_scan_views
 from sim_hw.sim import truth_params
 from sim_hw.world import base_transform
-from trees.bench_fusion import bench_fusion, scan_region, score_region
 
 LOW_RES = SimConfig(camera=CameraConfig(width=424, height=240))
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from trees.cli import app
-from trees.report import read_events
+from cli.main import app
+from mission.report import read_events
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,21 +1,23 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import py_trees
 import pytest
 
-from behaviours.record import MissionCut
 from hardware.interfaces import ShearsState
+from mission.report import read_events
+from mission.summary import build_summary
+from perception.plant_types import Cut
+from perception.rules_stage import RulesOutcome
 from planning.types import FailureReason, PlanResult
 from sim_hw.faults import parse_fault
 from sim_hw.vine_yaml import vine_from_dict
-from tests.mission_helpers import run_mission, simple_rules, small_config
+from tests.mission_helpers import no_cut, rule_cut, run_mission, simple_rules, small_config
 from trees.mission_tree import create_mission_tree
-from trees.report import read_events
-from trees.summary import build_summary
 
 
 def _recoveries(result) -> set[str]:
@@ -48,9 +50,9 @@ def test_too_few_views_triggers_a_wider_rescan() -> None:
 
 def test_unplannable_cut_tries_next_pose_then_sampling_then_is_missed() -> None:
     def rules(fusion, region, regions, views=None):
-        decision, cuts = simple_rules(fusion, region, regions)
-        far = MissionCut(f"1.{region.id}.9", "spur", "cane", np.array([0.3, 0.0, 1.4]), np.array([0.0, 0.0, 1.0]))
-        return decision, [far, *cuts]
+        out = simple_rules(fusion, region, regions)
+        far = rule_cut(f"1.{region.id}.9", [0.3, 0.0, 1.4], [0.0, 0.0, 1.0])
+        return replace(out, cuts=[far, *out.cuts])
 
     result, sim, _ = run_mission(rules=rules)
     assert result.outcome == "completed"
@@ -79,16 +81,16 @@ def test_a_blocked_cut_is_tried_again_after_the_regions_later_cuts_and_they_clea
         return dropped
 
     def rules(fusion, region, regions, views=None):
-        decision, cuts = simple_rules(fusion, region, regions)
-        if not cuts:
-            return decision, cuts
-        good = cuts[0]
+        out = simple_rules(fusion, region, regions)
+        if not out.cuts:
+            return out
+        good = out.cuts[0]
         good.designation = f"1.{region.id}.2"
         pts = fusion.cloud.points
         good.removes = pts[(np.linalg.norm(pts - good.point, axis=1) < 0.05) & (pts[:, 2] > good.point[2] + 0.01)]
         removed.append(good.removes)
-        far = MissionCut(f"1.{region.id}.1", "spur", "cane", np.array([0.3, 0.0, 1.4]), np.array([0.0, 0.0, 1.0]))
-        return decision, [far, good]
+        far = rule_cut(f"1.{region.id}.1", [0.3, 0.0, 1.4], [0.0, 0.0, 1.0])
+        return replace(out, cuts=[far, good])
 
     monkeypatch.setattr(PerceivedScene, "clear_near", spy)
     result, sim, runner = run_mission(rules=rules, report_dir=tmp_path)
@@ -189,7 +191,7 @@ def test_estop_in_the_middle_of_a_cut_ends_safely() -> None:
 
 
 def test_region_with_no_valid_cut_is_recorded_and_left() -> None:
-    result, sim, _ = run_mission(rules=lambda f, r, rs, views=None: ("clean cut", []))
+    result, sim, _ = run_mission(rules=no_cut)
     assert result.outcome == "completed"
     assert result.record.regions and all(r.status == "no_cut" for r in result.record.regions)
     assert sim.world.cuts == []
@@ -255,7 +257,7 @@ def test_setup_without_hardware_says_what_is_missing() -> None:
 
 
 def test_bad_mission_config_is_refused() -> None:
-    from trees.config import ConfigError, load_config
+    from mission.config import ConfigError, load_config
 
     with pytest.raises(ConfigError, match="mission.max_plan_attempts"):
         load_config(None, {"mission.max_plan_attempts": 9})
@@ -266,7 +268,7 @@ def test_bad_mission_config_is_refused() -> None:
 def test_cut_window_keeps_the_cut_between_its_nodes() -> None:
     from types import SimpleNamespace
 
-    from trees.stages import cut_window
+    from perception.rules_stage import cut_window
 
     mid = SimpleNamespace(s=0.10, between=(0.07, 0.13))  # midpoint between nodes N and N + 1
     assert cut_window(mid, 0.005) == (-0.025, 0.025)
@@ -281,9 +283,10 @@ def test_a_mission_with_the_real_rules_is_reproducible() -> None:
     seed give the same decisions, cut points and robot time, recoveries and slides included."""
     from scipy.spatial import cKDTree
 
-    from trees.sim_mission import build_sim_mission
-    from trees.stages import RulesStage
-    from trees.summary import build_summary
+    from mission.sim_mission import build_sim_mission
+    from mission.summary import build_summary
+    from perception.measurements import organ_surface_points
+    from perception.rules_stage import VOLUME_CLASSES, RulesStage
 
     runs = []
     for _ in range(2):
@@ -295,14 +298,14 @@ def test_a_mission_with_the_real_rules_is_reproducible() -> None:
         assert isinstance(result.rules, RulesStage)
         runs.append((result, build_summary(result, sim)))
     (r1, s1), (r2, s2) = runs
-    # the last region's plant graph put its cordon in the planning scene all round: the underside no camera saw, on the
+    # the last region planned: its plant graph put its cordon in the planning scene all round: the underside no camera saw, on the
     # true cordon's surface (within a few mm: its axis and diameter are measured on the front half)
     cordon = sim.vine.organs[1]
     Tb = np.linalg.inv(sim.world.T_world_base)
     axis = cordon.points @ Tb[:3, :3].T + Tb[:3, 3]
     seg = np.linspace(0.0, 1.0, 50)[:, None]
     dense = np.vstack([a + seg * (b - a) for a, b in zip(axis[:-1], axis[1:], strict=True)])
-    vol = r1.rules.volume_points
+    vol = organ_surface_points(r1.rules.last_graph[1], step_m=0.002, classes=VOLUME_CLASSES)
     d, i = cKDTree(dense).query(vol)
     r_true = float(np.median(cordon.radii))
     on = np.abs(d - r_true) < 0.006
@@ -317,9 +320,9 @@ def test_a_mission_with_the_real_rules_is_reproducible() -> None:
 
 def test_a_detect_pose_looking_up_puts_the_canopy_above_the_cordon_in_the_planning_scene() -> None:
     cfg = small_config()
-    level, _, runner_level = run_mission(cfg.model_copy(deep=True), rules=lambda *a, **k: ("clean cut", []))
+    level, _, runner_level = run_mission(cfg.model_copy(deep=True), rules=no_cut)
     cfg.mission.detect_tilts_rad = (0.6,)
-    up, sim, runner_up = run_mission(cfg, rules=lambda *a, **k: ("clean cut", []))
+    up, sim, runner_up = run_mission(cfg, rules=no_cut)
     assert level.outcome == up.outcome == "completed"
     assert "ToDetect1WithReplan" in {n.name for n in runner_up.tree.root.iterate()}
     # regions still come from the level view alone: the same regions at the same places
@@ -356,7 +359,7 @@ def test_the_scan_leaves_the_points_its_views_saw_past_out_of_the_planning_scene
     from sim_hw.planning_scene import organ_surface_points, to_base
 
     def off_surface(cfg, report: Path) -> tuple[int, int, list[int]]:
-        result, sim, runner = run_mission(cfg, rules=lambda *a, **k: ("clean cut", []), report_dir=report)
+        result, sim, runner = run_mission(cfg, rules=no_cut, report_dir=report)
         assert result.outcome == "completed", result.reason
         fused = runner.services.scene.layer_points("fused")
         d, _ = cKDTree(to_base(sim.world, organ_surface_points(sim.vine, spacing=0.002))).query(fused)
@@ -380,14 +383,13 @@ def test_the_rules_stages_organ_volumes_join_the_planning_scene() -> None:
 
         def __init__(self) -> None:
             self.rings: list[np.ndarray] = []
-            self.volume_points = np.zeros((0, 3))
 
         def __call__(self, fusion, region, regions, views=None):
             a = np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False)
             ring = np.asarray(region.target, float) + [0.0, 0.0, -0.12] + 0.02 * np.c_[np.cos(a), np.sin(a), 0 * a]
-            self.volume_points = np.repeat(ring, 3, axis=0)  # the fused layer keeps voxels of 3 points or more
             self.rings.append(ring)
-            return simple_rules(fusion, region, regions, views)
+            # the fused layer keeps voxels of 3 points or more
+            return replace(simple_rules(fusion, region, regions, views), volume_points=np.repeat(ring, 3, axis=0))
 
     rules = VolumeRules()
     result, _, runner = run_mission(rules=rules)
@@ -404,20 +406,18 @@ class FollowUpRules:
 
     def __init__(self, offset=(0.0, 0.0, 0.06)) -> None:
         self.offset = np.asarray(offset, float)
-        self.follow_up = None
-        self.cuts: dict[int, list[MissionCut]] = {}
+        self.cuts: dict[int, list[Cut]] = {}
         self.fused_views: list[int] = []
 
     def __call__(self, fusion, region, regions, views=None):
-        decision, cuts = simple_rules(fusion, region, regions, views)
-        self.cuts[region.id] = cuts
-        self.follow_up = cuts[0].point + self.offset if cuts else None
-        return decision, cuts
+        out = simple_rules(fusion, region, regions, views)
+        self.cuts[region.id] = out.cuts
+        return replace(out, follow_up=out.cuts[0].point + self.offset if out.cuts else None)
 
     def follow_up_of(self, fusion, region):
         self.fused_views.append(len(fusion.registration.views))
         c = self.cuts[region.id][0]
-        return "spur cut", [MissionCut(c.designation, c.kind, c.organ_class, c.point + 0.01 * c.axis, c.axis)], "moved"
+        return RulesOutcome("spur cut", [replace(c, point=c.point + 0.01 * c.axis)], note="moved")
 
 
 def test_a_follow_up_scan_the_rules_ask_for_is_made_and_its_cuts_are_the_ones_executed(tmp_path: Path) -> None:
@@ -462,26 +462,24 @@ class SecondLookRules:
 
     def __init__(self, factor: float = 1.6, fail_again: bool = False) -> None:
         self.factor, self.fail_again = factor, fail_again
-        self.second_look: float | None = None
         self.calls: dict[int, list[np.ndarray]] = {}
-        self.cuts: dict[int, list[MissionCut]] = {}  # the first plan's
-        self.after: dict[int, list[MissionCut]] = {}  # the plan after the second look
+        self.cuts: dict[int, list[Cut]] = {}  # the first plan's
+        self.after: dict[int, list[Cut]] = {}  # the plan after the second look
 
     def __call__(self, fusion, region, regions, views=None):
         frames = views[0] if views is not None else []
         self.calls.setdefault(region.id, []).append(np.array([f.T_base_camera[:3, 3] for f in frames]))
         again = len(self.calls[region.id]) > 1
         if again and self.fail_again:
-            self.second_look = None
             raise ValueError("rules: no cordon in the cloud")
-        decision, cuts = simple_rules(fusion, region, regions, views)
+        out = simple_rules(fusion, region, regions, views)
+        cuts = out.cuts
         if again and cuts:
-            cuts = [MissionCut(c.designation, c.kind, c.organ_class, c.point + 0.01 * c.axis, c.axis) for c in cuts]
+            cuts = [replace(c, point=c.point + 0.01 * c.axis) for c in cuts]
             self.after[region.id] = cuts
         elif cuts:
             self.cuts[region.id] = cuts
-        self.second_look = self.factor
-        return decision, cuts
+        return replace(out, cuts=cuts, second_look=self.factor)
 
 
 def test_a_second_look_the_rules_ask_for_scans_wider_and_its_plan_is_the_one_executed(tmp_path: Path) -> None:

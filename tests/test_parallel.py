@@ -4,7 +4,7 @@ import os
 
 import pytest
 
-from trees.parallel import map_jobs
+from bench.parallel import map_jobs
 
 
 def _square_and_pid(x: int) -> tuple[int, int]:

@@ -5,10 +5,10 @@ from pathlib import Path
 from rerun.chunk import RrdReader
 from typer.testing import CliRunner
 
+from cli.main import app
+from mission.recorder import open_stream
+from mission.sim_mission import build_sim_mission
 from tests.mission_helpers import simple_rules, small_config
-from trees.cli import app
-from trees.recorder import open_stream
-from trees.sim_mission import build_sim_mission
 
 EXPECTED = {"/tree", "/tree/log", "/world/robot/links", "/world/camera", "/world/camera/rgb", "/world/camera/depth",
             "/world/camera/segmentation", "/world/fused/by_class", "/world/fused/by_instance", "/world/cuts",
@@ -60,7 +60,7 @@ def test_replay_without_media_still_has_the_tree_and_scene(tmp_path: Path) -> No
 
 
 def test_cuts_placed_again_after_a_follow_up_scan_replace_the_decisions_in_the_scene(tmp_path: Path) -> None:
-    from trees.recorder import RerunRecorder
+    from mission.recorder import RerunRecorder
 
     rrd = tmp_path / "f.rrd"
     stream = open_stream(f"save:{rrd}")

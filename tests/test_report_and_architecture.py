@@ -8,8 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+from mission.report import EventLog, read_events
 from sim_hw.clock import SimClock
-from trees.report import EventLog, read_events
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_event_log_survives_sigkill(tmp_path: Path) -> None:
     code = (
         "import sys, time\n"
-        "from trees.report import EventLog\n"
+        "from mission.report import EventLog\n"
         "log = EventLog(sys.argv[1])\n"
         "for i in range(100000):\n"
         "    log.emit('tick', i * 0.1, i=i)\n"
@@ -53,22 +53,46 @@ def test_sim_clock_steps_every_stepper() -> None:
     assert time.monotonic() - t0 >= 0.18
 
 
-FORBIDDEN = {
-    "perception": {"py_trees", "hardware", "sim_hw", "trees", "behaviours"},
-    "planning": {"py_trees", "hardware", "sim_hw", "trees", "behaviours"},
-    "hardware": {"sim_hw", "trees", "behaviours", "py_trees"},
+# The project's packages and the packages each may import (docs/architecture.md): dependencies point one way,
+# CLI -> (bench, mission) -> trees -> behaviours -> (perception, planning, hardware) -> core; sim_hw implements the
+# interfaces and is chosen at start-up by mission (or bench, or the CLI), never imported below them.
+ALLOWED = {
+    "core": set(),
+    "perception": {"core"},
+    "planning": {"core"},
+    "hardware": {"core", "perception", "planning"},
+    "sim_hw": {"core", "perception", "planning", "hardware"},
+    "behaviours": {"core", "perception", "planning", "hardware"},
+    "trees": {"core", "behaviours"},
+    "mission": {"core", "perception", "planning", "hardware", "sim_hw", "behaviours", "trees"},
+    "bench": {"core", "perception", "planning", "hardware", "sim_hw", "behaviours", "trees", "mission"},
+    "cli": {"core", "perception", "planning", "hardware", "sim_hw", "behaviours", "trees", "mission", "bench"},
 }
+# third-party packages kept out of the lower floors: the tree library belongs to the tree and its leaves
+NO_PY_TREES = ("core", "perception", "planning", "hardware", "sim_hw")
+
+
+def _imports(package: str):
+    """(file, imported module) of every import statement in ``package``."""
+    for f in sorted((ROOT / package).rglob("*.py")):
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.Import):
+                yield from ((f, a.name) for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                yield f, node.module
+
+
+def test_every_top_level_package_is_in_the_layering() -> None:
+    found = {p.parent.name for p in ROOT.glob("*/__init__.py")} - {"tests"}
+    assert found == set(ALLOWED), found ^ set(ALLOWED)
 
 
 def test_dependencies_point_one_way() -> None:
-    for package, banned in FORBIDDEN.items():
-        for f in (ROOT / package).rglob("*.py"):
-            tree = ast.parse(f.read_text())
-            for node in ast.walk(tree):
-                names = []
-                if isinstance(node, ast.Import):
-                    names = [a.name for a in node.names]
-                elif isinstance(node, ast.ImportFrom) and node.module:
-                    names = [node.module]
-                for n in names:
-                    assert n.split(".")[0] not in banned, f"{f.relative_to(ROOT)} imports {n}"
+    """trees never imports the simulator, perception never imports planning, nothing but the CLI imports bench/."""
+    for package, allowed in ALLOWED.items():
+        for f, name in _imports(package):
+            top = name.split(".")[0]
+            if top in ALLOWED and top != package:
+                assert top in allowed, f"{f.relative_to(ROOT)} imports {name}"
+            if package in NO_PY_TREES:
+                assert top != "py_trees", f"{f.relative_to(ROOT)} imports {name}"

@@ -135,3 +135,16 @@ def test_collision_bodies_cover_links_and_tool(robot: RobotModel) -> None:
     shoulder = next(T for b, T in poses if b.frame == "half_arm_1_link")
     # At q = 0 the arm is straight up: the half_arm_1 capsule centre lies between joint_3 and joint_2 heights.
     assert 0.28 < shoulder[2, 3] < 0.50
+
+
+def test_the_reach_checks_geometry_comes_from_the_model_and_follows_the_tool() -> None:
+    """The shoulder and the wrist-to-blade distance the cut-pose search prunes with are read from the model: Kinova's
+    table (joint_2 0.28481 m up, 5.4 mm aside; wrist to flange 0.10593 + 0.061525 m) plus the configured shears."""
+    robot = RobotModel()
+    assert np.allclose(robot.joint_origin("joint_2"), [0.0, -0.005375, 0.28481], atol=2e-5)
+    assert robot.tool_axis_offset("joint_6") == pytest.approx(robot.config.shears.tcp_offset_m + 0.10593 + 0.061525, abs=1e-6)
+    longer = RobotConfig()
+    longer.shears.tcp_offset_m += 0.05
+    assert RobotModel(longer).tool_axis_offset("joint_6") == pytest.approx(robot.tool_axis_offset("joint_6") + 0.05, abs=1e-9)
+    with pytest.raises(ValueError, match="unknown joint 'joint_9'"):
+        robot.joint_origin("joint_9")

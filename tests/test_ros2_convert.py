@@ -186,7 +186,7 @@ def test_tracker_success_following_error_goal_and_anchoring(robot) -> None:
 
 
 def test_ros2_config_defaults_and_robot_yaml_load() -> None:
-    from trees.ros_mission import load_robot_config
+    from mission.ros_mission import load_robot_config
 
     cfg = Ros2Config()
     assert cfg.arm.trajectory_topic == "/joint_trajectory_controller/joint_trajectory"
@@ -208,8 +208,8 @@ def test_ros2_config_defaults_and_robot_yaml_load() -> None:
 
 
 def test_bad_ros2_config_names_the_key(tmp_path) -> None:
-    from trees.config import ConfigError
-    from trees.ros_mission import load_robot_config
+    from mission.config import ConfigError
+    from mission.ros_mission import load_robot_config
 
     p = tmp_path / "robot.yaml"
     p.write_text("ros2:\n  arm:\n    following_error_deg: -1\n")
@@ -240,7 +240,7 @@ def test_the_rest_of_the_project_imports_without_rclpy() -> None:
     for package in ("trees", "behaviours", "perception", "planning", "sim_hw", "hardware"):
         for f in (ROOT / package).rglob("*.py"):
             rel = f.relative_to(ROOT).as_posix()
-            if rel.startswith("hardware/ros2/") or rel in ("sim_hw/ros_nodes.py", "trees/ros_mission.py"):
+            if rel.startswith("hardware/ros2/") or rel in ("sim_hw/ros_nodes.py", "mission/ros_mission.py"):
                 continue
             for node in ast.walk(ast.parse(f.read_text())):
                 names = [a.name for a in node.names] if isinstance(node, ast.Import) else (

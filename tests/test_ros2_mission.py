@@ -16,9 +16,9 @@ pytest.importorskip("rclpy")
 pytestmark = pytest.mark.timeout(420)
 
 from hardware.ros2.runtime import RosRuntime, qos  # noqa: E402
+from mission.ros_mission import compare_missions, in_process_summary, run_mission_via_ros, run_ros_mission  # noqa: E402
 from tests.mission_helpers import simple_rules, small_config  # noqa: E402
 from tests.ros2_helpers import next_domain, ros_config, sim_nodes, wait_until  # noqa: E402
-from trees.ros_mission import compare_missions, in_process_summary, run_mission_via_ros, run_ros_mission  # noqa: E402
 
 
 class Observer:

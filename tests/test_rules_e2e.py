@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
+from bench.eval_rules import eval_rules, evaluate_vine, scan, sim_for, summarise
 from perception.config import FusionConfig
 from perception.fusion import fuse_views
 from perception.rules import RegionNotFoundError, plan_region
@@ -31,7 +32,6 @@ from sim_hw.renderer import VineRenderer
 from sim_hw.vine import VineError
 from sim_hw.vine_yaml import load_vine_file, vine_from_dict
 from sim_hw.world import base_transform
-from trees.eval_rules import eval_rules, evaluate_vine, scan, sim_for, summarise
 
 VINE = Path(__file__).resolve().parents[1] / "examples" / "vines" / "two_regions.yaml"
 T_WB = base_transform(SimConfig().base)

@@ -5,20 +5,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from bench.eval_rules import evaluate_vine, scan, sim_for
+from mission.config import Config
 from perception.follow_up import continuation, extend_cane, replan_with_follow_up
 from perception.fusion import fuse_views
 from perception.regions import RegionTarget
 from perception.rules import assess_regions, plan_cuts
 from perception.rules_config import RulesConfig
+from perception.rules_stage import RulesStage
 from sim_hw.fake_camera import intrinsics_from_config
 from sim_hw.oracle_segmenter import OracleSegmenter
 from sim_hw.procedural import generate_vine
 from sim_hw.renderer import VineRenderer
 from sim_hw.world import base_transform
 from tests.rules_helpers import UP, Builder
-from trees.config import Config
-from trees.eval_rules import evaluate_vine, scan, sim_for
-from trees.stages import RulesStage
 
 
 def spur_with_cane(cane_length: float, nodes: tuple[float, ...], shift=(0.0, 0.0, 0.0)) -> tuple[Builder, dict]:
@@ -118,12 +118,13 @@ def test_on_a_simulated_arm_region_the_follow_up_finds_node_3_in_eval_and_in_the
     target = Tb[:3, :3] @ target_world + Tb[:3, 3]
     region = RegionTarget(7, "arm", target - np.array([0.0, 0.0, 0.10]), target, 1.0)
     stage = RulesStage(cfg, K)
-    _, first = stage(fuse_views(frames, inst, cfg.perception.fusion), region, [region], views=(frames, inst))
-    assert stage.follow_up is not None
-    f2, i2 = scan(vine, renderer, T[:3, :3] @ stage.follow_up + T[:3, 3], T, K, sim, seg, np.random.default_rng(1))
-    decision, cuts, what = stage.follow_up_of(fuse_views(frames + f2, inst + i2, cfg.perception.fusion), region)
-    assert decision == "replacement_cut" and "adds nodes" in what and stage.follow_up is None
-    kept = next(c for c in cuts if c.extras["role"] == "kept_cane")
+    out = stage(fuse_views(frames, inst, cfg.perception.fusion), region, [region], views=(frames, inst))
+    first = out.cuts
+    assert out.follow_up is not None
+    f2, i2 = scan(vine, renderer, T[:3, :3] @ out.follow_up + T[:3, 3], T, K, sim, seg, np.random.default_rng(1))
+    again = stage.follow_up_of(fuse_views(frames + f2, inst + i2, cfg.perception.fusion), region)
+    assert again.decision == "replacement_cut" and "adds nodes" in again.note and again.follow_up is None
+    kept = next(c for c in again.cuts if c.role == "kept_cane")
     assert np.linalg.norm(kept.point - plan.cuts[0].point) < 0.003, (kept.point, plan.cuts[0].point)
     assert np.linalg.norm(kept.point - first[0].point) > 0.008  # it moved up towards the midpoint of nodes 2 and 3
     with pytest.raises(ValueError, match="not the region planned last"):

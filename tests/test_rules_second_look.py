@@ -7,18 +7,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import trees.eval_rules as eval_rules
+import bench.eval_rules as eval_rules
+from bench.eval_rules import evaluate_vine, scan, sim_for
+from mission.config import Config
 from perception.fusion import fuse_views
 from perception.plant_types import PlantGraphError
 from perception.regions import RegionTarget
+from perception.rules_stage import RulesStage
 from sim_hw.fake_camera import intrinsics_from_config
 from sim_hw.oracle_segmenter import OracleSegmenter
 from sim_hw.procedural import generate_vine
 from sim_hw.renderer import VineRenderer
 from sim_hw.world import base_transform
-from trees.config import Config
-from trees.eval_rules import evaluate_vine, scan, sim_for
-from trees.stages import RulesStage
 
 
 def test_a_basal_cane_fused_into_its_spur_is_told_apart_by_the_second_look_in_eval_and_in_the_missions_stage(
@@ -49,8 +49,8 @@ def test_a_basal_cane_fused_into_its_spur_is_told_apart_by_the_second_look_in_ev
     target = Tb[:3, :3] @ target_world + Tb[:3, 3]
     region = RegionTarget(4, "spur", target - np.array([0.0, 0.0, 0.10]), target, 1.0)
     stage = RulesStage(cfg, K)
-    stage(fuse_views(frames, inst, cfg.perception.fusion), region, [region], views=(frames, inst))
-    assert stage.second_look == cfg.rules.placement.second_look_scale == 1.6
+    out = stage(fuse_views(frames, inst, cfg.perception.fusion), region, [region], views=(frames, inst))
+    assert out.second_look == cfg.rules.placement.second_look_scale == 1.6
     assert stage.plans[4].second_look
 
     # a second look whose cloud the rules cannot read leaves the first plan, as the mission's branch does

@@ -4,11 +4,13 @@ from py_trees.common import Status
 
 from behaviours import keys
 from behaviours.base import JobBehaviour
+from behaviours.record import MissionCut
+from perception.rules_stage import RulesOutcome
 
 
 class ApplyFollowUp(JobBehaviour):
     """Place the region's cuts again from the fusion of its first scan and of the follow-up scan
-    (``rules.follow_up_of``: the kept cane extended beyond where the first scan saw it end, with the nodes the
+    (``rules.follow_up_of``, a ``RulesOutcome``: the kept cane extended beyond where the first scan saw it end, with the nodes the
     follow-up saw there; the decision stays the first scan's). The new cuts replace CUTS and the record's.
 
     SUCCESS with the new cuts; FAILURE ``no_valid_cut`` when the rules stage cannot read the cloud (the tree
@@ -25,8 +27,8 @@ class ApplyFollowUp(JobBehaviour):
         self.bb.set(keys.FOLLOW_UP, None)
         return lambda: self.services.rules.follow_up_of(fusion, region)
 
-    def finish(self, result) -> Status:
-        decision, cuts, what = result
+    def finish(self, result: RulesOutcome) -> Status:
+        decision, cuts, what = result.decision, [MissionCut.from_cut(c) for c in result.cuts], result.note
         rec = self.current_region()
         if rec is not None:
             rec.decision, rec.cuts, rec.follow_up = decision, list(cuts), what or "follow-up scan made"

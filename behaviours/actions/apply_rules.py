@@ -5,8 +5,9 @@ from py_trees.common import Status
 
 from behaviours import keys
 from behaviours.base import JobBehaviour
-from behaviours.record import RegionRecord
+from behaviours.record import MissionCut, RegionRecord
 from perception.regions import RegionTarget
+from perception.rules_stage import RulesOutcome
 
 
 class ApplyRules(JobBehaviour):
@@ -16,13 +17,15 @@ class ApplyRules(JobBehaviour):
     SUCCESS with the cuts (possibly none: a region with no valid cut is recorded and left as it is, and so is
     one the rules stage recognises as a region already planned, decision ``duplicate``);
     FAILURE ``no_valid_cut`` only when the rules stage itself fails on the cloud. RUNNING while the job runs.
-    Regions of the scan's plant graph that no detection accounts for (``rules.discovered``) are added to
-    REGIONS: the region loop scans and prunes them after the others. The plant graph's arms, spurs and canes,
-    all round (``rules.volume_points``), join the planning scene's fused layer: the scan saw their front halves.
+    The rules stage (``services.rules``) returns a ``perception.rules_stage.RulesOutcome``; its cuts become the
+    mission's (``MissionCut.from_cut``). Regions of the scan's plant graph that no detection accounts for
+    (``outcome.discovered``) are added to REGIONS: the region loop scans and prunes them after the others. The plant
+    graph's arms, spurs and canes, all round (``outcome.volume_points``), join the planning scene's fused layer: the
+    scan saw their front halves.
     Reads FUSION, REGION, REGIONS, SCAN_FRAMES, SCAN_INSTANCES (the segmented views, for the vigour); writes
     CUTS, CUT_ATTEMPT, REGIONS (the regions found in the scan), FOLLOW_UP (where the plan asks a follow-up scan
-    to look, ``rules.follow_up``, when ``mission.follow_up_scans``; else None) and SECOND_LOOK (the pattern factor
-    of the second look the plan asks for, ``rules.second_look``, when ``mission.second_look_scans`` and the plan has
+    to look, ``outcome.follow_up``, when ``mission.follow_up_scans``; else None) and SECOND_LOOK (the pattern factor
+    of the second look the plan asks for, ``outcome.second_look``, when ``mission.second_look_scans`` and the plan has
     cuts; else None).
 
     ``second_look``: the region planned again from the fusion of its first scan and of its second look (the
@@ -71,8 +74,8 @@ class ApplyRules(JobBehaviour):
             self.event("region_found", region=target.to_json())
         self.bb.set(keys.REGIONS, regions)
 
-    def finish(self, result) -> Status:
-        decision, cuts = result
+    def finish(self, result: RulesOutcome) -> Status:
+        decision, cuts = result.decision, [MissionCut.from_cut(c) for c in result.cuts]
         rec = self.current_region()
         if rec is not None:
             if self.second_look:
@@ -86,13 +89,13 @@ class ApplyRules(JobBehaviour):
                 rec.status, rec.reason = "no_cut", "no valid cut"
         self.bb.set(keys.CUTS, list(cuts))
         self.bb.set(keys.CUT_ATTEMPT, 0)
-        follow = getattr(self.services.rules, "follow_up", None) if self.services.mission.follow_up_scans else None
+        follow = result.follow_up if self.services.mission.follow_up_scans else None
         self.bb.set(keys.FOLLOW_UP, None if follow is None or not cuts else np.asarray(follow, float))
-        look = getattr(self.services.rules, "second_look", None) if self.services.mission.second_look_scans else None
+        look = result.second_look if self.services.mission.second_look_scans else None
         if not self.second_look and look is not None and cuts:
             self.bb.set(keys.SECOND_LOOK, float(look))
-        self.add_found_regions(getattr(self.services.rules, "discovered", None) or [])
-        volume = getattr(self.services.rules, "volume_points", None)
+        self.add_found_regions(result.discovered)
+        volume = result.volume_points
         if volume is not None and len(volume):  # the organs' unseen backs: the jaws reach round them
             self.services.scene.add_points(np.asarray(volume, float), "fused")
         self.event("decision", decision=decision, cuts=[c.to_json() for c in cuts], second_look=self.second_look)

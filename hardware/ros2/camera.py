@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from core.frames import CAMERA_OPTICAL
 from hardware.interfaces import Camera, CameraError
 from hardware.ros2.clock import RosClock
 from hardware.ros2.config import CameraRosConfig
@@ -29,7 +30,7 @@ from planning.robot_model import RobotModel
 
 log = logging.getLogger(__name__)
 
-CAMERA_FRAME = "camera_color_optical_frame"
+CAMERA_FRAME = CAMERA_OPTICAL
 
 
 @dataclass

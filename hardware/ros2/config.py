@@ -12,7 +12,8 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from planning.config import Strict, Vec3
+from core.config import Strict, Vec3
+from core.frames import BASE
 
 GEN3_JOINTS = ("joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6", "joint_7")
 Names7 = tuple[str, str, str, str, str, str, str]
@@ -136,7 +137,7 @@ class MissionNodeConfig(Strict):
     """The vineprune node: operator services and what it publishes."""
 
     node_name: str = Field("vineprune", description="node name")
-    frame_id: str = Field("base_link", description="frame of the published markers and cloud")
+    frame_id: str = Field(BASE, description="frame of the published markers and cloud")
     start_service: str = Field("/vineprune/start", description="std_srvs/Trigger: start the mission")
     pause_service: str = Field("/vineprune/pause", description="std_srvs/Trigger: pause at the next safe point")
     resume_service: str = Field("/vineprune/resume", description="std_srvs/Trigger: resume")

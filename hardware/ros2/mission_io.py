@@ -1,7 +1,7 @@
 """What the vineprune node offers on ROS 2: operator services (std_srvs/Trigger start, pause, resume, stop)
 and what it publishes: pruning points (visualization_msgs/MarkerArray, labelled ``Plant.Region.Order``), the
 fused cloud (sensor_msgs/PointCloud2 with ``class_id`` and ``instance`` fields), a JSON snapshot of the tree
-per tick and the mission events (std_msgs/String). Plain data in; the tree lives in ``trees.ros_mission``."""
+per tick and the mission events (std_msgs/String). Plain data in; the tree lives in ``mission.ros_mission``."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from core.frames import BASE
 from hardware.ros2.config import MissionNodeConfig
 from hardware.ros2.convert import s_to_stamp
 from hardware.ros2.runtime import RosRuntime, qos
@@ -24,7 +25,7 @@ CLOUD_POINT_STEP = 24
 
 
 def cloud_message(points: np.ndarray, class_id: np.ndarray, instance: np.ndarray, region: np.ndarray | None = None,
-                  frame_id: str = "base_link", stamp_s: float = 0.0):
+                  frame_id: str = BASE, stamp_s: float = 0.0):
     """A PointCloud2 with fields x, y, z (float32, m), instance (int32), region (int32) and class_id (uint8;
     ``perception.types.CLASS_IDS``, 0 unknown)."""
     from sensor_msgs.msg import PointCloud2, PointField
@@ -61,7 +62,7 @@ def read_cloud(msg) -> np.ndarray:
     return np.frombuffer(bytes(msg.data), dtype=dtype, count=msg.width * msg.height)
 
 
-def marker_array(cuts: list[dict], frame_id: str = "base_link", stamp_s: float = 0.0):
+def marker_array(cuts: list[dict], frame_id: str = BASE, stamp_s: float = 0.0):
     """One sphere, one arrow (the organ axis) and one text label ``P.R.O`` per cut; ``cuts`` items have
     designation, point (3,), axis (3,), status (planned / executed / missed). Starts with DELETEALL."""
     from geometry_msgs.msg import Point

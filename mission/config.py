@@ -14,9 +14,10 @@ import yaml
 from pydantic import Field, ValidationError
 
 from behaviours.config import MissionConfig
+from core.config import Strict
 from perception.config import PerceptionConfig
 from perception.rules_config import RulesConfig
-from planning.config import PlanningConfig, RobotConfig, Strict
+from planning.config import PlanningConfig, RobotConfig
 from sim_hw.config import SimConfig
 
 DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "config" / "default.yaml"

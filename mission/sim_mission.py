@@ -9,15 +9,15 @@ from pathlib import Path
 import numpy as np
 
 from behaviours.base import MissionServices
+from mission.config import Config
+from mission.report import EventLog
+from mission.runner import MissionRunner
+from perception.rules_stage import RulesStage
 from planning.scene import PerceivedScene
 from sim_hw.oracle_segmenter import OracleSegmenter
 from sim_hw.planning_scene import planning_world
 from sim_hw.sim import SimRobot, build_sim
 from sim_hw.vine import Vine
-from trees.config import Config
-from trees.report import EventLog
-from trees.runner import MissionRunner
-from trees.stages import RulesStage
 
 
 def truth_event(sim: SimRobot, config: Config | None = None) -> dict:
@@ -91,7 +91,7 @@ def build_sim_mission(config: Config, vine: Vine | None = None, faults: list[str
 
     recorder = None
     if recorder_stream is not None:
-        from trees.recorder import RerunRecorder
+        from mission.recorder import RerunRecorder
 
         recorder = RerunRecorder(recorder_stream, log.load_arrays)
     runner = MissionRunner(hardware, services, advance, sim_time=lambda: camera.seconds + advance_s[0], recorder=recorder)

@@ -10,7 +10,7 @@ Entry points (for the CLI):
   simulated robot nodes in a subprocess on their own domain (discovery on localhost) and runs the mission
   through the adapters over Fast DDS; the summary carries the simulator's referee report.
 - ``serve_sim`` (``vineprune sim serve-ros``) lives in ``sim_hw.ros_nodes``.
-- ``bench_ros(config, seed) -> dict``: ``vineprune bench ros --json``.
+- ``compare_missions(a, b)``, ``in_process_summary(config)``: the same mission in process, for comparison.
 """
 
 from __future__ import annotations
@@ -21,7 +21,6 @@ import logging
 import os
 import queue
 import signal
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -37,13 +36,13 @@ from behaviours import keys
 from behaviours.base import MissionServices
 from behaviours.jobs import InlineJobs, ThreadJobs
 from hardware.ros2.config import Ros2Config
+from mission.config import Config, ConfigError, config_from_dict, read_config_data
+from mission.report import EventLog
+from mission.runner import MissionResult, MissionRunner
+from mission.summary import build_summary
 from planning.collision import CollisionWorld
 from planning.robot_model import RobotModel
 from planning.scene import PerceivedScene
-from trees.config import Config, ConfigError, config_from_dict, read_config_data
-from trees.report import EventLog
-from trees.runner import MissionResult, MissionRunner
-from trees.summary import build_summary
 
 log = logging.getLogger(__name__)
 
@@ -63,7 +62,7 @@ def load_robot_config(path: str | Path | None, overrides: dict[str, Any] | None 
     except Exception as e:  # pydantic ValidationError: same format as the rest of the config
         from pydantic import ValidationError
 
-        from trees.config import _format_errors
+        from mission.config import _format_errors
 
         if isinstance(e, ValidationError):
             raise ConfigError(_format_errors(e, f"{source} (ros2)").replace("\n  ", "\n  ros2.")) from None
@@ -165,7 +164,7 @@ class MissionNode:
         def emit_and_publish(kind: str, robot_time: float, **data: Any) -> None:
             emit(kind, robot_time, **data)
             if kind != "tick":
-                from trees.report import _jsonable
+                from mission.report import _jsonable
 
                 with contextlib.suppress(Exception):
                     self.io.publish_event({"kind": kind, "robot_time": round(float(robot_time), 4), **_jsonable(data)})
@@ -252,7 +251,7 @@ def _default_segmenter(config: Config, ros_cfg: Ros2Config):
 
 
 def _default_rules(config: Config, intrinsics):
-    from trees.stages import RulesStage
+    from perception.rules_stage import RulesStage
 
     return RulesStage(config, intrinsics)
 
@@ -267,7 +266,7 @@ def run_ros_mission(config: Config, ros_cfg: Ros2Config | None = None, report_di
 
     ``static_world``: a callable giving the CollisionWorld of what is known before perception (default: the
     ``ros2.scene`` site); ``segmenter``: a perception Segmenter (default: the oracle when the camera has the
-    simulator's truth topics); ``rules``: the rules stage (default: ``trees.stages.RulesStage``)."""
+    simulator's truth topics); ``rules``: the rules stage (default: ``perception.rules_stage.RulesStage``)."""
     from hardware.ros2.mission_io import MissionInterface
     from hardware.ros2.robot import connect
 
@@ -467,7 +466,7 @@ def _json_default(v):
     return str(v)
 
 
-# ---------------------------------------------------------------------------------------------- comparison, bench
+# ---------------------------------------------------------------------------------------------- comparison
 def mission_decisions(summary: dict) -> list[tuple]:
     """What must agree between two runs of one seed: per region its status, decision and cuts (designation,
     status)."""
@@ -489,156 +488,9 @@ def compare_missions(a: dict, b: dict) -> dict:
 
 def in_process_summary(config: Config, faults: list[str] | None = None, rules=None) -> dict:
     """The same mission on the fake in this process (the reference of ``mission_time_ratio``)."""
-    from trees.sim_mission import build_sim_mission
+    from mission.sim_mission import build_sim_mission
 
     runner, sim, events = build_sim_mission(config, faults=faults, rules=rules)
     result = runner.run()
     events.close()
     return build_summary(result, sim, {"organs_cut": sorted({c.organ for c in sim.world.cuts if c.outcome == "cut"})})
-
-
-def bench_command_to_motion(ros_cfg: Ros2Config, config: Config, moves: int = 10) -> dict:
-    """Command-to-motion latency against the simulated nodes (in a child process): for each of ``moves``
-    point-to-point moves, the time from ``execute`` until the joint states show the arm past the first
-    1e-4 rad of the commanded motion, less the time the command itself takes to get there."""
-    from hardware.ros2.robot import connect
-    from planning.timing import ptp_trajectory
-
-    robot = RobotModel(config.robot)
-    rr = connect(ros_cfg, robot, name="vineprune_bench")
-    lat, hz = [], []
-    try:
-        rr.wait_ready(30.0)
-        n0, t0 = rr.arm.joint_state_count, time.monotonic()
-        time.sleep(1.0)
-        hz.append((rr.arm.joint_state_count - n0) / (time.monotonic() - t0))
-        targets = [robot.named("detect"), robot.named("fold")]
-        for k in range(moves):
-            q0 = rr.arm.joint_state().q
-            tr = ptp_trajectory(robot, q0, targets[k % 2])
-            m = rr.arm.execute(tr)
-            while not m.status().done:
-                time.sleep(0.01)
-            if m.latency_s is not None:
-                lat.append(m.latency_s * 1000.0)
-            time.sleep(0.2)
-        n0, t0 = rr.arm.joint_state_count, time.monotonic()
-        time.sleep(1.0)
-        hz.append((rr.arm.joint_state_count - n0) / (time.monotonic() - t0))
-        stats = rr.stats()
-    finally:
-        rr.close()
-    return {"command_to_motion_ms": lat, "joint_state_hz": hz, "stats": stats}
-
-
-def bench_ros(config: Config, seed: int = 0, moves: int = 10, rules=None, mission: bool = True) -> dict:
-    """``vineprune bench ros --json``: one line with ``command_to_motion_ms_median`` (execute to the arm seen
-    moving, less the command's own time to move, against the simulated nodes in real time), ``joint_state_hz``
-    (as the adapters receive them), ``frames_dropped`` (by the camera adapter over a real-time mission) and
-    ``mission_time_ratio`` (that mission's robot time over the in-process one on the same seed: robot time runs
-    on over ROS while the tree plans and fuses). ``same_decisions_lockstep``: the lockstep run agrees with the
-    in-process one."""
-    config = config.model_copy(deep=True)
-    config.sim.seed = seed
-    ros_cfg = Ros2Config.for_sim(pick_domain_id())
-    ros_cfg.network.discovery_range = "localhost"
-    sim = SimProcess(config, ros_cfg)
-    try:
-        sim.wait_ready(60.0)
-        lat = bench_command_to_motion(ros_cfg, config, moves)
-    finally:
-        sim.stop()
-        sim.cleanup()
-    ms = lat["command_to_motion_ms"]
-    out = {"bench": "ros", "seed": seed,
-           "command_to_motion_ms_median": round(statistics.median(ms), 2) if ms else None,
-           "command_to_motion_ms_max": round(max(ms), 2) if ms else None,
-           "joint_state_hz": round(float(np.mean(lat["joint_state_hz"])), 1),
-           "width": config.sim.camera.width, "height": config.sim.camera.height}
-    if mission:
-        t = time.perf_counter()
-        ref = in_process_summary(config, rules=rules)
-        t_in = time.perf_counter() - t
-        t = time.perf_counter()
-        rt = run_mission_via_ros(config, seed=seed, rules=rules, realtime=True)
-        t_rt = time.perf_counter() - t
-        t = time.perf_counter()
-        ls = run_mission_via_ros(config, seed=seed, rules=rules)
-        t_ls = time.perf_counter() - t
-        out.update({
-            "frames_dropped": rt.get("ros", {}).get("frames_dropped"),
-            "frames_received": rt.get("ros", {}).get("frames_received"),
-            "mission_time_ratio": round(rt["robot_time_s"] / ref["robot_time_s"], 3) if ref["robot_time_s"] else None,
-            "robot_time_s_ros": rt["robot_time_s"], "robot_time_s_in_process": ref["robot_time_s"],
-            "robot_time_s_lockstep": ls["robot_time_s"],
-            "wall_s_in_process": round(t_in, 2), "wall_s_ros_realtime": round(t_rt, 2), "wall_s_ros_lockstep": round(t_ls, 2),
-            "outcome_in_process": ref["outcome"], "outcome_ros": rt["outcome"], "outcome_lockstep": ls["outcome"],
-            "same_decisions_realtime": compare_missions(ref, rt)["same_decisions"],
-            "same_decisions_lockstep": compare_missions(ref, ls)["same_decisions"],
-        })
-    return out
-
-
-# ---------------------------------------------------------------------------------------------- stand-in CLI
-def main(argv: list[str] | None = None) -> int:
-    """``python -m trees.ros_mission {run,serve,mission,bench}``: the ROS 2 commands until ``vineprune`` has them
-    (``vineprune ros run``, ``vineprune sim serve-ros``, ``vineprune mission --via-ros``, ``vineprune bench ros``)."""
-    import argparse
-
-    p = argparse.ArgumentParser(prog="python -m trees.ros_mission", description=main.__doc__)
-    sub = p.add_subparsers(dest="cmd", required=True)
-    run = sub.add_parser("run", help="the mission on the robot over ROS 2 (waits for /vineprune/start)")
-    run.add_argument("--config", default=str(ROOT / "config" / "robot.yaml"))
-    run.add_argument("--report")
-    run.add_argument("--autostart", action="store_true")
-    serve = sub.add_parser("serve", help="serve the simulated robot as ROS 2 nodes (real time)")
-    for sp in (serve,):
-        sp.add_argument("--seed", type=int)
-        sp.add_argument("--vine")
-        sp.add_argument("--fault", action="append", default=[])
-        sp.add_argument("--domain", type=int)
-        sp.add_argument("--config")
-    mission = sub.add_parser("mission", help="a mission through ROS 2 against the simulated nodes")
-    mission.add_argument("--seed", type=int, default=0)
-    mission.add_argument("--vine")
-    mission.add_argument("--fault", action="append", default=[])
-    mission.add_argument("--report")
-    mission.add_argument("--config")
-    mission.add_argument("--realtime", action="store_true")
-    bench = sub.add_parser("bench", help="one JSON line of ROS 2 figures")
-    bench.add_argument("--seed", type=int, default=0)
-    bench.add_argument("--config")
-    bench.add_argument("--moves", type=int, default=10)
-    args = p.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    from trees.config import load_config
-
-    if args.cmd == "run":
-        config, ros_cfg = load_robot_config(args.config)
-        summary = run_ros_mission(config, ros_cfg, args.report, autostart=args.autostart or None)
-        print(json.dumps({k: summary.get(k) for k in ("outcome", "reason", "robot_time_s", "cuts_executed")}))
-        return 0 if summary.get("outcome") == "completed" else 1
-    if args.cmd == "serve":
-        from sim_hw.ros_nodes import serve_sim
-
-        config, ros_cfg = load_robot_config(args.config)
-        sim_ros = Ros2Config.for_sim()
-        if not ros_cfg.camera.truth_class_topic:  # the oracle segmenter needs the true ids
-            ros_cfg.camera.truth_class_topic = sim_ros.camera.truth_class_topic
-            ros_cfg.camera.truth_instance_topic = sim_ros.camera.truth_instance_topic
-        if ros_cfg.network.discovery_range == "system_default":
-            ros_cfg.network.discovery_range = "localhost"
-        serve_sim(config, args.seed, args.vine, args.fault, ros_cfg=ros_cfg, domain_id=args.domain)
-        return 0
-    config = load_config(getattr(args, "config", None))
-    if args.cmd == "mission":
-        summary = run_mission_via_ros(config, args.seed, args.report, args.fault, vine=args.vine, realtime=args.realtime)
-        print(json.dumps({k: summary.get(k) for k in ("outcome", "reason", "robot_time_s", "cuts_executed", "collisions",
-                                                         "lockstep", "wall_time_s")}))
-        return 0 if summary.get("outcome") == "completed" else 1
-    print(json.dumps(bench_ros(config, args.seed, args.moves)))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -5,8 +5,8 @@ from __future__ import annotations
 from rich.console import Console
 from rich.table import Table
 
-from trees.report import EventLog
-from trees.runner import MissionResult
+from mission.report import EventLog
+from mission.runner import MissionResult
 
 
 def build_summary(result: MissionResult, sim=None, extra: dict | None = None) -> dict:
@@ -39,7 +39,7 @@ def build_summary(result: MissionResult, sim=None, extra: dict | None = None) ->
 
 
 def write_summary(result: MissionResult, sim, cfg, log: EventLog, extra: dict | None = None) -> dict:
-    from trees.evaluation import evaluate_mission
+    from mission.evaluation import evaluate_mission
 
     extra = dict(extra or {})
     if sim is not None:

@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
+from mission.report import EventLog, read_events
 from perception.types import CLASS_IDS, ORGAN_CLASSES
-from trees.report import EventLog, read_events
 
 STATUS_COLOURS = {"SUCCESS": (60, 180, 75), "FAILURE": (230, 25, 75), "RUNNING": (255, 200, 0), "INVALID": (160, 160, 160)}
 CLASS_COLOURS = {"cordon": (120, 80, 170), "arm": (60, 170, 60), "spur": (220, 40, 40), "cane": (255, 150, 30),

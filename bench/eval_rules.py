@@ -44,6 +44,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bench.fusion import pose_perturbation
+from bench.parallel import map_jobs
 from perception import polyline as pl
 from perception.config import FusionConfig
 from perception.follow_up import replan_with_follow_up
@@ -71,8 +73,6 @@ from sim_hw.renderer import VineRenderer
 from sim_hw.scan_views import SCAN_PITCH_DEG, SCAN_YAW_DEG, square_scan_views
 from sim_hw.vine import Vine
 from sim_hw.world import base_transform
-from trees.bench_fusion import pose_perturbation
-from trees.parallel import map_jobs
 
 NOISE_PRESETS = ("perfect", "thesis")
 

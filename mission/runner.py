@@ -13,11 +13,12 @@ from py_trees.common import Status
 from behaviours import keys
 from behaviours.base import MissionServices
 from behaviours.record import MissionRecord
+from core.frames import BASE, END_EFFECTOR, SHEARS_TCP
 from hardware.interfaces import Hardware
 from trees.mission_tree import create_mission_tree, initialise_blackboard
 
-_LINK_FRAMES = ("base_link", "shoulder_link", "half_arm_1_link", "half_arm_2_link", "forearm_link",
-                "spherical_wrist_1_link", "spherical_wrist_2_link", "bracelet_link", "end_effector_link", "shears_tcp")
+_LINK_FRAMES = (BASE, "shoulder_link", "half_arm_1_link", "half_arm_2_link", "forearm_link",
+                "spherical_wrist_1_link", "spherical_wrist_2_link", "bracelet_link", END_EFFECTOR, SHEARS_TCP)
 
 
 @dataclass

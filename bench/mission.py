@@ -6,10 +6,10 @@ import statistics
 import time
 from collections import Counter
 
-from trees.config import Config
-from trees.parallel import map_jobs
-from trees.sim_mission import build_sim_mission
-from trees.summary import build_summary
+from bench.parallel import map_jobs
+from mission.config import Config
+from mission.sim_mission import build_sim_mission
+from mission.summary import build_summary
 
 
 def _run(cfg: Config, sequential: bool) -> dict:
@@ -17,7 +17,7 @@ def _run(cfg: Config, sequential: bool) -> dict:
     c.mission.sequential_cuts = sequential
     runner, sim, log = build_sim_mission(c)
     result = runner.run()
-    from trees.evaluation import evaluate_mission
+    from mission.evaluation import evaluate_mission
 
     summary = build_summary(result, sim, evaluate_mission(result, sim, c))
     log.close()

@@ -51,8 +51,8 @@ def _fail(msg: str, code: int = 2) -> typer.Exit:
 
 
 def _load(config: Path | None, seed: int | None = None, vine: str | None = None, faults: list[str] | None = None):
+    from mission.config import ConfigError, load_config
     from sim_hw.faults import FaultSpecError, parse_fault
-    from trees.config import ConfigError, load_config
 
     overrides: dict = {}
     if seed is not None:
@@ -103,19 +103,19 @@ def mission(
     """
     import signal
 
+    from mission.sim_mission import build_sim_mission
+    from mission.summary import print_summary, write_summary
     from sim_hw.vine import VineError
-    from trees.sim_mission import build_sim_mission
-    from trees.summary import print_summary, write_summary
 
     cfg = _load(config, seed, vine, fault)
     if realtime:
         cfg.sim.realtime = True
     report_dir = report or (Path(cfg.report_dir) if cfg.report_dir else None)
     if via_ros:
-        from trees.ros_mission import run_mission_via_ros
+        from mission.ros_mission import run_mission_via_ros
 
         summary = run_mission_via_ros(cfg, report_dir=report_dir, faults=fault, realtime=realtime)
-        from trees.summary import print_summary
+        from mission.summary import print_summary
 
         print_summary(console, summary)
         if summary.get("outcome") != "completed":
@@ -123,7 +123,7 @@ def mission(
         return
     stream = None
     if rerun:
-        from trees.recorder import open_stream
+        from mission.recorder import open_stream
 
         try:
             stream = open_stream(rerun)
@@ -173,7 +173,7 @@ def replay(
         "--rerun", help="save:FILE.rrd, spawn or connect:URL (default: save:REPORT/replay.rrd).")] = None,
 ) -> None:
     """Rebuild the rerun recording of a mission from its JSONL event log (and its media, when kept)."""
-    from trees.recorder import replay as do_replay
+    from mission.recorder import replay as do_replay
 
     if not (report / "events.jsonl").is_file():
         raise _fail(f"{report}: no events.jsonl (not a mission report)")
@@ -334,7 +334,7 @@ def bench_render_cmd(
     config: ConfigOpt = None,
 ) -> None:
     """Time an 848x480 RGB-D + masks frame of a procedural vine (target: median <= 150 ms)."""
-    from trees.bench import bench_render
+    from bench.render import bench_render
 
     cfg = _load(config)
     res = bench_render(cfg.sim, frames=frames, seed=seed)
@@ -349,7 +349,7 @@ def bench_fusion_cmd(
     config: ConfigOpt = None,
 ) -> None:
     """Scan and fuse pruning regions (oracle segmenter at thesis noise, depth noise, injected pose errors)."""
-    from trees.bench_fusion import bench_fusion
+    from bench.fusion import bench_fusion
 
     cfg = _load(config)
     if regions < 1:
@@ -372,7 +372,7 @@ def eval_rules_cmd(
 ) -> None:
     """Scan, fuse and plan every pruning region of procedural vines and score the cuts in the thesis'
     categories (Table 5.1). Targets: correct >= 0.98 (perfect), >= 0.85 and thickness MAE <= 1 mm (thesis)."""
-    from trees.eval_rules import eval_rules
+    from bench.eval_rules import eval_rules
 
     cfg = _load(config)
     if noise not in ("perfect", "thesis"):
@@ -399,7 +399,7 @@ def bench_ros_cmd(
 ) -> None:
     """ROS 2 over Fast DDS on loopback: command-to-motion latency, joint-state rate, dropped frames, and the
     mission's robot time over ROS against in process."""
-    from trees.ros_mission import bench_ros
+    from bench.ros import bench_ros
 
     cfg = _load(config)
     res = bench_ros(cfg, seed=seed)
@@ -414,7 +414,7 @@ def bench_recorder_cmd(
     config: ConfigOpt = None,
 ) -> None:
     """The rerun recorder's cost: the same mission off and on, alternately (target: compute +25 % at most)."""
-    from trees.bench import bench_recorder
+    from bench.recorder import bench_recorder
 
     cfg = _load(config)
     res = bench_recorder(runs=runs, seed=seed, config=cfg)
@@ -432,7 +432,7 @@ def bench_mission_cmd(
     config: ConfigOpt = None,
 ) -> None:
     """Whole-vine missions with thesis-level perception noise, against the thesis' way (back to detect)."""
-    from trees.bench_mission import bench_mission
+    from bench.mission import bench_mission
 
     cfg = _load(config)
     if vines < 1 or workers < 1:
@@ -450,7 +450,7 @@ def bench_planning_cmd(
     config: ConfigOpt = None,
 ) -> None:
     """plan_to_cut on ground-truth cut targets of procedural vines (half on spurs and arms near the cordon)."""
-    from trees.bench_planning import bench_planning
+    from bench.planning import bench_planning
 
     cfg = _load(config)
     if cases < 2:
@@ -465,8 +465,8 @@ def ros_run(
     report: Annotated[Path | None, typer.Option("--report", help="Directory for the event log and summary.")] = None,
 ) -> None:
     """Run the mission tree on the real Gen3, shears and D405 through ROS 2 (start/pause/resume/stop services)."""
-    from trees.config import ConfigError
-    from trees.ros_mission import load_robot_config, run_ros_mission
+    from mission.config import ConfigError
+    from mission.ros_mission import load_robot_config, run_ros_mission
 
     try:
         cfg, ros_cfg = load_robot_config(config)
@@ -481,7 +481,7 @@ def ros_run(
 @config_app.command("defaults")
 def config_defaults() -> None:
     """Print every parameter with its default and unit (the content of config/default.yaml)."""
-    from trees.config import commented_defaults
+    from mission.config import commented_defaults
 
     sys.stdout.write(commented_defaults())
 

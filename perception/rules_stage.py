@@ -1,14 +1,18 @@
-"""Perception stages the mission calls through its services (wired to the perception package)."""
+"""The rules stage: the plant model and the agronomic rules on one region's fused cloud, as the mission calls them.
+
+It returns a typed ``RulesOutcome`` (the decision, the cuts with their windows, what else the scan showed); the
+mission's ``ApplyRules`` leaf turns it into the cuts the tree executes."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field, replace
+
 import numpy as np
 
-from behaviours.record import MissionCut
 from perception.follow_up import replan_with_follow_up
 from perception.measurements import organ_surface_points, removed_surface_points
 from perception.plant_graph import build_plant_graph
-from perception.plant_types import CutPlan, PlantGraph, PlantGraphError
+from perception.plant_types import Cut, CutPlan, PlantGraph, PlantGraphError
 from perception.rules import RegionNotFoundError, plan_region
 
 DUPLICATE = "duplicate"
@@ -17,22 +21,40 @@ DUPLICATE = "duplicate"
 VOLUME_CLASSES = ("cordon", "arm", "spur", "cane")
 
 
+@dataclass
+class RulesOutcome:
+    """What the rules stage says of one region.
+
+    ``decision``: the region's decision (``duplicate`` for a region already planned); ``cuts``: its cuts in execution
+    order, each with its ``window`` and what it ``removes``; ``discovered``: (class, origin) of the region roots the
+    scan's plant graph holds that no detection accounts for; ``volume_points``: the plant graph's cordon, arms, spurs
+    and canes all round (base_link, N x 3; the cameras saw their front halves); ``follow_up``: where a follow-up scan
+    should look (base_link), or None; ``second_look``: the factor a second look's pattern should be widened by, or
+    None; ``note``: what a follow-up changed ("" otherwise)."""
+
+    decision: str
+    cuts: list[Cut] = field(default_factory=list)
+    discovered: list[tuple[str, np.ndarray]] = field(default_factory=list)
+    volume_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    follow_up: np.ndarray | None = None
+    second_look: float | None = None
+    note: str = ""
+
+
 class RulesStage:
     """The plant model and the agronomic rules on a region's fused cloud:
-    ``(fusion, region, regions, views=None) -> (decision, [MissionCut])``; ``views``: the scan's (frames,
+    ``(fusion, region, regions, views=None) -> RulesOutcome``; ``views``: the scan's (frames,
     instances per frame), with which the vigour is measured on the masks. Keeps each region's ``CutPlan`` in
     ``plans`` (by region id) for the report and the evaluation. A cloud the rules cannot read (no cordon,
     the region not found in it) raises ValueError, which the tree records as ``no_valid_cut``. A region whose
     fused root grows within ``mission.duplicate_region_m`` of a region already planned is the same region
     detected twice: the decision is ``duplicate``, with no cuts (it was pruned, or is being pruned, once).
-    ``discovered`` lists the regions the scan's plant graph holds that no detection accounts for (the tree adds
-    them to the mission's regions); ``volume_points``, the surface all round the plant graph's cordon, arms, spurs
-    and canes (the cameras saw their front halves; the tree adds them to the planning scene); ``follow_up``, where
-    the last plan asks a follow-up scan to look (``CutPlan.follow_up``, or None), and ``follow_up_of(fusion,
-    region)`` places that region's cuts again from the fusion of both scans (``perception.follow_up``);
-    ``second_look``, the factor the last plan asks a second look's pattern to be widened by (``CutPlan.second_look``:
-    ``rules.placement.second_look_scale``), or None: the tree scans again and calls the stage on both scans'
-    fusion."""
+    The outcome's ``discovered`` regions join the mission's regions, its ``volume_points`` the planning scene;
+    its ``follow_up`` is ``CutPlan.follow_up``, and ``follow_up_of(fusion, region)`` places that region's cuts again
+    from the fusion of both scans (``perception.follow_up``); its ``second_look`` is
+    ``rules.placement.second_look_scale`` when the plan asks for one (``CutPlan.second_look``): the tree scans again
+    and calls the stage on both scans' fusion. Each cut's ``window`` is ``cut_window`` with
+    ``mission.cut_window_margin_m``, its ``removes`` the plant model's surface of what it cuts off."""
 
     def __init__(self, config, intrinsics=None, plant: int = 1) -> None:
         self.config = config
@@ -40,10 +62,6 @@ class RulesStage:
         self.plant = plant
         self.plans: dict[int, CutPlan] = {}
         self.duplicates: dict[int, int] = {}  # region id -> the region it duplicates
-        self.discovered: list[tuple[str, np.ndarray]] = []  # regions the last scan showed that nobody detected
-        self.volume_points = np.zeros((0, 3))  # the last plant graph's arms, spurs and canes all round (base_link)
-        self.follow_up: np.ndarray | None = None  # where the last plan asks a follow-up scan to look (base_link)
-        self.second_look: float | None = None  # the pattern factor of the second look the last plan asks for
         self.last_graph: tuple[int, PlantGraph] | None = None  # (region id, the plant graph its plan was made on)
 
     def neighbours(self, origin: np.ndarray, region, regions) -> list[np.ndarray]:
@@ -80,12 +98,12 @@ class RulesStage:
             out.append((root.class_name, o))
         return out
 
-    def __call__(self, fusion, region, regions, views=None):
+    def __call__(self, fusion, region, regions, views=None) -> RulesOutcome:
         frames, instances = views if views is not None else (None, None)
         rules, mission = self.config.rules, self.config.mission
         try:
             graph = build_plant_graph(fusion, rules.plant, self.intrinsics, rules.vigour)
-            self.volume_points = organ_surface_points(graph, step_m=0.002, classes=VOLUME_CLASSES)
+            volume = organ_surface_points(graph, step_m=0.002, classes=VOLUME_CLASSES)
 
             def plan_with(neighbours: list[np.ndarray]) -> CutPlan:
                 return plan_region(fusion, region.target, rules, plant=self.plant, number=region.id,
@@ -95,35 +113,28 @@ class RulesStage:
             alone = plan_with([])
             plan = plan_with(self.neighbours(alone.region.origin, region, regions))
         except (PlantGraphError, RegionNotFoundError) as e:
-            self.discovered = []
-            self.volume_points = np.zeros((0, 3))
-            self.follow_up = self.second_look = None
             raise ValueError(f"rules: {e}") from None
-        self.follow_up = self.second_look = None
-        self.discovered = self.undetected_roots(graph, plan.region.origin, region, regions)
+        discovered = self.undetected_roots(graph, plan.region.origin, region, regions)
         same = [rid for rid, p in self.plans.items() if rid != region.id
                 and float(np.linalg.norm(p.region.origin - plan.region.origin)) < self.config.mission.duplicate_region_m]
         if same:  # detected twice (e.g. as a spur and as a cane on the cordon): pruned once, when first planned
             self.duplicates[region.id] = same[0]
-            return DUPLICATE, []
+            return RulesOutcome(DUPLICATE, discovered=discovered, volume_points=volume)
         self.plans[region.id], self.last_graph = plan, (region.id, graph)
-        self.follow_up = plan.follow_up
-        self.second_look = rules.placement.second_look_scale if plan.second_look else None
-        return plan.decision, self.mission_cuts(graph, plan)
+        return RulesOutcome(plan.decision, self.windowed_cuts(graph, plan), discovered=discovered, volume_points=volume,
+                            follow_up=plan.follow_up,
+                            second_look=rules.placement.second_look_scale if plan.second_look else None)
 
-    def mission_cuts(self, graph: PlantGraph, plan: CutPlan) -> list[MissionCut]:
-        """The plan's cuts as the mission executes them: with the window they may slide in and what they remove."""
+    def windowed_cuts(self, graph: PlantGraph, plan: CutPlan) -> list[Cut]:
+        """The plan's cuts with the window they may slide in (``cut_window``) and what they remove."""
         margin = self.config.mission.cut_window_margin_m
-        return [MissionCut(c.designation, c.kind, c.organ_class, c.point, c.axis,
-                           extras={"role": c.role, "organ": c.organ, "direction": [round(float(v), 4) for v in c.direction]},
-                           slide=cut_window(c, margin), removes=_removes_points(graph, c))
-                for c in plan.cuts]
+        return [replace(c, window=cut_window(c, margin), removes=_removes_points(graph, c)) for c in plan.cuts]
 
-    def follow_up_of(self, fusion, region) -> tuple[str, list[MissionCut], str]:
-        """(decision, cuts, what changed) of ``region`` placed again from ``fusion``, the cloud of its first scan and
-        of the follow-up scan together: its basal cane is extended from that cloud's plant graph beyond where the
-        first scan saw it end, and its cuts placed anew (the decision stays the first scan's). Raises ValueError
-        when the region is not the one planned last or the cloud holds no plant graph."""
+    def follow_up_of(self, fusion, region) -> RulesOutcome:
+        """The outcome of ``region`` placed again from ``fusion``, the cloud of its first scan and of the follow-up
+        scan together: its basal cane is extended from that cloud's plant graph beyond where the first scan saw it
+        end, and its cuts placed anew (the decision stays the first scan's; ``note`` says what changed). Raises
+        ValueError when the region is not the one planned last or the cloud holds no plant graph."""
         if self.last_graph is None or self.last_graph[0] != region.id or region.id not in self.plans:
             raise ValueError(f"rules: follow-up of region {region.id}, which is not the region planned last")
         rules = self.config.rules
@@ -134,8 +145,7 @@ class RulesStage:
         graph = self.last_graph[1]
         plan = replan_with_follow_up(graph, self.plans[region.id], other, rules, region.id)
         self.plans[region.id] = plan
-        self.follow_up = self.second_look = None
-        return plan.decision, self.mission_cuts(graph, plan), plan.warnings[0] if plan.warnings else ""
+        return RulesOutcome(plan.decision, self.windowed_cuts(graph, plan), note=plan.warnings[0] if plan.warnings else "")
 
 
 def _removes_points(graph, cut) -> np.ndarray | None:
