@@ -24,8 +24,9 @@ class MissionServices:
 
     ``robot``: RobotModel; ``planning``: PlanningConfig; ``scene``: PerceivedScene; ``segmenter``: a
     perception Segmenter; ``fusion``: FusionConfig; ``rules``: the rules stage (a callable
-    ``(fusion, region, regions, views=None) -> (decision, [MissionCut])``, ``views`` the scan's (frames,
-    instances per frame)); ``log``: the report's EventLog; ``jobs``:
+    ``(fusion, region, regions, views=None) -> perception.rules_stage.RulesOutcome``, ``views`` the scan's
+    (frames, instances per frame); ``rules.follow_up_of(fusion, region) -> RulesOutcome`` for follow-up scans);
+    ``log``: the report's EventLog; ``jobs``:
     InlineJobs or ThreadJobs; ``mission``: MissionConfig.
     """
 
@@ -44,7 +45,10 @@ class MissionServices:
 
 
 class MissionBehaviour(py_trees.behaviour.Behaviour):
-    """A leaf with declared blackboard keys; ``setup`` takes ``hardware=`` and ``services=``."""
+    """A leaf with declared blackboard keys; ``setup`` takes ``hardware=`` and ``services=``.
+
+    Every leaf reads RECORD (the mission record) and writes ERROR and LAST_FAILURE (``fail``); a leaf that changes the
+    record, or a cut or region in it, lists RECORD in ``writes``."""
 
     reads: tuple[str, ...] = ()
     writes: tuple[str, ...] = ()
@@ -52,12 +56,13 @@ class MissionBehaviour(py_trees.behaviour.Behaviour):
     def __init__(self, name: str) -> None:
         super().__init__(name)
         self.bb = self.attach_blackboard_client(name=name)
-        for k in set(self.reads) | {keys.RECORD}:
+        writes = set(self.writes) | {keys.ERROR, keys.LAST_FAILURE}
+        for k in (set(self.reads) | {keys.RECORD}) - writes:
             self.bb.register_key(key=k, access=Access.READ)
-        for k in set(self.writes) | {keys.ERROR}:
+        for k in writes:
             self.bb.register_key(key=k, access=Access.WRITE)
-        self.hardware: Hardware | None = None
-        self.services: MissionServices | None = None
+        self._hardware: Hardware | None = None
+        self._services: MissionServices | None = None
 
     def setup(self, **kwargs: Any) -> None:
         hw, sv = kwargs.get("hardware"), kwargs.get("services")
@@ -65,7 +70,21 @@ class MissionBehaviour(py_trees.behaviour.Behaviour):
             raise KeyError(f"{self.name}: setup(hardware=...) must give the Arm/Shears/Camera/Clock bundle")
         if not isinstance(sv, MissionServices):
             raise KeyError(f"{self.name}: setup(services=...) must give MissionServices")
-        self.hardware, self.services = hw, sv
+        self._hardware, self._services = hw, sv
+
+    @property
+    def hardware(self) -> Hardware:
+        """The hardware given to ``setup``; a leaf ticked before ``setup`` raises naming itself."""
+        if self._hardware is None:
+            raise RuntimeError(f"{self.name}: ticked before setup(hardware=..., services=...)")
+        return self._hardware
+
+    @property
+    def services(self) -> MissionServices:
+        """The services given to ``setup`` (see ``hardware``)."""
+        if self._services is None:
+            raise RuntimeError(f"{self.name}: ticked before setup(hardware=..., services=...)")
+        return self._services
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -73,11 +92,9 @@ class MissionBehaviour(py_trees.behaviour.Behaviour):
         return self.bb.get(keys.RECORD)
 
     def now(self) -> float:
-        assert self.hardware is not None
         return self.hardware.clock.now()
 
     def event(self, kind: str, **data: Any) -> None:
-        assert self.services is not None
         self.services.log.emit(kind, self.now(), step=self.name, **data)
 
     def emit_plan(self, res: Any, what: str) -> None:
@@ -104,15 +121,13 @@ class MissionBehaviour(py_trees.behaviour.Behaviour):
                    T_base_camera=np.round(frame.T_base_camera, 6).tolist(), stamp=frame.stamp, media=media)
 
     def fail(self, code: str, message: str) -> Status:
-        """Write the error code recovery branches are gated on, log it, return FAILURE."""
+        """Write the error code recovery branches are gated on and the failure (LAST_FAILURE, with the region it
+        happened in), log it, return FAILURE."""
         self.bb.set(keys.ERROR, code)
         self.feedback_message = f"{code}: {message}"
-        rec = self.bb.get(keys.RECORD) if self.bb.exists(keys.RECORD) else None
-        if rec is not None:
-            rec.last_failure = f"{self.name}: {code}: {message}"
-            region = self.current_region()
-            if region is not None:
-                region.last_failure = f"{code}: {message}"
+        region = self.current_region() if self.bb.exists(keys.RECORD) else None
+        self.bb.set(keys.LAST_FAILURE, {"step": self.name, "code": code, "message": message,
+                                        "region": None if region is None else region.id})
         self.event("failure", code=code, message=message)
         return Status.FAILURE
 
@@ -160,6 +175,14 @@ class JobBehaviour(MissionBehaviour):
         except (ValueError, RuntimeError) as e:
             return self.fail(self.error_code, str(e))
         return self.finish(result)
+
+    def terminate(self, new_status: Status) -> None:
+        """Preempted while the job runs (RUNNING -> INVALID): cancel it if it has not started and drop it, so that
+        its result is never taken for the next start's."""
+        if new_status == Status.INVALID and self.status == Status.RUNNING and self._job is not None:
+            self._job.cancel()
+        if new_status == Status.INVALID:
+            self._job = None
 
     def accept_plan(self, res: Any, what: str, engaged_after: Any, message: str) -> Status:
         """A successful plan: note where it leaves the shears, store it in PLAN, log it."""

@@ -20,18 +20,31 @@ CUT_ATTEMPT = "/mission/cut_attempt"  # int: 0 best pose, 1 skip the first ranke
 ENGAGED = "/mission/engaged"  # np.ndarray (k, 3) | None: the cut point the shears are on, then the points the jaws
 # were allowed to touch on the way in (a previous cut they came from), base_link: leaving retraces the way in
 ERROR = "/mission/error"  # str | None: the error code the last failing step wrote
+LAST_FAILURE = "/mission/last_failure"  # dict | None: the last step that failed (step, code, message, region id or None);
+# unlike ERROR, steps that succeed after it leave it: the region's end and the mission's end report it
 PAUSED = "/operator/paused"  # bool: the operator paused the mission
 RECORD = "/mission/record"  # MissionRecord: what happened, region by region
 
 ALL_KEYS = (DETECT_FRAMES, REGIONS, REGION, SCAN_SCALE, PLAN, CAPTURE_TIMES, SCAN_FRAMES, SCAN_INSTANCES, FUSION,
-            FOLLOW_UP, SECOND_LOOK, CUTS, CUT, CUT_ATTEMPT, ENGAGED, ERROR, PAUSED, RECORD)
+            FOLLOW_UP, SECOND_LOOK, CUTS, CUT, CUT_ATTEMPT, ENGAGED, ERROR, LAST_FAILURE, PAUSED, RECORD)
 
 # ---------------------------------------------------------------------------------------------- error codes
 TOO_FEW_VIEWS = "too_few_views"  # fusion accepted fewer views than required
-PLAN_FAILED = "plan_failed"  # a planner found no trajectory
+PLAN_FAILED = "plan_failed"  # a planner found no trajectory; the planner's reason follows: "plan_failed:ik"
 EXEC_ABORTED = "exec_aborted"  # the arm aborted a motion (controller, tracking error)
 SHEARS_JAMMED = "shears_jammed"  # the shears reported a jam while closing
 SHEARS_FAULT = "shears_fault"  # the shears could not be opened or closed for another reason
 CAMERA_FAILED = "camera_failed"  # no frame could be captured
 NO_VALID_CUT = "no_valid_cut"  # the rules produced no cut that can be planned
 HARDWARE_FAULT = "hardware_fault"  # e-stop or arm fault
+
+
+def with_kind(code: str, kind: object) -> str:
+    """``code`` with the kind of failure that raised it, ``"code:kind"`` (``plan_failed:collision``): a recovery gated
+    on the family (``plan_failed``) catches every kind, one gated on ``plan_failed:ik`` only that one."""
+    return f"{code}:{kind}"
+
+
+def matches(error: str | None, code: str) -> bool:
+    """Whether the error code ``error`` is ``code`` or one of its kinds (``code:kind``)."""
+    return error is not None and (error == code or error.startswith(code + ":"))

@@ -494,3 +494,62 @@ def in_process_summary(config: Config, faults: list[str] | None = None, rules=No
     result = runner.run()
     events.close()
     return build_summary(result, sim, {"organs_cut": sorted({c.organ for c in sim.world.cuts if c.outcome == "cut"})})
+
+
+# ---------------------------------------------------------------------------------------------- stand-in CLI
+def main(argv: list[str] | None = None) -> int:
+    """``python -m mission.ros_mission {run,serve,mission}``: the ROS 2 commands with the options ``vineprune`` does not
+    have yet (``run --autostart``; ``serve`` with a robot config's ``ros2`` section); ``vineprune ros run``, ``vineprune
+    sim serve-ros`` and ``vineprune mission --via-ros`` are the same functions."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m mission.ros_mission", description=main.__doc__)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    run = sub.add_parser("run", help="the mission on the robot over ROS 2 (waits for /vineprune/start)")
+    run.add_argument("--config", default=str(ROOT / "config" / "robot.yaml"))
+    run.add_argument("--report")
+    run.add_argument("--autostart", action="store_true")
+    serve = sub.add_parser("serve", help="serve the simulated robot as ROS 2 nodes (real time)")
+    for sp in (serve,):
+        sp.add_argument("--seed", type=int)
+        sp.add_argument("--vine")
+        sp.add_argument("--fault", action="append", default=[])
+        sp.add_argument("--domain", type=int)
+        sp.add_argument("--config")
+    mission = sub.add_parser("mission", help="a mission through ROS 2 against the simulated nodes")
+    mission.add_argument("--seed", type=int, default=0)
+    mission.add_argument("--vine")
+    mission.add_argument("--fault", action="append", default=[])
+    mission.add_argument("--report")
+    mission.add_argument("--config")
+    mission.add_argument("--realtime", action="store_true")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    from mission.config import load_config
+
+    if args.cmd == "run":
+        config, ros_cfg = load_robot_config(args.config)
+        summary = run_ros_mission(config, ros_cfg, args.report, autostart=args.autostart or None)
+        print(json.dumps({k: summary.get(k) for k in ("outcome", "reason", "robot_time_s", "cuts_executed")}))
+        return 0 if summary.get("outcome") == "completed" else 1
+    if args.cmd == "serve":
+        from sim_hw.ros_nodes import serve_sim
+
+        config, ros_cfg = load_robot_config(args.config)
+        sim_ros = Ros2Config.for_sim()
+        if not ros_cfg.camera.truth_class_topic:  # the oracle segmenter needs the true ids
+            ros_cfg.camera.truth_class_topic = sim_ros.camera.truth_class_topic
+            ros_cfg.camera.truth_instance_topic = sim_ros.camera.truth_instance_topic
+        if ros_cfg.network.discovery_range == "system_default":
+            ros_cfg.network.discovery_range = "localhost"
+        serve_sim(config, args.seed, args.vine, args.fault, ros_cfg=ros_cfg, domain_id=args.domain)
+        return 0
+    config = load_config(getattr(args, "config", None))
+    summary = run_mission_via_ros(config, args.seed, args.report, args.fault, vine=args.vine, realtime=args.realtime)
+    print(json.dumps({k: summary.get(k) for k in ("outcome", "reason", "robot_time_s", "cuts_executed", "collisions",
+                                                     "lockstep", "wall_time_s")}))
+    return 0 if summary.get("outcome") == "completed" else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

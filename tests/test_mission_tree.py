@@ -247,6 +247,24 @@ def test_every_tree_factory_builds_without_io_and_renders() -> None:
     assert "SafeStop" in py_trees.display.ascii_tree(mt.create_safe_stop_subtree())
     baseline = MissionConfig(sequential_cuts=False)
     assert "BackAfterCut" in py_trees.display.ascii_tree(create_mission_tree(baseline))
+    for factory in (mt.create_second_look_subtree, mt.create_follow_up_subtree):
+        assert py_trees.display.unicode_tree(factory(cfg))
+
+
+def test_the_optional_scans_are_in_the_tree_only_when_configured() -> None:
+    """The rendered tree is the tree that runs: a branch switched off in the config is not built at all."""
+    from behaviours.config import MissionConfig
+
+    def names(cfg: MissionConfig) -> set[str]:
+        return {b.name for b in create_mission_tree(cfg).iterate()}
+
+    both = names(MissionConfig())
+    assert {"SecondLookIfAsked", "FollowUpIfAsked", "ExecuteSecondLookScan", "ExecuteFollowUpScan"} <= both
+    no_look = names(MissionConfig(second_look_scans=False))
+    assert "SecondLookIfAsked" not in no_look and "FollowUpIfAsked" in no_look
+    neither = names(MissionConfig(second_look_scans=False, follow_up_scans=False))
+    assert not {n for n in neither if "SecondLook" in n or "FollowUp" in n}
+    assert both - neither == {n for n in both if "SecondLook" in n or "FollowUp" in n}
 
 
 def test_setup_without_hardware_says_what_is_missing() -> None:

@@ -97,14 +97,26 @@ def create_deploy_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour
     return Sequence(name="DeployAndDetect", memory=True, children=children)
 
 
+def scan_and_fuse(name: str, what: str, plan: PlanScan, capture: CaptureScanFrames, fuse: FuseScan,
+                  then: list[py_trees.behaviour.Behaviour] | None = None, when: IsSet | None = None) -> Sequence:
+    """The one "scan again" shape every scan of the mission has: (``when`` the blackboard asks for it,) plan the scan,
+    execute it while capturing frames (``{what}WhileCapturing``, ``Execute{what}``), fuse them, ``then`` whatever
+    uses the fused cloud."""
+    return Sequence(name=name, memory=True, children=[
+        *([when] if when is not None else []),
+        plan,
+        Parallel(name=f"{what.removesuffix('Scan') or 'Scan'}WhileCapturing",
+                 policy=py_trees.common.ParallelPolicy.SuccessOnAll(synchronise=True),
+                 children=[ExecuteTrajectory(f"Execute{what}"), capture]),
+        fuse,
+        *(then or []),
+    ])
+
+
 def create_scan_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
     """Plan the scan, run it while capturing frames, fuse; rescan wider when too few views were accepted."""
-    scan = Sequence(name="ScanAndFuse", memory=True, children=[
-        PlanScan("PlanScan"),
-        Parallel(name="ScanWhileCapturing", policy=py_trees.common.ParallelPolicy.SuccessOnAll(synchronise=True),
-                 children=[ExecuteTrajectory("ExecuteScan"), CaptureScanFrames("CaptureScanFrames")]),
-        FuseScan("FuseScan"),
-    ])
+    scan = scan_and_fuse("ScanAndFuse", "Scan", PlanScan("PlanScan"), CaptureScanFrames("CaptureScanFrames"),
+                         FuseScan("FuseScan"))
     rescan = Sequence(name="RescanWider", memory=True, children=[
         IsError("TooFewViews?", (keys.TOO_FEW_VIEWS,)), WidenScan("WidenScan")])
     return RecoveryNode("ScanWithRescan", scan, rescan, max_retries=config.max_rescans)
@@ -115,15 +127,11 @@ def create_second_look_subtree(config: MissionConfig) -> py_trees.behaviour.Beha
     region again, centred on its target, with the pattern SECOND_LOOK times wider, fuse both scans and plan the
     region again from them. Never fails: a second look that cannot be planned, executed or fused leaves the first
     plan (an aborted motion leaves the arm where it stopped: the next plan starts from there)."""
-    look = Sequence(name="SecondLookScan", memory=True, children=[
-        IsSet("SecondLookWanted?", keys.SECOND_LOOK),
-        PlanScan("PlanSecondLookScan", scale_key=keys.SECOND_LOOK),
-        Parallel(name="SecondLookWhileCapturing", policy=py_trees.common.ParallelPolicy.SuccessOnAll(synchronise=True),
-                 children=[ExecuteTrajectory("ExecuteSecondLookScan"),
-                           CaptureScanFrames("CaptureSecondLookFrames", append=True)]),
-        FuseScan("FuseSecondLook", follow_up=True, record_as="second_look"),
-        ApplyRules("ApplySecondLook", second_look=True),
-    ])
+    look = scan_and_fuse("SecondLookScan", "SecondLookScan", PlanScan("PlanSecondLookScan", scale_key=keys.SECOND_LOOK),
+                         CaptureScanFrames("CaptureSecondLookFrames", append=True),
+                         FuseScan("FuseSecondLook", follow_up=True, record_as="second_look"),
+                         then=[ApplyRules("ApplySecondLook", second_look=True)],
+                         when=IsSet("SecondLookWanted?", keys.SECOND_LOOK))
     return FailureIsSuccess("SecondLookIfAsked", look)
 
 
@@ -131,14 +139,9 @@ def create_follow_up_subtree(config: MissionConfig) -> py_trees.behaviour.Behavi
     """When the rules asked for it (FOLLOW_UP set): scan again centred on the kept cane's seen end, fuse both
     scans, place the cuts again. Never fails: a follow-up that cannot be planned, executed or fused leaves the
     first plan's cuts (an aborted motion leaves the arm where it stopped: the next plan starts from there)."""
-    follow = Sequence(name="FollowUpScan", memory=True, children=[
-        IsSet("FollowUpWanted?", keys.FOLLOW_UP),
-        PlanScan("PlanFollowUpScan", target_key=keys.FOLLOW_UP),
-        Parallel(name="FollowUpWhileCapturing", policy=py_trees.common.ParallelPolicy.SuccessOnAll(synchronise=True),
-                 children=[ExecuteTrajectory("ExecuteFollowUpScan"), CaptureScanFrames("CaptureFollowUpFrames", append=True)]),
-        FuseScan("FuseFollowUp", follow_up=True),
-        ApplyFollowUp("ApplyFollowUp"),
-    ])
+    follow = scan_and_fuse("FollowUpScan", "FollowUpScan", PlanScan("PlanFollowUpScan", target_key=keys.FOLLOW_UP),
+                           CaptureScanFrames("CaptureFollowUpFrames", append=True), FuseScan("FuseFollowUp", follow_up=True),
+                           then=[ApplyFollowUp("ApplyFollowUp")], when=IsSet("FollowUpWanted?", keys.FOLLOW_UP))
     return FailureIsSuccess("FollowUpIfAsked", follow)
 
 
@@ -176,8 +179,9 @@ def create_region_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour
         WaitWhilePaused("RegionPausePoint"),
         create_scan_subtree(config),
         ApplyRules("ApplyRules"),
-        create_second_look_subtree(config),
-        create_follow_up_subtree(config),
+        # the optional scans are in the tree only when configured: the rendered tree is the tree that runs
+        *([create_second_look_subtree(config)] if config.second_look_scans else []),
+        *([create_follow_up_subtree(config)] if config.follow_up_scans else []),
         ForEach("ForEachCut", create_cut_subtree(config), keys.CUTS, keys.CUT),
         _move("BackToDetect", "detect"),
         RecordRegion("RegionDone", "done"),

@@ -19,7 +19,7 @@ class ApplyFollowUp(JobBehaviour):
     """
 
     reads = (keys.FUSION, keys.REGION)
-    writes = (keys.CUTS, keys.CUT_ATTEMPT, keys.FOLLOW_UP)
+    writes = (keys.CUTS, keys.CUT_ATTEMPT, keys.FOLLOW_UP, keys.RECORD)
     error_code = keys.NO_VALID_CUT
 
     def start(self):

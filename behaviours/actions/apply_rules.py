@@ -34,7 +34,7 @@ class ApplyRules(JobBehaviour):
     """
 
     reads = (keys.FUSION, keys.REGION, keys.REGIONS, keys.SCAN_FRAMES, keys.SCAN_INSTANCES)
-    writes = (keys.CUTS, keys.CUT_ATTEMPT, keys.REGIONS, keys.FOLLOW_UP, keys.SECOND_LOOK)
+    writes = (keys.CUTS, keys.CUT_ATTEMPT, keys.REGIONS, keys.FOLLOW_UP, keys.SECOND_LOOK, keys.RECORD)
     error_code = keys.NO_VALID_CUT
 
     def __init__(self, name: str = "ApplyRules", second_look: bool = False) -> None:

@@ -18,7 +18,7 @@ class DeferCut(MissionBehaviour):
     """
 
     reads = (keys.CUT, keys.CUTS, keys.REGION)
-    writes = (keys.CUTS, keys.CUT_ATTEMPT)
+    writes = (keys.CUTS, keys.CUT_ATTEMPT, keys.RECORD)
 
     def update(self) -> Status:
         cut, cuts = self.bb.get(keys.CUT), self.bb.get(keys.CUTS)

@@ -18,7 +18,7 @@ class DetectRegions(MissionBehaviour):
     """
 
     reads = (keys.DETECT_FRAMES,)
-    writes = (keys.REGIONS,)
+    writes = (keys.REGIONS, keys.RECORD)
 
     def update(self) -> Status:
         frames = self.bb.get(keys.DETECT_FRAMES) or []

@@ -2,12 +2,17 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
+from behaviours import keys
 from behaviours.base import MissionBehaviour
 
 
 class EndMission(MissionBehaviour):
     """Write the mission's outcome in the record. ``completed`` returns SUCCESS; ``aborted`` returns FAILURE
-    (the safe-stop branch ends the mission this way), with the hardware's reason."""
+    (the safe-stop branch ends the mission this way), with the hardware's reason or the last step that failed.
+    Reads LAST_FAILURE; writes RECORD."""
+
+    reads = (keys.LAST_FAILURE,)
+    writes = (keys.RECORD,)
 
     def __init__(self, name: str, outcome: str) -> None:
         super().__init__(name)
@@ -16,6 +21,9 @@ class EndMission(MissionBehaviour):
     def update(self) -> Status:
         rec = self.record
         rec.outcome = self.outcome
+        failure = self.bb.get(keys.LAST_FAILURE)
+        if failure is not None:
+            rec.last_failure = f"{failure['step']}: {failure['code']}: {failure['message']}"
         if self.outcome == "aborted":
             h = self.hardware.arm.health()
             if h.estop or h.fault:

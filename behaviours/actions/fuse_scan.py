@@ -22,7 +22,7 @@ class FuseScan(JobBehaviour):
     """
 
     reads = (keys.SCAN_FRAMES, keys.SCAN_INSTANCES, keys.REGION)
-    writes = (keys.FUSION, keys.SCAN_INSTANCES)
+    writes = (keys.FUSION, keys.SCAN_INSTANCES, keys.RECORD)
     error_code = keys.TOO_FEW_VIEWS
 
     def __init__(self, name: str = "FuseScan", follow_up: bool = False, record_as: str = "follow_up") -> None:

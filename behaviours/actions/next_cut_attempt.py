@@ -14,7 +14,7 @@ class NextCutAttempt(MissionBehaviour):
     """
 
     reads = (keys.CUT_ATTEMPT, keys.CUT, keys.REGION)
-    writes = (keys.CUT_ATTEMPT,)
+    writes = (keys.CUT_ATTEMPT, keys.RECORD)
 
     def update(self) -> Status:
         attempt = int(self.bb.get(keys.CUT_ATTEMPT) or 0) + 1

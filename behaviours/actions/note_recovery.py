@@ -11,6 +11,7 @@ class NoteRecovery(MissionBehaviour):
     Always SUCCESS. Reads REGION, CUT."""
 
     reads = (keys.REGION, keys.CUT)
+    writes = (keys.RECORD,)
 
     def __init__(self, name: str, recovery: str) -> None:
         super().__init__(name)

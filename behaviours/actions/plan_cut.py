@@ -14,12 +14,12 @@ class PlanCut(JobBehaviour):
     2 sampling transits. When no pose at the pruning point is collision-free the planner slides the cut along
     its organ inside the cut's window (``MissionCut.slide``); the offset used goes to the cut's record.
 
-    SUCCESS with PLAN; FAILURE ``plan_failed``. RUNNING while the job runs.
+    SUCCESS with PLAN; FAILURE ``plan_failed:<the planner's reason>`` (``ik``, ``collision``, ...). RUNNING while the job runs.
     Reads CUT, CUT_ATTEMPT, ENGAGED; writes PLAN.
     """
 
     reads = (keys.CUT, keys.CUT_ATTEMPT, keys.ENGAGED, keys.REGION)
-    writes = (keys.PLAN,)
+    writes = (keys.PLAN, keys.RECORD)  # the cut's record: its planner, why it failed
 
     def start(self):
         cut = self.bb.get(keys.CUT)
@@ -43,7 +43,7 @@ class PlanCut(JobBehaviour):
         cut = self.bb.get(keys.CUT)
         if not res.ok:
             cut.reason = f"{res.reason.value}: {res.message}"
-            return self.fail(keys.PLAN_FAILED, f"cut {cut.designation}: {cut.reason}")
+            return self.fail(keys.with_kind(keys.PLAN_FAILED, res.reason), f"cut {cut.designation}: {cut.reason}")
         cut.planner = res.planner
         slid = float(res.info.get("cut_slide_m", 0.0))
         if slid:

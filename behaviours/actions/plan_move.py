@@ -11,7 +11,7 @@ class PlanMove(JobBehaviour):
     (turned along the row) and a joint_6 offset (the camera tilted up); when the shears are engaged on a cut,
     retreat along the tool axis first (plan_back).
 
-    SUCCESS with the plan in PLAN; FAILURE ``plan_failed``. RUNNING while the planning job runs.
+    SUCCESS with the plan in PLAN; FAILURE ``plan_failed:<the planner's reason>``. RUNNING while the planning job runs.
     Reads ENGAGED; writes PLAN.
     """
 
@@ -36,5 +36,5 @@ class PlanMove(JobBehaviour):
 
     def finish(self, res) -> Status:
         if not res.ok:
-            return self.fail(keys.PLAN_FAILED, f"to {self.target}: {res.reason.value}: {res.message}")
+            return self.fail(keys.with_kind(keys.PLAN_FAILED, res.reason), f"to {self.target}: {res.reason.value}: {res.message}")
         return self.accept_plan(res, "move", None, f"to {self.target} ({res.planner}, {res.trajectory.duration:.2f} s)")

@@ -9,7 +9,7 @@ from behaviours.base import JobBehaviour
 class PlanRetreat(JobBehaviour):
     """Plan a retreat of 5-15 cm along the tool axis (to clear a jam, or to leave the canopy on a fault).
 
-    SUCCESS with PLAN; FAILURE ``plan_failed`` when no collision-free retreat exists. Reads ENGAGED.
+    SUCCESS with PLAN; FAILURE ``plan_failed:<the planner's reason>`` when no collision-free retreat exists. Reads ENGAGED.
     """
 
     reads = (keys.ENGAGED,)
@@ -22,5 +22,5 @@ class PlanRetreat(JobBehaviour):
 
     def finish(self, res) -> Status:
         if not res.ok:
-            return self.fail(keys.PLAN_FAILED, f"retreat: {res.reason.value}: {res.message}")
+            return self.fail(keys.with_kind(keys.PLAN_FAILED, res.reason), f"retreat: {res.reason.value}: {res.message}")
         return self.accept_plan(res, "retreat", None, "retreat planned")

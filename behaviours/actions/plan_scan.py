@@ -12,9 +12,9 @@ class PlanScan(JobBehaviour):
     shears are still engaged on a cut (the region is retried after a failure there), the plan first retreats along
     the tool axis.
 
-    SUCCESS with PLAN and CAPTURE_TIMES; FAILURE ``plan_failed`` (also when ``target_key`` holds no point or
-    ``scale_key`` no factor). RUNNING while the job runs. Reads REGION, SCAN_SCALE, ENGAGED (and ``target_key``,
-    ``scale_key``); writes PLAN, CAPTURE_TIMES.
+    SUCCESS with PLAN and CAPTURE_TIMES; FAILURE ``plan_failed:<the planner's reason>`` (``plan_failed`` when
+    ``target_key`` holds no point or ``scale_key`` no factor). RUNNING while the job runs. Reads REGION, SCAN_SCALE,
+    ENGAGED (and ``target_key``, ``scale_key``); writes PLAN, CAPTURE_TIMES.
     """
 
     reads = (keys.REGION, keys.SCAN_SCALE, keys.ENGAGED)
@@ -44,7 +44,7 @@ class PlanScan(JobBehaviour):
             return self.fail(keys.PLAN_FAILED, f"scan: no target in {self.target_key}" if self.scale_key is None
                              else f"scan: no target in {self.target_key} or no factor in {self.scale_key}")
         if not res.ok:
-            return self.fail(keys.PLAN_FAILED, f"scan: {res.reason.value}: {res.message}")
+            return self.fail(keys.with_kind(keys.PLAN_FAILED, res.reason), f"scan: {res.reason.value}: {res.message}")
         self.bb.set(keys.CAPTURE_TIMES, list(res.info["capture_times"]))
         return self.accept_plan(res, "scan", None,
                                 f"scan {res.trajectory.duration:.2f} s, {len(res.info['capture_times'])} views")

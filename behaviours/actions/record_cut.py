@@ -14,7 +14,7 @@ class RecordCut(MissionBehaviour):
     """
 
     reads = (keys.CUT, keys.ERROR, keys.REGION)
-    writes = (keys.CUT_ATTEMPT,)
+    writes = (keys.CUT_ATTEMPT, keys.RECORD)
 
     def __init__(self, name: str, status: str) -> None:
         super().__init__(name)
@@ -38,8 +38,8 @@ class RecordRegion(MissionBehaviour):
     """Record the end of the current region: ``done`` or ``skipped`` (with the last error; the region's last failure
     when the steps that made the arm safe since cleared it). Always SUCCESS."""
 
-    reads = (keys.REGION, keys.ERROR)
-    writes = (keys.SCAN_SCALE,)
+    reads = (keys.REGION, keys.ERROR, keys.LAST_FAILURE)
+    writes = (keys.SCAN_SCALE, keys.RECORD)
 
     def __init__(self, name: str, status: str) -> None:
         super().__init__(name)
@@ -47,6 +47,9 @@ class RecordRegion(MissionBehaviour):
 
     def update(self) -> Status:
         rec = self.current_region()
+        failure = self.bb.get(keys.LAST_FAILURE)
+        if rec is not None and failure is not None and failure["region"] == rec.id:  # the last failure was in this region
+            rec.last_failure = f"{failure['code']}: {failure['message']}"
         if rec is not None and rec.status in ("pending",):
             rec.status = self.result
             if self.result == "skipped":

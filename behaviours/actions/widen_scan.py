@@ -14,7 +14,7 @@ class WidenScan(MissionBehaviour):
     """
 
     reads = (keys.SCAN_SCALE, keys.REGION)
-    writes = (keys.SCAN_SCALE,)
+    writes = (keys.SCAN_SCALE, keys.RECORD)
 
     def update(self) -> Status:
         cfg = self.services.mission

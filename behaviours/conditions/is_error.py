@@ -7,7 +7,8 @@ from behaviours.base import MissionBehaviour
 
 
 class IsError(MissionBehaviour):
-    """Gate of a recovery branch: SUCCESS when ERROR is one of ``codes``, FAILURE otherwise. Reads ERROR."""
+    """Gate of a recovery branch: SUCCESS when ERROR is one of ``codes`` or a kind of one (``plan_failed:ik`` matches
+    ``plan_failed``; ``plan_failed:ik`` matches only itself), FAILURE otherwise. Reads ERROR."""
 
     reads = (keys.ERROR,)
 
@@ -18,4 +19,4 @@ class IsError(MissionBehaviour):
     def update(self) -> Status:
         err = self.bb.get(keys.ERROR)
         self.feedback_message = f"error {err}"
-        return Status.SUCCESS if err in self.codes else Status.FAILURE
+        return Status.SUCCESS if any(keys.matches(err, c) for c in self.codes) else Status.FAILURE

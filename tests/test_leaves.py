@@ -1,0 +1,92 @@
+"""Single leaves ticked against the fake, one test per status they document: no whole mission around them."""
+
+from __future__ import annotations
+
+import threading
+
+import py_trees
+import pytest
+from py_trees.common import Status
+
+from behaviours import keys
+from behaviours.actions.plan_move import PlanMove
+from behaviours.conditions.is_error import IsError
+from behaviours.jobs import ThreadJobs
+from planning.tasks import MotionPlanner
+from planning.types import FailureReason, PlanResult
+from tests.mission_helpers import small_config
+
+
+@pytest.fixture()
+def fake():
+    """The hardware and services of a small mission on the fake, with the mission's blackboard initialised."""
+    from mission.sim_mission import build_sim_mission
+
+    runner, sim, log = build_sim_mission(small_config())
+    yield runner
+    log.close()
+
+
+def _leaf(leaf: py_trees.behaviour.Behaviour, runner) -> py_trees.behaviour.Behaviour:
+    leaf.setup(hardware=runner.hardware, services=runner.services)
+    return leaf
+
+
+def _tick_until_done(leaf, limit: int = 100) -> Status:
+    for _ in range(limit):
+        leaf.tick_once()
+        if leaf.status != Status.RUNNING:
+            return leaf.status
+    return leaf.status
+
+
+def test_plan_move_succeeds_with_a_plan_to_the_named_pose(fake) -> None:
+    leaf = _leaf(PlanMove("PlanToDetect", "detect"), fake)
+    assert _tick_until_done(leaf) == Status.SUCCESS
+    assert fake.bb.get(keys.PLAN).ok and fake.bb.get(keys.ERROR) is None
+
+
+@pytest.mark.parametrize("reason", [FailureReason.IK, FailureReason.COLLISION, FailureReason.TIMEOUT])
+def test_plan_move_fails_with_the_planners_reason_in_its_error_code(fake, monkeypatch, reason) -> None:
+    monkeypatch.setattr(MotionPlanner, "plan_back", lambda self, *a, **k: PlanResult(reason=reason, message="stub"))
+    leaf = _leaf(PlanMove("PlanToDetect", "detect"), fake)
+    assert _tick_until_done(leaf) == Status.FAILURE
+    assert fake.bb.get(keys.ERROR) == f"plan_failed:{reason.value}"
+
+
+def test_is_error_gates_on_a_family_or_on_one_kind_of_it(fake) -> None:
+    family = _leaf(IsError("PlanFailed?", (keys.PLAN_FAILED,)), fake)
+    ik_only = _leaf(IsError("NoIK?", (keys.with_kind(keys.PLAN_FAILED, FailureReason.IK),)), fake)
+    for error, fam, ik in [("plan_failed:ik", Status.SUCCESS, Status.SUCCESS),
+                           ("plan_failed:collision", Status.SUCCESS, Status.FAILURE),
+                           ("plan_failed", Status.SUCCESS, Status.FAILURE),
+                           ("plan_failedx", Status.FAILURE, Status.FAILURE),
+                           ("exec_aborted", Status.FAILURE, Status.FAILURE), (None, Status.FAILURE, Status.FAILURE)]:
+        fake.bb.set(keys.ERROR, error)
+        family.tick_once()
+        ik_only.tick_once()
+        assert (family.status, ik_only.status) == (fam, ik), error
+
+
+def test_a_job_leaf_preempted_while_its_job_waits_cancels_it(fake, monkeypatch) -> None:
+    """RUNNING -> INVALID (a guard or a parent preempting it): the queued job is cancelled and never runs."""
+    jobs = ThreadJobs(workers=1)
+    fake.services.jobs = jobs
+    release, ran = threading.Event(), []
+    blocker = jobs.submit(release.wait)  # the worker is busy: the leaf's job waits in the queue
+    monkeypatch.setattr(MotionPlanner, "plan_back", lambda self, *a, **k: ran.append(1) or PlanResult(reason=FailureReason.IK))
+    leaf = _leaf(PlanMove("PlanToDetect", "detect"), fake)
+    leaf.tick_once()
+    assert leaf.status == Status.RUNNING
+    job = leaf._job
+    leaf.stop(Status.INVALID)
+    release.set()
+    blocker.result(timeout=5.0)
+    jobs.shutdown()
+    assert job.cancelled() and not ran and leaf._job is None
+
+
+def test_a_leaf_ticked_before_setup_names_itself() -> None:
+    leaf = PlanMove("PlanToDetect", "detect")
+    with pytest.raises(RuntimeError, match="PlanToDetect: ticked before setup"):
+        leaf.tick_once()
