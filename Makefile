@@ -21,8 +21,11 @@ system-deps:
 mission: system-deps $(STAMP)
 	$(VENV)/bin/vineprune mission --seed $(SEED) --report $(REPORT)
 
+PACKAGES := core cli bench mission trees behaviours perception planning hardware sim_hw
+
 test: system-deps $(STAMP)
 	$(PY) -m ruff check .
+	$(PY) -m mypy $(PACKAGES)
 	$(PY) -m pytest
 
 bench: system-deps $(STAMP)
@@ -34,6 +37,7 @@ bench: system-deps $(STAMP)
 
 lint: $(STAMP)
 	$(PY) -m ruff check .
+	$(PY) -m mypy $(PACKAGES)
 
 clean:
 	rm -rf $(VENV) reports .pytest_cache .ruff_cache

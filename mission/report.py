@@ -33,6 +33,7 @@ class EventLog:
         self.count = 0
         self.media = media and self.directory is not None  # also write frames and clouds (for replay)
         self._subscribers: list = []
+        self._taps: list = []
         self._memory: dict[str, dict] = {}
         if self.directory is not None:
             self.directory.mkdir(parents=True, exist_ok=True)
@@ -41,6 +42,11 @@ class EventLog:
     def subscribe(self, fn) -> None:
         """Call ``fn(event)`` with every event as it is emitted (the live rerun recorder)."""
         self._subscribers.append(fn)
+
+    def tap(self, fn) -> None:
+        """Call ``fn(kind, robot_time, data)`` with every event once it is written; unlike a
+        subscriber, a tap neither makes the log active nor asks for media (the ROS 2 node republishes the events)."""
+        self._taps.append(fn)
 
     @property
     def active(self) -> bool:
@@ -53,6 +59,11 @@ class EventLog:
         return self.media or bool(self._subscribers)
 
     def emit(self, kind: str, robot_time: float, **data: Any) -> None:
+        self._write(kind, robot_time, data)
+        for tap in self._taps:
+            tap(kind, robot_time, data)
+
+    def _write(self, kind: str, robot_time: float, data: dict[str, Any]) -> None:
         self.count += 1
         if self._fh is None and not self._subscribers:
             return
@@ -73,7 +84,7 @@ class EventLog:
         if self.directory is not None and self.media:
             rel = f"media/{name}.npz"
             (self.directory / "media").mkdir(exist_ok=True)
-            np.savez(self.directory / rel, **arrays)
+            np.savez(self.directory / rel, **arrays)  # type: ignore[arg-type]  # numpy types **kwds as allow_pickle
             return rel
         if self._subscribers:
             self._memory[name] = arrays

@@ -86,7 +86,8 @@ def site_world(robot: RobotModel, config: Config, ros_cfg: Ros2Config) -> Collis
     if s.platform_center_m is not None:
         T = np.eye(4)
         T[:3, 3] = s.platform_center_m
-        cw.add_box("platform", T, tuple(s.platform_size_m), kind="box")
+        sx, sy, sz = s.platform_size_m
+        cw.add_box("platform", T, (sx, sy, sz), kind="box")
     cw.set_vine_points(np.zeros((0, 3)))
     return cw
 
@@ -123,8 +124,8 @@ class MissionNode:
         self.cancelled = False
         self.commands: queue.Queue[str] = queue.Queue()
         self._ticks = 0
-        self._cut_sig = None
-        self._fusion_id = None
+        self._cut_sig: tuple[tuple[str, str], ...] | None = None
+        self._fusion_id: int | None = None
         self._clouds: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         io.on_start = self._start
         io.on_pause = lambda: self._queue("pause")
@@ -159,17 +160,14 @@ class MissionNode:
 
     def attach_log(self, events: EventLog) -> None:
         """Publish every mission event (not the per-tick ones: the snapshot carries those) as it is logged."""
-        emit = events.emit
+        from mission.report import _jsonable
 
-        def emit_and_publish(kind: str, robot_time: float, **data: Any) -> None:
-            emit(kind, robot_time, **data)
+        def publish(kind: str, robot_time: float, data: dict[str, Any]) -> None:
             if kind != "tick":
-                from mission.report import _jsonable
-
                 with contextlib.suppress(Exception):
                     self.io.publish_event({"kind": kind, "robot_time": round(float(robot_time), 4), **_jsonable(data)})
 
-        events.emit = emit_and_publish
+        events.tap(publish)
 
     def on_tick(self, runner: MissionRunner) -> None:
         while True:
@@ -335,7 +333,7 @@ class SimProcess:
         from hardware.ros2.runtime import network_env
 
         self._tmp = tempfile.TemporaryDirectory(prefix="vineprune-sim-") if workdir is None else None
-        self.dir = Path(workdir or self._tmp.name)
+        self.dir = Path(self._tmp.name) if self._tmp is not None else Path(str(workdir))
         self.dir.mkdir(parents=True, exist_ok=True)
         self.report_path = self.dir / "sim_report.json"
         self.log_path = self.dir / "sim.log"
@@ -353,7 +351,9 @@ class SimProcess:
 
     def wait_ready(self, timeout_s: float = 60.0) -> dict:
         box: list[str] = []
-        th = threading.Thread(target=lambda: box.append(self.proc.stdout.readline()), daemon=True)
+        stdout = self.proc.stdout
+        assert stdout is not None  # opened as a pipe
+        th = threading.Thread(target=lambda: box.append(stdout.readline()), daemon=True)
         th.start()
         th.join(timeout_s)
         line = box[0] if box else ""

@@ -86,7 +86,8 @@ class MissionRunner:
 
     # ------------------------------------------------------------------ loop
     def _emit_structure(self) -> None:
-        nodes, edges = [], []
+        nodes: list[dict] = []
+        edges: list[tuple[str, str]] = []
         for node in self.tree.root.iterate():
             nodes.append({"id": str(node.id), "name": node.name, "type": type(node).__name__})
             edges.extend((str(node.id), str(c.id)) for c in node.children)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from behaviours.base import MissionServices
+from hardware.interfaces import Camera
 from mission.config import Config
 from mission.report import EventLog
 from mission.runner import MissionRunner
@@ -40,7 +41,7 @@ def expected_cut_points(sim: SimRobot, config: Config | None = None) -> list[dic
     return out
 
 
-class _TimedCamera:
+class _TimedCamera(Camera):
     """Wraps the fake camera to count the time spent rendering (simulator time, not mission compute)."""
 
     def __init__(self, camera) -> None:

@@ -26,8 +26,8 @@
   (``verticality_chord``; the whole cane with 0): lateral ratio ``|d . row| / |d . up|`` and cross ratio
   ``|d . (up x row)| / |d . up|``, vertical when both are at most ``tan(alpha_L)``, ``tan(alpha_C)``. The fitted
   axis' first centimetres, where the cane's underside merges into its parent, are pulled sideways by millimetres,
-  and a 3 mm sideways error moves the ratio of a 15 cm chord by 0.02 (seed 1's 5:5 at perfect: 0.572 for a true
-  0.603, the threshold 0.577). So, perceived, the chord starts where the junction model's cylinder axis of the cane
+  and a 3 mm sideways error moves the ratio of a 15 cm chord by 0.02, enough to cross the threshold (tan 30 deg =
+  0.577) for a cane within that of it. So, perceived, the chord starts where the junction model's cylinder axis of the cane
   leaves its parent's wood (``Organ.base_point``, ``verticality_start: junction``) and, where the model did not fit
   (a cane on the cordon, too few points), at the axis' chord from ``verticality_base_skip_m`` above where the cane
   emerges over the next ``VERTICALITY_BASE_FIT_M``, carried straight back down.

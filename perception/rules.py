@@ -53,8 +53,7 @@ set (``placement.second_look_scale`` > 0): the caller scans the region again, ce
 square pattern ``second_look_scale`` times wider, fuses both scans' views and plans the region again from that
 cloud, decision included (once; before a follow-up, which the new plan may then ask for). A kept cane that seems
 to hug its parent is most often one whose gap to it, or a touching neighbour's points, the first views did not
-resolve: at perfect segmentation and depth, 2 of the 24 regions that asked for it in ``eval rules --vines 40``
-(seeds 0 and 1) came out right where they had failed, and none that was right went wrong (docs/rules.md).
+resolve; the wider pattern sees round them (figures in docs/rules.md).
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ from py_trees.common import Status
 from behaviours import keys
 from behaviours.base import MissionBehaviour
 from behaviours.record import RegionRecord
-from perception.regions import merge_region_candidates, region_candidates
+from perception.regions import RegionTarget, merge_region_candidates, region_candidates
 
 
 class DetectRegions(MissionBehaviour):
@@ -27,7 +27,8 @@ class DetectRegions(MissionBehaviour):
             cands.extend(region_candidates(frame, instances, i))
         cfg = self.services.mission
         regions = merge_region_candidates(cands, cfg.region_merge_m)
-        reach, far = [], []
+        reach: list[RegionTarget] = []
+        far: list[RegionTarget] = []
         for r in regions:
             (reach if np.linalg.norm(r.origin) <= cfg.max_region_distance_m else far).append(r)
         rec = self.record

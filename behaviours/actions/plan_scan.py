@@ -17,7 +17,7 @@ class PlanScan(JobBehaviour):
     ENGAGED (and ``target_key``, ``scale_key``); writes PLAN, CAPTURE_TIMES.
     """
 
-    reads = (keys.REGION, keys.SCAN_SCALE, keys.ENGAGED)
+    reads: tuple[str, ...] = (keys.REGION, keys.SCAN_SCALE, keys.ENGAGED)
     writes = (keys.PLAN, keys.CAPTURE_TIMES)
 
     def __init__(self, name: str = "PlanScan", target_key: str | None = None, scale_key: str | None = None) -> None:
