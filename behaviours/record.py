@@ -14,7 +14,8 @@ from perception.plant_types import Cut
 class MissionCut:
     """A cut to make: designation ``Plant.Region.Order``, kind, organ class, point and organ axis (base_link);
     ``slide``: the signed offsets along the axis (m) the planner may move it by and still keep the same buds;
-    ``removes``: the plant model's surface of the wood the cut removes (not in the JSON)."""
+    ``removes``: the plant model's surface of the wood the cut removes (not in the JSON); ``closes_at``: once
+    planned, where the plan puts the blade centre (base_link: the point, or the point slid inside the window)."""
 
     designation: str
     kind: str
@@ -29,6 +30,7 @@ class MissionCut:
     slide: tuple[float, float] = (0.0, 0.0)  # offsets along the axis the cut may move and keep its buds (m)
     # the plant model's surface of what the cut removes (N, 3, base_link): it leaves the planning scene once cut
     removes: np.ndarray | None = field(default=None, repr=False)
+    closes_at: np.ndarray | None = None
 
     @classmethod
     def from_cut(cls, cut: Cut) -> MissionCut:
@@ -40,7 +42,9 @@ class MissionCut:
     def to_json(self) -> dict:
         return {"designation": self.designation, "kind": self.kind, "organ_class": self.organ_class,
                 "point_m": [round(float(v), 4) for v in self.point], "axis": [round(float(v), 4) for v in self.axis],
-                "slide_m": [float(v) for v in self.slide], "status": self.status, "planner": self.planner,
+                "slide_m": [float(v) for v in self.slide],
+                "closes_at_m": None if self.closes_at is None else [round(float(v), 4) for v in self.closes_at],
+                "status": self.status, "planner": self.planner,
                 "reason": self.reason, "recoveries": self.recoveries, **self.extras}
 
 

@@ -334,6 +334,14 @@ def test_a_mission_with_the_real_rules_is_reproducible() -> None:
         (r["id"], r["status"], r["decision"]) for r in s2["regions"]]
     assert [c["point_m"] for r in s1["regions"] for c in r["cuts"]] == [c["point_m"] for r in s2["regions"] for c in r["cuts"]]
     assert s1["recoveries"] == s2["recoveries"] and s1["shears_closes"] == s2["shears_closes"]
+    # every executed cut closed where its plan put the blades: on its point, or slid along its axis inside its window
+    executed = [c for r in r1.record.regions for c in r.cuts if c.status == "executed"]
+    assert executed
+    for c in executed:
+        a = c.axis / np.linalg.norm(c.axis)
+        off = float((c.closes_at - c.point) @ a)
+        assert np.allclose(c.closes_at, c.point + off * a, atol=1e-9) and c.slide[0] - 1e-9 <= off <= c.slide[1] + 1e-9
+        assert off == pytest.approx(c.extras.get("slid_m", 0.0), abs=1e-9)
 
 
 def test_a_detect_pose_looking_up_puts_the_canopy_above_the_cordon_in_the_planning_scene() -> None:

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import numpy as np
 from py_trees.common import Status
 
 from behaviours import keys
@@ -12,7 +13,8 @@ class PlanCut(JobBehaviour):
     ``plan_to_cut_sequential`` (disengage, re-aim, re-engage) when they are on a previous cut and the
     mission goes cut to cut. CUT_ATTEMPT picks the recovery level: 0 best pose, 1 the next ranked pose,
     2 sampling transits. When no pose at the pruning point is collision-free the planner slides the cut along
-    its organ inside the cut's window (``MissionCut.slide``); the offset used goes to the cut's record.
+    its organ inside the cut's window (``MissionCut.slide``); where the plan puts the blades goes to the cut's
+    ``closes_at``, the offset used to its record.
 
     SUCCESS with PLAN; FAILURE ``plan_failed:<the planner's reason>`` (``ik``, ``collision``, ...). RUNNING while the job runs.
     Reads CUT, CUT_ATTEMPT, ENGAGED; writes PLAN.
@@ -45,6 +47,7 @@ class PlanCut(JobBehaviour):
             cut.reason = f"{res.reason.value}: {res.message}"
             return self.fail(keys.with_kind(keys.PLAN_FAILED, res.reason), f"cut {cut.designation}: {cut.reason}")
         cut.planner = res.planner
+        cut.closes_at = np.asarray(res.info["cut_point"], float)
         slid = float(res.info.get("cut_slide_m", 0.0))
         if slid:
             cut.extras["slid_m"] = round(slid, 4)

@@ -25,7 +25,7 @@ class RecordCut(MissionBehaviour):
         cut.status = self.result
         if self.result == "executed":  # the part above the cut fell: the planning scene forgets it
             a = np.asarray(cut.axis, float) / np.linalg.norm(cut.axis)
-            at = np.asarray(cut.point, float) + float(cut.extras.get("slid_m", 0.0)) * a  # where the blades closed
+            at = cut.closes_at if cut.closes_at is not None else np.asarray(cut.point, float)  # where the blades closed
             self.services.scene.forget_cut(at, a, cut.removes)
         if self.result == "missed" and not cut.reason:
             cut.reason = str(self.bb.get(keys.ERROR) or "failed")
