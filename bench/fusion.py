@@ -52,6 +52,7 @@ from __future__ import annotations
 import statistics
 import time
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -227,7 +228,8 @@ def relative_pose_errors(report: RegistrationReport, scan: RegionScan, points: l
     acc = [v for v in report.views if v.accepted and v.T_base_camera is not None and len(points[v.view])]
     if not acc:
         return []
-    a = [points[v.view] @ v.T_base_camera[:3, :3].T + v.T_base_camera[:3, 3] for v in acc]
+    a = [points[v.view] @ cast(np.ndarray, v.T_base_camera)[:3, :3].T + cast(np.ndarray, v.T_base_camera)[:3, 3]
+         for v in acc]
     b = [points[v.view] @ scan.T_base_camera_true[v.view][:3, :3].T + scan.T_base_camera_true[v.view][:3, 3] for v in acc]
     G = rigid_fit(np.vstack(a), np.vstack(b))
     return [1000.0 * float(np.sqrt(np.mean(np.sum((x @ G[:3, :3].T + G[:3, 3] - y) ** 2, axis=1))))

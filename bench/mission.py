@@ -5,6 +5,7 @@ from __future__ import annotations
 import statistics
 import time
 from collections import Counter
+from typing import Any
 
 from bench.parallel import map_jobs
 from mission.config import Config
@@ -62,7 +63,7 @@ def bench_mission(vines: int = 10, seed: int = 0, config: Config | None = None, 
     rate_rows = [r for r in ours if r.get("correct_rate") is not None]
     scored = sum(r["scored_regions"] for r in rate_rows)
     correct = sum(r["correct_regions"] for r in rate_rows)
-    out = {
+    out: dict[str, Any] = {
         "bench": "mission",
         "vines": vines,
         "completed": sum(r["outcome"] == "completed" for r in ours),

@@ -6,6 +6,7 @@ import statistics
 import time
 from collections import Counter
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 
@@ -13,6 +14,7 @@ from planning.config import PlanningConfig, RobotConfig
 from planning.robot_model import RobotModel
 from planning.tasks import CutTarget, MotionPlanner
 from planning.timing import toppra_optimal_duration
+from planning.types import FailureReason
 from planning.validate import validate_trajectory
 from sim_hw.config import BaseConfig, SimConfig
 from sim_hw.geometry import point_at, tangent_at
@@ -73,7 +75,7 @@ def bench_planning(cases: int = 200, seed: int = 0, execute: bool = True, robot_
             if per_kind[t.kind] > 0:
                 per_kind[t.kind] -= 1
                 picked.append((vine_seed, base_d, t))
-    rows = []
+    rows: list[dict[str, Any]] = []
     worlds: dict[tuple[int, float], tuple] = {}
     q_detect = robot.named("detect")
     # the fine check: half the planner's own validator spacing, so it can catch what the planner's check missed
@@ -95,9 +97,10 @@ def bench_planning(cases: int = 200, seed: int = 0, execute: bool = True, robot_
         t0 = time.perf_counter()
         res = planner.plan_to_cut(q_detect, target)
         ms = (time.perf_counter() - t0) * 1000.0
-        row = {"kind": t.kind, "free_ik": bool(free), "ok": res.ok, "ms": ms, "planner": res.planner,
-               "reason": None if res.ok else res.reason.value}
+        row: dict[str, Any] = {"kind": t.kind, "free_ik": bool(free), "ok": res.ok, "ms": ms, "planner": res.planner,
+                               "reason": None if res.ok else cast(FailureReason, res.reason).value}
         if res.ok:
+            assert res.trajectory is not None  # plan_to_cut succeeds with a timed trajectory
             opt = toppra_optimal_duration(robot, res.info["path"])
             row["ratio"] = res.trajectory.duration / opt
             cw.set_allowed([res.info.get("cut_point", target.point)])  # where the blades close (a cut may slide)
@@ -121,7 +124,7 @@ def bench_planning(cases: int = 200, seed: int = 0, execute: bool = True, robot_
         eligible = [r for r in sel if r["free_ik"]]
         return round(sum(r["ok"] for r in eligible) / len(eligible), 4) if eligible else None
 
-    ms = [r["ms"] for r in rows]
+    plan_ms = [r["ms"] for r in rows]
     ratios = [r["ratio"] for r in rows if "ratio" in r]
     return {
         "bench": "planning",
@@ -131,8 +134,8 @@ def bench_planning(cases: int = 200, seed: int = 0, execute: bool = True, robot_
         "spur_arm_success_rate": rate([r for r in rows if r["kind"] == "spur_arm"]),
         "cane_success_rate": rate([r for r in rows if r["kind"] == "cane"]),
         "success_rate_all_targets": round(sum(r["ok"] for r in rows) / len(rows), 4),
-        "plan_ms_median": round(statistics.median(ms), 1),
-        "plan_ms_p95": round(float(np.percentile(ms, 95)), 1),
+        "plan_ms_median": round(statistics.median(plan_ms), 1),
+        "plan_ms_p95": round(float(np.percentile(plan_ms, 95)), 1),
         "duration_over_optimal_median": round(statistics.median(ratios), 4) if ratios else None,
         "planner_mix": dict(Counter(r["planner"] for r in rows if r["ok"])),
         "failure_reasons": dict(Counter(r["reason"] for r in rows if not r["ok"] and r["free_ik"])),

@@ -18,7 +18,10 @@ def bench_recorder(runs: int = 3, seed: int = 1, config=None, workdir: str | Non
     base = config.model_copy(deep=True) if config is not None else Config()
     base.sim.seed = seed
     tmp = Path(workdir or tempfile.mkdtemp(prefix="vineprune-bench-"))
-    off, on, robot_off, robot_on = [], [], [], []
+    off: list[float] = []
+    on: list[float] = []
+    robot_off: list[float] = []
+    robot_on: list[float] = []
     for k in range(runs):
         for recording in (False, True):
             stream = open_stream(f"save:{tmp / f'run{k}.rrd'}") if recording else None

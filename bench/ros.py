@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -12,6 +13,9 @@ from hardware.ros2.config import Ros2Config
 from mission.config import Config
 from mission.ros_mission import SimProcess, compare_missions, in_process_summary, pick_domain_id, run_mission_via_ros
 from planning.robot_model import RobotModel
+
+if TYPE_CHECKING:
+    from hardware.ros2.arm import RosMotion
 
 
 def bench_command_to_motion(ros_cfg: Ros2Config, config: Config, moves: int = 10) -> dict:
@@ -33,7 +37,7 @@ def bench_command_to_motion(ros_cfg: Ros2Config, config: Config, moves: int = 10
         for k in range(moves):
             q0 = rr.arm.joint_state().q
             tr = ptp_trajectory(robot, q0, targets[k % 2])
-            m = rr.arm.execute(tr)
+            m = cast("RosMotion", rr.arm.execute(tr))  # the simulated nodes: the ros2_control backend's motion
             while not m.status().done:
                 time.sleep(0.01)
             if m.latency_s is not None:

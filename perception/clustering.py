@@ -187,10 +187,10 @@ def associate_instances(positions: np.ndarray, class_id: np.ndarray, view: np.nd
             g_pairs_g.append(np.full(starts[u + 1] - starts[u], g, np.int64))
             g_pairs_c.append(pair_cell[starts[u]:starts[u + 1]])
     # Resolve merges and number the globals densely in order of creation.
-    roots: dict[int, int] = {}
+    dense_ids: dict[int, int] = {}
     for key, g in assoc.global_of.items():
         r = uf.find(g)
-        gid = roots.setdefault(r, len(roots))
+        gid = dense_ids.setdefault(r, len(dense_ids))
         assoc.global_of[key] = gid
         assoc.members.setdefault(gid, []).append(key)
         assoc.class_of[gid] = g_class[r]

@@ -21,6 +21,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import open3d as o3d
@@ -268,7 +269,7 @@ def fuse_prepared(scan: PreparedScan, config: FusionConfig | None = None,
                       gid.astype(np.int32), sel["view"].astype(np.int32), sel["pixel"].astype(np.int32))
     cloud, instances = _instances(cloud, assoc.class_of, assoc.members, clustered)
     timings["total"] = time.perf_counter() - t_all + sum(scan.timings.values())
-    seen = [transform_points(report.correction(k), np.asarray(scan.registration_clouds[k].fine.points))
+    seen = [transform_points(report.correction(k), np.asarray(cast(RegistrationCloud, scan.registration_clouds[k]).fine.points))
             for k in accepted if scan.registration_clouds[k] is not None]
     return FusionResult(cloud, instances, report, [v.stats for v in scan.views], timings, assoc.merges, unassigned,
                         warnings, scene_points=np.vstack(seen) if seen else np.zeros((0, 3)))

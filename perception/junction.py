@@ -100,6 +100,7 @@ def junction_emergence(child: Organ, parent: Organ, parent_points: np.ndarray, a
     low = child.points[s_child <= s_low + child_window_m]
     if r_parent is None or r_child is None or len(low) < min_points:
         return None
+    assert r_median is not None  # the same value as r_parent
     r_child_median = r_child
     c_child, t_child, misfit, r_child = fit_cylinder_axis(low, child.point_at(s_low + 0.5 * child_window_m),
                                                           child.point_at(s_low + child_window_m) - child.point_at(s_low),

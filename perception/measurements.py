@@ -43,6 +43,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from scipy.stats import theilslopes, trim_mean
@@ -491,7 +492,7 @@ def diameter_profile(organ: Organ, graph: PlantGraph, cfg: VigourConfig | None =
     if len(organ.points) > PROFILE_POINTS:  # an even subsample is plenty for a profile (the cordon has ~10^4)
         keep = np.linspace(0, len(organ.points) - 1, PROFILE_POINTS).astype(int)
         organ = Organ(organ.id, organ.class_name, organ.axis, organ.diameters, points=organ.points[keep],
-                      point_views=organ.point_views[keep] if len(organ.point_views) == len(organ.points) else [])
+                      point_views=organ.point_views[keep] if len(organ.point_views) == len(organ.points) else cast(np.ndarray, []))
     idx = window(organ, -np.inf, np.inf, cfg.surface_tolerance_m)
     if len(idx) < 8 or len(cum) < 2:
         return out

@@ -39,6 +39,9 @@ The graph is validated before it is returned; with no cordon instance at all ``P
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, minimum_spanning_tree, shortest_path
@@ -676,7 +679,7 @@ def _base_bud(graph: PlantGraph, cane: Organ, s: float, cfg: PlantGraphConfig) -
     return graph.organs[cane.parent]
 
 
-def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig, others: list[Organ] = ()) -> None:
+def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig, others: Sequence[Organ] = ()) -> None:
     """Nodes onto canes (module docstring, step 5). A node is a swelling of its own cane's surface: it goes to
     the cane whose surface, outside its parent, is closest to its centre (``node_gap``), within
     ``node_tolerance_m``. ``others``: cane pieces that did not make it into the graph (unattached); a node
@@ -741,8 +744,8 @@ def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig, o
                 keep.views = max(x[1].views for x in g)
                 graph.warnings.append(f"node instances {list(keep.instances)} on cane {cid} merged (one node)")
             t = cane.tangent_at(s)
-            c = cane.point_at(s)
-            keep.axis = np.array([c - 0.004 * t, c + 0.004 * t])
+            pc = cane.point_at(s)
+            keep.axis = np.array([pc - 0.004 * t, pc + 0.004 * t])
             keep.diameters = np.full(2, cane.diameter_at(s) * 1.4 if np.isfinite(cane.diameter_at(s)) else np.nan)
             keep.parent = cid
             keep.parent_s = s
@@ -763,7 +766,7 @@ def graph_from_organs(organs: list[Organ] | dict[int, Organ], up: np.ndarray | N
         if o.id in by_id:
             raise PlantGraphError(f"organ {o.id}: the id is used twice")
         by_id[o.id] = o
-    kwargs = {k: v for k, v in (("up", up), ("row", row), ("view", view)) if v is not None}
+    kwargs: dict[str, Any] = {k: v for k, v in (("up", up), ("row", row), ("view", view)) if v is not None}
     graph = PlantGraph(by_id, **kwargs)
     graph.validate()
     for o in by_id.values():

@@ -10,6 +10,7 @@ Parentage follows thesis Table 4.2: cordon -> arm / spur / cane, arm -> spur / c
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -51,7 +52,8 @@ class Organ:
     id: int
     class_name: str
     axis: np.ndarray
-    diameters: np.ndarray | None = None
+    # None (the default): unknown, NaN at every vertex; always an (M,) array after __post_init__
+    diameters: np.ndarray = cast(np.ndarray, None)
     parent: int | None = None
     parent_s: float = 0.0
     base_s: float = 0.0

@@ -293,10 +293,10 @@ def _pairwise(valid: list[RegistrationCloud], status: dict[int, ViewRegistration
     node = {k: m for m, k in enumerate(members)}
     for k in range(1, n):
         st = status[valid[k].view]
-        pr = best.get(k)
-        if pr is not None:
-            other = pr.target if pr.source == valid[k].view else pr.source
-            st.target, st.fitness, st.inlier_rmse_m = other, pr.fitness, pr.inlier_rmse
+        pb = best.get(k)
+        if pb is not None:
+            other = pb.target if pb.source == valid[k].view else pb.source
+            st.target, st.fitness, st.inlier_rmse_m = other, pb.fitness, pb.inlier_rmse
         st.reason = "registered" if k in node else "fitness"
     # Consecutive members (in scan order) are odometry edges, every other pair an uncertain loop closure.
     following = dict(zip(members[:-1], members[1:], strict=True))

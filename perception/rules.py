@@ -387,22 +387,22 @@ def place_cuts_blocked(graph: PlantGraph, region: PruningRegion, decision: str, 
                     # The kept cane's radius there: its vigour (the diameter measured 1-6 cm above its base).
                     radius = None if region.vigour_mm is None else region.vigour_mm / 2000.0
                     nxt = p.next_organ_margin_m if b < parent.length - 1e-9 else 0.0  # b: a next organ, not the end
-                    mid, clear, fell_back = parent_cut_point(parent, cane, a, b, p.kept_clearance_m, radius, below_next=nxt,
-                                                             fallback_below_next=p.next_organ_margin_fallback_m)
+                    mid_pt, clear, fell_back = parent_cut_point(parent, cane, a, b, p.kept_clearance_m, radius, below_next=nxt,
+                                                                fallback_below_next=p.next_organ_margin_fallback_m)
                     if fell_back:
                         warnings.append(f"{parent.class_name} {parent.id}: no point next_organ_margin_m "
                                         f"({p.next_organ_margin_m} m) below the next organ clears the kept cane; the "
                                         f"second cut is nearer it, next_organ_margin_fallback_m "
                                         f"({p.next_organ_margin_fallback_m} m) at least")
                     nxt = min(nxt, p.next_organ_margin_fallback_m)  # the last margin searched
-                    if mid is None:
+                    if mid_pt is None:
                         warnings.append(f"{parent.class_name} {parent.id}: the second cut would pass {max(clear, 0.0):.3f} m "
                                         f"from the kept cane, less than kept_clearance_m ({p.kept_clearance_m} m), "
                                         "anywhere in the upper half of the span"
                                         + (f" up to {nxt} m below the next organ" if nxt > 0.0 else "") + "; no second cut")
                         blocked = True
                     else:
-                        specs.append((parent, mid, (a, b), "parent"))
+                        specs.append((parent, mid_pt, (a, b), "parent"))
     cuts = []
     for k, (organ, straight, rng, role) in enumerate(specs):
         s, q, t, moved = _cut_on(organ, straight, rng, graph.view)

@@ -131,6 +131,7 @@ def gen3_urdf(tool: ToolSpec | None = None, name: str = "gen3_shears") -> str:
                 f'    <origin xyz="{_v(j.xyz)}" rpy="{_v(j.rpy)}"/>\n  </joint>\n'
             )
         else:
+            assert j.upper is not None and j.velocity is not None and j.effort is not None  # a revolute joint has them all
             joints.append(
                 f'  <joint name="{j.name}" type="revolute">\n'
                 f'    <parent link="{j.parent}"/>\n    <child link="{j.child}"/>\n'

@@ -120,6 +120,7 @@ class IKSolver:
             r = self.solve_from(T, seed, axis_only)
             if not r.ok:
                 continue
+            assert r.q is not None  # r.ok
             q = self._unwind(r.q, q_near)
             if accept is not None and not accept(q):
                 continue

@@ -18,6 +18,7 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -96,9 +97,13 @@ class Planner(ABC):
             return q, None
         assert goal.T is not None
         ik = ctx.ik(goal.frame)
-        any_ik = []
-        sols = ik.solve(goal.T, q_start, rng=ctx.rng, axis_only=goal.axis_only,
-                        accept=lambda q: bool(any_ik.append(q) or True) and ctx.world.is_valid(q))
+        any_ik: list[np.ndarray] = []
+
+        def accept(q: np.ndarray) -> bool:  # records every IK solution, accepts the collision-free ones
+            any_ik.append(q)
+            return ctx.world.is_valid(q)
+
+        sols = ik.solve(goal.T, q_start, rng=ctx.rng, axis_only=goal.axis_only, accept=accept)
         if sols:
             return sols[0], None
         if any_ik:
@@ -114,6 +119,7 @@ class JointInterpolationPlanner(Planner):
         q_goal, err = self._goal_q(ctx, q_start, goal)
         if err is not None:
             return err
+        assert q_goal is not None  # _goal_q gives a q or a failure
         conflict = ctx.world.segment_conflict(q_start, q_goal, ctx.cfg.planners.joint_resolution_rad)
         if conflict is not None:
             return _fail(self.name, FailureReason.COLLISION, f"the straight joint-space line collides ({conflict})")
@@ -129,7 +135,7 @@ class CartesianPlanner(Planner):
         q_start = ctx.robot.check_q(q_start, "q_start")
         c = ctx.cfg.planners
         T0 = ctx.robot.fk(q_start, goal.frame)
-        T1 = goal.T if goal.T is not None else ctx.robot.fk(ctx.robot.check_q(goal.q, "goal.q"), goal.frame)
+        T1 = goal.T if goal.T is not None else ctx.robot.fk(ctx.robot.check_q(cast(np.ndarray, goal.q), "goal.q"), goal.frame)
         dp = T1[:3, 3] - T0[:3, 3]
         if goal.axis_only:  # rotate the z axis onto the goal's; roll about it is free
             z0, z1 = T0[:3, 2], T1[:3, 2]
@@ -153,6 +159,7 @@ class CartesianPlanner(Planner):
             if not r.ok:
                 return _fail(self.name, FailureReason.CARTESIAN_INCOMPLETE, f"IK failed at {frac:.0%} of the line",
                              fraction=frac)
+            assert r.q is not None  # r.ok
             if np.max(np.abs(r.q - q)) > c.jump_threshold_rad:
                 return _fail(self.name, FailureReason.CARTESIAN_INCOMPLETE,
                              f"joint jump of {np.max(np.abs(r.q - q)):.2f} rad at {frac:.0%} of the line", fraction=frac)
@@ -192,6 +199,7 @@ class SamplingPlanner(Planner):
         q_goal, err = self._goal_q(ctx, q_start, goal)
         if err is not None:
             return err
+        assert q_goal is not None  # _goal_q gives a q or a failure
         c = ctx.cfg.planners
         space = ob.RealVectorStateSpace(7)
         bounds = ob.RealVectorBounds(7)
@@ -255,7 +263,7 @@ def _densify_corners(pts: np.ndarray, step: float) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------- costs
 def path_length_cost(ctx: PlanContext, res: PlanResult, frame: str = SHEARS_TCP) -> float:
     """Length (m) of the path the shears' blade centre travels."""
-    q = res.trajectory.q if res.trajectory is not None else densify(res.path, 0.05)
+    q = res.trajectory.q if res.trajectory is not None else densify(cast(np.ndarray, res.path), 0.05)
     idx = np.linspace(0, len(q) - 1, min(len(q), 60)).astype(int)
     p = np.array([ctx.robot.fk(q[i], frame)[:3, 3] for i in idx])
     return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
@@ -263,13 +271,13 @@ def path_length_cost(ctx: PlanContext, res: PlanResult, frame: str = SHEARS_TCP)
 
 def duration_cost(ctx: PlanContext, res: PlanResult) -> float:
     if res.trajectory is None:
-        res.trajectory = ctx.time_path(res.path, force=True).trajectory
+        res.trajectory = ctx.time_path(cast(np.ndarray, res.path), force=True).trajectory
     return float(res.trajectory.duration) if res.trajectory is not None else float("inf")
 
 
 def clearance_cost(ctx: PlanContext, res: PlanResult) -> float:
     """Negative of the smallest clearance (m) along the trajectory: more room is cheaper."""
-    q = res.trajectory.q if res.trajectory is not None else densify(res.path, 0.05)
+    q = res.trajectory.q if res.trajectory is not None else densify(cast(np.ndarray, res.path), 0.05)
     idx = np.linspace(0, len(q) - 1, min(len(q), 25)).astype(int)
     return -min(ctx.world.clearance(q[i]) for i in idx)
 
@@ -301,7 +309,7 @@ class Fallbacks(Planner):
         self.name = "fallbacks(" + ",".join(p.name for p in planners) + ")"
 
     def plan(self, ctx: PlanContext, q_start: np.ndarray, goal: Goal) -> PlanResult:
-        failures = []
+        failures: list[PlanResult] = []
         for p in self.planners:
             r = p.plan(ctx, q_start, goal)
             if r.ok:
@@ -309,7 +317,7 @@ class Fallbacks(Planner):
                 return r
             failures.append(r)
         out = _most_telling(failures)
-        out.info["failures"] = {f.planner: f"{f.reason.value}: {f.message}" for f in failures}
+        out.info["failures"] = {f.planner: f"{cast(FailureReason, f.reason).value}: {f.message}" for f in failures}
         return out
 
 
@@ -330,7 +338,7 @@ class Alternatives(Planner):
         ok = [r for r in results if r.ok]
         if not ok:
             out = _most_telling(results)
-            out.info["failures"] = {r.planner: f"{r.reason.value}: {r.message}" for r in results}
+            out.info["failures"] = {r.planner: f"{cast(FailureReason, r.reason).value}: {r.message}" for r in results}
             return out
         for r in ok:
             r.cost = COSTS[self.cost](ctx, r)

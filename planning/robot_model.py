@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -61,7 +63,7 @@ def fcl_geometry(body: CollisionBody):
     return fcl.Box(*body.dims)
 
 
-def rpy_to_matrix(rpy: tuple[float, float, float] | np.ndarray) -> np.ndarray:
+def rpy_to_matrix(rpy: Sequence[float] | np.ndarray) -> np.ndarray:
     """URDF roll-pitch-yaw (fixed axes x, y, z) to a rotation matrix."""
     r, p, y = (float(v) for v in rpy)
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
@@ -74,8 +76,7 @@ def rpy_to_matrix(rpy: tuple[float, float, float] | np.ndarray) -> np.ndarray:
     )
 
 
-def make_transform(xyz: tuple[float, float, float] | np.ndarray, rpy: tuple[float, float, float] | np.ndarray
-                   ) -> np.ndarray:
+def make_transform(xyz: Sequence[float] | np.ndarray, rpy: Sequence[float] | np.ndarray) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3] = rpy_to_matrix(rpy)
     T[:3, 3] = np.asarray(xyz, dtype=float)
@@ -90,8 +91,8 @@ def tool_spec_from_config(cfg: RobotConfig) -> ToolSpec:
         body_radius=s.body_radius_m,
         blade_length=s.blade_length_m,
         jaw_gap=s.jaw_gap_m,
-        hand_eye_xyz=tuple(cfg.hand_eye.xyz_m),
-        hand_eye_rpy=tuple(cfg.hand_eye.rpy_rad),
+        hand_eye_xyz=cast("tuple[float, float, float]", tuple(cfg.hand_eye.xyz_m)),
+        hand_eye_rpy=cast("tuple[float, float, float]", tuple(cfg.hand_eye.rpy_rad)),
     )
 
 
@@ -216,12 +217,13 @@ class RobotModel:
                 geom = coll.find("geometry")
                 assert geom is not None
                 cyl, box = geom.find("cylinder"), geom.find("box")
+                dims: tuple[float, ...]
                 if cyl is not None:
                     name = coll.get("name", lname)
                     shape = "capsule" if name.endswith("_capsule") else "cylinder"
-                    dims = (float(cyl.get("radius")), float(cyl.get("length")))
+                    dims = (float(cast(str, cyl.get("radius"))), float(cast(str, cyl.get("length"))))
                 elif box is not None:
-                    shape, dims = "box", tuple(float(v) for v in box.get("size").split())  # type: ignore[assignment]
+                    shape, dims = "box", tuple(float(v) for v in cast(str, box.get("size")).split())
                 else:  # pragma: no cover - the generator writes only these two
                     raise ValueError(f"unsupported collision geometry in link {lname}")
                 bodies.append(CollisionBody(coll.get("name", lname), lname, shape, dims, make_transform(xyz, rpy)))

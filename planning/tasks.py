@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -79,7 +80,7 @@ class TaskStats:
     planners: list[str] = field(default_factory=list)
 
 
-def _fail(reason: FailureReason, message: str, **info) -> PlanResult:
+def _fail(reason: FailureReason | None, message: str, **info) -> PlanResult:
     return PlanResult(reason=reason, message=message, planner="task", info=info)
 
 
@@ -108,7 +109,8 @@ class MotionPlanner:
     def _finish(self, q_start: np.ndarray, segments: list[_Segment], **info) -> PlanResult:
         """Join the segments' paths into one path, time it once with toppra (no stop between segments: the
         spline rounds the junction and toppra slows down there), and validate it."""
-        parts, bounds = [], []
+        parts: list[np.ndarray] = []
+        bounds: list[int] = []
         n = 0
         for s in segments:
             p = densify(np.asarray(s.result.path), 0.05)
@@ -121,6 +123,7 @@ class MotionPlanner:
         if not timed.ok:
             return _fail(timed.reason, timed.message)
         traj = timed.trajectory
+        assert traj is not None  # time_path(force=True) succeeds with a trajectory
         report = validate_trajectory(self.robot, traj, q_start, self.world, self.cfg.planners.validate_resolution_rad)
         if not report.ok:
             return _fail(report.reason, f"validator: {report.message}", contacts=report.contacts)
@@ -274,6 +277,7 @@ class MotionPlanner:
                 if segs is None:
                     last = fail or last
                     continue
+                assert used is not None  # _approach_from gives segments with their pose
                 res = finish(segs, used, skip_poses + next(i for i, p in enumerate(poses) if p is used))
                 if res.ok:
                     return res
@@ -315,6 +319,7 @@ class MotionPlanner:
         finally:
             self.world.exempt_end(None)
         if res.ok:
+            assert res.trajectory is not None  # _finish succeeds with a trajectory
             res.info["cut_q"] = res.trajectory.q[-1]
             # where the jaws were allowed to touch on the way in (this cut first, then a previous one they came from):
             # leaving the cut retraces that way, with the same allowance
@@ -383,6 +388,7 @@ class MotionPlanner:
         try:
             seg, err = self._retreat(q_start)
             if seg is None:
+                assert err is not None  # _retreats: no segment, then the first failure
                 return _fail(err.reason, f"retreat: {err.message}")
             return self._finish(q_start, [seg])
         finally:
@@ -401,8 +407,9 @@ class MotionPlanner:
         try:
             seg, err = self._retreat(q_start)
             if seg is None:
+                assert err is not None  # _retreats: no segment, then the first failure
                 return _fail(err.reason, f"disengage: {err.message}")
-            q_ret = seg.result.path[-1]
+            q_ret = cast(np.ndarray, seg.result.path)[-1]
 
             def finish(segs: list[_Segment], pose: CutPose, rank: int) -> PlanResult:
                 segs[0].name = "re-aim"
@@ -467,8 +474,9 @@ class MotionPlanner:
             if cut_point is not None:
                 seg, err = self._retreat(q_start)
                 if seg is None:
+                    assert err is not None  # _retreats: no segment, then the first failure
                     return _fail(err.reason, f"retreat: {err.message}")
-                pre, q_from = [seg], seg.result.path[-1]
+                pre, q_from = [seg], cast(np.ndarray, seg.result.path)[-1]
             for offset in (0.0, 20.0, 40.0):
                 for d in (base, base + 0.05, base - 0.05):
                     if d < 0.1:
@@ -526,17 +534,19 @@ class MotionPlanner:
                 return _fail(r.reason, f"scan edge: {r.message}")
             # A joint-interpolated edge to another IK branch can swing the camera far off the pattern (and the
             # frames along it would see nothing): such an edge fails this variant of the scan.
-            off = self._camera_deviation(r.path, T_from[:3, 3], T[:3, 3])
+            r_path = cast(np.ndarray, r.path)  # a successful plan has its path
+            off = self._camera_deviation(r_path, T_from[:3, 3], T[:3, 3])
             if off > limit:
                 return _fail(FailureReason.IK, f"scan edge: the camera leaves the pattern by {off:.2f} m (> {limit:.2f})")
-            path.extend(r.path[1:])
-            q = r.path[-1]
+            path.extend(r_path[1:])
+            q = r_path[-1]
             used.append(r.planner)
         scan = PlanResult(path=np.array(path), planner="cartesian" if set(used) == {"cartesian"} else "cartesian/joint")
         res = self._finish(q_start, [*pre, _Segment("transit", transit), _Segment("scan", scan)])
         if not res.ok:
             return res
         tr = res.trajectory
+        assert tr is not None  # _finish succeeds with a trajectory
         t0 = res.info["segments"][len(pre) + 1][2]
         i0 = int(np.searchsorted(tr.t, t0))
         cams = np.array([self.robot.fk(qq, CAMERA_OPTICAL)[:3, 3] for qq in tr.q[i0:]])

@@ -48,12 +48,12 @@ def tube(points: np.ndarray, radii: np.ndarray, sides: int = 10, caps: bool = Tr
     u = np.cross(t[0], ref)
     u /= np.linalg.norm(u)
     us = np.empty_like(points)
-    for i in range(n):
-        if i:
-            u = u - t[i] * (u @ t[i])
+    for k in range(n):
+        if k:
+            u = u - t[k] * (u @ t[k])
             nu = np.linalg.norm(u)
-            u = u / nu if nu > 1e-9 else us[i - 1]
-        us[i] = u
+            u = u / nu if nu > 1e-9 else us[k - 1]
+        us[k] = u
     vs = np.cross(t, us)
     ang = np.linspace(0.0, 2 * np.pi, sides, endpoint=False)
     ca, sa = np.cos(ang), np.sin(ang)

@@ -222,5 +222,5 @@ class OracleSegmenter(Segmenter):
                 if fp is not None:
                     found.append((cls, fp[0], fp[1]))
         order = rng.permutation(len(found))
-        new_ids = rng.choice(1_000_000, size=len(found), replace=False) + 1 if found else []
+        new_ids: np.ndarray | list[int] = rng.choice(1_000_000, size=len(found), replace=False) + 1 if found else []
         return [Instance(found[i][0], found[i][1], found[i][2], int(new_ids[k])) for k, i in enumerate(order)]

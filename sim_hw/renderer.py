@@ -45,7 +45,8 @@ class VineRenderer:
             return
         self.mesh = build_scene_mesh(self.vine)
         scene = o3d.t.geometry.RaycastingScene()
-        scene.add_triangles(o3d.core.Tensor(self.mesh.vertices), o3d.core.Tensor(self.mesh.triangles))
+        # (open3d's stub drops the defaults of Tensor's dtype and device: Tensor(np_array) is the documented call)
+        scene.add_triangles(o3d.core.Tensor(self.mesh.vertices), o3d.core.Tensor(self.mesh.triangles))  # type: ignore[call-overload]
         self._scene = scene
         self._version = self.vine.version
 
@@ -71,7 +72,7 @@ class VineRenderer:
         K_o3d[0, 2] += 0.5
         K_o3d[1, 2] += 0.5
         rays = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
-            intrinsic_matrix=o3d.core.Tensor(K_o3d), extrinsic_matrix=o3d.core.Tensor(extrinsic),
+            intrinsic_matrix=o3d.core.Tensor(K_o3d), extrinsic_matrix=o3d.core.Tensor(extrinsic),  # type: ignore[call-overload]
             width_px=w, height_px=h,
         )
         ans = self._scene.cast_rays(rays)
@@ -85,11 +86,11 @@ class VineRenderer:
         n_px = w * h
         depth_hit = (th * (dirs @ T[:3, 2].astype(np.float32))).astype(np.float32)
         in_range = (depth_hit >= self.min_range_m) & (depth_hit <= self.max_range_m)
-        depth = np.zeros(n_px, np.float32)
+        depth: np.ndarray = np.zeros(n_px, np.float32)
         depth[idx] = np.where(in_range, depth_hit, 0.0)
-        inst = np.zeros(n_px, np.uint16)
+        inst: np.ndarray = np.zeros(n_px, np.uint16)
         inst[idx] = m.instance[prim]
-        cls = np.zeros(n_px, np.uint8)
+        cls: np.ndarray = np.zeros(n_px, np.uint8)
         cls[idx] = m.klass[prim]
         mat = m.material[prim]
 
@@ -98,7 +99,7 @@ class VineRenderer:
         ndotd = np.einsum("ij,ij->i", normals, dn)
         cos_hit = np.abs(ndotd).astype(np.float32)
         normals = normals * np.where(ndotd > 0, -1.0, 1.0).astype(np.float32)[:, None]
-        cos_inc = np.zeros(n_px, np.float32)
+        cos_inc: np.ndarray = np.zeros(n_px, np.float32)
         cos_inc[idx] = cos_hit
         # Shading: camera-mounted light plus a sun from above, with a speckle texture on the surface.
         lam_sun = np.clip(normals @ SUN.astype(np.float32), 0.0, 1.0)
@@ -109,14 +110,14 @@ class VineRenderer:
         textured = (mat == MAT_VINE) | (mat == MAT_GROUND)
         tex = np.where(textured, 0.82 + 0.22 * speckle + 0.08 * stripes, 1.0).astype(np.float32)
         shade = (0.30 + 0.55 * cos_hit + 0.30 * lam_sun) * tex
-        col = np.empty((n_px, 3), np.float32)
+        col: np.ndarray = np.empty((n_px, 3), np.float32)
         col[:] = self._sky(h, w).reshape(-1, 3)
         col[idx] = m.albedo[prim] * shade[:, None]
         col = col.reshape(h, w, 3)
         if rng is not None:
             col += rng.normal(0.0, 0.008, col.shape).astype(np.float32)
         rgb = (np.clip(col, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
-        radius = np.zeros(n_px, np.float32)
+        radius: np.ndarray = np.zeros(n_px, np.float32)
         radius[idx] = m.radius[prim]
         depth, cls, inst = depth.reshape(h, w), cls.reshape(h, w), inst.reshape(h, w)
         cos_inc, radius = cos_inc.reshape(h, w), radius.reshape(h, w)

@@ -31,7 +31,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -102,14 +102,15 @@ class SimRobotNodes:
         self.names = tuple(self.ros_cfg.arm.joint_names)
         self.wrap_mask = np.array([n in self.ros_cfg.arm.wrapped_joints for n in GEN3_JOINTS])
         self.intrinsics = intrinsics_from_config(self.sim_cfg.camera)
-        self._pending = None
+        # a trajectory received and not applied yet: (stamp, t, q, qd, qdd)
+        self._pending: tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._js_paused_until = 0.0
         self._corrupt: list[str] = []
         self._estop_sent: bool | None = None
         self._threads: list[threading.Thread] = []
-        self.stats = {"joint_states": 0, "frames": 0, "frames_dropped": 0, "trajectories": 0, "rejected": 0,
-                      "rejected_msgs": 0, "steps": 0, "late_steps": 0, "stalls": 0, "worst_lag_ms": 0.0,
-                      "render_ms": []}
+        self.stats: dict[str, Any] = {"joint_states": 0, "frames": 0, "frames_dropped": 0, "trajectories": 0,
+                                      "rejected": 0, "rejected_msgs": 0, "steps": 0, "late_steps": 0, "stalls": 0,
+                                      "worst_lag_ms": 0.0, "render_ms": []}
         self.events: list[dict] = []
 
     # ------------------------------------------------------------------ lifecycle
@@ -184,6 +185,7 @@ class SimRobotNodes:
         self._publish_state()
         self.estop_pub.publish(self._bool(data=False))
         # the camera info streams (the images come on request): the rules need the intrinsics before a frame
+        assert self.runtime is not None  # start() set it (to rt)
         self.runtime.nodes[4].create_timer(
             0.5, lambda: self.info_pub.publish(encode_camera_info(self.intrinsics, self.t0_ros + self.sim.clock.now(),
                                                                   CAMERA_FRAME)))

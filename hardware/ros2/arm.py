@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from hardware.interfaces import Arm, ArmHealth, HardwareError, JointState, Motion, MotionStatus
-from hardware.ros2.clock import RosClock
+from hardware.ros2.clock import LockstepClock, RosClock
 from hardware.ros2.config import GEN3_JOINTS, ArmRosConfig
 from hardware.ros2.convert import BadMessage, decode_joint_state, s_to_stamp, trajectory_to_msg, unwrap_near
 from hardware.ros2.runtime import RosRuntime, qos
@@ -166,7 +166,7 @@ def action_type_or_none():
 
 class RosArm(Arm):
     def __init__(self, runtime: RosRuntime, cfg: ArmRosConfig | None = None, robot: RobotModel | None = None,
-                 clock: RosClock | None = None) -> None:
+                 clock: RosClock | LockstepClock | None = None) -> None:
         from sensor_msgs.msg import JointState as JointStateMsg
         from std_msgs.msg import Bool
 
@@ -183,7 +183,7 @@ class RosArm(Arm):
         self._q: np.ndarray | None = None
         self._qd = np.zeros(7)
         self._stamp = -np.inf
-        self._rx = None  # monotonic receipt time of the last joint state
+        self._rx: float | None = None  # monotonic receipt time of the last joint state
         self._history: collections.deque = collections.deque(maxlen=600)  # (stamp, q): 6 s at 100 Hz
         self._estop = False
         self._fault_flag = False
@@ -486,6 +486,7 @@ class RosArm(Arm):
                 raise HardwareError(f"arm fault: {h.fault}")
             if self.motion is not None and not self.motion._status.done:
                 raise HardwareError("another motion is still running; cancel it first")
+            assert self._q is not None  # health() has a fault without joint states
             check_start(trajectory.q[0], self._q, self.cfg.start_tolerance_rad)
             from_rest = bool(np.all(np.abs(self._qd) <= self.cfg.stopped_velocity_rad_s)
                              and np.all(np.abs(trajectory.qd[0]) <= self.cfg.stopped_velocity_rad_s))

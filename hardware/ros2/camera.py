@@ -14,13 +14,15 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
 from core.frames import CAMERA_OPTICAL
 from hardware.interfaces import Camera, CameraError
-from hardware.ros2.clock import RosClock
+from hardware.ros2.clock import LockstepClock, RosClock
 from hardware.ros2.config import CameraRosConfig
 from hardware.ros2.convert import BadMessage, decode_camera_info, decode_color, decode_depth, decode_labels, stamp_to_s
 from hardware.ros2.runtime import RosRuntime, qos
@@ -47,7 +49,7 @@ class RosCamera(Camera):
     """``pose_source``: the arm adapter (``q_at(stamp)``, ``latest_stamp()``, ``state_gap_at(stamp)``)."""
 
     def __init__(self, runtime: RosRuntime, cfg: CameraRosConfig | None, robot: RobotModel, pose_source,
-                 clock: RosClock) -> None:
+                 clock: RosClock | LockstepClock) -> None:
         from sensor_msgs.msg import CameraInfo, Image
 
         self.cfg = cfg or CameraRosConfig()
@@ -72,10 +74,12 @@ class RosCamera(Camera):
         self.captured = 0  # frames returned by capture()
         self.wait_s = 0.0  # time capture() spent waiting for frames
         img_qos = qos(depth=4, reliable=self.cfg.reliability == "reliable")
-        topics = {"color": self.cfg.color_topic, "depth": self.cfg.depth_topic,
-                  "class_ids": self.cfg.truth_class_topic, "instance_ids": self.cfg.truth_instance_topic}
+        topics: dict[str, str | None] = {"color": self.cfg.color_topic, "depth": self.cfg.depth_topic,
+                                         "class_ids": self.cfg.truth_class_topic, "instance_ids": self.cfg.truth_instance_topic}
         for key in self._pending:
-            self.node.create_subscription(Image, topics[key], lambda m, k=key: self._on_image(k, m), img_qos)
+            # (the cast: mypy cannot infer a lambda with a default argument; rclpy calls it with the message only)
+            self.node.create_subscription(Image, cast(str, topics[key]),
+                                          cast("Callable[[Image], None]", lambda m, k=key: self._on_image(k, m)), img_qos)
         self.node.create_subscription(CameraInfo, self.cfg.info_topic, self._on_info, qos(depth=2))
 
     @property
@@ -220,6 +224,7 @@ class RosCamera(Camera):
                     raise CameraError(f"{what} within {self.cfg.capture_wait_s:.2f} s")
                 self.cond.wait(left)
             f = self._latest
+            assert f is not None  # ready()
             self._returned = f.seq
         self.wait_s += time.perf_counter() - t_wait
         age = self.clock.now() - f.stamp

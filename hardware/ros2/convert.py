@@ -184,8 +184,8 @@ def trim_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarra
 
 # ---------------------------------------------------------------------------------------------- images
 _COLOR = {"rgb8": False, "bgr8": True}
-_DEPTH = {"16UC1": np.dtype("u2"), "mono16": np.dtype("u2"), "32FC1": np.dtype("f4")}
-_LABEL = {"mono8": np.dtype("u1"), "8UC1": np.dtype("u1"), "mono16": np.dtype("u2"), "16UC1": np.dtype("u2")}
+_DEPTH: dict[str, np.dtype] = {"16UC1": np.dtype("u2"), "mono16": np.dtype("u2"), "32FC1": np.dtype("f4")}
+_LABEL: dict[str, np.dtype] = {"mono8": np.dtype("u1"), "8UC1": np.dtype("u1"), "mono16": np.dtype("u2"), "16UC1": np.dtype("u2")}
 
 
 def _pixels(msg: Image, dtype: np.dtype, channels: int, what: str) -> np.ndarray:

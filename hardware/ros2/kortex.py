@@ -293,6 +293,7 @@ class KortexArm(Arm):
                 raise HardwareError(f"arm fault: {h.fault}")
             if self.motion is not None and not self.motion._status.done:
                 raise HardwareError("another motion is still running; cancel it first")
+            assert self._q is not None  # health() has a fault without feedback
             check_start(trajectory.q[0], self._q, self.cfg.start_tolerance_rad)
         m = KortexMotion(self, trajectory, self.clock.now())
         if trajectory.duration <= 0.0:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Callable
+from typing import Any, cast
 
 import numpy as np
 
@@ -122,7 +123,8 @@ class MissionInterface:
         self.on_stop: Callable[[], tuple[bool, str]] = lambda: (False, "no mission")
         for name, attr in ((self.cfg.start_service, "on_start"), (self.cfg.pause_service, "on_pause"),
                            (self.cfg.resume_service, "on_resume"), (self.cfg.stop_service, "on_stop")):
-            self.node.create_service(Trigger, name, lambda req, res, a=attr: self._call(a, res))
+            # (the cast: mypy cannot infer a lambda with a default argument)
+            self.node.create_service(Trigger, name, cast("Callable[[Any, Any], Any]", lambda req, res, a=attr: self._call(a, res)))
         self._string = String
         self.markers = self.node.create_publisher(MarkerArray, self.cfg.markers_topic, qos(depth=1, latched=True))
         self.cloud = self.node.create_publisher(PointCloud2, self.cfg.cloud_topic, qos(depth=1, latched=True))

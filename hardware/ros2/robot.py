@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from hardware.interfaces import Hardware
 from hardware.ros2.arm import RosArm
@@ -14,6 +15,9 @@ from hardware.ros2.runtime import RosRuntime
 from hardware.ros2.shears import RosShears
 from planning.robot_model import RobotModel
 
+if TYPE_CHECKING:
+    from hardware.ros2.kortex import KortexArm
+
 log = logging.getLogger(__name__)
 
 
@@ -21,7 +25,7 @@ log = logging.getLogger(__name__)
 class RosRobot:
     runtime: RosRuntime
     clock: RosClock | LockstepClock
-    arm: object  # RosArm, or KortexArm for backend kortex_api
+    arm: RosArm | KortexArm  # KortexArm for backend kortex_api
     shears: RosShears
     camera: RosCamera
     owns_runtime: bool = True
@@ -65,6 +69,7 @@ def connect(cfg: Ros2Config | None = None, robot: RobotModel | None = None, runt
     owns = runtime is None
     runtime = runtime or RosRuntime(cfg.network, name=name)
     clock = LockstepClock() if lockstep else RosClock(runtime.node)
+    arm: RosArm | KortexArm
     if cfg.arm.backend == "kortex_api":
         from hardware.ros2.kortex import KortexArm
 

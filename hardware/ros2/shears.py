@@ -134,6 +134,7 @@ class RosShears(Shears):
             fut = self.client.call_async(req)
             fut.add_done_callback(lambda f: self._on_answer(action, f))
         else:  # done when the state topic shows the blades where this command puts them
+            assert self.pub is not None  # no service client: the topic interface, with its publisher
             self.pub.publish(self._bool(data=close))
         return action
 
