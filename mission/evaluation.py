@@ -48,7 +48,7 @@ def evaluate_mission(result, sim, cfg, match_m: float = 0.06) -> dict:
     """Score every true region in reach: the perceived plan (the rules stage's) in the thesis' categories,
     a region counting as correct only when its plan is right *and* every cut was executed; undetected or
     skipped regions are incomplete pruning. Also compares the pruned vine with the expected pruned vine."""
-    original = getattr(sim, "original_vine", sim.vine)
+    original = sim.vine if getattr(sim, "original_vine", None) is None else sim.original_vine
     rules = cfg.rules
     expected = expected_regions(original, sim.world.T_world_base, rules)
     plans = getattr(getattr(result, "rules", None), "plans", None) or getattr(sim, "rules_plans", {})

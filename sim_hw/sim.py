@@ -34,6 +34,7 @@ class SimRobot:
     arm: FakeArm
     shears: FakeShears
     camera: FakeCamera
+    original_vine: Vine | None = None  # the vine as it stood before the mission cut it (kept by the mission's assembly)
 
     @property
     def hardware(self) -> Hardware:

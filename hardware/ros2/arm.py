@@ -158,7 +158,7 @@ def _load_msg_type(name: str):
 def action_type_or_none():
     """control_msgs' FollowJointTrajectory when importable (a full ROS 2 install), else None."""
     try:
-        from control_msgs.action import FollowJointTrajectory  # type: ignore[import-not-found]
+        from control_msgs.action import FollowJointTrajectory
     except ImportError:
         return None
     return FollowJointTrajectory

@@ -54,12 +54,12 @@ def connect_kortex(cfg: KortexApiConfig) -> KortexApi:
     """Open a TCP session to the arm (Kinova's ``utilities.py`` pattern). HardwareError when kortex_api is
     missing or the arm does not answer."""
     try:
-        from kortex_api.autogen.client_stubs.BaseClientRpc import BaseClient  # type: ignore[import-not-found]
-        from kortex_api.autogen.client_stubs.BaseCyclicClientRpc import BaseCyclicClient  # type: ignore
-        from kortex_api.autogen.messages import Base_pb2, Session_pb2  # type: ignore[import-not-found]
-        from kortex_api.RouterClient import RouterClient, RouterClientSendOptions  # type: ignore[import-not-found]
-        from kortex_api.SessionManager import SessionManager  # type: ignore[import-not-found]
-        from kortex_api.TCPTransport import TCPTransport  # type: ignore[import-not-found]
+        from kortex_api.autogen.client_stubs.BaseClientRpc import BaseClient
+        from kortex_api.autogen.client_stubs.BaseCyclicClientRpc import BaseCyclicClient
+        from kortex_api.autogen.messages import Base_pb2, Session_pb2
+        from kortex_api.RouterClient import RouterClient, RouterClientSendOptions
+        from kortex_api.SessionManager import SessionManager
+        from kortex_api.TCPTransport import TCPTransport
     except ImportError as e:
         raise HardwareError(f"{INSTALL_HINT} ({e})") from None
     transport = TCPTransport()
