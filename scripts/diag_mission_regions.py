@@ -43,7 +43,7 @@ def _one(args: tuple[str | None, int]) -> list[dict]:
     runner, sim, log = build_sim_mission(cfg)
     result = runner.run()
     log.close()
-    original = sim.vine if getattr(sim, "original_vine", None) is None else sim.original_vine
+    original = sim.original_vine if sim.original_vine is not None else sim.vine
     T = sim.world.T_world_base
     plans = getattr(getattr(result, "rules", None), "plans", None) or getattr(sim, "rules_plans", {})
     records = {r.id: r for r in result.record.regions}
