@@ -9,6 +9,7 @@ import pytest
 from py_trees.common import Status
 
 from behaviours import keys
+from behaviours.actions.capture_frame import CaptureDetectFrame
 from behaviours.actions.plan_move import PlanMove
 from behaviours.conditions.is_error import IsError
 from behaviours.jobs import ThreadJobs
@@ -17,12 +18,16 @@ from planning.types import FailureReason, PlanResult
 from tests.mission_helpers import small_config
 
 
+def _fake(faults: list[str] | None = None):
+    from mission.sim_mission import build_sim_mission
+
+    return build_sim_mission(small_config(), faults=faults)
+
+
 @pytest.fixture()
 def fake():
     """The hardware and services of a small mission on the fake, with the mission's blackboard initialised."""
-    from mission.sim_mission import build_sim_mission
-
-    runner, sim, log = build_sim_mission(small_config())
+    runner, sim, log = _fake()
     yield runner
     log.close()
 
@@ -90,3 +95,35 @@ def test_a_leaf_ticked_before_setup_names_itself() -> None:
     leaf = PlanMove("PlanToDetect", "detect")
     with pytest.raises(RuntimeError, match="PlanToDetect: ticked before setup"):
         leaf.tick_once()
+
+
+def test_capture_detect_frame_succeeds_with_the_segmented_frame_and_its_depth_in_the_scene(fake) -> None:
+    fake.bb.set(keys.DETECT_FRAMES, [])
+    leaf = _leaf(CaptureDetectFrame("CaptureDetect0"), fake)
+    before = len(fake.services.scene.layer_points("detect"))
+    assert _tick_until_done(leaf) == Status.SUCCESS
+    ((frame, instances),) = fake.bb.get(keys.DETECT_FRAMES)
+    assert frame.depth_m.shape == (240, 424) and instances
+    assert len(fake.services.scene.layer_points("detect")) > before
+
+
+def test_capture_detect_frame_for_the_scene_only_keeps_no_frame_for_the_regions(fake) -> None:
+    fake.bb.set(keys.DETECT_FRAMES, [])
+    leaf = _leaf(CaptureDetectFrame("CaptureDetectUp", for_regions=False), fake)
+    assert _tick_until_done(leaf) == Status.SUCCESS
+    assert fake.bb.get(keys.DETECT_FRAMES) == [] and len(fake.services.scene.layer_points("detect")) > 0
+
+
+def test_capture_detect_frame_retries_one_attempt_a_tick_then_fails_with_camera_failed() -> None:
+    runner, sim, log = _fake(["camera_drop@p=1.0"])
+    try:
+        leaf = _leaf(CaptureDetectFrame("CaptureDetect0", retries=3), runner)
+        statuses = []
+        for _ in range(3):
+            leaf.tick_once()
+            statuses.append(leaf.status)
+        assert statuses == [Status.RUNNING, Status.RUNNING, Status.FAILURE]
+        assert runner.bb.get(keys.ERROR) == keys.CAMERA_FAILED and leaf._tries == 3
+        assert runner.bb.get(keys.LAST_FAILURE)["step"] == "CaptureDetect0"
+    finally:
+        log.close()
