@@ -11,14 +11,23 @@ import numpy as np
 import pytest
 
 pytest.importorskip("rclpy")
-# A hang guard, not a performance bound: a lockstep mission over DDS costs 0.2-0.25 s of wall time a tick here
-# (about 700 ticks with the faults: 139-172 s on an idle 2-core machine), more on a loaded CI runner.
+# A hang guard, not a performance bound: a lockstep mission over DDS costs 0.05-0.25 s of wall time a tick on a
+# 2-core machine, more on a loaded CI runner. The missions here are on a one-region vine (about 250 ticks, 12-15 s
+# of robot time), so that even at 1 s a tick they end well inside it; the longer missions are `vineprune bench ros`'s.
 pytestmark = pytest.mark.timeout(420)
 
 from hardware.ros2.runtime import RosRuntime, qos  # noqa: E402
 from mission.ros_mission import compare_missions, in_process_summary, run_mission_via_ros, run_ros_mission  # noqa: E402
 from tests.mission_helpers import simple_rules, small_config  # noqa: E402
 from tests.ros2_helpers import next_domain, ros_config, sim_nodes, wait_until  # noqa: E402
+
+
+def dds_config():
+    """The DDS missions' config: ``small_config`` on a vine with one pruning region a side of the trunk, of which the
+    detect pose sees one (seed 1: one region, one cut, about 250 ticks)."""
+    cfg = small_config(seed=1)
+    cfg.sim.procedural.regions_per_side = (1, 1)
+    return cfg
 
 
 class Observer:
@@ -42,14 +51,14 @@ class Observer:
 
 
 def test_mission_over_dds_in_lockstep_matches_the_in_process_mission(tmp_path) -> None:
-    """The acceptance run (seed 1, small frames): the simulator steps with the tree, every command, joint
+    """The acceptance run (seed 1, small frames, one region): the simulator steps with the tree, every command, joint
     state and image goes through Fast DDS and the adapters, and the mission makes the same decisions and the
     same cuts as in process, at the same robot times. The node published the pruning points, the fused cloud,
     tree snapshots and the events."""
     from hardware.ros2.config import Ros2Config
     from hardware.ros2.mission_io import read_cloud
 
-    cfg = small_config(seed=1)
+    cfg = dds_config()
     t0 = time.perf_counter()
     ref = in_process_summary(cfg, rules=simple_rules)
     wall_ref = time.perf_counter() - t0
@@ -65,7 +74,8 @@ def test_mission_over_dds_in_lockstep_matches_the_in_process_mission(tmp_path) -
     assert via["lockstep"] and ref["outcome"] == "completed" and via["outcome"] == "completed", via.get("reason")
     cmp = compare_missions(ref, via)
     assert cmp["same_decisions"], cmp
-    assert cmp["max_cut_point_distance_m"] == 0.0, cmp
+    # the summaries round cut points to 0.1 mm: the same point within floating-point noise may round one step apart
+    assert cmp["max_cut_point_distance_m"] <= 1e-4 * np.sqrt(3) + 1e-9, cmp
     assert via["robot_time_s"] == ref["robot_time_s"] and via["ticks"] == ref["ticks"]
     assert via["organs_cut"] == ref["organs_cut"] and via["shears_closes"] == ref["shears_closes"]
     assert via["collisions"] == 0 and via["limit_violations"] == 0 and via["sim_ros"]["rejected"] == 0
@@ -105,7 +115,7 @@ def test_mission_over_dds_in_real_time(tmp_path) -> None:
     """The simulated robot in real time (joint states at 100 Hz, frames streamed): the adapters' timing,
     tracking and validation on a whole mission. Robot time runs on while the tree thinks, so it is longer than
     in process; where perception is marginal the outcome may differ from it, so only safety is compared."""
-    cfg = small_config(seed=1)
+    cfg = dds_config()
     via = run_mission_via_ros(cfg, report_dir=tmp_path, rules=simple_rules, realtime=True, domain_id=next_domain())
     assert not via["lockstep"] and via["outcome"] == "completed", (via.get("reason"), _failures(tmp_path))
     assert via["collisions"] == 0 and via["limit_violations"] == 0 and via["sim_ros"]["rejected"] == 0
@@ -136,7 +146,7 @@ def test_node_services_start_pause_resume_stop(robot) -> None:
     from sim_hw.planning_scene import planning_world
     from sim_hw.sim import build_sim
 
-    cfg = small_config(seed=1)
+    cfg = dds_config()
     ros = ros_config()
     local = build_sim(cfg.sim, cfg.robot)
 
@@ -179,7 +189,7 @@ def test_node_services_start_pause_resume_stop(robot) -> None:
 def test_mission_over_dds_recovers_from_an_abort_and_a_jam(tmp_path) -> None:
     """In lockstep with injected faults: the abort is seen as a following error (the topic interface has no
     other feedback), so it is noticed a tick or two later than in process; the decisions and cuts agree."""
-    cfg = small_config(seed=1)
+    cfg = dds_config()
     faults = ["exec_abort@cut=1", "shears_jam@n=1"]
     ref = in_process_summary(cfg, rules=simple_rules, faults=faults)
     via = run_mission_via_ros(cfg, report_dir=tmp_path, rules=simple_rules, faults=faults, domain_id=next_domain())
@@ -193,7 +203,7 @@ def test_mission_over_dds_recovers_from_an_abort_and_a_jam(tmp_path) -> None:
 
 @pytest.mark.slow
 def test_mission_over_dds_estop_aborts_safely(tmp_path) -> None:
-    cfg = small_config(seed=1)
+    cfg = dds_config()
     via = run_mission_via_ros(cfg, report_dir=tmp_path, rules=simple_rules, faults=["estop@t=6"], realtime=True,
                               domain_id=next_domain())
     assert via["outcome"] == "aborted"
