@@ -51,7 +51,7 @@ from scipy.stats import theilslopes, trim_mean
 from perception import polyline as pl
 from perception.plant_types import Organ, PlantGraph
 from perception.rules_config import AssessmentConfig, VigourConfig
-from perception.types import Instance, RGBDFrame
+from perception.types import CameraIntrinsics, Instance, RGBDFrame
 
 PROFILE_POINTS = 6000
 
@@ -285,54 +285,90 @@ def mask_width_samples(organ: Organ, views: MaskViews, s0: float, s1: float, sam
     for k, frame in enumerate(views.frames):
         K = frame.intrinsics
         pose = views.poses.get(k, frame.T_base_camera)
-        R, t = pose[:3, :3], pose[:3, 3]
-        pc = (P - t) @ R
-        qc = (P + 0.002 * T - t) @ R
-        ok = (pc[:, 2] > 0.05) & (qc[:, 2] > 0.05)
-        if ok.sum() < 2:
+        projected = _project_samples(K, pose, P, T)
+        if projected is None:
             continue
-        u = K.fx * pc[:, 0] / np.maximum(pc[:, 2], 1e-9) + K.cx
-        v = K.fy * pc[:, 1] / np.maximum(pc[:, 2], 1e-9) + K.cy
-        du = K.fx * qc[:, 0] / np.maximum(qc[:, 2], 1e-9) + K.cx - u
-        dv = K.fy * qc[:, 1] / np.maximum(qc[:, 2], 1e-9) + K.cy - v
-        n = np.hypot(du, dv)
-        ok &= (n > 1e-6) & (u > -0.5) & (u < K.width - 0.5) & (v > -0.5) & (v < K.height - 0.5)
-        if ok.sum() < 2:
-            continue
+        pc, u, v, du, dv, n, ok = projected
         ui, vi = np.rint(u[ok]).astype(int), np.rint(v[ok]).astype(int)
-        best, cover = None, 0.0
-        for inst in views.instances[k]:
-            if inst.class_name != organ.class_name:
-                continue
-            c = float(np.mean(inst.mask[vi, ui]))
-            if c > cover:
-                best, cover = inst, c
-        if best is None or cover < min_coverage:
+        best = _organ_instance(views.instances[k], organ.class_name, vi, ui, min_coverage)
+        if best is None:
             continue
         blocker = None
         if occluder_px > 0.0 or depth_edge_px > 0.0:
-            blocker = np.zeros(best.mask.shape, bool)
-            for inst in views.instances[k]:
-                if inst is not best:
-                    blocker |= inst.mask
-        widths, at = [], []
-        idx = np.flatnonzero(ok)
-        if occluder_px > 0.0 and frame.depth_m is not None:
-            # The organ is behind another surface at its projected axis (the depth there is nearer than its front
-            # by more than depth_edge_m): the mask covering the axis is whatever hides it, not the organ.
-            dz = frame.depth_m[vi, ui].astype(float)
-            idx = idx[~(np.isfinite(dz) & (dz > 0.0) & (dz < pc[idx, 2] - tol_m))]
-        for i in idx:
-            reach = reach_m * K.fx / pc[i, 2]
-            run = _run_length(best.mask, u[i], v[i], -dv[i] / n[i], du[i] / n[i], reach, blocker=blocker,
-                              depth=frame.depth_m, axis_depth=float(pc[i, 2]), edge_px=occluder_px,
-                              depth_tol_m=tol_m, edge_slack_px=depth_edge_px)
-            if run is not None:
-                widths.append(run * pc[i, 2] / K.fx)
-                at.append(ss[i])
+            blocker = _blocker_mask(views.instances[k], best)
+        widths, at = _view_widths(frame, best, blocker, ss, pc, u, v, du, dv, n, ok, ui, vi, reach_m, occluder_px,
+                                  depth_edge_px, tol_m)
         if len(widths) >= 2:
             out[k] = (np.asarray(at), np.asarray(widths))
     return out
+
+
+def _project_samples(K: CameraIntrinsics, pose: np.ndarray, P: np.ndarray,
+                     T: np.ndarray) -> tuple[np.ndarray, ...] | None:
+    """The axis samples in one camera (camera coords, pixels, image direction, usable ones): None with fewer than two usable."""
+    R, t = pose[:3, :3], pose[:3, 3]
+    pc = (P - t) @ R
+    qc = (P + 0.002 * T - t) @ R
+    ok = (pc[:, 2] > 0.05) & (qc[:, 2] > 0.05)
+    if ok.sum() < 2:
+        return None
+    u = K.fx * pc[:, 0] / np.maximum(pc[:, 2], 1e-9) + K.cx
+    v = K.fy * pc[:, 1] / np.maximum(pc[:, 2], 1e-9) + K.cy
+    du = K.fx * qc[:, 0] / np.maximum(qc[:, 2], 1e-9) + K.cx - u
+    dv = K.fy * qc[:, 1] / np.maximum(qc[:, 2], 1e-9) + K.cy - v
+    n = np.hypot(du, dv)
+    ok &= (n > 1e-6) & (u > -0.5) & (u < K.width - 0.5) & (v > -0.5) & (v < K.height - 0.5)
+    if ok.sum() < 2:
+        return None
+    return pc, u, v, du, dv, n, ok
+
+
+def _organ_instance(instances: Sequence[Instance], class_name: str, vi: np.ndarray, ui: np.ndarray,
+                    min_coverage: float) -> Instance | None:
+    """The view's mask of the organ's class covering most (at least min_coverage) of its projected axis: the organ's mask."""
+    best, cover = None, 0.0
+    for inst in instances:
+        if inst.class_name != class_name:
+            continue
+        c = float(np.mean(inst.mask[vi, ui]))
+        if c > cover:
+            best, cover = inst, c
+    if best is None or cover < min_coverage:
+        return None
+    return best
+
+
+def _blocker_mask(instances: Sequence[Instance], best: Instance) -> np.ndarray:
+    """The union of the view's other masks, where a run across the organ's mask stops (another organ in front)."""
+    blocker = np.zeros(best.mask.shape, bool)
+    for inst in instances:
+        if inst is not best:
+            blocker |= inst.mask
+    return blocker
+
+
+def _view_widths(frame: RGBDFrame, best: Instance, blocker: np.ndarray | None, ss: np.ndarray, pc: np.ndarray,
+                 u: np.ndarray, v: np.ndarray, du: np.ndarray, dv: np.ndarray, n: np.ndarray, ok: np.ndarray,
+                 ui: np.ndarray, vi: np.ndarray, reach_m: float, occluder_px: float, depth_edge_px: float,
+                 tol_m: float) -> tuple[list, list]:
+    """The mask widths (m) across the axis in one view and their arc lengths, samples hidden behind another surface left out."""
+    K = frame.intrinsics
+    widths, at = [], []
+    idx = np.flatnonzero(ok)
+    if occluder_px > 0.0 and frame.depth_m is not None:
+        # The organ is behind another surface at its projected axis (the depth there is nearer than its front
+        # by more than depth_edge_m): the mask covering the axis is whatever hides it, not the organ.
+        dz = frame.depth_m[vi, ui].astype(float)
+        idx = idx[~(np.isfinite(dz) & (dz > 0.0) & (dz < pc[idx, 2] - tol_m))]
+    for i in idx:
+        reach = reach_m * K.fx / pc[i, 2]
+        run = _run_length(best.mask, u[i], v[i], -dv[i] / n[i], du[i] / n[i], reach, blocker=blocker,
+                          depth=frame.depth_m, axis_depth=float(pc[i, 2]), edge_px=occluder_px,
+                          depth_tol_m=tol_m, edge_slack_px=depth_edge_px)
+        if run is not None:
+            widths.append(run * pc[i, 2] / K.fx)
+            at.append(ss[i])
+    return widths, at
 
 
 def mask_widths(organ: Organ, views: MaskViews, s0: float, s1: float, percentile: float = 65.0,

@@ -48,7 +48,7 @@ from scipy.sparse.csgraph import connected_components, minimum_spanning_tree, sh
 from scipy.spatial import cKDTree
 
 from perception import polyline as pl
-from perception.fusion import FusionResult
+from perception.fusion import FusedInstance, FusionResult, VineCloud
 from perception.junction import junction_emergence
 from perception.measurements import diameter_profile, leave_s
 from perception.plant_types import ALLOWED_PARENTS, Organ, PlantGraph, PlantGraphError
@@ -388,6 +388,18 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
     cams, view = _line_of_sight(fusion)
     graph = PlantGraph({}, up=np.array([0.0, 0.0, 1.0]) if up is None else up, view=view, cameras=cams,
                        focal_px=float(intrinsics.fx) if intrinsics is not None else None)
+    candidates = _candidates(fusion, graph, cfg)
+    if not candidates["cordon"]:
+        raise PlantGraphError("plant graph: the fused cloud has no cordon instance (a pruning region grows from one)")
+    _place_cordons(graph, candidates["cordon"], cfg, vcfg, view)
+    loose = _attach_branches(graph, candidates, cfg, vcfg, view)
+    _place_nodes(graph, candidates["node"], cfg, loose)
+    graph.validate()
+    return graph
+
+
+def _candidates(fusion: FusionResult, graph: PlantGraph, cfg: PlantGraphConfig) -> dict[str, list[Organ]]:
+    """The fused instances as candidate organs by class (points, fitted axis); those seen too little go to unattached."""
     cloud = fusion.cloud
     order = np.argsort(cloud.instance, kind="stable")
     sorted_inst = cloud.instance[order]
@@ -396,69 +408,81 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
         lo, hi = np.searchsorted(sorted_inst, [inst.id, inst.id + 1])
         idx = order[lo:hi]
         cls = inst.class_name
-        min_views = cfg.min_node_views if cls == "node" else cfg.min_views
-        min_points = max(3, cfg.min_points // 3) if cls == "node" else cfg.min_points
-        reason = None
-        if len(inst.views) < min_views and cls != "cordon":
-            reason = f"seen in {len(inst.views)} view(s), fewer than {min_views}"
-        elif len(idx) < min_points:
-            reason = f"{len(idx)} points, fewer than {min_points}"
+        reason = _skip_reason(inst, idx, cfg)
         if reason:
             graph.unattached.append({"instance": inst.id, "class": cls, "reason": reason})
             continue
-        if cfg.outlier_fraction > 0.0:
-            idx = idx[main_components(cloud.points[idx], cfg.outlier_link_m, cfg.outlier_fraction)]
-        pts = cloud.points[idx]
-        organ = Organ(inst.id, cls, np.zeros((1, 3)), points=pts, point_views=cloud.view[idx], instances=(inst.id,),
-                      score=float(inst.score), views=len(inst.views))
-        if cls == "node":
-            organ.axis = pts.mean(axis=0, keepdims=True)
-        else:
-            hint = thickness_hint(pts)
-            voxel = max(cfg.skeleton_voxel_m, 0.8 * hint)
-            step = max(cfg.axis_step_m, 0.5 * hint)
-            h = max(2.0 * step, (cfg.cordon_bandwidth_widths if cls == "cordon" else cfg.bandwidth_widths) * hint)
-            organ.axis = fit_axis(pts, voxel, step, h, cfg.axis_interpolate_one_sided, cfg.axis_one_sided_tolerance)
-        organ.diameters = np.full(len(organ.axis), np.nan)
-        candidates[cls].append(organ)
-    if not candidates["cordon"]:
-        raise PlantGraphError("plant graph: the fused cloud has no cordon instance (a pruning region grows from one)")
+        candidates[cls].append(_candidate_organ(inst, idx, cloud, cfg))
+    return candidates
 
-    def finish_geometry(o: Organ) -> None:
-        o.diameters = diameter_profile(o, graph, vcfg)
-        if o.class_name == "cordon" and np.isfinite(o.diameters).any():  # roots hide its top: one robust width
-            o.diameters = np.full(len(o.diameters), float(np.nanmedian(o.diameters)))
-        if cfg.depth_bias_correction and np.isfinite(o.diameters).any():
-            o.axis = o.axis + view[None, :] * (np.pi / 4.0) * np.where(np.isfinite(o.diameters), o.diameters / 2.0,
-                                                                        0.0)[:, None]
 
-    for o in candidates["cordon"]:
-        finish_geometry(o)
+def _skip_reason(inst: FusedInstance, idx: np.ndarray, cfg: PlantGraphConfig) -> str | None:
+    """Why a fused instance is no candidate organ (too few views or points for its class), or None when it is one."""
+    cls = inst.class_name
+    min_views = cfg.min_node_views if cls == "node" else cfg.min_views
+    min_points = max(3, cfg.min_points // 3) if cls == "node" else cfg.min_points
+    reason = None
+    if len(inst.views) < min_views and cls != "cordon":
+        reason = f"seen in {len(inst.views)} view(s), fewer than {min_views}"
+    elif len(idx) < min_points:
+        reason = f"{len(idx)} points, fewer than {min_points}"
+    return reason
+
+
+def _candidate_organ(inst: FusedInstance, idx: np.ndarray, cloud: VineCloud, cfg: PlantGraphConfig) -> Organ:
+    """A fused instance's candidate organ: its points less outliers and its axis (a node's centre, else the fitted skeleton)."""
+    cls = inst.class_name
+    if cfg.outlier_fraction > 0.0:
+        idx = idx[main_components(cloud.points[idx], cfg.outlier_link_m, cfg.outlier_fraction)]
+    pts = cloud.points[idx]
+    organ = Organ(inst.id, cls, np.zeros((1, 3)), points=pts, point_views=cloud.view[idx], instances=(inst.id,),
+                  score=float(inst.score), views=len(inst.views))
+    if cls == "node":
+        organ.axis = pts.mean(axis=0, keepdims=True)
+    else:
+        hint = thickness_hint(pts)
+        voxel = max(cfg.skeleton_voxel_m, 0.8 * hint)
+        step = max(cfg.axis_step_m, 0.5 * hint)
+        h = max(2.0 * step, (cfg.cordon_bandwidth_widths if cls == "cordon" else cfg.bandwidth_widths) * hint)
+        organ.axis = fit_axis(pts, voxel, step, h, cfg.axis_interpolate_one_sided, cfg.axis_one_sided_tolerance)
+    organ.diameters = np.full(len(organ.axis), np.nan)
+    return organ
+
+
+def _finish_geometry(o: Organ, graph: PlantGraph, cfg: PlantGraphConfig, vcfg: VigourConfig, view: np.ndarray) -> None:
+    """An organ's diameters (the cordon's one robust width) and its axis moved back by the depth bias of a front-only view."""
+    o.diameters = diameter_profile(o, graph, vcfg)
+    if o.class_name == "cordon" and np.isfinite(o.diameters).any():  # roots hide its top: one robust width
+        o.diameters = np.full(len(o.diameters), float(np.nanmedian(o.diameters)))
+    if cfg.depth_bias_correction and np.isfinite(o.diameters).any():
+        o.axis = o.axis + view[None, :] * (np.pi / 4.0) * np.where(np.isfinite(o.diameters), o.diameters / 2.0,
+                                                                    0.0)[:, None]
+
+
+def _place_cordons(graph: PlantGraph, cordons: list[Organ], cfg: PlantGraphConfig, vcfg: VigourConfig,
+                   view: np.ndarray) -> None:
+    """The cordons into the graph, each running along the row, and the row set to their mean horizontal direction."""
+    for o in cordons:
+        _finish_geometry(o, graph, cfg, vcfg, view)
         if o.axis[-1] @ graph.row < o.axis[0] @ graph.row:
             _reverse(o)
         graph.organs[o.id] = o
     # The row runs along the cordon(s): their mean horizontal direction.
-    dirs = [pl.unit(o.end - o.origin) for o in candidates["cordon"] if o.length > 0.05]
+    dirs = [pl.unit(o.end - o.origin) for o in cordons if o.length > 0.05]
     if dirs:
         d = np.sum([v * np.sign(v @ dirs[0]) for v in dirs], axis=0)
         d = d - graph.up * float(d @ graph.up)
         if np.linalg.norm(d) > 1e-6:
             graph.row = pl.unit(d)
 
+
+def _attach_branches(graph: PlantGraph, candidates: dict[str, list[Organ]], cfg: PlantGraphConfig,
+                     vcfg: VigourConfig, view: np.ndarray) -> list[Organ]:
+    """Arms, spurs, then canes onto their allowed parents; returns the cane pieces left unattached (their nodes stay off)."""
     loose: list[Organ] = []
     for cls in ("arm", "spur", "cane"):
         parents = [p for p in graph.organs.values() if p.class_name in ALLOWED_PARENTS[cls]]
-        pending = []
-        for o in candidates[cls]:
-            finish_geometry(o)
-            best = choose_parent(o, parents, cfg)
-            if best is None or best[0] > cfg.attach_tolerance_m:
-                pending.append((o, best))
-                continue
-            if best[1] == 1:
-                _reverse(o)
-            _attach(o, best[2], cfg)
-            graph.organs[o.id] = o
+        pending = _attach_to_nearest(graph, candidates[cls], parents, cfg, vcfg, view)
         if cls == "cane":
             pending = _join_pieces(graph, pending, cfg)
         pending = _attach_by_line(graph, pending, parents, cfg)
@@ -468,10 +492,24 @@ def build_plant_graph(fusion: FusionResult, config: PlantGraphConfig | None = No
             why = "no allowed parent" if best is None else (
                 f"origin {best[0]:.3f} m from the surface of the nearest allowed parent ({best[2].class_name} {best[2].id})")
             graph.unattached.append({"instance": o.id, "class": cls, "reason": why})
+    return loose
 
-    _place_nodes(graph, candidates["node"], cfg, loose)
-    graph.validate()
-    return graph
+
+def _attach_to_nearest(graph: PlantGraph, organs: list[Organ], parents: list[Organ], cfg: PlantGraphConfig,
+                       vcfg: VigourConfig, view: np.ndarray) -> list:
+    """Each organ onto the allowed parent its end meets within attach_tolerance_m; returns the rest as (organ, best)."""
+    pending = []
+    for o in organs:
+        _finish_geometry(o, graph, cfg, vcfg, view)
+        best = choose_parent(o, parents, cfg)
+        if best is None or best[0] > cfg.attach_tolerance_m:
+            pending.append((o, best))
+            continue
+        if best[1] == 1:
+            _reverse(o)
+        _attach(o, best[2], cfg)
+        graph.organs[o.id] = o
+    return pending
 
 
 def choose_parent(o: Organ, parents: list[Organ], cfg: PlantGraphConfig) -> tuple[float, int, Organ] | None:
@@ -690,26 +728,8 @@ def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig, o
     per_cane: dict[int, list[tuple[float, Organ]]] = {}
     for n in nodes:
         centre = n.axis[0]
-        best = None
-        fits = []
-        for c in canes:
-            gap, s = node_gap(c, centre)
-            if s > c.length + cfg.node_tolerance_m:
-                continue
-            fits.append((gap, s, c))
-            if best is None or gap < best[0]:
-                best = (gap, s, c)
-        near = [f for f in fits if f[0] <= best[0] + cfg.node_tie_m] if best is not None else []
-        if len(near) > 1:  # canes side by side: the one the node's visible surface fits
-            best = min(near, key=lambda f: node_misfit(centre, f[2], f[1], graph.view, cfg.node_swell))
-        piece = None
-        for o in others:
-            if len(o.axis) < 2:
-                continue
-            _, d, _ = pl.closest_one(o.axis, centre)
-            gap = d - o.radius
-            if gap <= cfg.node_tolerance_m and (piece is None or gap < piece[0]):
-                piece = (gap, o)
+        best = _node_cane(centre, canes, graph, cfg)
+        piece = _nearest_piece(centre, others, cfg)
         if piece is not None and (best is None or piece[0] < best[0]):
             graph.unattached.append({"instance": n.id, "class": "node",
                                      "reason": f"on the unattached cane piece {piece[1].id}"})
@@ -728,29 +748,70 @@ def _place_nodes(graph: PlantGraph, nodes: list[Organ], cfg: PlantGraphConfig, o
     for cid, items in per_cane.items():
         cane = graph.organs[cid]
         items.sort(key=lambda x: x[0])
-        groups: list[list[tuple[float, Organ]]] = []
-        for s, n in items:
-            if groups and s - groups[-1][-1][0] < cfg.node_merge_m:
-                groups[-1].append((s, n))
-            else:
-                groups.append([(s, n)])
-        for g in groups:
-            s = float(np.average([x[0] for x in g], weights=[len(x[1].points) for x in g]))
-            keep = g[0][1]
-            if len(g) > 1:
-                keep.points = np.vstack([x[1].points for x in g])
-                keep.point_views = np.concatenate([x[1].point_views for x in g])
-                keep.instances = tuple(i for x in g for i in x[1].instances)
-                keep.views = max(x[1].views for x in g)
-                graph.warnings.append(f"node instances {list(keep.instances)} on cane {cid} merged (one node)")
-            t = cane.tangent_at(s)
-            pc = cane.point_at(s)
-            keep.axis = np.array([pc - 0.004 * t, pc + 0.004 * t])
-            keep.diameters = np.full(2, cane.diameter_at(s) * 1.4 if np.isfinite(cane.diameter_at(s)) else np.nan)
-            keep.parent = cid
-            keep.parent_s = s
-            keep.base_s = 0.0
-            graph.organs[keep.id] = keep
+        for g in _node_groups(items, cfg.node_merge_m):
+            _place_node_group(graph, cane, cid, g)
+
+
+def _node_cane(centre: np.ndarray, canes: list[Organ], graph: PlantGraph,
+               cfg: PlantGraphConfig) -> tuple[float, float, Organ] | None:
+    """(gap, s, cane) a node is a swelling of: the closest cane surface, or among near ties the one its swelling fits."""
+    best = None
+    fits = []
+    for c in canes:
+        gap, s = node_gap(c, centre)
+        if s > c.length + cfg.node_tolerance_m:
+            continue
+        fits.append((gap, s, c))
+        if best is None or gap < best[0]:
+            best = (gap, s, c)
+    near = [f for f in fits if f[0] <= best[0] + cfg.node_tie_m] if best is not None else []
+    if len(near) > 1:  # canes side by side: the one the node's visible surface fits
+        best = min(near, key=lambda f: node_misfit(centre, f[2], f[1], graph.view, cfg.node_swell))
+    return best
+
+
+def _nearest_piece(centre: np.ndarray, others: Sequence[Organ], cfg: PlantGraphConfig) -> tuple[float, Organ] | None:
+    """(gap, piece) of the unattached cane piece closest to a node's centre within node_tolerance_m, or None."""
+    piece = None
+    for o in others:
+        if len(o.axis) < 2:
+            continue
+        _, d, _ = pl.closest_one(o.axis, centre)
+        gap = d - o.radius
+        if gap <= cfg.node_tolerance_m and (piece is None or gap < piece[0]):
+            piece = (gap, o)
+    return piece
+
+
+def _node_groups(items: list[tuple[float, Organ]], merge_m: float) -> list[list[tuple[float, Organ]]]:
+    """A cane's sorted (s, node) items grouped where consecutive ones lie within merge_m: the pieces of one node."""
+    groups: list[list[tuple[float, Organ]]] = []
+    for s, n in items:
+        if groups and s - groups[-1][-1][0] < merge_m:
+            groups[-1].append((s, n))
+        else:
+            groups.append([(s, n)])
+    return groups
+
+
+def _place_node_group(graph: PlantGraph, cane: Organ, cid: int, g: list[tuple[float, Organ]]) -> None:
+    """One node from a group of pieces on a cane (merged into the first), placed on its axis at their weighted arc length."""
+    s = float(np.average([x[0] for x in g], weights=[len(x[1].points) for x in g]))
+    keep = g[0][1]
+    if len(g) > 1:
+        keep.points = np.vstack([x[1].points for x in g])
+        keep.point_views = np.concatenate([x[1].point_views for x in g])
+        keep.instances = tuple(i for x in g for i in x[1].instances)
+        keep.views = max(x[1].views for x in g)
+        graph.warnings.append(f"node instances {list(keep.instances)} on cane {cid} merged (one node)")
+    t = cane.tangent_at(s)
+    pc = cane.point_at(s)
+    keep.axis = np.array([pc - 0.004 * t, pc + 0.004 * t])
+    keep.diameters = np.full(2, cane.diameter_at(s) * 1.4 if np.isfinite(cane.diameter_at(s)) else np.nan)
+    keep.parent = cid
+    keep.parent_s = s
+    keep.base_s = 0.0
+    graph.organs[keep.id] = keep
 
 
 def graph_from_organs(organs: list[Organ] | dict[int, Organ], up: np.ndarray | None = None, row: np.ndarray | None = None,

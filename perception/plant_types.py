@@ -227,35 +227,43 @@ class PlantGraph:
         if not any(o.class_name == "cordon" for o in self.organs.values()):
             raise PlantGraphError("plant graph: has no cordon; every organ must grow, through its parents, from one")
         for oid, o in self.organs.items():
-            where = f"organ {oid} ({o.class_name})"
-            if o.id != oid:
-                raise PlantGraphError(f"{where}: stored under id {oid} but its id is {o.id}")
-            if o.class_name not in ORGAN_CLASSES:
-                raise PlantGraphError(f"{where}.class_name: {o.class_name!r} is not one of {', '.join(ORGAN_CLASSES)}")
-            if len(o.axis) < 1 or not np.all(np.isfinite(o.axis)):
-                raise PlantGraphError(f"{where}.axis: expected at least one finite [x, y, z] vertex (m)")
-            if o.class_name != "node" and (len(o.axis) < 2 or o.length <= 1e-6):
-                raise PlantGraphError(f"{where}.axis: a {o.class_name} needs a polyline of non-zero length")
-            if len(o.diameters) != len(o.axis):
-                raise PlantGraphError(f"{where}.diameters: {len(o.diameters)} values for {len(o.axis)} axis vertices")
-            if o.parent is not None and o.parent not in self.organs:
-                raise PlantGraphError(f"{where}.parent: organ {o.parent} does not exist")
+            self._check_organ(oid, o)
         for oid in self.organs:
             self.chain(oid)  # raises on cycles
         for oid, o in self.organs.items():
-            where = f"organ {oid} ({o.class_name})"
-            allowed = ALLOWED_PARENTS[o.class_name]
-            if o.parent is None:
-                if allowed:
-                    raise PlantGraphError(f"{where}.parent: a {o.class_name} must grow from a {' or '.join(allowed)}, "
-                                          "it has no parent")
-                continue
-            pk = self.organs[o.parent].class_name
-            if pk not in allowed:
-                raise PlantGraphError(f"{where}.parent: a {o.class_name} cannot grow from a {pk} "
-                                      f"(Table 4.2 allows: {', '.join(allowed) or 'none'})")
-            if not np.isfinite(o.parent_s) or o.parent_s < 0:
-                raise PlantGraphError(f"{where}.parent_s: expected a non-negative arc length (m), got {o.parent_s}")
+            self._check_parent(oid, o)
+
+    def _check_organ(self, oid: int, o: Organ) -> None:
+        """Raise PlantGraphError for an organ under another id, of an unknown class, bad geometry or a missing parent."""
+        where = f"organ {oid} ({o.class_name})"
+        if o.id != oid:
+            raise PlantGraphError(f"{where}: stored under id {oid} but its id is {o.id}")
+        if o.class_name not in ORGAN_CLASSES:
+            raise PlantGraphError(f"{where}.class_name: {o.class_name!r} is not one of {', '.join(ORGAN_CLASSES)}")
+        if len(o.axis) < 1 or not np.all(np.isfinite(o.axis)):
+            raise PlantGraphError(f"{where}.axis: expected at least one finite [x, y, z] vertex (m)")
+        if o.class_name != "node" and (len(o.axis) < 2 or o.length <= 1e-6):
+            raise PlantGraphError(f"{where}.axis: a {o.class_name} needs a polyline of non-zero length")
+        if len(o.diameters) != len(o.axis):
+            raise PlantGraphError(f"{where}.diameters: {len(o.diameters)} values for {len(o.axis)} axis vertices")
+        if o.parent is not None and o.parent not in self.organs:
+            raise PlantGraphError(f"{where}.parent: organ {o.parent} does not exist")
+
+    def _check_parent(self, oid: int, o: Organ) -> None:
+        """Raise PlantGraphError for an organ lacking the parent its class needs, a parent Table 4.2 forbids or a bad parent_s."""
+        where = f"organ {oid} ({o.class_name})"
+        allowed = ALLOWED_PARENTS[o.class_name]
+        if o.parent is None:
+            if allowed:
+                raise PlantGraphError(f"{where}.parent: a {o.class_name} must grow from a {' or '.join(allowed)}, "
+                                      "it has no parent")
+            return
+        pk = self.organs[o.parent].class_name
+        if pk not in allowed:
+            raise PlantGraphError(f"{where}.parent: a {o.class_name} cannot grow from a {pk} "
+                                  f"(Table 4.2 allows: {', '.join(allowed) or 'none'})")
+        if not np.isfinite(o.parent_s) or o.parent_s < 0:
+            raise PlantGraphError(f"{where}.parent_s: expected a non-negative arc length (m), got {o.parent_s}")
 
     def to_json(self) -> dict:
         return {"organs": [o.to_json() for o in sorted(self.organs.values(), key=lambda o: o.id)],

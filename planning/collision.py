@@ -373,6 +373,16 @@ class CollisionWorld:
         self._place(q)
         self._arm_manager.update()
         self._moving_manager.update()
+        out = self._world_contacts(first_only)
+        if out and first_only:
+            return out
+        if self._jaw_contacts(q, sliding, out, first_only, allowed_out):
+            return out
+        self._self_contacts(out, first_only)
+        return out
+
+    def _world_contacts(self, first_only: bool) -> list[tuple[str, str]]:
+        """(body, obstacle) contacts of the arm and tool bodies but the jaws with the world, as placed: any contact counts."""
         out: list[tuple[str, str]] = []
         # Arm and tool bodies (but the jaws) against the world: any contact counts.
         data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=1 if first_only else 50))
@@ -383,8 +393,11 @@ class CollisionWorld:
             name = self._name(b) or self._name(a)
             if i is not None and name:
                 out.append((self._bodies[i].name, name))
-        if out and first_only:
-            return out
+        return out
+
+    def _jaw_contacts(self, q: np.ndarray, sliding: set[int], out: list[tuple[str, str]], first_only: bool,
+                      allowed_out: set[int] | None) -> bool:
+        """Append the jaws' contacts at q but allowed and sliding-off ones to out; True when it stopped at the first."""
         # The jaws: vine spheres near an allowed point may be touched, and only near the blade centre where the
         # arm is (the referee's rule): a cut the shears have left is no longer theirs to touch.
         tcp: np.ndarray | None = None
@@ -396,23 +409,35 @@ class CollisionWorld:
             for c in data.result.contacts:
                 gid = id(c.o2) if id(c.o2) not in self._arm_index else id(c.o1)
                 if gid in self._vine_index and len(self.allowed_points):
-                    center = self._vine_centers[self._vine_index[gid]]
-                    # the whole sphere inside the allowance around a cut point, and the contact close to the blade
-                    # centre (the referee measures the contact point: within allowed_radius_m, less a margin)
-                    if np.min(np.linalg.norm(self.allowed_points - center, axis=1)) <= reach:
-                        if tcp is None:
-                            tcp = self.robot.fk(q, SHEARS_TCP)[:3, 3]
-                        if np.linalg.norm(np.asarray(c.pos) - tcp) <= near_tcp:
-                            if allowed_out is not None:
-                                allowed_out.add(self._vine_index[gid])
-                            continue
+                    allowed, tcp = self._allowed_touch(q, c, gid, tcp, reach, near_tcp)
+                    if allowed:
+                        if allowed_out is not None:
+                            allowed_out.add(self._vine_index[gid])
+                        continue
                 if gid in self._vine_index and self._vine_index[gid] in sliding:
                     continue
                 name = self._name(gid)
                 if name:
                     out.append((self._bodies[i].name, name))
                     if first_only:
-                        return out
+                        return True
+        return False
+
+    def _allowed_touch(self, q: np.ndarray, c: fcl.Contact, gid: int, tcp: np.ndarray | None, reach: float,
+                       near_tcp: float) -> tuple[bool, np.ndarray | None]:
+        """(whether a jaw's contact with a vine sphere is allowed, the blade centre once computed): inside a cut's allowance."""
+        center = self._vine_centers[self._vine_index[gid]]
+        # the whole sphere inside the allowance around a cut point, and the contact close to the blade
+        # centre (the referee measures the contact point: within allowed_radius_m, less a margin)
+        if np.min(np.linalg.norm(self.allowed_points - center, axis=1)) <= reach:
+            if tcp is None:
+                tcp = self.robot.fk(q, SHEARS_TCP)[:3, 3]
+            if np.linalg.norm(np.asarray(c.pos) - tcp) <= near_tcp:
+                return True, tcp
+        return False, tcp
+
+    def _self_contacts(self, out: list[tuple[str, str]], first_only: bool) -> None:
+        """Append the self-collisions as placed to out, only checked pairs whose bounding spheres meet (first_only: one)."""
         # Self-collision: only the pairs that are checked, and of those only the ones whose bounding spheres meet.
         gap = np.linalg.norm(self._centres[self._pair_i] - self._centres[self._pair_j], axis=1)
         for k in np.flatnonzero(gap <= self._pair_reach):
@@ -420,8 +445,7 @@ class CollisionWorld:
             if fcl.collide(self._arm_objs[i], self._arm_objs[j], self._req1, fcl.CollisionResult()):
                 out.append((self._bodies[i].name, self._bodies[j].name))
                 if first_only:
-                    return out
-        return out
+                    return
 
     def _sliding_off(self, q: np.ndarray) -> set[int]:
         """The vine spheres the jaws may touch at q because it lies on the way off or onto a cut: within 0.15 rad

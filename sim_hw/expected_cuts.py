@@ -243,17 +243,7 @@ def read_regions(data: Any, vine: Vine, name: str = "vine") -> dict[int, dict]:
     out: dict[int, dict] = {}
     for i, entry in enumerate(raw):
         where = f"{name}.regions[{i}]"
-        if not isinstance(entry, dict):
-            raise VineError(f"{where}: expected a mapping with root and decision, basal_cane or cuts")
-        unknown = set(entry) - {"root", "decision", "basal_cane", "cuts", "note"}
-        if unknown:
-            raise VineError(f"{where}: unknown key(s) {sorted(unknown)}")
-        root = entry.get("root")
-        if root not in roots:
-            raise VineError(f"{where}.root: {root!r} is not the id of a region root (an arm, spur or cane on the cordon; "
-                            f"this vine has {sorted(roots)})")
-        if root in out:
-            raise VineError(f"{where}.root: region {root} is stated twice")
+        root = _region_root(entry, where, roots, out)
         st: dict = {}
         if "decision" in entry:
             if entry["decision"] not in DECISIONS:
@@ -266,38 +256,63 @@ def read_regions(data: Any, vine: Vine, name: str = "vine") -> dict[int, dict]:
                 raise VineError(f"{where}.basal_cane: {b!r} is not a cane of region {root}")
             st["basal_cane"] = b
         if "cuts" in entry:
-            cuts = entry["cuts"]
-            if not isinstance(cuts, list):
-                raise VineError(f"{where}.cuts: expected a list of {{organ, at_m}} in cut order")
-            parsed = []
-            for k, c in enumerate(cuts):
-                w = f"{where}.cuts[{k}]"
-                if not isinstance(c, dict) or set(c) - {"organ", "at_m", "between_m", "role"}:
-                    raise VineError(f"{w}: expected a mapping with organ, at_m and optionally between_m, role")
-                o = c.get("organ")
-                if o not in sub or vine.organs[o].kind == "node":
-                    raise VineError(f"{w}.organ: {o!r} is not an arm, spur or cane of region {root}")
-                at = c.get("at_m")
-                length = vine.organs[o].length
-                if not isinstance(at, int | float) or isinstance(at, bool) or not 0.0 <= at <= length:
-                    raise VineError(f"{w}.at_m: expected an arc length in [0, {length:.3f}] m, got {at!r}")
-                item = {"organ": o, "at_m": float(at)}
-                if "between_m" in c:
-                    b = c["between_m"]
-                    if (not isinstance(b, list) or len(b) != 2 or not all(isinstance(v, int | float) for v in b)
-                            or not b[0] <= at <= b[1]):
-                        raise VineError(f"{w}.between_m: expected [lo, hi] (m) around at_m, got {b!r}")
-                    item["between_m"] = (float(b[0]), float(b[1]))
-                if "role" in c:
-                    if c["role"] not in ("kept_cane", "base_bud", "parent", "clean"):
-                        raise VineError(f"{w}.role: expected kept_cane, base_bud, parent or clean, got {c['role']!r}")
-                    item["role"] = c["role"]
-                parsed.append(item)
-            if not parsed and st.get("decision") not in ("no_cut", None):
-                raise VineError(f"{where}.cuts: a {st.get('decision')} needs at least one cut")
-            st["cuts"] = parsed
+            st["cuts"] = _read_cuts(entry["cuts"], where, vine, sub, root, st)
         out[root] = st
     return out
+
+
+def _region_root(entry: Any, where: str, roots: set[int], out: dict[int, dict]) -> Any:
+    """A regions: entry's root id, checked: a mapping of known keys naming a region root not stated before."""
+    if not isinstance(entry, dict):
+        raise VineError(f"{where}: expected a mapping with root and decision, basal_cane or cuts")
+    unknown = set(entry) - {"root", "decision", "basal_cane", "cuts", "note"}
+    if unknown:
+        raise VineError(f"{where}: unknown key(s) {sorted(unknown)}")
+    root = entry.get("root")
+    if root not in roots:
+        raise VineError(f"{where}.root: {root!r} is not the id of a region root (an arm, spur or cane on the cordon; "
+                        f"this vine has {sorted(roots)})")
+    if root in out:
+        raise VineError(f"{where}.root: region {root} is stated twice")
+    return root
+
+
+def _read_cuts(cuts: Any, where: str, vine: Vine, sub: set[int], root: Any, st: dict) -> list[dict]:
+    """A region's stated cuts list in cut order, checked; every decision but no_cut needs at least one cut."""
+    if not isinstance(cuts, list):
+        raise VineError(f"{where}.cuts: expected a list of {{organ, at_m}} in cut order")
+    parsed = []
+    for k, c in enumerate(cuts):
+        w = f"{where}.cuts[{k}]"
+        parsed.append(_read_cut(c, w, vine, sub, root))
+    if not parsed and st.get("decision") not in ("no_cut", None):
+        raise VineError(f"{where}.cuts: a {st.get('decision')} needs at least one cut")
+    return parsed
+
+
+def _read_cut(c: Any, w: str, vine: Vine, sub: set[int], root: Any) -> dict:
+    """One stated cut {organ, at_m, between_m, role}, checked against the region's arms, spurs and canes."""
+    if not isinstance(c, dict) or set(c) - {"organ", "at_m", "between_m", "role"}:
+        raise VineError(f"{w}: expected a mapping with organ, at_m and optionally between_m, role")
+    o = c.get("organ")
+    if o not in sub or vine.organs[o].kind == "node":
+        raise VineError(f"{w}.organ: {o!r} is not an arm, spur or cane of region {root}")
+    at = c.get("at_m")
+    length = vine.organs[o].length
+    if not isinstance(at, int | float) or isinstance(at, bool) or not 0.0 <= at <= length:
+        raise VineError(f"{w}.at_m: expected an arc length in [0, {length:.3f}] m, got {at!r}")
+    item = {"organ": o, "at_m": float(at)}
+    if "between_m" in c:
+        b = c["between_m"]
+        if (not isinstance(b, list) or len(b) != 2 or not all(isinstance(v, int | float) for v in b)
+                or not b[0] <= at <= b[1]):
+            raise VineError(f"{w}.between_m: expected [lo, hi] (m) around at_m, got {b!r}")
+        item["between_m"] = (float(b[0]), float(b[1]))
+    if "role" in c:
+        if c["role"] not in ("kept_cane", "base_bud", "parent", "clean"):
+            raise VineError(f"{w}.role: expected kept_cane, base_bud, parent or clean, got {c['role']!r}")
+        item["role"] = c["role"]
+    return item
 
 
 def expected_for_file(path: str | Path, vine: Vine, T_world_base: np.ndarray, config: RulesConfig | None = None,

@@ -37,55 +37,71 @@ def vine_from_dict(data: Any, name: str = "vine") -> Vine:
     nodes: list[tuple[int, dict, str]] = []
     for i, raw in enumerate(organs_raw):
         where = f"{name}.organs[{i}]"
-        if not isinstance(raw, dict):
-            raise VineError(f"{where}: expected a mapping")
-        unknown = set(raw) - {"id", "class", "parent", "points", "radius_mm", "at_m"}
-        if unknown:
-            raise VineError(f"{where}: unknown key(s) {sorted(unknown)}")
-        oid = raw.get("id")
-        if not isinstance(oid, int) or isinstance(oid, bool) or not 1 <= oid <= 65534:
-            raise VineError(f"{where}.id: expected an integer in 1..65534, got {oid!r}")
-        if oid in organs or any(n[0] == oid for n in nodes):
-            raise VineError(f"{where}.id: duplicate id {oid}")
-        kind = raw.get("class")
-        if kind not in ORGAN_CLASSES:
-            raise VineError(f"{where}.class: expected one of {', '.join(ORGAN_CLASSES)}, got {kind!r}")
-        parent = raw.get("parent")
-        if parent is not None and (not isinstance(parent, int) or isinstance(parent, bool)):
-            raise VineError(f"{where}.parent: expected an organ id (integer), got {parent!r}")
+        oid, kind, parent = _organ_header(raw, where, organs, nodes)
         if kind == "node":
             if "at_m" not in raw:
                 raise VineError(f"{where}.at_m: a node needs its arc length along the parent cane (m)")
             nodes.append((oid, raw, where))
             continue
-        pts = _num_list(raw.get("points"), f"{where}.points")
-        if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2:
-            raise VineError(f"{where}.points: expected a list of at least 2 [x, y, z] points (m)")
-        if "radius_mm" not in raw:
-            raise VineError(f"{where}.radius_mm: missing (one value, or one per point, in mm)")
-        r = _num_list(raw["radius_mm"], f"{where}.radius_mm") / 1000.0
-        if r.ndim == 0:
-            r = np.full(len(pts), float(r))
-        if r.shape != (len(pts),):
-            raise VineError(f"{where}.radius_mm: expected 1 or {len(pts)} values, got {r.size}")
-        organs[oid] = Organ(oid, kind, pts, r, parent)
+        organs[oid] = _organ_of(raw, where, oid, kind, parent)
     vine = Vine(name, organs, _structures(data, name))
     vine.validate()
     vine.attach_parent_s()
     for oid, raw, where in nodes:
-        parent = raw.get("parent")
-        if parent not in organs:
-            raise VineError(f"{where}.parent: organ {parent!r} does not exist (a node needs its cane)")
-        cane = organs[parent]
-        if cane.kind != "cane":
-            raise VineError(f"{where}.parent: a node grows on a cane, organ {parent} is a {cane.kind}")
-        at = raw["at_m"]
-        if not isinstance(at, int | float) or isinstance(at, bool) or not 0.0 <= at <= cane.length:
-            raise VineError(f"{where}.at_m: expected a number in [0, {cane.length:.3f}] m (the cane length), got {at!r}")
-        pts, r = node_geometry(cane, float(at))
-        organs[oid] = Organ(oid, "node", pts, r, parent, float(at))
+        organs[oid] = _node_of(raw, where, oid, organs)
     vine.validate()
     return vine
+
+
+def _organ_header(raw: Any, where: str, organs: dict[int, Organ], nodes: list[tuple[int, dict, str]]) -> tuple[Any, Any, Any]:
+    """(id, class, parent) of an organs: entry, checked: known keys, an unused id, a known class, an integer parent."""
+    if not isinstance(raw, dict):
+        raise VineError(f"{where}: expected a mapping")
+    unknown = set(raw) - {"id", "class", "parent", "points", "radius_mm", "at_m"}
+    if unknown:
+        raise VineError(f"{where}: unknown key(s) {sorted(unknown)}")
+    oid = raw.get("id")
+    if not isinstance(oid, int) or isinstance(oid, bool) or not 1 <= oid <= 65534:
+        raise VineError(f"{where}.id: expected an integer in 1..65534, got {oid!r}")
+    if oid in organs or any(n[0] == oid for n in nodes):
+        raise VineError(f"{where}.id: duplicate id {oid}")
+    kind = raw.get("class")
+    if kind not in ORGAN_CLASSES:
+        raise VineError(f"{where}.class: expected one of {', '.join(ORGAN_CLASSES)}, got {kind!r}")
+    parent = raw.get("parent")
+    if parent is not None and (not isinstance(parent, int) or isinstance(parent, bool)):
+        raise VineError(f"{where}.parent: expected an organ id (integer), got {parent!r}")
+    return oid, kind, parent
+
+
+def _organ_of(raw: dict, where: str, oid: Any, kind: Any, parent: Any) -> Organ:
+    """The organ (not a node) of an organs: entry: its points (m) and radii (mm in the file), checked."""
+    pts = _num_list(raw.get("points"), f"{where}.points")
+    if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2:
+        raise VineError(f"{where}.points: expected a list of at least 2 [x, y, z] points (m)")
+    if "radius_mm" not in raw:
+        raise VineError(f"{where}.radius_mm: missing (one value, or one per point, in mm)")
+    r = _num_list(raw["radius_mm"], f"{where}.radius_mm") / 1000.0
+    if r.ndim == 0:
+        r = np.full(len(pts), float(r))
+    if r.shape != (len(pts),):
+        raise VineError(f"{where}.radius_mm: expected 1 or {len(pts)} values, got {r.size}")
+    return Organ(oid, kind, pts, r, parent)
+
+
+def _node_of(raw: dict, where: str, oid: int, organs: dict[int, Organ]) -> Organ:
+    """The node of an organs: entry on its parent cane at its at_m (m along the cane), checked."""
+    parent = raw.get("parent")
+    if parent not in organs:
+        raise VineError(f"{where}.parent: organ {parent!r} does not exist (a node needs its cane)")
+    cane = organs[parent]
+    if cane.kind != "cane":
+        raise VineError(f"{where}.parent: a node grows on a cane, organ {parent} is a {cane.kind}")
+    at = raw["at_m"]
+    if not isinstance(at, int | float) or isinstance(at, bool) or not 0.0 <= at <= cane.length:
+        raise VineError(f"{where}.at_m: expected a number in [0, {cane.length:.3f}] m (the cane length), got {at!r}")
+    pts, r = node_geometry(cane, float(at))
+    return Organ(oid, "node", pts, r, parent, float(at))
 
 
 def _structures(data: dict, name: str) -> Structures:
