@@ -1,16 +1,16 @@
-"""Small polyline helpers used by the simulated vine."""
+"""The simulated vine's geometry: tubes along polylines. The polyline math is ``perception.polyline``'s (one
+module for both); ``point_at`` here blends the two vertices around ``s`` (``(1 - w) a + w b``), which is how every
+simulated vine was generated and is kept so that a seed gives the same vine to the bit (``perception.polyline``
+interpolates each coordinate with ``np.interp``, equal to within rounding)."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from perception.polyline import arc_lengths, tangent_at, value_at
+from perception.polyline import closest_one as closest_on_polyline
 
-def arc_lengths(points: np.ndarray) -> np.ndarray:
-    """Cumulative arc length at each polyline vertex, starting at 0."""
-    if len(points) < 2:
-        return np.zeros(len(points))
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    return np.concatenate([[0.0], np.cumsum(seg)])
+__all__ = ["arc_lengths", "closest_on_polyline", "point_at", "tangent_at", "truncate", "tube_surface_points", "value_at"]
 
 
 def point_at(points: np.ndarray, s: float) -> np.ndarray:
@@ -23,37 +23,6 @@ def point_at(points: np.ndarray, s: float) -> np.ndarray:
     i = int(np.searchsorted(cum, s, side="right") - 1)
     w = (s - cum[i]) / max(cum[i + 1] - cum[i], 1e-12)
     return (1 - w) * points[i] + w * points[i + 1]
-
-
-def value_at(points: np.ndarray, values: np.ndarray, s: float) -> float:
-    """Linear interpolation of per-vertex values at arc length s."""
-    cum = arc_lengths(points)
-    return float(np.interp(s, cum, values))
-
-
-def tangent_at(points: np.ndarray, s: float) -> np.ndarray:
-    cum = arc_lengths(points)
-    if len(points) < 2:
-        return np.array([0.0, 0.0, 1.0])
-    i = int(np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(points) - 2))
-    d = points[i + 1] - points[i]
-    n = np.linalg.norm(d)
-    return d / n if n > 0 else np.array([0.0, 0.0, 1.0])
-
-
-def closest_on_polyline(points: np.ndarray, p: np.ndarray) -> tuple[float, float, np.ndarray]:
-    """(arc length, distance, closest point) of the polyline point nearest to p."""
-    if len(points) == 1:
-        return 0.0, float(np.linalg.norm(p - points[0])), points[0].copy()
-    a, b = points[:-1], points[1:]
-    ab = b - a
-    denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18)
-    w = np.clip(np.einsum("ij,ij->i", p - a, ab) / denom, 0.0, 1.0)
-    c = a + w[:, None] * ab
-    d = np.linalg.norm(c - p, axis=1)
-    i = int(np.argmin(d))
-    cum = arc_lengths(points)
-    return float(cum[i] + w[i] * np.sqrt(denom[i])), float(d[i]), c[i]
 
 
 def truncate(points: np.ndarray, values: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray]:
