@@ -53,7 +53,7 @@ class PlantGraphConfig(Strict):
         "view, longer than the bandwidth) and its extrapolation runs off (axis_one_sided_tolerance), interpolate the "
         "axis between the fits on either side and the one-sided neighbourhoods' mean points instead: the "
         "extrapolation can fold the axis back on itself (off by default: net even on eval rules at perfect, "
-        "docs/rules.md Results)",
+        "docs/rules-history.md)",
     )
     axis_one_sided_tolerance: float = Field(
         0.5, ge=0.0, le=5.0,
