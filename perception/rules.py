@@ -54,11 +54,20 @@ square pattern ``second_look_scale`` times wider, fuses both scans' views and pl
 cloud, decision included (once; before a follow-up, which the new plan may then ask for). A kept cane that seems
 to hug its parent is most often one whose gap to it, or a touching neighbour's points, the first views did not
 resolve; the wider pattern sees round them (figures in docs/rules.md).
+
+Vigour observers (for diagnosis: ``bench.diagnostics.vigour``): ``add_vigour_observer(observer)`` registers a
+callable that ``measure_vigour`` calls after every mask-width read of a cane's vigour, as ``observer(cane, views,
+vigour_config, read)``: the cane, the segmented views, the ``VigourConfig`` and what
+``measurements.vigour_mask_width_read`` returned (the width in m or None, and the stretch read above the window or
+None). ``remove_vigour_observer`` takes it out; ``observing_vigour`` does both round a ``with`` block. Observers
+run in registration order, in the calling thread, and must not change what they are shown; with none registered a
+measurement costs one check of an empty list more.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -79,12 +88,38 @@ from perception.measurements import (
 )
 from perception.plant_graph import build_plant_graph
 from perception.plant_types import Cut, CutPlan, Organ, PlantGraph, PlantGraphError, PruningRegion
-from perception.rules_config import Conditions, PlacementConfig, RulesConfig
+from perception.rules_config import Conditions, PlacementConfig, RulesConfig, VigourConfig
 from perception.types import CameraIntrinsics, Instance, RGBDFrame
 
 
 class RegionNotFoundError(LookupError):
     """No pruning region of the plant graph grows near the scanned target."""
+
+
+# observer(cane, views, vigour config, (width m or None, stretch read above the window or None)); module docstring
+VigourObserver = Callable[[Organ, MaskViews, VigourConfig, tuple[float | None, tuple[float, float] | None]], None]
+_vigour_observers: list[VigourObserver] = []
+
+
+def add_vigour_observer(observer: VigourObserver) -> None:
+    """Call ``observer(cane, views, vigour_config, read)`` after every mask-width vigour read of ``measure_vigour``
+    (module docstring)."""
+    _vigour_observers.append(observer)
+
+
+def remove_vigour_observer(observer: VigourObserver) -> None:
+    """Stop calling ``observer`` (``add_vigour_observer``); ValueError when it is not registered."""
+    _vigour_observers.remove(observer)
+
+
+@contextmanager
+def observing_vigour(observer: VigourObserver) -> Iterator[VigourObserver]:
+    """``observer`` registered for the ``with`` block (``add_vigour_observer``), taken out however the block ends."""
+    add_vigour_observer(observer)
+    try:
+        yield observer
+    finally:
+        remove_vigour_observer(observer)
 
 
 # ---------------------------------------------------------------------------------------------- assessments
@@ -103,7 +138,8 @@ def measure_vigour(cane: Organ, graph: PlantGraph, config: RulesConfig | None = 
     when those were hidden in every view (``measurements.vigour_samples``; else None).
 
     ``mask_width`` needs ``views`` and falls back to ``silhouette``; a cane without points (a graph built from
-    known geometry) is measured on its diameter profile (``profile``)."""
+    known geometry) is measured on its diameter profile (``profile``). Each mask-width read is shown to the vigour
+    observers (``add_vigour_observer``)."""
     cfg = config or RulesConfig()
     est = cfg.vigour.estimator
     if len(cane.points) == 0:
@@ -115,6 +151,9 @@ def measure_vigour(cane: Organ, graph: PlantGraph, config: RulesConfig | None = 
         return base_mm, base_mm, "baseline", None
     if est == "mask_width" and views is not None:
         m, above = vigour_mask_width_read(cane, views, cfg.vigour)
+        if _vigour_observers:
+            for observer in tuple(_vigour_observers):
+                observer(cane, views, cfg.vigour, (m, above))
         if m is not None:
             read = None if above is None else (above[0] - cane.base_s, above[1] - cane.base_s)
             return 1000.0 * m, base_mm, "mask_width", read

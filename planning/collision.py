@@ -485,6 +485,29 @@ class CollisionWorld:
     def vine_sphere_count(self) -> int:
         return len(self._vine_objs)
 
+    @property
+    def vine_centers(self) -> np.ndarray:
+        """(N, 3) the vine spheres' centres (base_link), sphere ``i`` of the obstacle names ``vine:i``; a read-only view."""
+        view = self._vine_centers.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def vine_radius(self) -> float:
+        """The vine spheres' radius (m): half a voxel plus the padding (0 before ``set_vine_points``)."""
+        return self._vine_radius
+
+    @property
+    def anchors(self) -> tuple[str, ...]:
+        """The names of the anchors the jaws slide on or off a cut from, sorted: ``"start"`` (``exempt_start``),
+        ``"end"`` (``exempt_end``), where set."""
+        return tuple(sorted(self._anchors))
+
+    def sliding_off(self, q: np.ndarray) -> set[int]:
+        """The indices of the vine spheres the jaws may touch at q because it lies on the way off or onto a cut (the
+        exemption ``contacts`` makes for the anchors); a new set."""
+        return self._sliding_off(np.asarray(q, float))
+
 
 def _category(pair: tuple[str, str]) -> tuple[str, str]:
     """(body, obstacle kind): the vine's voxels count as one obstacle, "vine"."""

@@ -4,13 +4,25 @@ Each returns a ``PlanResult`` whose trajectory is validated (limits, continuity,
 resolution) and starts at the given configuration. ``info["segments"]`` names the parts
 (transit / approach / retreat / scan) with their start and end times. Ordinary failures return a
 reason and never raise; non-finite inputs raise ValueError.
+
+Task observers (for diagnosis: ``bench.diagnostics``): ``add_task_observer(observer)`` registers a callable that
+every ``MotionPlanner`` calls after each of its tasks (``TASKS``) returns, as ``observer(task, planner, call,
+result)``: the task's name, the planner, the call's arguments by parameter name (defaults filled in; ``self``
+left out) and the ``PlanResult`` it returns. ``remove_task_observer`` takes it out again; ``observing_tasks`` does
+both round a ``with`` block. Observers run in registration order, in the thread that planned, before the result
+reaches the caller; they see the planner as the task left it and must not change the result. With none
+registered a task costs a call and a check of an empty list more; nothing it computes depends on them. A task
+that raises is not observed.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import functools
+import inspect
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import cast
+from typing import Any, TypeVar, cast
 
 import numpy as np
 
@@ -32,6 +44,54 @@ from planning.types import FailureReason, PlanResult
 from planning.validate import densify, validate_trajectory
 
 WRIST_REACH_M = 0.75  # joint_2 axis to the joint_6 centre, arm stretched, plus a little
+
+TASKS = ("plan_to_cut", "plan_to_cut_sequential", "plan_back", "plan_retreat", "plan_to_scan")
+# observer(task name, planner, the call's arguments by name, the result); see the module docstring
+TaskObserver = Callable[[str, "MotionPlanner", Mapping[str, Any], PlanResult], None]
+_task_observers: list[TaskObserver] = []
+
+
+def add_task_observer(observer: TaskObserver) -> None:
+    """Call ``observer(task, planner, call, result)`` after every task of every ``MotionPlanner`` (module docstring)."""
+    _task_observers.append(observer)
+
+
+def remove_task_observer(observer: TaskObserver) -> None:
+    """Stop calling ``observer`` (registered by ``add_task_observer``); ValueError when it is not registered."""
+    _task_observers.remove(observer)
+
+
+@contextmanager
+def observing_tasks(observer: TaskObserver) -> Iterator[TaskObserver]:
+    """``observer`` registered for the ``with`` block (``add_task_observer``), taken out however the block ends."""
+    add_task_observer(observer)
+    try:
+        yield observer
+    finally:
+        remove_task_observer(observer)
+
+
+_Task = TypeVar("_Task", bound=Callable[..., PlanResult])
+
+
+def _observed(task: _Task) -> _Task:
+    """The task, its result handed to the registered observers (``add_task_observer``) on its way out."""
+    name = task.__name__
+    signature = inspect.signature(task)
+
+    @functools.wraps(task)
+    def run(self: MotionPlanner, *args: Any, **kwargs: Any) -> PlanResult:
+        result = task(self, *args, **kwargs)
+        if _task_observers:
+            bound = signature.bind(self, *args, **kwargs)
+            bound.apply_defaults()
+            call = dict(bound.arguments)
+            del call["self"]
+            for observer in tuple(_task_observers):
+                observer(name, self, call, result)
+        return result
+
+    return cast(_Task, run)
 
 
 @dataclass
@@ -145,6 +205,11 @@ class MotionPlanner:
     def _reachable(self, T_tcp: np.ndarray) -> bool:
         wrist = T_tcp[:3, 3] - self._tcp_ahead_of_wrist * T_tcp[:3, 2]
         return bool(np.linalg.norm(wrist - self._shoulder) <= WRIST_REACH_M)
+
+    def reachable(self, T_tcp: np.ndarray) -> bool:
+        """The reach check the cut-pose search makes before IK: whether the wrist (``joint_6``'s centre) of a blade
+        centre pose ``T_tcp`` (base_link) lies within ``WRIST_REACH_M`` of the shoulder (``joint_2``'s axis)."""
+        return self._reachable(T_tcp)
 
     def iter_cut_poses(self, q_start: np.ndarray, target: CutTarget, max_candidates: int = 150,
                        seeds: int = 3, stats: dict | None = None):
@@ -329,6 +394,7 @@ class MotionPlanner:
         return res
 
     # ------------------------------------------------------------------ tasks
+    @_observed
     def plan_to_cut(self, q_start: np.ndarray, target: CutTarget, allowed_extra: list[np.ndarray] | None = None,
                     skip_poses: int = 0, sampling: bool = False) -> PlanResult:
         """Aim at the pruning point and engage the shears on it: transit to an approach pose 5-15 cm back
@@ -345,6 +411,7 @@ class MotionPlanner:
             self.world.set_allowed(None)
             self.world.exempt_start(None)
 
+    @_observed
     def plan_back(self, q_start: np.ndarray, named: str = "detect", cut_point: np.ndarray | None = None,
                   goal: np.ndarray | None = None) -> PlanResult:
         """Retreat 5-15 cm along the tool axis when engaged on ``cut_point`` (a point, or the (k, 3) points the
@@ -379,6 +446,7 @@ class MotionPlanner:
             self.world.set_allowed(None)
             self.world.exempt_start(None)
 
+    @_observed
     def plan_retreat(self, q_start: np.ndarray, cut_point: np.ndarray | None = None) -> PlanResult:
         """Only back off 5-15 cm along the tool axis (used to clear a jam or to leave the canopy safely);
         ``cut_point`` as for ``plan_back``."""
@@ -395,6 +463,7 @@ class MotionPlanner:
             self.world.set_allowed(None)
             self.world.exempt_start(None)
 
+    @_observed
     def plan_to_cut_sequential(self, q_start: np.ndarray, current_point: np.ndarray, target: CutTarget,
                                skip_poses: int = 0, sampling: bool = False) -> PlanResult:
         """From an engaged cut: disengage (retreat along the tool axis), re-aim and re-engage the next cut,
@@ -454,6 +523,7 @@ class MotionPlanner:
             out.append(T)
         return out
 
+    @_observed
     def plan_to_scan(self, q_start: np.ndarray, target: np.ndarray, yaw_deg: float | None = None,
                      pitch_deg: float | None = None, distance_m: float | None = None,
                      cut_point: np.ndarray | None = None) -> PlanResult:

@@ -2,10 +2,19 @@
 
 It referees what the kinematic fake does: collisions of the arm with the vine, the trellis, the
 platform or the ground (python-fcl), and what the shears cut when they close.
+
+Collision observers (for diagnosis: ``bench.diagnostics.collisions``): ``SimWorld.add_collision_observer(observer)``
+registers, on one world, a callable that ``check_collisions`` calls whenever it records new contacts, as
+``observer(world, q, stamp, motion_id, events)``: the world, the check's arguments and the ``CollisionEvent`` list
+it records and returns (never empty). ``remove_collision_observer`` takes it out; ``observing_collisions`` does both
+round a ``with`` block. Observers run in registration order before the events reach the caller and must not change
+them; with none registered a check costs one check of an empty list more.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import fcl
@@ -65,6 +74,10 @@ class CutEvent:
         }
 
 
+# observer(world, q, stamp, motion_id, the new events); see the module docstring
+CollisionObserver = Callable[["SimWorld", np.ndarray, float, int, list[CollisionEvent]], None]
+
+
 def base_transform(cfg: BaseConfig) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3] = rpy_to_matrix((0.0, 0.0, np.radians(cfg.yaw_deg)))
@@ -118,6 +131,26 @@ class SimWorld:
         self._arm_manager.setup()
         self._jaw_half = {b.name: np.asarray(b.dims, float) / 2.0 for b in robot.collision_bodies if b.name in JAWS}
         self._surfaces: dict[int, tuple[cKDTree, np.ndarray]] = {}  # organ id: its sampled surface (this vine version)
+        self._collision_observers: list[CollisionObserver] = []
+
+    # ------------------------------------------------------------------ observers
+    def add_collision_observer(self, observer: CollisionObserver) -> None:
+        """Call ``observer(world, q, stamp, motion_id, events)`` whenever ``check_collisions`` records new contacts
+        (module docstring)."""
+        self._collision_observers.append(observer)
+
+    def remove_collision_observer(self, observer: CollisionObserver) -> None:
+        """Stop calling ``observer`` (``add_collision_observer``); ValueError when it is not registered."""
+        self._collision_observers.remove(observer)
+
+    @contextmanager
+    def observing_collisions(self, observer: CollisionObserver) -> Iterator[CollisionObserver]:
+        """``observer`` registered for the ``with`` block (``add_collision_observer``), taken out however it ends."""
+        self.add_collision_observer(observer)
+        try:
+            yield observer
+        finally:
+            self.remove_collision_observer(observer)
 
     # ------------------------------------------------------------------ frames
     def T_world(self, q: np.ndarray, frame: str) -> np.ndarray:
@@ -218,7 +251,8 @@ class SimWorld:
         return bool(np.any(np.linalg.norm(cand[inside] - tcp, axis=1) > JAW_ALLOWANCE_M))
 
     def check_collisions(self, q: np.ndarray, stamp: float, motion_id: int) -> list[CollisionEvent]:
-        """Record new contacts (once per motion, body and obstacle) and return them."""
+        """Record new contacts (once per motion, body and obstacle), show them to the collision observers (module
+        docstring) and return them."""
         new: list[CollisionEvent] = []
         for body, obstacle in self.contacts(q):
             key = (f"{motion_id}:{body}", obstacle)
@@ -228,6 +262,9 @@ class SimWorld:
             ev = CollisionEvent(stamp, body, obstacle)
             self.collisions.append(ev)
             new.append(ev)
+        if new and self._collision_observers:
+            for observer in tuple(self._collision_observers):
+                observer(self, q, stamp, motion_id, list(new))
         return new
 
     def near_vine(self, q: np.ndarray, within_m: float = 0.02) -> bool:

@@ -15,7 +15,7 @@ each against the true emergence (where the true axis leaves the true parent's su
 cane and the next cane up the same parent (the span the second cut is placed in), the 90th percentile of the
 absolute emergence error and how many are over 9 mm, and, with ``--worst N``, the largest errors.
 
-    .venv/bin/python scripts/diag_emergence.py --vines 20 --noise perfect --workers 2
+    .venv/bin/python -m bench.diagnostics.emergence --vines 20 --noise perfect --workers 2
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
+from typing import cast
 
 import numpy as np
 
@@ -32,6 +33,8 @@ from perception import polyline as pl
 from perception.junction import junction_emergence
 from perception.measurements import leave_s
 from perception.plant_graph import extended, set_base, visible_emergence
+from perception.plant_types import Organ
+from perception.rules_config import PlantGraphConfig
 from sim_hw.expected_cuts import nearest_organ, truth_graph
 from sim_hw.procedural import generate_vine
 from sim_hw.world import base_transform
@@ -81,6 +84,45 @@ def _in_truth(true_parent, parent, s: float) -> float:
     return float(true_parent.closest(parent.point_at(float(s)))[0])
 
 
+def _cues(o: Organ, parent: Organ, tp: Organ, pc: PlantGraphConfig) -> dict[str, float]:
+    """Where the perceived cane ``o`` emerges from its perceived ``parent`` by each cue (module docstring), in the arc
+    length of the true parent ``tp``; ``pc``: the plant graph's config. The cane's base is as it was afterwards."""
+    kept = (o.base_s, o.emerge_s)
+    set_base(o, parent, None)
+    axis = cast(float, o.emerge_s)  # set_base sets it
+    set_base(o, parent, pc.model_copy(update={"junction_window_m": 0.0}))
+    mean = cast(float, o.emerge_s)
+    o.base_s, o.emerge_s = kept
+    reach = extended(parent, pc.tip_extension_m)
+
+    cues = {"axis": _in_truth(tp, parent, axis), "mean": _in_truth(tp, parent, mean),
+            "used": _in_truth(tp, parent, cast(float, o.emerge_s))}
+    if pc.junction_window_m > 0.0:
+        fit_r, fit_c, gated = pc.junction_fit_parent_radius, pc.junction_fit_child_radius, pc.junction_max_misfit_m
+        other = "junction, parent r " + ("median" if fit_r else "fitted")
+        other_c = "junction, cane r " + ("median" if fit_c else "fitted")
+        for gate, fr, fc, name in ((gated, fit_r, fit_c, "junction"), (np.inf, fit_r, fit_c, "junction ungated"),
+                                   (gated, not fit_r, fit_c, other), (gated, fit_r, not fit_c, other_c)):
+            j = junction_emergence(o, reach, parent.points, mean, pc.junction_window_m,
+                                   pc.junction_parent_window_m, pc.junction_min_points, gate, fr, fc)
+            if j is not None:
+                cues[name] = _in_truth(tp, parent, float(np.clip(j.emerge_s, 0.0, reach.length)))
+            if gate == gated:
+                cues[name.replace("junction", "junction|mean")] = cues.get(name, cues["mean"])
+    for win in LINE_WINDOWS:
+        ln = line_emergence(o, reach, win)
+        if ln is not None:
+            cues[f"line win{1000 * win:.0f}mm"] = _in_truth(tp, parent, float(np.clip(ln, o.parent_s, reach.length)))
+    for win in WINDOWS:
+        seen = visible_emergence(o, reach, win, pc.emerge_gap_m)
+        if seen is None:
+            continue
+        seen = float(np.clip(seen, o.parent_s, reach.length))
+        for w in WEIGHTS:
+            cues[f"w{w:.2f} win{1000 * win:.0f}mm"] = _in_truth(tp, parent, (1.0 - w) * axis + w * seen)
+    return cues
+
+
 def measure_vine(args: tuple[int, int, str, str | None]) -> list[dict]:
     """Per matched cane of vine ``k``: its cues and the truth, in the true parent's arc length."""
     k, seed, noise, config = args
@@ -106,44 +148,12 @@ def measure_vine(args: tuple[int, int, str, str | None]) -> list[dict]:
             if t_id not in tg.organs or tg.organs[t_id].parent != tp_id or tp_id not in tg.organs:
                 continue
             tc, tp = tg.organs[t_id], tg.organs[tp_id]
-            kept = (o.base_s, o.emerge_s)
-            set_base(o, parent, None)
-            axis = o.emerge_s
-            set_base(o, parent, pc.model_copy(update={"junction_window_m": 0.0}))
-            mean = o.emerge_s
-            o.base_s, o.emerge_s = kept
-            reach = extended(parent, pc.tip_extension_m)
-
-            cues = {"axis": _in_truth(tp, parent, axis), "mean": _in_truth(tp, parent, mean),
-                    "used": _in_truth(tp, parent, o.emerge_s)}
-            if pc.junction_window_m > 0.0:
-                fit_r, fit_c, gated = pc.junction_fit_parent_radius, pc.junction_fit_child_radius, pc.junction_max_misfit_m
-                other = "junction, parent r " + ("median" if fit_r else "fitted")
-                other_c = "junction, cane r " + ("median" if fit_c else "fitted")
-                for gate, fr, fc, name in ((gated, fit_r, fit_c, "junction"), (np.inf, fit_r, fit_c, "junction ungated"),
-                                           (gated, not fit_r, fit_c, other), (gated, fit_r, not fit_c, other_c)):
-                    j = junction_emergence(o, reach, parent.points, mean, pc.junction_window_m,
-                                           pc.junction_parent_window_m, pc.junction_min_points, gate, fr, fc)
-                    if j is not None:
-                        cues[name] = _in_truth(tp, parent, float(np.clip(j.emerge_s, 0.0, reach.length)))
-                    if gate == gated:
-                        cues[name.replace("junction", "junction|mean")] = cues.get(name, cues["mean"])
-            for win in LINE_WINDOWS:
-                ln = line_emergence(o, reach, win)
-                if ln is not None:
-                    cues[f"line win{1000 * win:.0f}mm"] = _in_truth(tp, parent, float(np.clip(ln, o.parent_s, reach.length)))
-            for win in WINDOWS:
-                seen = visible_emergence(o, reach, win, pc.emerge_gap_m)
-                if seen is None:
-                    continue
-                seen = float(np.clip(seen, o.parent_s, reach.length))
-                for w in WEIGHTS:
-                    cues[f"w{w:.2f} win{1000 * win:.0f}mm"] = _in_truth(tp, parent, (1.0 - w) * axis + w * seen)
+            cues = _cues(o, parent, tp, pc)
             rows.append({"vine": k, "scan": exp.index, "cane": o.id, "true_cane": t_id, "parent": tp_id, "truth": tc.along, **cues})
     return rows
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vines", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
@@ -151,7 +161,7 @@ def main() -> None:
     ap.add_argument("--config", default=None)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--worst", type=int, default=0)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     jobs = [(k, args.seed, args.noise, args.config) for k in range(args.vines)]
     with ProcessPoolExecutor(args.workers) as ex:
         rows = [r for rs in ex.map(measure_vine, jobs) for r in rs]

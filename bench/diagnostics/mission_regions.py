@@ -6,7 +6,7 @@ plan's own score before execution (a region whose plan was right but a cut was n
 what a follow-up scan changed, if one was made, and each cut's status and reason. The closing lines count the
 incomplete regions by cause.
 
-    .venv/bin/python scripts/diag_mission_regions.py --vines 10 --seed 0 --workers 2
+    .venv/bin/python -m bench.diagnostics.mission_regions --vines 10 --seed 0 --workers 2
 """
 
 from __future__ import annotations
@@ -67,13 +67,13 @@ def _one(args: tuple[str | None, int]) -> list[dict]:
     return rows
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vines", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--config", default=None, help="a config file, as `vineprune mission --config` takes")
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     done = map_jobs(_one, [(a.config, a.seed + k + 1) for k in range(a.vines)], a.workers)
     cats: Counter = Counter()
     causes: Counter = Counter()

@@ -5,12 +5,17 @@ obstacle points (the fused cloud and every surface the accepted views saw) are v
 (``collision.voxel_m``, ``min_points['fused']``) twice, with every point and without the points the filter drops,
 and each voxel's centroid is measured against the true organs' surfaces: on the wood (< 2 mm) or off it (>= 5 mm).
 
-    .venv/bin/python scripts/diag_scan_filter.py --seed 6
+The scan's points and the filter's counts are taken where the mission's ``FuseScan`` calls ``seen_past``: its module's
+name ``behaviours.actions.fuse_scan.seen_past`` is replaced by one that measures them, for the run only (there is no
+observer point there).
+
+    .venv/bin/python -m bench.diagnostics.scan_filter --seed 6
 """
 
 from __future__ import annotations
 
 import argparse
+from typing import cast
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -18,6 +23,7 @@ from scipy.spatial import cKDTree
 import behaviours.actions.fuse_scan as fuse_scan
 from mission.config import load_config
 from mission.sim_mission import build_sim_mission
+from planning.collision import CollisionWorld
 from planning.scene import PerceivedScene
 
 
@@ -36,11 +42,16 @@ def _surface(sim) -> tuple[cKDTree, np.ndarray]:
     return cKDTree(np.vstack(pts)), np.concatenate(radii)
 
 
-def main() -> None:
+def _no_world() -> CollisionWorld:
+    """The static world of a scene that only voxelises points: none (never asked for)."""
+    return cast(CollisionWorld, None)
+
+
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, required=True)
     ap.add_argument("--config", default=None, help="a config file, as `vineprune mission --config` takes")
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     cfg = load_config(a.config)
     cfg.sim.seed = a.seed
     cfg.mission.segmentation_noise = "thesis"
@@ -50,7 +61,7 @@ def main() -> None:
     original = fuse_scan.seen_past
 
     def voxels(points: np.ndarray, tree: cKDTree, radii: np.ndarray) -> tuple[int, int]:
-        scene = PerceivedScene(lambda: None, voxel, min_points={"fused": min_points})
+        scene = PerceivedScene(_no_world, voxel, min_points={"fused": min_points})
         scene.add_points(points, "fused")
         d, i = tree.query(scene.layer_points("fused"))
         off = d - radii[i]
@@ -66,8 +77,11 @@ def main() -> None:
               f"{row[0]} -> {row[2]}, 5 mm or more off it {row[1]} -> {row[3]}", flush=True)
         return counts
 
-    fuse_scan.seen_past = measured
-    result = runner.run()
+    fuse_scan.seen_past = measured  # the same signature, for this run only
+    try:
+        result = runner.run()
+    finally:
+        fuse_scan.seen_past = original
     log.close()
     print(f"mission {result.outcome}; all scans: voxels on the wood {totals[0]} -> {totals[2]}, "
           f"5 mm or more off it {totals[1]} -> {totals[3]}")

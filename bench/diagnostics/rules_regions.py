@@ -7,8 +7,8 @@ spacing), both plans' cuts (organ, role, arc length, bounds) and warnings, and, 
 spur or an arm, the span of the parent above it (where the kept cane and the next organ up emerge) as the expert
 and the perceived graph measure it: the second cut is made when the span reaches ``min_parent_span_m``.
 
-    .venv/bin/python scripts/diag_rules_regions.py --noise perfect 0:0 1:1 10:3
-    .venv/bin/python scripts/diag_rules_regions.py --noise perfect --records /tmp/perfect.jsonl   # every failure
+    .venv/bin/python -m bench.diagnostics.rules_regions --noise perfect 0:0 1:1 10:3
+    .venv/bin/python -m bench.diagnostics.rules_regions --noise perfect --records /tmp/perfect.jsonl   # every failure
 
 ``--records`` reads the per-region file ``vineprune eval rules --records FILE`` writes and takes its regions that
 are not correct.
@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 from collections import defaultdict
+from typing import cast
 
 import numpy as np
 
@@ -29,7 +30,7 @@ from perception.plant_graph import set_base
 from perception.plant_types import CutPlan, Organ, PlantGraph, PruningRegion
 from perception.rules import parent_span
 from perception.rules_config import PlantGraphConfig, RulesConfig
-from sim_hw.expected_cuts import score_region, truth_graph
+from sim_hw.expected_cuts import ExpectedRegion, score_region, truth_graph
 from sim_hw.geometry import closest_on_polyline
 from sim_hw.procedural import generate_vine
 from sim_hw.world import base_transform
@@ -100,7 +101,7 @@ def _basal_seen(tgraph: PlantGraph, graph: PlantGraph, cane: int | None, plan: C
         true_par = tgraph.organs[true.parent]
         kept = (o.base_s, o.emerge_s)
         set_base(o, par, pc.model_copy(update={"junction_window_m": 0.0}))
-        mean = o.emerge_s
+        mean = cast(float, o.emerge_s)  # set_base sets it
         o.base_s, o.emerge_s = kept
         by = "the cues' mean" if abs(o.along - mean) < 1e-9 else f"the junction model (the cues' mean: {mean:.4f})"
         err = 1000 * (true_par.closest(par.point_at(o.along))[0] - true.along)
@@ -111,14 +112,8 @@ def _basal_seen(tgraph: PlantGraph, graph: PlantGraph, cane: int | None, plan: C
             f"its axis leaves its parent {base:.1f} mm from the true one{emerges}")
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("regions", nargs="*", help="VINE:REGION pairs (the records' vine and region fields)")
-    ap.add_argument("--records", help="a file written by eval rules --records: its regions that are not correct")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--noise", default="thesis", choices=("perfect", "thesis"))
-    ap.add_argument("--config", default=None)
-    args = ap.parse_args()
+def _wanted(ap: argparse.ArgumentParser, args: argparse.Namespace) -> dict[int, set[int]]:
+    """The regions to look at per vine: those named, and the records' that are not correct."""
     wanted: dict[int, set[int]] = defaultdict(set)
     for pair in args.regions:
         v, r = pair.split(":")
@@ -130,6 +125,49 @@ def main() -> None:
                     wanted[rec["vine"]].add(rec["region"])
     if not wanted:
         ap.error("name regions (VINE:REGION) or --records")
+    return wanted
+
+
+def _expert(exp: ExpectedRegion, tgraph: PlantGraph) -> None:
+    """The expert's plans of a region (and its alternatives) and its optional cuts."""
+    for j, e in enumerate(exp.plans):
+        print(f"  expert{'' if j == 0 else f' alt {j}'}: {e.decision} — {_region(e.region)}")
+        for c in _cuts(e):
+            print(f"      {c}")
+        for w in e.warnings:
+            print(f"      ! {w}")
+        print(f"      span: {_span(tgraph, e.region.basal_cane)}")
+    for oc in exp.optional:
+        print(f"      optional {oc.role} on {oc.organ} at s {oc.s:.4f} in [{oc.between[0]:.4f}, {oc.between[1]:.4f}]")
+
+
+def _perceived(exp: ExpectedRegion, plan: CutPlan, graph: PlantGraph | None, tgraph: PlantGraph, details: dict,
+               rules: RulesConfig) -> None:
+    """The perceived plan of a region beside the expert's: its cuts, warnings, span, basal cane and the score's checks."""
+    print(f"  perceived: {plan.decision} (row {plan.rule}) — {_region(plan.region)}")
+    for c in _cuts(plan):
+        print(f"      {c}")
+    for w in plan.warnings:
+        print(f"      ! {w}")
+    if graph is not None:
+        print(f"      span: {_span(graph, plan.region.basal_cane)}")
+        print(f"      expert's basal cane: {_basal_seen(tgraph, graph, exp.plans[0].region.basal_cane, plan, rules.plant)}")
+    for c in details["checks"]:
+        print(f"      check: {json.dumps(c)}")
+    if plan.region.vigour_point is not None and exp.plans[0].region.vigour_point is not None:
+        d = 1000 * float(np.linalg.norm(plan.region.vigour_point - exp.plans[0].region.vigour_point))
+        print(f"      vigour windows' centres {d:.1f} mm apart")
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("regions", nargs="*", help="VINE:REGION pairs (the records' vine and region fields)")
+    ap.add_argument("--records", help="a file written by eval rules --records: its regions that are not correct")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--noise", default="thesis", choices=("perfect", "thesis"))
+    ap.add_argument("--config", default=None)
+    args = ap.parse_args(argv)
+    wanted = _wanted(ap, args)
     cfg = load_config(args.config)
     rules: RulesConfig = cfg.rules
     sim = sim_for(args.noise, cfg.sim)
@@ -142,31 +180,11 @@ def main() -> None:
         for res, (exp, plan, graph) in zip(results, keep, strict=True):
             category, details = score_region(exp, plan, vine, T)
             print(f"=== vine {k} region {res.region}: {category} (expected {res.expected}, planned {res.decision})")
-            for j, e in enumerate(exp.plans):
-                print(f"  expert{'' if j == 0 else f' alt {j}'}: {e.decision} — {_region(e.region)}")
-                for c in _cuts(e):
-                    print(f"      {c}")
-                for w in e.warnings:
-                    print(f"      ! {w}")
-                print(f"      span: {_span(tgraph, e.region.basal_cane)}")
-            for c in exp.optional:
-                print(f"      optional {c.role} on {c.organ} at s {c.s:.4f} in [{c.between[0]:.4f}, {c.between[1]:.4f}]")
+            _expert(exp, tgraph)
             if plan is None:
                 print(f"  perceived: no plan ({res.error})")
                 continue
-            print(f"  perceived: {plan.decision} (row {plan.rule}) — {_region(plan.region)}")
-            for c in _cuts(plan):
-                print(f"      {c}")
-            for w in plan.warnings:
-                print(f"      ! {w}")
-            if graph is not None:
-                print(f"      span: {_span(graph, plan.region.basal_cane)}")
-                print(f"      expert's basal cane: {_basal_seen(tgraph, graph, exp.plans[0].region.basal_cane, plan, rules.plant)}")
-            for c in details["checks"]:
-                print(f"      check: {json.dumps(c)}")
-            if plan.region.vigour_point is not None and exp.plans[0].region.vigour_point is not None:
-                d = 1000 * float(np.linalg.norm(plan.region.vigour_point - exp.plans[0].region.vigour_point))
-                print(f"      vigour windows' centres {d:.1f} mm apart")
+            _perceived(exp, plan, graph, tgraph, details, rules)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 
 Re-runs ``vineprune eval rules`` on the vines (the same scans, noise and random streams), keeps, for every region's
 perceived basal cane, the width samples the mask-width vigour reads (``measurements.vigour_samples``: per view, the
-arc length and width of every sample over the vigour window and the stretch above it), and recomputes the vigour
+arc length and width of every sample over the vigour window and the stretch above it, at each read
+``perception.rules.add_vigour_observer`` shows), and recomputes the vigour
 from them for each ``--percentiles`` value, with the taper fitted (``--taper-min-span-mm``) and without it. It
 prints the fitted tapers' spread (per metre of the cane's width, before ``taper_max_per_m`` rejects any); per
 setting it prints the error against the expert's vigour (the true mean diameter over the true window) over the
@@ -10,9 +11,10 @@ regions whose perceived basal cane lies on the expected one (median distance of 
 axis under ``--on-cane-mm``): mean and median absolute error, 90th percentile, signed bias, and the regions whose
 side of the vigour band differs from the defaults' (``fix`` where the setting's side is the true one).
 
-    .venv/bin/python scripts/diag_vigour.py --vines 40 --seed 0 --noise perfect --workers 2
+    .venv/bin/python -m bench.diagnostics.vigour --vines 40 --seed 0 --noise perfect --workers 2
 
-The decision itself is not re-run: a region whose side changes may still fail for another reason (its cuts).
+``--config FILE`` (as ``vineprune eval rules --config`` takes) sets the simulator and the rules; default: the
+defaults. The decision itself is not re-run: a region whose side changes may still fail for another reason (its cuts).
 About 8 minutes for 40 vines on 2 workers at perfect noise.
 """
 
@@ -23,36 +25,32 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-import perception.rules as rules_mod
 from bench.eval_rules import evaluate_vine, sim_for
 from mission.config import load_config
 from perception import polyline as pl
-from perception.measurements import taper_slope, vigour_samples, width_of_samples
+from perception.measurements import MaskViews, taper_slope, vigour_samples, width_of_samples
+from perception.plant_types import Organ
+from perception.rules import observing_vigour
+from perception.rules_config import VigourConfig
 from sim_hw.expected_cuts import truth_graph
 from sim_hw.procedural import generate_vine
 from sim_hw.world import base_transform
 
 
-def _vine(args: tuple[int, int, str]) -> list[dict]:
-    k, seed, noise = args
-    cfg = load_config(None)
+def _vine(args: tuple[int, int, str, str | None]) -> list[dict]:
+    k, seed, noise, config = args
+    cfg = load_config(config)
     sim = sim_for(noise, cfg.sim)
     # Keyed by the organ object (kept alive here, so its id() is not reused): organ ids are per region's graph.
     seen: dict[int, tuple] = {}
-    original = rules_mod.vigour_mask_width_read
 
-    def recording(cane, views, vcfg=None, s0=None, s1=None):  # noqa: ANN001, ANN202 (the rules' own signature)
-        if vcfg is not None and s0 is None:
-            samples, a, b, _ = vigour_samples(cane, views, vcfg)
-            seen[id(cane)] = (cane, samples, a, b, pl.points_at(cane.axis, np.linspace(a, min(b, cane.length), 11)))
-        return original(cane, views, vcfg, s0, s1)
+    def recording(cane: Organ, views: MaskViews, vcfg: VigourConfig, read: tuple) -> None:
+        samples, a, b, _ = vigour_samples(cane, views, vcfg)
+        seen[id(cane)] = (cane, samples, a, b, pl.points_at(cane.axis, np.linspace(a, min(b, cane.length), 11)))
 
-    rules_mod.vigour_mask_width_read = recording
     keep: list = []
-    try:
+    with observing_vigour(recording):
         results = evaluate_vine(k, seed, noise, sim, cfg.perception.fusion, cfg.rules, keep=keep)
-    finally:
-        rules_mod.vigour_mask_width_read = original
     tg = truth_graph(generate_vine(sim.procedural, seed * 1000 + k), base_transform(sim.base))
     rows = []
     for res, (exp, plan, graph) in zip(results, keep, strict=True):
@@ -69,7 +67,7 @@ def _vine(args: tuple[int, int, str]) -> list[dict]:
     return rows
 
 
-def main() -> None:
+def _parse(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vines", type=int, default=40)
     ap.add_argument("--seed", type=int, default=0)
@@ -78,19 +76,12 @@ def main() -> None:
     ap.add_argument("--percentiles", default="50,55,60,65,70,75")
     ap.add_argument("--taper-min-span-mm", type=float, default=None, help="default: the configuration's")
     ap.add_argument("--on-cane-mm", type=float, default=4.0)
-    args = ap.parse_args()
-    vc = load_config(None).rules.vigour
-    lo, hi = load_config(None).rules.assessment.vigour_band_mm
-    span = vc.taper_min_span_m if args.taper_min_span_mm is None else args.taper_min_span_mm / 1000.0
-    with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:
-        rows = [r for part in ex.map(_vine, [(k, args.seed, args.noise) for k in range(args.vines)]) for r in part]
-    rows = [r for r in rows if r["off_m"] < args.on_cane_mm / 1000.0 and len(r["samples"]) >= vc.min_mask_views]
-    print(f"seed {args.seed}, {args.noise}, {args.vines} vines: {len(rows)} regions whose basal cane was measured "
-          f"on the expected one")
+    ap.add_argument("--config", default=None, help="a config file, as `vineprune eval rules --config` takes")
+    return ap.parse_args(argv)
 
-    def inside(v: float) -> bool:
-        return lo <= v <= hi
 
+def _tapers(rows: list[dict], vc: VigourConfig) -> None:
+    """The fitted tapers' spread, per metre of the cane's median width."""
     rel = []
     for r in rows:
         w = float(np.median(np.concatenate([b for _, b in r["samples"]])))
@@ -102,10 +93,20 @@ def main() -> None:
         print(f"  fitted taper over {len(rel)} regions, per metre of the median width: min {q[0]:.2f}, 1st pct "
               f"{q[1]:.2f}, median {q[2]:.2f}, 99th pct {q[3]:.2f}, max {q[4]:.2f} (taper_max_per_m "
               f"{vc.taper_max_per_m}: {sum(abs(x) > vc.taper_max_per_m for x in rel)} beyond it)")
+
+
+def _settings(rows: list[dict], vc: VigourConfig, band: tuple[float, float], span: float, percentiles: str) -> None:
+    """Per setting (percentile, with the taper and without): the error against the expert's vigour and the regions
+    whose side of the band differs from the defaults'."""
+    lo, hi = band
+
+    def inside(v: float) -> bool:
+        return lo <= v <= hi
+
     default = {r["region"]: 1000 * width_of_samples(r["samples"], r["mid"], vc.width_percentile, vc.taper_min_span_m,
                                                     vc.taper_max_per_m) for r in rows}
     for taper in (span, np.inf):
-        for q in (float(x) for x in args.percentiles.split(",")):
+        for q in (float(x) for x in percentiles.split(",")):
             err, flips = [], []
             for r in rows:
                 v = 1000 * width_of_samples(r["samples"], r["mid"], q, taper, vc.taper_max_per_m)
@@ -118,6 +119,21 @@ def main() -> None:
             name = "no taper" if not np.isfinite(taper) else f"taper over {1000 * taper:.0f} mm"
             print(f"  percentile {q:4.1f}, {name:18s}: MAE {a.mean():.3f} mm, median {np.median(a):.3f}, p90 "
                   f"{np.percentile(a, 90):.3f}, bias {np.mean(err):+.3f}; band side changed: {flips or 'none'}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = _parse(argv)
+    vc = load_config(args.config).rules.vigour
+    lo, hi = load_config(args.config).rules.assessment.vigour_band_mm
+    span = vc.taper_min_span_m if args.taper_min_span_mm is None else args.taper_min_span_mm / 1000.0
+    with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:
+        jobs = [(k, args.seed, args.noise, args.config) for k in range(args.vines)]
+        rows = [r for part in ex.map(_vine, jobs) for r in part]
+    rows = [r for r in rows if r["off_m"] < args.on_cane_mm / 1000.0 and len(r["samples"]) >= vc.min_mask_views]
+    print(f"seed {args.seed}, {args.noise}, {args.vines} vines: {len(rows)} regions whose basal cane was measured "
+          f"on the expected one")
+    _tapers(rows, vc)
+    _settings(rows, vc, (lo, hi), span, args.percentiles)
 
 
 if __name__ == "__main__":

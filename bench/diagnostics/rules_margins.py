@@ -17,7 +17,7 @@ rules`` (the same vines: seed ``seed * 1000 + k``; no rendering), this prints th
 With ``--records FILE`` (``vineprune eval rules --records``, the same seed and vines) it also says which regions
 perception got wrong and how many of those, and of the correct ones, had a threshold within reach.
 
-    .venv/bin/python scripts/diag_rules_margins.py --vines 40 --seed 0 --records /tmp/rec_s0.jsonl
+    .venv/bin/python -m bench.diagnostics.rules_margins --vines 40 --seed 0 --records /tmp/rec_s0.jsonl
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ def margins(exp: ExpectedRegion, graph, cfg, prec: dict[str, float]) -> list[str
     return out
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vines", type=int, default=40)
     ap.add_argument("--seed", type=int, default=0)
@@ -79,7 +79,7 @@ def main() -> None:
     ap.add_argument("--spacing-mm", type=float, default=3.0, help="spacing precision (mm)")
     ap.add_argument("--span-mm", type=float, default=5.0, help="span precision beyond span_uncertainty_m (mm)")
     ap.add_argument("--window-mm", type=float, default=2.0, help="second-cut clearance window precision (mm)")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     cfg = load_config(args.config)
     sim = sim_for("perfect", cfg.sim)
     prec = {"vigour": args.vigour_mm, "angle": args.angle_deg, "spacing": args.spacing_mm, "span": args.span_mm,
