@@ -32,7 +32,7 @@ def compare_pruned(actual, expected) -> dict:
     }
 
 
-def _match(records: dict, plans: dict, origin: np.ndarray, match_m: float):
+def match_record(records: dict, plans: dict, origin: np.ndarray, match_m: float):
     """The mission's region for a true region origin (base_link): the nearest planned region by its fused origin
     (the plant graph's, more accurate than the detection's), else the nearest detection, within ``match_m``."""
     def near(where: dict) -> tuple[float, object] | None:
@@ -62,7 +62,7 @@ def evaluate_mission(result, sim, cfg, match_m: float = 0.06) -> dict:
         if np.linalg.norm(origin) > cfg.mission.max_region_distance_m:
             continue
         scored += 1
-        rec = _match(records, plans, origin, match_m)
+        rec = match_record(records, plans, origin, match_m)
         plan = plans.get(rec.id) if rec is not None else None
         category, details = score_region(exp, plan, original, sim.world.T_world_base)
         if category == "correct_cut" and rec is not None and any(c.status != "executed" for c in rec.cuts):

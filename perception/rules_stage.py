@@ -63,6 +63,7 @@ class RulesStage:
         self.plans: dict[int, CutPlan] = {}
         self.duplicates: dict[int, int] = {}  # region id -> the region it duplicates
         self.last_graph: tuple[int, PlantGraph] | None = None  # (region id, the plant graph its plan was made on)
+        self.last: RulesOutcome | None = None  # the last call's outcome (None after a cloud it could not read), for reports
 
     def neighbours(self, origin: np.ndarray, region, regions) -> list[np.ndarray]:
         """The other regions' origins for the spacing (eq. 4.4): the fused origin of those already planned, the
@@ -113,7 +114,14 @@ class RulesStage:
             alone = plan_with([])
             plan = plan_with(self.neighbours(alone.region.origin, region, regions))
         except (PlantGraphError, RegionNotFoundError) as e:
+            self.last = None
             raise ValueError(f"rules: {e}") from None
+        self.last = self._decide(region, regions, graph, plan, volume)
+        return self.last
+
+    def _decide(self, region, regions, graph: PlantGraph, plan: CutPlan, volume: np.ndarray) -> RulesOutcome:
+        """The outcome of a plan: ``duplicate`` when its fused root is a region already planned, else its cuts."""
+        rules = self.config.rules
         discovered = self.undetected_roots(graph, plan.region.origin, region, regions)
         same = [rid for rid, p in self.plans.items() if rid != region.id
                 and float(np.linalg.norm(p.region.origin - plan.region.origin)) < self.config.mission.duplicate_region_m]

@@ -303,8 +303,7 @@ def test_a_mission_with_the_real_rules_is_reproducible() -> None:
 
     from mission.sim_mission import build_sim_mission
     from mission.summary import build_summary
-    from perception.measurements import organ_surface_points
-    from perception.rules_stage import VOLUME_CLASSES, RulesStage
+    from perception.rules_stage import RulesStage
 
     runs = []
     for _ in range(2):
@@ -316,14 +315,14 @@ def test_a_mission_with_the_real_rules_is_reproducible() -> None:
         assert isinstance(result.rules, RulesStage)
         runs.append((result, build_summary(result, sim)))
     (r1, s1), (r2, s2) = runs
-    # the last region planned: its plant graph put its cordon in the planning scene all round: the underside no camera saw, on the
+    # the last region's plant graph put its cordon in the planning scene all round: the underside no camera saw, on the
     # true cordon's surface (within a few mm: its axis and diameter are measured on the front half)
     cordon = sim.vine.organs[1]
     Tb = np.linalg.inv(sim.world.T_world_base)
     axis = cordon.points @ Tb[:3, :3].T + Tb[:3, 3]
     seg = np.linspace(0.0, 1.0, 50)[:, None]
     dense = np.vstack([a + seg * (b - a) for a, b in zip(axis[:-1], axis[1:], strict=True)])
-    vol = organ_surface_points(r1.rules.last_graph[1], step_m=0.002, classes=VOLUME_CLASSES)
+    vol = r1.rules.last.volume_points
     d, i = cKDTree(dense).query(vol)
     r_true = float(np.median(cordon.radii))
     on = np.abs(d - r_true) < 0.006

@@ -126,7 +126,8 @@ def _model_near_cut(run: _Run, point: np.ndarray) -> CollisionWorld:
     its surface, at a finer voxel."""
     a, cfg, sim = run.a, run.cfg, run.sim
     pts = run.runner.services.scene.points
-    vol = np.asarray(getattr(run.runner.services.rules, "volume_points", np.zeros((0, 3))), float).reshape(-1, 3)
+    last = getattr(run.runner.services.rules, "last", None)  # the rules stage's last outcome (a RulesStage's)
+    vol = np.asarray(last.volume_points if last is not None else np.zeros((0, 3)), float).reshape(-1, 3)
     near = np.linalg.norm(pts - point, axis=1) <= a.near_cut[0]
     if len(vol):
         d, _ = cKDTree(vol).query(pts[near])

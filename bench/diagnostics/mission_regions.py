@@ -18,7 +18,7 @@ import numpy as np
 
 from bench.parallel import map_jobs
 from mission.config import load_config
-from mission.evaluation import _match
+from mission.evaluation import match_record
 from mission.sim_mission import build_sim_mission
 from sim_hw.expected_cuts import expected_regions, score_region
 
@@ -53,7 +53,7 @@ def _one(args: tuple[str | None, int]) -> list[dict]:
         origin = (Tb @ np.append(exp.truth.origin, 1.0))[:3]
         if np.linalg.norm(origin) > cfg.mission.max_region_distance_m:
             continue
-        rec = _match(records, plans, origin, 0.06)
+        rec = match_record(records, plans, origin, 0.06)
         plan = plans.get(rec.id) if rec is not None else None
         plan_cat, _ = score_region(exp, plan, original, T)
         cat = plan_cat

@@ -5,9 +5,8 @@ obstacle points (the fused cloud and every surface the accepted views saw) are v
 (``collision.voxel_m``, ``min_points['fused']``) twice, with every point and without the points the filter drops,
 and each voxel's centroid is measured against the true organs' surfaces: on the wood (< 2 mm) or off it (>= 5 mm).
 
-The scan's points and the filter's counts are taken where the mission's ``FuseScan`` calls ``seen_past``: its module's
-name ``behaviours.actions.fuse_scan.seen_past`` is replaced by one that measures them, for the run only (there is no
-observer point there).
+The scan's points and the filter's counts are taken where the mission's ``FuseScan`` calls ``seen_past``, through its
+observer point (``planning.scene.observing_seen_past``).
 
     .venv/bin/python -m bench.diagnostics.scan_filter --seed 6
 """
@@ -20,11 +19,10 @@ from typing import cast
 import numpy as np
 from scipy.spatial import cKDTree
 
-import behaviours.actions.fuse_scan as fuse_scan
 from mission.config import load_config
 from mission.sim_mission import build_sim_mission
 from planning.collision import CollisionWorld
-from planning.scene import PerceivedScene
+from planning.scene import PerceivedScene, observing_seen_past
 
 
 def _surface(sim) -> tuple[cKDTree, np.ndarray]:
@@ -58,7 +56,6 @@ def main(argv: list[str] | None = None) -> None:
     runner, sim, log = build_sim_mission(cfg)
     voxel, min_points = cfg.planning.collision.voxel_m, runner.services.scene.min_points["fused"]
     totals = np.zeros(4, int)  # on / off voxels with every point, on / off without the dropped ones
-    original = fuse_scan.seen_past
 
     def voxels(points: np.ndarray, tree: cKDTree, radii: np.ndarray) -> tuple[int, int]:
         scene = PerceivedScene(_no_world, voxel, min_points={"fused": min_points})
@@ -67,21 +64,16 @@ def main(argv: list[str] | None = None) -> None:
         off = d - radii[i]
         return int(np.sum(off < 0.002)), int(np.sum(off >= 0.005))
 
-    def measured(points, views, *args, **kwargs):
-        counts = original(points, views, *args, **kwargs)
+    def measured(points: np.ndarray, counts: np.ndarray) -> None:
         tree, radii = _surface(sim)
         kept = np.asarray(points)[counts < cfg.mission.fused_free_views]
         row = np.array([*voxels(np.asarray(points), tree, radii), *voxels(kept, tree, radii)])
         totals[:] += row
         print(f"scan at {sim.clock.now():.1f} s: {len(points)} points, {len(points) - len(kept)} dropped; voxels on the wood "
               f"{row[0]} -> {row[2]}, 5 mm or more off it {row[1]} -> {row[3]}", flush=True)
-        return counts
 
-    fuse_scan.seen_past = measured  # the same signature, for this run only
-    try:
+    with observing_seen_past(measured):
         result = runner.run()
-    finally:
-        fuse_scan.seen_past = original
     log.close()
     print(f"mission {result.outcome}; all scans: voxels on the wood {totals[0]} -> {totals[2]}, "
           f"5 mm or more off it {totals[1]} -> {totals[3]}")
