@@ -1,5 +1,5 @@
 """Diagnosis scripts behind figures in docs/benchmarks.md and docs/rules.md, each run as
-``python -m bench.diagnostics.NAME ARGS`` (``--help`` lists its arguments; ``tests/test_diagnostics.py`` runs each):
+``python -m bench.diagnostics.NAME ARGS`` (``--help`` lists its arguments; ``tests/bench/test_diagnostics.py`` runs each):
 
 - ``detect_coverage``: how much of each simulated vine the detect poses put in the planning scene;
 - ``blocked_cuts``: why a mission's cuts found no collision-free pose: the perceived planning scene against the true vine;

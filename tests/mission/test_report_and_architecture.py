@@ -11,7 +11,7 @@ from pathlib import Path
 from mission.report import EventLog, read_events
 from sim_hw.clock import SimClock
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_event_log_survives_sigkill(tmp_path: Path) -> None:

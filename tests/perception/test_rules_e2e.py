@@ -33,7 +33,7 @@ from sim_hw.vine import VineError
 from sim_hw.vine_yaml import load_vine_file, vine_from_dict
 from sim_hw.world import base_transform
 
-VINE = Path(__file__).resolve().parents[1] / "examples" / "vines" / "two_regions.yaml"
+VINE = Path(__file__).resolve().parents[2] / "examples" / "vines" / "two_regions.yaml"
 T_WB = base_transform(SimConfig().base)
 
 

@@ -15,7 +15,7 @@ from cli.main import app
 from mission.report import read_events
 
 runner = CliRunner()
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize("fmt", ["ascii", "unicode", "dot", "svg", "png"])

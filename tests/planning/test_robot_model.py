@@ -124,7 +124,7 @@ def test_bad_inputs_name_the_problem(robot: RobotModel) -> None:
 
 
 def test_shipped_urdf_is_the_generated_default() -> None:
-    shipped = Path(__file__).resolve().parents[1] / "planning" / "urdf" / "gen3_shears.urdf"
+    shipped = Path(__file__).resolve().parents[2] / "planning" / "urdf" / "gen3_shears.urdf"
     assert shipped.read_text() == gen3_urdf()
 
 

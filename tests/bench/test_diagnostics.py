@@ -25,7 +25,7 @@ from planning.tasks import add_task_observer, observing_tasks, remove_task_obser
 from planning.timing import ptp_trajectory
 from tests.planning_fixtures import example_sim, planner_for, target_on
 from tests.simtools import run_until_done, small_sim
-from tests.test_rules_nodes import vertical_cane_seen_from
+from tests.perception.test_rules_nodes import vertical_cane_seen_from
 
 # A quick mission and quick scans: 424x240 frames, one region a side, one detect pose; the sampling planner's
 # wall-clock cap out of reach (its iterations bound it), so that a slow machine plans the same paths.

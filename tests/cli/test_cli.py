@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from cli.main import app
 
 runner = CliRunner()
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "vines" / "two_regions.yaml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "vines" / "two_regions.yaml"
 
 
 def test_version_and_help() -> None:

@@ -32,7 +32,7 @@ from perception.types import CameraIntrinsics  # noqa: E402
 from planning.robot_model import JOINT_NAMES  # noqa: E402
 from planning.timing import ptp_trajectory  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_colour_rgb_and_bgr_decode_to_rgb() -> None:

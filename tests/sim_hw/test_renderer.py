@@ -12,7 +12,7 @@ from sim_hw.renderer import VineRenderer
 from sim_hw.views import look_at
 from sim_hw.vine_yaml import load_vine_file
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "vines" / "two_regions.yaml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "vines" / "two_regions.yaml"
 K = CameraIntrinsics.from_hfov(424, 240, 87.0)
 
 

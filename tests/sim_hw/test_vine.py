@@ -12,7 +12,7 @@ from sim_hw.procedural import _exit_s, generate_vine
 from sim_hw.vine import ALLOWED_PARENTS, VineError
 from sim_hw.vine_yaml import load_vine, load_vine_file, vine_from_dict
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "vines" / "two_regions.yaml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "vines" / "two_regions.yaml"
 
 
 def _example_dict() -> dict:
