@@ -23,9 +23,9 @@ from perception.rules import add_vigour_observer, measure_vigour, observing_vigo
 from perception.rules_config import RulesConfig
 from planning.tasks import add_task_observer, observing_tasks, remove_task_observer
 from planning.timing import ptp_trajectory
+from tests.perception.test_rules_nodes import vertical_cane_seen_from
 from tests.planning_fixtures import example_sim, planner_for, target_on
 from tests.simtools import run_until_done, small_sim
-from tests.perception.test_rules_nodes import vertical_cane_seen_from
 
 # A quick mission and quick scans: 424x240 frames, one region a side, one detect pose; the sampling planner's
 # wall-clock cap out of reach (its iterations bound it), so that a slow machine plans the same paths.
@@ -56,7 +56,7 @@ def _run(capsys: pytest.CaptureFixture[str], name: str, argv: list[str]) -> str:
     observer registered and nothing replaced."""
     module = importlib.import_module(f"bench.diagnostics.{name}")
     assert module.main(argv) is None
-    assert tasks._task_observers == [] and rules._vigour_observers == []
+    assert tasks._task_observers == [] and rules._vigour_observers == [] and planning.scene._seen_past_observers == []
     assert fuse_scan.seen_past is planning.scene.seen_past
     return capsys.readouterr().out
 

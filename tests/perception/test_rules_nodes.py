@@ -33,8 +33,8 @@ from perception.types import Instance
 from sim_hw.expected_cuts import check_cut
 from sim_hw.vine import Organ as TrueOrgan
 from sim_hw.vine import Vine
-from tests.rules_helpers import spur_region
 from tests.perception.test_rules_measurements import frame_with, look_at, ray_cast_cylinder
+from tests.rules_helpers import spur_region
 
 VIEW = np.array([1.0, 0.0, 0.0])  # the cameras look along +x
 

@@ -7,7 +7,7 @@ import pytest
 
 from planning.collision import CollisionWorld
 from planning.robot_model import RobotModel
-from planning.scene import DepthView, PerceivedScene, in_view, seen_past, seen_through
+from planning.scene import DepthView, PerceivedScene, in_view, observing_seen_past, seen_past, seen_through
 
 
 def _scene(robot: RobotModel) -> PerceivedScene:
@@ -181,3 +181,8 @@ def test_seen_past_counts_the_views_whose_depth_lies_beyond_a_point() -> None:
         [0.05, 0.0, 0.60],  # beyond the depth range
     ])
     assert seen_past(pts, [_view(depth)] * 3, 0.07, 0.5, 0.005).tolist() == [3, 0, 0, 3, 0]
+    seen: list[tuple[np.ndarray, list[int]]] = []
+    with observing_seen_past(lambda p, counts: seen.append((p, counts.tolist()))):  # the diagnostics' observer point
+        assert seen_past(pts, [_view(depth)] * 3, 0.07, 0.5, 0.005).tolist() == [3, 0, 0, 3, 0]
+    seen_past(pts, [_view(depth)] * 3, 0.07, 0.5, 0.005)
+    assert len(seen) == 1 and np.array_equal(seen[0][0], pts) and seen[0][1] == [3, 0, 0, 3, 0]
