@@ -66,11 +66,11 @@ measurement costs one check of an empty list more.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from core.observers import Observers
 from perception import polyline as pl
 from perception.fusion import FusionResult
 from perception.measurements import (
@@ -98,28 +98,11 @@ class RegionNotFoundError(LookupError):
 
 # observer(cane, views, vigour config, (width m or None, stretch read above the window or None)); module docstring
 VigourObserver = Callable[[Organ, MaskViews, VigourConfig, tuple[float | None, tuple[float, float] | None]], None]
-_vigour_observers: list[VigourObserver] = []
-
-
-def add_vigour_observer(observer: VigourObserver) -> None:
-    """Call ``observer(cane, views, vigour_config, read)`` after every mask-width vigour read of ``measure_vigour``
-    (module docstring)."""
-    _vigour_observers.append(observer)
-
-
-def remove_vigour_observer(observer: VigourObserver) -> None:
-    """Stop calling ``observer`` (``add_vigour_observer``); ValueError when it is not registered."""
-    _vigour_observers.remove(observer)
-
-
-@contextmanager
-def observing_vigour(observer: VigourObserver) -> Iterator[VigourObserver]:
-    """``observer`` registered for the ``with`` block (``add_vigour_observer``), taken out however the block ends."""
-    add_vigour_observer(observer)
-    try:
-        yield observer
-    finally:
-        remove_vigour_observer(observer)
+# ``observer(cane, views, vigour_config, read)`` after every mask-width vigour read of ``measure_vigour``
+_vigour_observers: Observers[VigourObserver] = Observers()
+add_vigour_observer = _vigour_observers.add
+remove_vigour_observer = _vigour_observers.remove
+observing_vigour = _vigour_observers.observing
 
 
 # ---------------------------------------------------------------------------------------------- assessments
@@ -152,8 +135,7 @@ def measure_vigour(cane: Organ, graph: PlantGraph, config: RulesConfig | None = 
     if est == "mask_width" and views is not None:
         m, above = vigour_mask_width_read(cane, views, cfg.vigour)
         if _vigour_observers:
-            for observer in tuple(_vigour_observers):
-                observer(cane, views, cfg.vigour, (m, above))
+            _vigour_observers.notify(cane, views, cfg.vigour, (m, above))
         if m is not None:
             read = None if above is None else (above[0] - cane.base_s, above[1] - cane.base_s)
             return 1000.0 * m, base_mm, "mask_width", read

@@ -9,13 +9,13 @@ under the wire, ``CollisionWorld.add_row_keepout``) loses the cells the views ha
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from core.observers import Observers
 from planning.collision import CollisionWorld
 
 
@@ -78,18 +78,10 @@ def in_view(points: np.ndarray, views: Sequence[DepthView], min_depth_m: float, 
 
 
 SeenPastObserver = Callable[[np.ndarray, np.ndarray], None]
-_seen_past_observers: list[SeenPastObserver] = []
-
-
-@contextmanager
-def observing_seen_past(observer: SeenPastObserver) -> Iterator[SeenPastObserver]:
-    """Call ``observer(points, counts)`` with the points and the result of every ``seen_past`` during the ``with``
-    block (a diagnostic measuring what the scan filter drops: ``bench.diagnostics.scan_filter``)."""
-    _seen_past_observers.append(observer)
-    try:
-        yield observer
-    finally:
-        _seen_past_observers.remove(observer)
+# ``observer(points, counts)`` with the points and the result of every ``seen_past`` (a diagnostic measuring what the
+# scan filter drops: ``bench.diagnostics.scan_filter``)
+_seen_past_observers: Observers[SeenPastObserver] = Observers()
+observing_seen_past = _seen_past_observers.observing
 
 
 def seen_past(points: np.ndarray, views: Sequence[DepthView], min_depth_m: float, max_depth_m: float,
@@ -100,8 +92,8 @@ def seen_past(points: np.ndarray, views: Sequence[DepthView], min_depth_m: float
     out = np.zeros(len(np.asarray(points).reshape(-1, 3)), int)
     for ok, z, d in _view_depths(points, views, min_depth_m, max_depth_m):
         out += ok & ((d <= 0.0) | (d > z + margin_m))
-    for observer in _seen_past_observers:
-        observer(np.asarray(points), out)
+    if _seen_past_observers:
+        _seen_past_observers.notify(np.asarray(points), out)
     return out
 
 

@@ -19,14 +19,14 @@ from __future__ import annotations
 
 import functools
 import inspect
-from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar, cast
 
 import numpy as np
 
 from core.frames import CAMERA_OPTICAL, SHEARS_TCP
+from core.observers import Observers
 from planning.collision import CollisionWorld
 from planning.config import PlanningConfig
 from planning.cut_poses import CutPose, iter_cut_pose_candidates, translate_along_tool
@@ -48,27 +48,11 @@ WRIST_REACH_M = 0.75  # joint_2 axis to the joint_6 centre, arm stretched, plus 
 TASKS = ("plan_to_cut", "plan_to_cut_sequential", "plan_back", "plan_retreat", "plan_to_scan")
 # observer(task name, planner, the call's arguments by name, the result); see the module docstring
 TaskObserver = Callable[[str, "MotionPlanner", Mapping[str, Any], PlanResult], None]
-_task_observers: list[TaskObserver] = []
-
-
-def add_task_observer(observer: TaskObserver) -> None:
-    """Call ``observer(task, planner, call, result)`` after every task of every ``MotionPlanner`` (module docstring)."""
-    _task_observers.append(observer)
-
-
-def remove_task_observer(observer: TaskObserver) -> None:
-    """Stop calling ``observer`` (registered by ``add_task_observer``); ValueError when it is not registered."""
-    _task_observers.remove(observer)
-
-
-@contextmanager
-def observing_tasks(observer: TaskObserver) -> Iterator[TaskObserver]:
-    """``observer`` registered for the ``with`` block (``add_task_observer``), taken out however the block ends."""
-    add_task_observer(observer)
-    try:
-        yield observer
-    finally:
-        remove_task_observer(observer)
+# ``observer(task, planner, call, result)`` after every task of every ``MotionPlanner`` (module docstring)
+_task_observers: Observers[TaskObserver] = Observers()
+add_task_observer = _task_observers.add
+remove_task_observer = _task_observers.remove
+observing_tasks = _task_observers.observing
 
 
 _Task = TypeVar("_Task", bound=Callable[..., PlanResult])
@@ -87,8 +71,7 @@ def _observed(task: _Task) -> _Task:
             bound.apply_defaults()
             call = dict(bound.arguments)
             del call["self"]
-            for observer in tuple(_task_observers):
-                observer(name, self, call, result)
+            _task_observers.notify(name, self, call, result)
         return result
 
     return cast(_Task, run)

@@ -13,8 +13,7 @@ them; with none registered a check costs one check of an empty list more.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import fcl
@@ -22,6 +21,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from core.frames import SHEARS_TCP
+from core.observers import Observers
 from planning.robot_model import RobotModel, fcl_geometry, rpy_to_matrix
 from sim_hw.config import BaseConfig
 from sim_hw.geometry import closest_on_polyline, tangent_at, tube_surface_points, value_at
@@ -131,26 +131,11 @@ class SimWorld:
         self._arm_manager.setup()
         self._jaw_half = {b.name: np.asarray(b.dims, float) / 2.0 for b in robot.collision_bodies if b.name in JAWS}
         self._surfaces: dict[int, tuple[cKDTree, np.ndarray]] = {}  # organ id: its sampled surface (this vine version)
-        self._collision_observers: list[CollisionObserver] = []
-
-    # ------------------------------------------------------------------ observers
-    def add_collision_observer(self, observer: CollisionObserver) -> None:
-        """Call ``observer(world, q, stamp, motion_id, events)`` whenever ``check_collisions`` records new contacts
-        (module docstring)."""
-        self._collision_observers.append(observer)
-
-    def remove_collision_observer(self, observer: CollisionObserver) -> None:
-        """Stop calling ``observer`` (``add_collision_observer``); ValueError when it is not registered."""
-        self._collision_observers.remove(observer)
-
-    @contextmanager
-    def observing_collisions(self, observer: CollisionObserver) -> Iterator[CollisionObserver]:
-        """``observer`` registered for the ``with`` block (``add_collision_observer``), taken out however it ends."""
-        self.add_collision_observer(observer)
-        try:
-            yield observer
-        finally:
-            self.remove_collision_observer(observer)
+        # ``observer(world, q, stamp, motion_id, events)`` whenever ``check_collisions`` records new contacts
+        self._collision_observers: Observers[CollisionObserver] = Observers()
+        self.add_collision_observer = self._collision_observers.add
+        self.remove_collision_observer = self._collision_observers.remove
+        self.observing_collisions = self._collision_observers.observing
 
     # ------------------------------------------------------------------ frames
     def T_world(self, q: np.ndarray, frame: str) -> np.ndarray:
@@ -263,8 +248,7 @@ class SimWorld:
             self.collisions.append(ev)
             new.append(ev)
         if new and self._collision_observers:
-            for observer in tuple(self._collision_observers):
-                observer(self, q, stamp, motion_id, list(new))
+            self._collision_observers.notify(self, q, stamp, motion_id, list(new))
         return new
 
     def near_vine(self, q: np.ndarray, within_m: float = 0.02) -> bool:

@@ -56,7 +56,7 @@ def _run(capsys: pytest.CaptureFixture[str], name: str, argv: list[str]) -> str:
     observer registered and nothing replaced."""
     module = importlib.import_module(f"bench.diagnostics.{name}")
     assert module.main(argv) is None
-    assert tasks._task_observers == [] and rules._vigour_observers == [] and planning.scene._seen_past_observers == []
+    assert not tasks._task_observers and not rules._vigour_observers and not planning.scene._seen_past_observers
     assert fuse_scan.seen_past is planning.scene.seen_past
     return capsys.readouterr().out
 
@@ -208,7 +208,7 @@ def test_task_observers_see_every_task_and_change_nothing() -> None:
     finally:
         remove_task_observer(note)
     planner_for(sim).plan_back(q0, "fold")
-    assert calls == ["plan_back"] and len(seen) == 5 and tasks._task_observers == []
+    assert calls == ["plan_back"] and len(seen) == 5 and not tasks._task_observers
     with pytest.raises(ValueError):
         remove_task_observer(note)
 
@@ -265,6 +265,6 @@ def test_vigour_observers_see_every_mask_width_read_and_change_nothing() -> None
     measure_vigour(cane, graph, cfg, views)  # type: ignore[arg-type]
     remove_vigour_observer(note)
     measure_vigour(cane, graph, cfg, views)  # type: ignore[arg-type]
-    assert len(calls) == 1 and len(seen) == 1 and rules._vigour_observers == []
+    assert len(calls) == 1 and len(seen) == 1 and not rules._vigour_observers
     with pytest.raises(ValueError):
         remove_vigour_observer(note)
