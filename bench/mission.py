@@ -78,12 +78,21 @@ def bench_mission(vines: int = 10, seed: int = 0, config: Config | None = None, 
         "second_looks": sum(bool(g.get("second_look")) for r in ours for g in r.get("regions") or []),
         "follow_ups": sum(bool(g.get("follow_up")) for r in ours for g in r.get("regions") or []),
         "collisions": sum(r["collisions"] for r in ours),
+        # the jaws' light contacts with wood near a cut (robot.shears.touch): how many, on how many cuts, how deep
+        "touches": sum(r.get("touches", 0) for r in ours),
+        "cuts_touching": sum((r.get("referee") or {}).get("touch_summary", {}).get("cuts_touching", 0) for r in ours),
+        "touch_deepest_mm": max((r.get("touch_deepest_mm", 0.0) for r in ours), default=0.0),
+        "touch_rule": "strict" if base.robot.shears.touch.strict else
+                      f"{1000 * base.robot.shears.touch.max_depth_m:g} mm",
         "limit_violations": sum(r["limit_violations"] for r in ours),
         "seed": seed,
         "workers": workers,
         "wall_s": round(time.perf_counter() - t0, 1),
         "targets": {"robot_time_per_vine_s_median": 120, "correct_rate": 0.85, "collisions": 0, "limit_violations": 0},
     }
+    # why each incomplete region is incomplete, by vine seed
+    out["incomplete_causes"] = [f"seed {cfg.sim.seed} region {line}" for r, (cfg, seq) in zip(done, jobs, strict=True)
+                                if seq for line in r.get("incomplete_causes") or []]
     # where each referee collision happened, to re-run that vine (``vineprune mission --seed S``)
     out["collision_events"] = [
         {"seed": cfg.sim.seed, "way": "ours" if seq else "baseline", **ev}

@@ -13,7 +13,7 @@ import numpy as np
 from planning.config import PlanningConfig, RobotConfig
 from planning.robot_model import RobotModel
 from planning.tasks import CutTarget, MotionPlanner
-from planning.timing import toppra_optimal_duration
+from planning.timing import SlowZone, toppra_optimal_duration
 from planning.types import FailureReason
 from planning.validate import validate_trajectory
 from sim_hw.config import BaseConfig, SimConfig
@@ -101,7 +101,10 @@ def bench_planning(cases: int = 200, seed: int = 0, execute: bool = True, robot_
                                "reason": None if res.ok else cast(FailureReason, res.reason).value}
         if res.ok:
             assert res.trajectory is not None  # plan_to_cut succeeds with a timed trajectory
-            opt = toppra_optimal_duration(robot, res.info["path"])
+            touch = robot.config.shears.touch
+            zone = None if touch.strict else SlowZone(np.asarray(res.info["cut_point"])[None, :], touch.engage_radius_m,
+                                                      touch.engage_speed_m_s)
+            opt = toppra_optimal_duration(robot, res.info["path"], zone)
             row["ratio"] = res.trajectory.duration / opt
             cw.set_allowed([res.info.get("cut_point", target.point)])  # where the blades close (a cut may slide)
             cw.exempt_end(res.trajectory.q[-1])  # the jaws sliding onto the cut, as the planner validated them
@@ -115,6 +118,7 @@ def bench_planning(cases: int = 200, seed: int = 0, execute: bool = True, robot_
                 m = sim.arm.execute(res.trajectory)
                 while not m.status().done:
                     sim.clock.advance(0.1)
+                sim.world.reached(sim.arm.q)  # the jaws' touches on the way in are judged against the cut reached
                 row["fake_collisions"] = len(sim.world.collisions) - n_before
                 row["fake_violations"] = len(sim.arm.violations)
                 sim.arm.violations.clear()

@@ -4,14 +4,32 @@ robot:  # The arm, its tool and camera.
   hand_eye:  # Pose of ``camera_color_optical_frame`` in ``end_effector_link`` (the hand-eye calibration).
     xyz_m: [0.0, -0.065, 0.06]  # translation (m)
     rpy_rad: [0.0, 0.0, 0.0]  # roll, pitch, yaw (rad), URDF convention
-  shears:  # Shears geometry in ``end_effector_link`` and their actuation.
-    tcp_offset_m: 0.2  # blade centre along the tool z axis (m)
-    body_length_m: 0.14  # motor body length (m)
-    body_radius_m: 0.035  # motor body radius (m)
-    blade_length_m: 0.075  # blade length beyond the body (m)
-    jaw_gap_m: 0.03  # opening between the open jaws (m)
+  shears:  # The shears: geometry in ``end_effector_link``, actuation, what they may touch (shears.md).
+    tcp_offset_m: 0.2  # blade centre (the TCP) along the tool z axis (m)
+    pivot_to_tcp_m: 0.025  # the blade centre lies this far beyond the pivot, inside the opening (m)
+    opening_m: 0.03  # opening between the open jaws at the blade centre (m)
+    blade:  # One jaw: a plate beside the opening, from the pivot towards the tip, tapering (shears.md section 1).
+      thickness_m: 0.003  # extent along the pivot bolt, tool y (m)
+      length_m: 0.06  # pivot to tip, along the tool axis (m)
+      root_width_m: 0.018  # width across the opening (tool x) at the pivot (m)
+      tip_width_m: 0.006  # width across the opening (tool x) at the tip (m)
+    hook:  # One jaw: a plate beside the opening, from the pivot towards the tip, tapering (shears.md section 1).
+      thickness_m: 0.006  # extent along the pivot bolt, tool y (m)
+      length_m: 0.05  # pivot to tip, along the tool axis (m)
+      root_width_m: 0.016  # width across the opening (tool x) at the pivot (m)
+      tip_width_m: 0.01  # width across the opening (tool x) at the tip (m)
+    jaw_segments: 3  # boxes per jaw modelling its taper
+    head_width_m: 0.04  # the head behind the pivot, across the opening (m)
+    head_thickness_m: 0.03  # the head, along the pivot bolt (m)
+    head_length_m: 0.04  # the head, along the tool axis (m; 0: no head)
+    body_radius_m: 0.016  # the motor body's radius, a cylinder from the mount to the head (m)
     max_cut_diameter_mm: 25.0  # largest organ the blades cut (mm)
     actuation_s: 0.4  # time to close or open the blades (s)
+    touch:  # What the jaws may touch (shears.md section 2): wood, lightly, near the cut being engaged, slowly.
+      max_depth_m: 0.002  # deepest modelled overlap of a jaw with wood that is still a touch (m)
+      engage_radius_m: 0.04  # a touch only while the blade centre is within this of the cut being engaged: on the final approach, while closing, on the way off (m)
+      engage_speed_m_s: 0.1  # a touch only while the blade centre moves no faster than this; the planner slows every motion within engage_radius_m of a cut to it (m/s)
+      strict: false  # no touch at all: every contact of a jaw with wood is a collision, and the planner lets the jaws touch only the organ being cut
   limits:  # Joint limits beyond the URDF (which holds position and velocity limits).
     acceleration_rad_s2: [8.6, 8.6, 8.6, 8.6, 8.6, 8.6, 8.6]  # per-joint acceleration limit (rad/s^2), ros2_kortex MoveIt joint_limits.yaml
     jerk_rad_s3: [50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0]  # per-joint jerk limit (rad/s^3); Kinova publishes none, chosen for smooth ruckig moves
@@ -32,9 +50,10 @@ planning:  # Motion planning for the Gen3 and the shears.
   collision:  # The planning collision world (python-fcl).
     voxel_m: 0.006  # grid of the vine cloud: one sphere per occupied voxel, at its points' centroid, of radius half of it (m)
     vine_padding_m: 0.002  # extra margin on the vine spheres' radius (m)
-    allowed_radius_m: 0.03  # around the cut point the jaws may touch (m)
-    jaw_contact_margin_m: 0.003  # a jaw's contact with an allowed vine sphere counts unless it lies within allowed_radius_m less this of the blade centre (m)
+    allowed_radius_m: 0.03  # the blade centre this close to a cut is on it: the wood against the jaws there may be touched on the way off or onto it (m)
     anchor_tolerance_m: 0.002  # on a cut, the vine spheres this close to a jaw (and within allowed_radius_m of the blade centre) may be touched on the way off or onto it, as those it touches (m; 0: only those)
+    touch_margin_m: 0.004  # the planner lets a jaw touch a vine sphere (robot.shears.touch) only when the sphere's centre, a perceived surface point, lies no deeper in the jaw than robot.shears.touch.max_depth_m less this: the margin for the perceived surface's error, which reaches 2-7 mm where the referee saw jaws in the wood (m; the default keeps the centres 2 mm out of the jaws)
+    touch_radius_margin_m: 0.005  # the planner allows touches only while the blade centre is within robot.shears.touch.engage_radius_m less this of the cut (m)
     front_plane: false  # add the thesis' plane in front of the vine as an obstacle
     front_plane_offset_m: 0.1  # plane distance in front of the cordon (m)
     ground_margin_m: 0.05  # keep the arm this far above the ground (m)
@@ -67,6 +86,7 @@ planning:  # Motion planning for the Gen3 and the shears.
     scan_views: 12  # frames captured along the square pattern
     scan_edge_deviation_m: 0.05  # a scan edge whose camera path strays farther than this from the straight edge fails that scan variant (a joint-interpolated edge to another IK branch) (m)
     velocity_scale: 1.0  # fraction of the joint velocity limits used by the tasks
+    engage_speed_fraction: 0.9  # the tasks move the blade centre within robot.shears.touch.engage_radius_m of a cut at this fraction of robot.shears.touch.engage_speed_m_s
   cost: path_length  # cost of alternatives(): path_length (of the shears), duration or clearance
 perception:  # Perception: segmentation, fusion, plant graph.
   fusion:  # Multi-view fusion of segmented RGB-D views of a pruning region into one instance-labelled cloud.

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections import Counter
+
 from rich.console import Console
 from rich.table import Table
 
@@ -29,6 +31,8 @@ def build_summary(result: MissionResult, sim=None, extra: dict | None = None) ->
         ref = sim.report()
         summary.update({
             "collisions": len(ref["collisions"]),
+            "touches": ref["touch_summary"]["touches"],
+            "touch_deepest_mm": ref["touch_summary"]["deepest_mm"],
             "limit_violations": len(ref["limit_violations"]),
             "shears_closes": [c["outcome"] for c in ref["cuts"]],
             "faults_fired": ref["faults_fired"],
@@ -51,19 +55,31 @@ def write_summary(result: MissionResult, sim, cfg, log: EventLog, extra: dict | 
     return summary
 
 
+def _recoveries(names: list[str]) -> str:
+    """A region's recoveries, each once with its count (``next_cut_attempt x2, defer_blocked_cut``): one line of the
+    table, however often a cut was retried."""
+    counts = Counter(names)
+    return ", ".join(f"{n} x{k}" if k > 1 else n for n, k in counts.items()) or "-"
+
+
 def print_summary(console: Console, summary: dict) -> None:
     table = Table(title=f"mission {summary['outcome']}: robot time {summary['robot_time_s']:.1f} s, "
                         f"compute {summary['compute_time_s']:.1f} s")
     for col in ("region", "class", "status", "decision", "planned", "executed", "missed", "recoveries"):
-        table.add_column(col)
+        if col == "recoveries":  # on one line, cut short on a narrow terminal (summary.json has them all)
+            table.add_column(col, no_wrap=True, overflow="ellipsis", max_width=12)
+        else:
+            table.add_column(col)
     for r in summary["regions"]:
         table.add_row(str(r["id"]), r["class"], r["status"], r["decision"] or "-", str(r["cuts_planned"]),
-                      str(r["cuts_executed"]), str(r["cuts_missed"]), ", ".join(r["recoveries"]) or "-")
+                      str(r["cuts_executed"]), str(r["cuts_missed"]), _recoveries(r["recoveries"]))
     console.print(table)
     parts = [f"cuts {summary['cuts_executed']}/{summary['cuts_planned']}"]
-    for k in ("correct_rate", "collisions", "limit_violations"):
+    for k in ("correct_rate", "collisions", "touches", "touch_deepest_mm", "limit_violations"):
         if k in summary:
             parts.append(f"{k} {summary[k]}")
     if summary.get("reason"):
         parts.append(f"reason: {summary['reason']}")
     console.print("  ".join(parts))
+    for line in summary.get("incomplete_causes") or []:
+        console.print(f"incomplete, expected region {line}", highlight=False, soft_wrap=True)

@@ -1,9 +1,12 @@
 """The planning collision world (python-fcl): the arm and the shears against the ground, the trellis, an
 optional plane in front of the vine, and the vine itself as spheres on a voxel grid of a point cloud.
 
-Everything is expressed in ``base_link``. The organ being cut may touch the shears' jaws: contacts of
-the jaws with vine spheres within ``allowed_radius_m`` of an allowed point, touched within ``allowed_radius_m``
-less ``jaw_contact_margin_m`` of the blade centre where the arm is, are ignored; every other contact counts.
+Everything is expressed in ``base_link``. The jaws may *touch* wood near a cut (``robot.shears.touch``, shears.md
+section 2): a vine sphere whose centre, a perceived surface point, lies no deeper in a jaw than the touch depth less
+``touch_margin_m`` (strict mode: at least ``touch_margin_m`` outside it), while the blade centre is within the engage
+radius less ``touch_radius_margin_m`` of an allowed point (the cut being engaged). Farther on the way off or onto a
+cut (``exempt_start``, ``exempt_end``), a jaw sliding along wood it lay against there may brush that wood's spheres,
+their centres at least ``touch_margin_m`` outside it: the padding, not the wood. Every other contact counts.
 """
 
 from __future__ import annotations
@@ -16,8 +19,8 @@ import numpy as np
 from core.frames import BASE, SHEARS_TCP
 from planning.config import CollisionConfig
 from planning.robot_model import ARM_LINKS, RobotModel, fcl_geometry
+from planning.shears_model import is_jaw
 
-JAWS = ("shears_jaw_a", "shears_jaw_b")
 _CHAIN = {name: i for i, name in enumerate(ARM_LINKS)}
 
 
@@ -44,6 +47,9 @@ class CollisionWorld:
         self.cfg = cfg or CollisionConfig()
         self._bodies = list(robot.collision_bodies)
         self._centres = np.zeros((len(self._bodies), 3))  # body origins at the last placed configuration
+        self._placed = np.tile(np.eye(4), (len(self._bodies), 1, 1))  # the bodies' poses there
+        self._placed_q = np.zeros(7)
+        self._placed_tcp: np.ndarray | None = None  # the blade centre there, once computed
         self._arm_geoms: list[fcl.CollisionGeometry] = []
         self._arm_objs: list[fcl.CollisionObject] = []
         self._arm_index: dict[int, int] = {}
@@ -53,11 +59,11 @@ class CollisionWorld:
             self._arm_geoms.append(g)
             self._arm_objs.append(o)
             self._arm_index[id(g)] = i
-        self._jaw_idx = [i for i, b in enumerate(self._bodies) if b.name in JAWS]
+        self._jaw_idx = [i for i, b in enumerate(self._bodies) if is_jaw(b.name)]
         # base_link and shoulder_link cannot move into the world (joint_1 only spins the shoulder about the
         # base axis); they are checked for self-collision only.
         fixed = (BASE, "shoulder_link")
-        self._other_idx = [i for i, b in enumerate(self._bodies) if b.name not in JAWS and b.frame not in fixed]
+        self._other_idx = [i for i, b in enumerate(self._bodies) if not is_jaw(b.name) and b.frame not in fixed]
         self._arm_manager = fcl.DynamicAABBTreeCollisionManager()
         self._arm_manager.registerObjects(self._arm_objs)
         self._arm_manager.setup()
@@ -101,7 +107,14 @@ class CollisionWorld:
         self._anchor_radius = 0.15
         # How far the blade centre may move from an anchor while its spheres stay allowed: a jaw slides along its own
         # length past wood lying against its face, farther than the allowance round the blade centre.
-        self._slide_reach = max([self.cfg.allowed_radius_m] + [float(self._bodies[i].dims[2]) for i in self._jaw_idx])
+        shears = robot.config.shears
+        self._slide_reach = max(self.cfg.allowed_radius_m, shears.blade.length_m, shears.hook.length_m)
+        # The touch rule (``robot.shears.touch``) with the planner's margins: a jaw may touch any vine sphere whose centre
+        # (a perceived surface point) lies no deeper in it than this (negative: that far outside), while the blade
+        # centre is within the radius of a cut.
+        touch = shears.touch
+        self._touch_depth = (0.0 if touch.strict else touch.max_depth_m) - self.cfg.touch_margin_m
+        self._touch_radius = touch.engage_radius_m - self.cfg.touch_radius_margin_m
         self.checks = 0
 
     # ------------------------------------------------------------------ building the world
@@ -356,6 +369,9 @@ class CollisionWorld:
             o.setRotation(T[:3, :3])
             o.setTranslation(T[:3, 3])
         self._centres = Ts[:, :3, 3]
+        self._placed = Ts
+        self._placed_tcp = None
+        self._placed_q = q
 
     def _name(self, geom_id: int) -> str | None:
         if geom_id in self._vine_index:
@@ -398,24 +414,21 @@ class CollisionWorld:
     def _jaw_contacts(self, q: np.ndarray, sliding: set[int], out: list[tuple[str, str]], first_only: bool,
                       allowed_out: set[int] | None) -> bool:
         """Append the jaws' contacts at q but allowed and sliding-off ones to out; True when it stopped at the first."""
-        # The jaws: vine spheres near an allowed point may be touched, and only near the blade centre where the
-        # arm is (the referee's rule): a cut the shears have left is no longer theirs to touch.
-        tcp: np.ndarray | None = None
-        reach = self.cfg.allowed_radius_m - self._vine_radius
-        near_tcp = self.cfg.allowed_radius_m - self.cfg.jaw_contact_margin_m
+        # The jaws: vine spheres may be touched lightly while the blade centre is near a cut (the referee's rule, with
+        # the planner's margins): a cut the shears have left is no longer theirs to touch.
         for i in self._jaw_idx:
             data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=400, enable_contact=True))
             self._manager.collide(self._arm_objs[i], data, fcl.defaultCollisionCallback)
             for c in data.result.contacts:
                 gid = id(c.o2) if id(c.o2) not in self._arm_index else id(c.o1)
-                if gid in self._vine_index and len(self.allowed_points):
-                    allowed, tcp = self._allowed_touch(q, c, gid, tcp, reach, near_tcp)
-                    if allowed:
+                if gid in self._vine_index:
+                    k = self._vine_index[gid]
+                    if self._touch_allowed(i, k):
                         if allowed_out is not None:
-                            allowed_out.add(self._vine_index[gid])
+                            allowed_out.add(k)
                         continue
-                if gid in self._vine_index and self._vine_index[gid] in sliding:
-                    continue
+                    if k in sliding and self._depth(i, k) <= -self.cfg.touch_margin_m:
+                        continue
                 name = self._name(gid)
                 if name:
                     out.append((self._bodies[i].name, name))
@@ -423,18 +436,23 @@ class CollisionWorld:
                         return True
         return False
 
-    def _allowed_touch(self, q: np.ndarray, c: fcl.Contact, gid: int, tcp: np.ndarray | None, reach: float,
-                       near_tcp: float) -> tuple[bool, np.ndarray | None]:
-        """(whether a jaw's contact with a vine sphere is allowed, the blade centre once computed): inside a cut's allowance."""
-        center = self._vine_centers[self._vine_index[gid]]
-        # the whole sphere inside the allowance around a cut point, and the contact close to the blade
-        # centre (the referee measures the contact point: within allowed_radius_m, less a margin)
-        if np.min(np.linalg.norm(self.allowed_points - center, axis=1)) <= reach:
-            if tcp is None:
-                tcp = self.robot.fk(q, SHEARS_TCP)[:3, 3]
-            if np.linalg.norm(np.asarray(c.pos) - tcp) <= near_tcp:
-                return True, tcp
-        return False, tcp
+    def _touch_allowed(self, jaw: int, sphere: int) -> bool:
+        """Whether jaw ``jaw``'s contact with vine sphere ``sphere`` is a touch (``robot.shears.touch``, with the
+        planner's margins), at the configuration ``contacts`` placed: the blade centre within ``touch_radius`` of a cut
+        being engaged (an allowed point), the sphere's centre (a perceived surface point) no deeper in the jaw than the
+        touch depth less ``touch_margin_m`` (strict: at least ``touch_margin_m`` outside it)."""
+        if not len(self.allowed_points):
+            return False
+        if self._placed_tcp is None:
+            self._placed_tcp = self.robot.fk(self._placed_q, SHEARS_TCP)[:3, 3]
+        if float(np.min(np.linalg.norm(self.allowed_points - self._placed_tcp, axis=1))) > self._touch_radius:
+            return False
+        return self._depth(jaw, sphere) <= self._touch_depth
+
+    def _depth(self, jaw: int, sphere: int) -> float:
+        """How deep (m) vine sphere ``sphere``'s centre lies in jaw ``jaw`` as ``contacts`` placed it (negative: outside)."""
+        half = np.asarray(self._bodies[jaw].dims, float) / 2.0
+        return -box_signed_distance(self._vine_centers[sphere], self._placed[jaw], half)
 
     def _self_contacts(self, out: list[tuple[str, str]], first_only: bool) -> None:
         """Append the self-collisions as placed to out, only checked pairs whose bounding spheres meet (first_only: one)."""
@@ -531,6 +549,14 @@ class CollisionWorld:
         """The indices of the vine spheres the jaws may touch at q because it lies on the way off or onto a cut (the
         exemption ``contacts`` makes for the anchors); a new set."""
         return self._sliding_off(np.asarray(q, float))
+
+
+def box_signed_distance(p: np.ndarray, T_box: np.ndarray, half: np.ndarray) -> float:
+    """Signed distance (m) from the point p to the box of half sizes ``half`` at pose ``T_box``: positive outside,
+    minus the depth inside."""
+    local = np.abs((np.asarray(p, float) - T_box[:3, 3]) @ T_box[:3, :3]) - half
+    outside = float(np.linalg.norm(np.maximum(local, 0.0)))
+    return outside if outside > 0.0 else float(np.max(local))
 
 
 def _category(pair: tuple[str, str]) -> tuple[str, str]:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from core.config import Joints7, Strict, Vec3
 
@@ -15,16 +15,82 @@ class HandEyeConfig(Strict):
     rpy_rad: Vec3 = Field((0.0, 0.0, 0.0), description="roll, pitch, yaw (rad), URDF convention")
 
 
-class ShearsConfig(Strict):
-    """Shears geometry in ``end_effector_link`` and their actuation."""
+class JawConfig(Strict):
+    """One jaw: a plate beside the opening, from the pivot towards the tip, tapering (shears.md section 1).
 
-    tcp_offset_m: float = Field(0.20, gt=0.05, lt=0.5, description="blade centre along the tool z axis (m)")
-    body_length_m: float = Field(0.14, gt=0.0, lt=0.4, description="motor body length (m)")
-    body_radius_m: float = Field(0.035, gt=0.0, lt=0.1, description="motor body radius (m)")
-    blade_length_m: float = Field(0.075, gt=0.0, lt=0.2, description="blade length beyond the body (m)")
-    jaw_gap_m: float = Field(0.03, gt=0.005, lt=0.1, description="opening between the open jaws (m)")
+    The plate lies in the tool's x-z plane. Its inner edge runs along the tool axis, at half the
+    opening from it; the plate is modelled as ``ShearsConfig.jaw_segments`` boxes, each as wide as the plate at its
+    root end (the boxes cover the plate)."""
+
+    thickness_m: float = Field(description="extent along the pivot bolt, tool y (m)", gt=0.0, le=0.03)
+    length_m: float = Field(description="pivot to tip, along the tool axis (m)", gt=0.0, le=0.2)
+    root_width_m: float = Field(description="width across the opening (tool x) at the pivot (m)", gt=0.0, le=0.06)
+    tip_width_m: float = Field(description="width across the opening (tool x) at the tip (m)", gt=0.0, le=0.06)
+
+
+class TouchConfig(Strict):
+    """What the jaws may touch (shears.md section 2): wood, lightly, near the cut being engaged, slowly.
+ Such a contact is a *touch*, counted per cut; any other contact is a collision. The planner plans against
+    the same rule with its own margins (``planning.collision.touch_margin_m``), the fake's referee judges the executed
+    motion against it."""
+
+    max_depth_m: float = Field(0.002, ge=0.0, le=0.01,
+                               description="deepest modelled overlap of a jaw with wood that is still a touch (m)")
+    engage_radius_m: float = Field(
+        0.04, gt=0.0, le=0.2,
+        description="a touch only while the blade centre is within this of the cut being engaged: on the final "
+        "approach, while closing, on the way off (m)")
+    engage_speed_m_s: float = Field(
+        0.10, gt=0.0, le=1.0,
+        description="a touch only while the blade centre moves no faster than this; the planner slows every motion "
+        "within engage_radius_m of a cut to it (m/s)")
+    strict: bool = Field(False, description="no touch at all: every contact of a jaw with wood is a collision, and the "
+                                            "planner lets the jaws touch only the organ being cut")
+
+
+class ShearsConfig(Strict):
+    """The shears: geometry in ``end_effector_link``, actuation, what they may touch (shears.md).
+
+    x across the opening, y along the pivot bolt, z along the tool axis toward the tips: the motor body from the
+    mount, the head, the two jaws from the pivot. One description for the planner, the fake's referee and the expected
+    cuts."""
+
+    tcp_offset_m: float = Field(0.20, gt=0.05, lt=0.5, description="blade centre (the TCP) along the tool z axis (m)")
+    pivot_to_tcp_m: float = Field(
+        0.025, gt=0.0, lt=0.2, description="the blade centre lies this far beyond the pivot, inside the opening (m)")
+    opening_m: float = Field(0.03, gt=0.005, lt=0.1, description="opening between the open jaws at the blade centre (m)")
+    blade: JawConfig = JawConfig(thickness_m=0.003, length_m=0.060, root_width_m=0.018, tip_width_m=0.006)
+    hook: JawConfig = JawConfig(thickness_m=0.006, length_m=0.050, root_width_m=0.016, tip_width_m=0.010)
+    jaw_segments: int = Field(3, ge=1, le=10, description="boxes per jaw modelling its taper")
+    head_width_m: float = Field(0.040, ge=0.0, le=0.2, description="the head behind the pivot, across the opening (m)")
+    head_thickness_m: float = Field(0.030, ge=0.0, le=0.2, description="the head, along the pivot bolt (m)")
+    head_length_m: float = Field(0.040, ge=0.0, le=0.3, description="the head, along the tool axis (m; 0: no head)")
+    body_radius_m: float = Field(
+        0.016, gt=0.0, lt=0.1, description="the motor body's radius, a cylinder from the mount to the head (m)")
     max_cut_diameter_mm: float = Field(25.0, gt=0.0, le=60.0, description="largest organ the blades cut (mm)")
     actuation_s: float = Field(0.4, gt=0.0, le=5.0, description="time to close or open the blades (s)")
+    touch: TouchConfig = TouchConfig()
+
+    @model_validator(mode="after")
+    def _fits(self) -> ShearsConfig:
+        for name, jaw in (("blade", self.blade), ("hook", self.hook)):
+            if jaw.length_m <= self.pivot_to_tcp_m:
+                raise ValueError(f"{name}.length_m: {jaw.length_m} m does not reach the blade centre "
+                                 f"({self.pivot_to_tcp_m} m beyond the pivot)")
+        if self.body_length_m <= 0.0:
+            raise ValueError(f"head_length_m: {self.head_length_m} m leaves no room for the motor body between the "
+                             f"mount and the pivot ({self.tcp_offset_m - self.pivot_to_tcp_m} m)")
+        return self
+
+    @property
+    def pivot_z_m(self) -> float:
+        """The pivot along the tool axis (m)."""
+        return self.tcp_offset_m - self.pivot_to_tcp_m
+
+    @property
+    def body_length_m(self) -> float:
+        """The motor body's length, from the mount to the head's back (m)."""
+        return self.pivot_z_m - self.head_length_m
 
 
 class LimitsConfig(Strict):
@@ -82,15 +148,24 @@ class CollisionConfig(Strict):
         0.006, gt=0.001, le=0.1,
         description="grid of the vine cloud: one sphere per occupied voxel, at its points' centroid, of radius half of it (m)")
     vine_padding_m: float = Field(0.002, ge=0.0, le=0.05, description="extra margin on the vine spheres' radius (m)")
-    allowed_radius_m: float = Field(0.03, ge=0.0, le=0.2, description="around the cut point the jaws may touch (m)")
-    jaw_contact_margin_m: float = Field(
-        0.003, ge=0.0, le=0.05,
-        description="a jaw's contact with an allowed vine sphere counts unless it lies within allowed_radius_m less this of "
-        "the blade centre (m)")
+    allowed_radius_m: float = Field(
+        0.03, ge=0.0, le=0.2,
+        description="the blade centre this close to a cut is on it: the wood against the jaws there may be touched on the "
+        "way off or onto it (m)")
     anchor_tolerance_m: float = Field(
         0.002, ge=0.0, le=0.01,
         description="on a cut, the vine spheres this close to a jaw (and within allowed_radius_m of the blade centre) may be "
         "touched on the way off or onto it, as those it touches (m; 0: only those)")
+    touch_margin_m: float = Field(
+        0.004, ge=0.0, le=0.02,
+        description="the planner lets a jaw touch a vine sphere (robot.shears.touch) only when the sphere's centre, a "
+        "perceived surface point, lies no deeper in the jaw than robot.shears.touch.max_depth_m less this: the margin for "
+        "the perceived surface's error, which reaches 2-7 mm where the referee saw jaws in the wood (m; the default keeps "
+        "the centres 2 mm out of the jaws)")
+    touch_radius_margin_m: float = Field(
+        0.005, ge=0.0, le=0.05,
+        description="the planner allows touches only while the blade centre is within robot.shears.touch.engage_radius_m "
+        "less this of the cut (m)")
     front_plane: bool = Field(False, description="add the thesis' plane in front of the vine as an obstacle")
     front_plane_offset_m: float = Field(0.10, ge=0.0, le=1.0, description="plane distance in front of the cordon (m)")
     ground_margin_m: float = Field(0.05, ge=0.0, le=1.0, description="keep the arm this far above the ground (m)")
@@ -163,6 +238,10 @@ class TaskConfig(Strict):
         "variant (a joint-interpolated edge to another IK branch) (m)",
     )
     velocity_scale: float = Field(1.0, gt=0.0, le=1.0, description="fraction of the joint velocity limits used by the tasks")
+    engage_speed_fraction: float = Field(
+        0.9, gt=0.0, le=1.0,
+        description="the tasks move the blade centre within robot.shears.touch.engage_radius_m of a cut at this "
+        "fraction of robot.shears.touch.engage_speed_m_s")
 
 
     @field_validator("cut_slide_m")

@@ -7,15 +7,18 @@ not wind the wrist indefinitely, and every joint keeps one coordinate in pinocch
 
 Collision geometry is one cylinder per link, from the link origin to the next joint origin; the
 collision world treats each link cylinder (``*_capsule``) as a capsule of the same radius (conservative at the
-joints). The shears' motor body is a real cylinder: its flat front stops 6 cm behind the blade centre.
+joints). The shears (motor body, head, the tapered jaws) come from ``planning.shears_model``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+
+from planning.config import ShearsConfig
+from planning.shears_model import tool_primitives
 
 
 @dataclass(frozen=True)
@@ -68,15 +71,9 @@ LINK_RADII: dict[str, float] = {
 
 @dataclass(frozen=True)
 class ToolSpec:
-    """Geometry of the shears and the camera mount, all in ``end_effector_link`` (m, rad)."""
+    """The shears (their configured description) and the camera mount, in ``end_effector_link`` (m, rad)."""
 
-    tcp_xyz: tuple[float, float, float] = (0.0, 0.0, 0.20)
-    body_length: float = 0.14
-    body_radius: float = 0.035
-    blade_length: float = 0.075
-    blade_width: float = 0.015  # each jaw's extent along tcp x (m)
-    blade_thickness: float = 0.006  # each jaw's extent along tcp y (m)
-    jaw_gap: float = 0.030  # opening between the jaws along tcp x (m)
+    shears: ShearsConfig = field(default_factory=ShearsConfig)
     hand_eye_xyz: tuple[float, float, float] = (0.0, -0.065, 0.06)
     hand_eye_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
@@ -142,23 +139,16 @@ def gen3_urdf(tool: ToolSpec | None = None, name: str = "gen3_shears") -> str:
             )
     links.append(link("end_effector_link"))
 
-    # Shears: a body cylinder along the tool axis, then two jaws (thin plates in the tcp x-z plane) either
-    # side of the opening; the organ to cut runs along tcp y through the opening, between the jaws.
-    body_mid = (0.0, 0.0, tool.body_length / 2.0)
-    jaw_z = tool.body_length + tool.blade_length / 2.0
-    jaw_x = tool.jaw_gap / 2.0 + tool.blade_width / 2.0
-    shears_coll = (
-        f'    <collision name="shears_body">\n'
-        f'      <origin xyz="{_v(body_mid)}" rpy="0 0 0"/>\n'
-        f'      <geometry><cylinder radius="{_f(tool.body_radius)}" length="{_f(tool.body_length)}"/></geometry>\n'
-        f"    </collision>\n"
-    )
-    for side, x in (("a", jaw_x), ("b", -jaw_x)):
+    # Shears: the motor body, the head and the jaws' boxes (planning/shears_model.py); the organ to cut runs along
+    # tcp y through the opening, between the blade (+x) and the hook (-x).
+    shears_coll = ""
+    for p in tool_primitives(tool.shears):
+        geometry = (f'<box size="{_v(p.dims)}"/>' if p.shape == "box"
+                    else f'<cylinder radius="{_f(p.dims[0])}" length="{_f(p.dims[1])}"/>')
         shears_coll += (
-            f'    <collision name="shears_jaw_{side}">\n'
-            f'      <origin xyz="{_v((x, 0.0, jaw_z))}" rpy="0 0 0"/>\n'
-            f'      <geometry><box size="{_f(tool.blade_width)} {_f(tool.blade_thickness)} '
-            f'{_f(tool.blade_length)}"/></geometry>\n'
+            f'    <collision name="{p.name}">\n'
+            f'      <origin xyz="{_v(p.xyz)}" rpy="0 0 0"/>\n'
+            f"      <geometry>{geometry}</geometry>\n"
             f"    </collision>\n"
         )
     links.append(link("shears_link", shears_coll))
@@ -171,7 +161,7 @@ def gen3_urdf(tool: ToolSpec | None = None, name: str = "gen3_shears") -> str:
     joints.append(
         '  <joint name="shears_tcp_joint" type="fixed">\n'
         '    <parent link="end_effector_link"/>\n    <child link="shears_tcp"/>\n'
-        f'    <origin xyz="{_v(tool.tcp_xyz)}" rpy="0 0 0"/>\n  </joint>\n'
+        f'    <origin xyz="{_v((0.0, 0.0, tool.shears.tcp_offset_m))}" rpy="0 0 0"/>\n  </joint>\n'
     )
     cam_coll = (
         '    <collision name="d405_body">\n'

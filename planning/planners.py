@@ -28,7 +28,7 @@ from planning.collision import CollisionWorld
 from planning.config import PlanningConfig
 from planning.ik import IKSolver, check_pose
 from planning.robot_model import RobotModel
-from planning.timing import toppra_trajectory
+from planning.timing import SlowZone, toppra_trajectory
 from planning.types import FailureReason, PlanResult
 from planning.validate import densify
 
@@ -64,13 +64,24 @@ class PlanContext:
             self._ik[frame] = IKSolver(self.robot, self.cfg.ik, frame)
         return self._ik[frame]
 
+    def slow_zone(self) -> SlowZone | None:
+        """Where the blade centre must move at the engagement speed: within the touch rule's engage radius of the cuts
+        the jaws may touch (the world's allowed points; ``robot.shears.touch``). None in strict mode (no touch) or away
+        from any cut."""
+        touch = self.robot.config.shears.touch
+        if touch.strict or not len(self.world.allowed_points):
+            return None
+        return SlowZone(self.world.allowed_points.copy(), touch.engage_radius_m,
+                        touch.engage_speed_m_s * self.cfg.tasks.engage_speed_fraction)
+
     def time_path(self, path: np.ndarray, force: bool = False) -> PlanResult:
         """Time a path with toppra (unless ``time_results`` is off); a LIMITS failure when it cannot."""
         path = np.asarray(path)
         if not (self.time_results or force):
             return PlanResult(path=path, info={"path": path})
         try:
-            return PlanResult(trajectory=toppra_trajectory(self.robot, path, velocity_scale=self.velocity_scale),
+            return PlanResult(trajectory=toppra_trajectory(self.robot, path, velocity_scale=self.velocity_scale,
+                                                           slow=self.slow_zone()),
                               path=path, info={"path": path})
         except (RuntimeError, ValueError) as e:  # toppra infeasible
             return PlanResult(reason=FailureReason.LIMITS, message=f"timing failed: {e}")

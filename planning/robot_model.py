@@ -84,13 +84,8 @@ def make_transform(xyz: Sequence[float] | np.ndarray, rpy: Sequence[float] | np.
 
 
 def tool_spec_from_config(cfg: RobotConfig) -> ToolSpec:
-    s = cfg.shears
     return ToolSpec(
-        tcp_xyz=(0.0, 0.0, s.tcp_offset_m),
-        body_length=s.body_length_m,
-        body_radius=s.body_radius_m,
-        blade_length=s.blade_length_m,
-        jaw_gap=s.jaw_gap_m,
+        shears=cfg.shears,
         hand_eye_xyz=cast("tuple[float, float, float]", tuple(cfg.hand_eye.xyz_m)),
         hand_eye_rpy=cast("tuple[float, float, float]", tuple(cfg.hand_eye.rpy_rad)),
     )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, Synchronization, Trajectory
 
@@ -47,6 +49,7 @@ def ptp_trajectory(robot: RobotModel, q0: np.ndarray, q1: np.ndarray, dt: float 
     return JointTrajectory(ts, q, qd, qdd)
 
 
+ZONE_LEAD_M = 0.01  # a slow zone's cap starts this much before it (m), more each time the samples show it too late
 TOPPRA_MARGIN = 0.97  # toppra's constant-acceleration parametrisation may overshoot a limit by ~2 % off-grid
 
 
@@ -62,15 +65,65 @@ def sampled_extremes(traj: JointTrajectory) -> tuple[np.ndarray, np.ndarray]:
     return v, a
 
 
+@dataclass(frozen=True)
+class SlowZone:
+    """Where a path must go slowly: the blade centre moves no faster than ``speed_m_s`` while it lies within
+    ``radius_m`` of one of ``points`` (base_link; the cuts being engaged: the shears' touch rule)."""
+
+    points: np.ndarray
+    radius_m: float
+    speed_m_s: float
+
+
+def _zone_velocity_limit(robot: RobotModel, spline, zone: SlowZone, v: np.ndarray, margin: float, lead_m: float):
+    """toppra's varying joint velocity limit for a slow zone: within ``lead_m`` more than its radius, each joint's limit
+    is scaled so that the path speed stays under ``speed_m_s`` over the blade centre's speed per unit path parameter
+    (the joints keep their ratio, only the path speed is capped). toppra bounds the speed at its grid points: the
+    lead-in lets the path finish slowing down before it enters the zone."""
+    from core.frames import SHEARS_TCP
+
+    pts = np.asarray(zone.points, float).reshape(-1, 3)
+
+    def limits(s: float) -> np.ndarray:
+        q = np.asarray(spline(s), float)
+        lim = v.copy()
+        tcp = robot.fk(q, SHEARS_TCP)[:3, 3]
+        if len(pts) and float(np.min(np.linalg.norm(pts - tcp, axis=1))) <= zone.radius_m + lead_m:
+            dq = np.asarray(spline(s, 1), float)
+            per_s = float(np.linalg.norm(robot.jacobian(q)[:3] @ dq))
+            if per_s > 1e-12:
+                lim = np.minimum(lim, np.maximum(np.abs(dq) * (zone.speed_m_s * margin / per_s), 1e-12))
+        return np.column_stack([-lim, lim])
+
+    return limits
+
+
+def zone_speed(robot: RobotModel, traj: JointTrajectory, zone: SlowZone) -> float:
+    """The blade centre's fastest sampled speed (m/s) inside the zone: |J(q) qd| at each sample whose blade centre
+    lies in it, as the fake's referee measures it (0 when none does)."""
+    from core.frames import SHEARS_TCP
+
+    pts = np.asarray(zone.points, float).reshape(-1, 3)
+    best = 0.0
+    if not len(pts):
+        return best
+    for q, qd in zip(traj.q, traj.qd, strict=True):
+        tcp = robot.fk(q, SHEARS_TCP)[:3, 3]
+        if float(np.min(np.linalg.norm(pts - tcp, axis=1))) <= zone.radius_m:
+            best = max(best, float(np.linalg.norm(robot.jacobian(q)[:3] @ qd)))
+    return best
+
+
 def toppra_trajectory(robot: RobotModel, path: np.ndarray, dt: float = 0.01, velocity_scale: float = 1.0,
-                      margin: float = TOPPRA_MARGIN, check_samples: bool = True) -> JointTrajectory:
+                      margin: float = TOPPRA_MARGIN, check_samples: bool = True,
+                      slow: SlowZone | None = None) -> JointTrajectory:
     """Time-optimal parameterisation (toppra) of a joint path (N, 7) under the velocity and acceleration
     limits, from rest to rest, sampled every dt.
 
     The path is a cubic spline through the waypoints, gridded where it bends (toppra's
     ``propose_gridpoints``). toppra enforces the limits at its grid points; the samples (and the finite
     differences between them, what a controller streaming at 1/dt sees) are then checked and the margin
-    tightened until they hold.
+    tightened until they hold. ``slow``: where the blade centre's speed is capped as well (near a cut).
     """
     import toppra
 
@@ -95,10 +148,14 @@ def toppra_trajectory(robot: RobotModel, path: np.ndarray, dt: float = 0.01, vel
         # Curvature concentrates between waypoints: keep every knot and the middle of every interval too.
         grid = np.unique(np.concatenate([proposed, ss, (ss[:-1] + ss[1:]) / 2.0]))
     vlim, alim = robot.vmax * velocity_scale, robot.amax
+    zone_margin, lead = margin, ZONE_LEAD_M  # the blade centre's cap in the slow zone, tightened on its own
     for _ in range(5):
         v, a = vlim * margin, alim * margin
+        velocity = (toppra.constraint.JointVelocityConstraint(np.column_stack([-v, v])) if slow is None else
+                    toppra.constraint.JointVelocityConstraintVarying(
+                        _zone_velocity_limit(robot, spline, slow, v, zone_margin, lead)))
         constraints = [
-            toppra.constraint.JointVelocityConstraint(np.column_stack([-v, v])),
+            velocity,
             toppra.constraint.JointAccelerationConstraint(np.column_stack([-a, a])),
         ]
         algo = toppra.algorithm.TOPPRA(constraints, spline, gridpoints=grid, parametrizer="ParametrizeConstAccel")
@@ -119,15 +176,21 @@ def toppra_trajectory(robot: RobotModel, path: np.ndarray, dt: float = 0.01, vel
             break
         vs, as_ = sampled_extremes(out)
         ratio = max(float(np.max(vs / vlim)), float(np.max(as_ / alim)))
-        if ratio <= 1.0:
+        zone_ratio = 0.0 if slow is None else zone_speed(robot, out, slow) / slow.speed_m_s
+        if ratio <= 1.0 and zone_ratio <= 1.0:
             break
-        margin *= 0.995 / ratio
+        if ratio > 1.0:
+            margin *= 0.995 / ratio
+        if zone_ratio > 1.0:
+            zone_margin *= 0.995 / zone_ratio
+            lead += ZONE_LEAD_M
     return out
 
 
-def toppra_optimal_duration(robot: RobotModel, path: np.ndarray) -> float:
-    """The toppra optimum for the path at the full limits (the reference for duration-over-optimal)."""
-    return toppra_trajectory(robot, path, dt=0.01, margin=1.0, check_samples=False).duration
+def toppra_optimal_duration(robot: RobotModel, path: np.ndarray, slow: SlowZone | None = None) -> float:
+    """The toppra optimum for the path at the full limits, the blade centre's cap in ``slow`` included (the reference
+    for duration-over-optimal)."""
+    return toppra_trajectory(robot, path, dt=0.01, margin=1.0, check_samples=False, slow=slow).duration
 
 
 def smooth_stop(robot: RobotModel, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None = None,

@@ -227,5 +227,5 @@ class FakeArm(Arm):
             return  # at rest: nothing moves, nothing new can collide
         if now - self._last_check >= self.cfg.collision_check_s - 1e-9:
             self._last_check = now
-            for ev in self.world.check_collisions(self.q, now, motion_id):
+            for ev in self.world.check_collisions(self.q, now, motion_id, self.qd):
                 log.warning("collision: %s with %s at t=%.2f", ev.body, ev.obstacle, now)

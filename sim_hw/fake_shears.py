@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from core.frames import SHEARS_TCP
 from hardware.interfaces import HardwareError, MotionStatus, Shears, ShearsAction, ShearsState
 from sim_hw.clock import SimClock
 from sim_hw.fake_arm import FakeArm
@@ -98,7 +97,7 @@ class FakeShears(Shears):
             self._fault = "jammed"
             a._status = MotionStatus.ABORTED
             a._error = "jammed"
-            self.world.cuts.append(CutEvent(now, "jam", self.world.T_world(self.arm.q, SHEARS_TCP)[:3, 3]))
+            self.world.jam(self.arm.q, now)
             return
         ev = self.world.close_shears(self.arm.q, now)
         a.cut = ev

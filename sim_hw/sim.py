@@ -41,9 +41,13 @@ class SimRobot:
         return Hardware(self.arm, self.shears, self.camera, self.clock, extras={"sim": self})
 
     def report(self) -> dict:
-        """What the referee saw: cuts, collisions, limit violations, injected faults."""
+        """What the referee saw: cuts, the jaws' touches, collisions (contacts no close made touches count now),
+        limit violations, injected faults."""
+        self.world.settle()
         return {
             "cuts": [c.to_json() for c in self.world.cuts],
+            "touches": [t.to_json() for t in self.world.touches],
+            "touch_summary": self.world.touch_summary(),
             "collisions": [c.to_json() for c in self.world.collisions],
             "limit_violations": [v.to_json() for v in self.arm.violations],
             "faults_fired": [{"kind": f.kind, "stamp": round(f.stamp, 4), "spec": f.spec} for f in self.faults.fired],
@@ -56,7 +60,8 @@ def build_sim(sim: SimConfig | None = None, robot_cfg: RobotConfig | None = None
     sim = sim or SimConfig()
     robot = robot or RobotModel(robot_cfg)
     vine = vine if vine is not None else load_vine(sim.vine, sim.seed, sim.procedural)
-    world = SimWorld(vine, robot, sim.base, sim.shears.cut_tolerance_m, robot.config.shears.max_cut_diameter_mm)
+    world = SimWorld(vine, robot, sim.base, sim.shears.cut_tolerance_m, robot.config.shears.max_cut_diameter_mm,
+                     touch=robot.config.shears.touch)
     clock = SimClock(sim.arm.step_s, sim.realtime)
     plan = FaultPlan.parse(list(sim.faults) + list(faults or []), seed=sim.seed)
     arm = FakeArm(robot, world, clock, plan, sim.arm)

@@ -1,7 +1,9 @@
 """The simulated world the fakes share: the vine, the trellis, the ground, where the robot stands.
 
 It referees what the kinematic fake does: collisions of the arm with the vine, the trellis, the
-platform or the ground (python-fcl), and what the shears cut when they close.
+platform or the ground (python-fcl), the jaws' touches on wood by the shears' touch rule (``robot.shears.touch``,
+shears.md section 2: the overlap measured on the true organ's axis, the blade centre's distance to where the blades
+close, its speed), and what the shears cut when they close. It judges the executed motion: it knows nothing of plans.
 
 Collision observers (for diagnosis: ``bench.diagnostics.collisions``): ``SimWorld.add_collision_observer(observer)``
 registers, on one world, a callable that ``check_collisions`` calls whenever it records new contacts, as
@@ -22,28 +24,65 @@ from scipy.spatial import cKDTree
 
 from core.frames import SHEARS_TCP
 from core.observers import Observers
+from planning.config import TouchConfig
 from planning.robot_model import RobotModel, fcl_geometry, rpy_to_matrix
+from planning.shears_model import is_jaw
 from sim_hw.config import BaseConfig
-from sim_hw.geometry import closest_on_polyline, tangent_at, tube_surface_points, value_at
+from sim_hw.geometry import arc_lengths, closest_on_polyline, tangent_at, value_at
 from sim_hw.meshes import organ_sides, tube
 from sim_hw.vine import Vine
 
-# Bodies allowed to touch a given obstacle class: the blades touch the organ they cut; the base sits on
-# the platform.
+# Bodies allowed to touch a given obstacle class: the base sits on the platform.
 ALLOWED_CONTACTS = {("base_link_capsule", "platform"), ("shoulder_link_capsule", "platform")}
-JAWS = ("shears_jaw_a", "shears_jaw_b")
-JAW_ALLOWANCE_M = 0.03  # the jaws may touch the vine this close to the blade centre (the organ being cut)
-JAW_SURFACE_SPACING_M = 0.001  # how finely an organ's surface is sampled to find wood inside a jaw past the allowance
+AXIS_SPACING_M = 0.001  # how finely an organ's axis is sampled to measure how deep a jaw lies in it
 
 
 @dataclass
 class CollisionEvent:
+    """A contact the touch rule does not allow. ``depth_m``: a jaw's overlap with the wood, for a jaw on wood (None for
+    any other body or obstacle); ``why``: for a jaw on wood, which part of the rule it broke (``deeper``, ``too fast``,
+    ``away from a cut``, ``strict``)."""
+
     stamp: float
     body: str
     obstacle: str  # "organ:<id>:<class>", "wire", "post", "ground", "platform"
+    depth_m: float | None = None
+    why: str | None = None
 
     def to_json(self) -> dict:
-        return {"stamp": round(self.stamp, 4), "body": self.body, "obstacle": self.obstacle}
+        out: dict = {"stamp": round(self.stamp, 4), "body": self.body, "obstacle": self.obstacle}
+        if self.depth_m is not None:
+            out["depth_mm"] = round(1000.0 * self.depth_m, 3)
+        if self.why is not None:
+            out["why"] = self.why
+        return out
+
+
+@dataclass
+class TouchEvent:
+    """A jaw's light contact with wood near a cut (shears.md section 2), once per cut, body and organ, with its
+    deepest overlap. ``cut``: the index in ``SimWorld.cuts`` of the close it belongs to."""
+
+    cut: int
+    stamp: float
+    body: str
+    obstacle: str
+    depth_m: float
+
+    def to_json(self) -> dict:
+        return {"cut": self.cut, "stamp": round(self.stamp, 4), "body": self.body, "obstacle": self.obstacle,
+                "depth_mm": round(1000.0 * self.depth_m, 3)}
+
+
+@dataclass
+class _Pending:
+    """A jaw's light, slow contact with wood not yet near a close: it is a touch of the next close if every sample of
+    it lies within the engage radius of that close, else a collision."""
+
+    stamp: float
+    q: np.ndarray  # where it began (for the collision observers, should it become a collision)
+    tcp: list[np.ndarray]
+    depth_m: float
 
 
 @dataclass
@@ -102,8 +141,12 @@ def _fcl_tf(T: np.ndarray) -> fcl.Transform:
 class SimWorld:
     def __init__(self, vine: Vine, robot: RobotModel, base: BaseConfig | None = None,
                  cut_tolerance_m: float = 0.008, max_cut_diameter_mm: float = 25.0,
-                 straddle_max_deg: float = 60.0) -> None:
+                 straddle_max_deg: float = 60.0, touch: TouchConfig | None = None) -> None:
         self.vine = vine
+        self.touch = touch or TouchConfig()
+        self.touches: list[TouchEvent] = []
+        self._pending: dict[tuple[int, str, str], _Pending] = {}
+        self._last_close: np.ndarray | None = None  # the blade centre at the last close (the cut being left)
         self.robot = robot
         self.T_world_base = base_transform(base or BaseConfig())
         self.cut_tolerance_m = cut_tolerance_m
@@ -129,8 +172,9 @@ class SimWorld:
         self._arm_manager = fcl.DynamicAABBTreeCollisionManager()
         self._arm_manager.registerObjects([o for _, o in self._arm_objs])
         self._arm_manager.setup()
-        self._jaw_half = {b.name: np.asarray(b.dims, float) / 2.0 for b in robot.collision_bodies if b.name in JAWS}
-        self._surfaces: dict[int, tuple[cKDTree, np.ndarray]] = {}  # organ id: its sampled surface (this vine version)
+        self._jaw_half = {b.name: np.asarray(b.dims, float) / 2.0 for b in robot.collision_bodies if is_jaw(b.name)}
+        # organ id: its axis sampled every AXIS_SPACING_M (a tree over the samples, the samples, their radii)
+        self._axes: dict[int, tuple[cKDTree, np.ndarray, np.ndarray]] = {}
         # ``observer(world, q, stamp, motion_id, events)`` whenever ``check_collisions`` records new contacts
         self._collision_observers: Observers[CollisionObserver] = Observers()
         self.add_collision_observer = self._collision_observers.add
@@ -145,7 +189,7 @@ class SimWorld:
     def _rebuild_obstacles(self) -> None:
         if self._vine_version == self.vine.version:
             return
-        self._surfaces = {}
+        self._axes = {}
         objs: list[fcl.CollisionObject] = []
         names: dict[int, str] = {}
         geoms: list[fcl.CollisionGeometry] = []
@@ -188,8 +232,9 @@ class SimWorld:
         self._names = names
         self._vine_version = self.vine.version
 
-    def contacts(self, q: np.ndarray) -> list[tuple[str, str]]:
-        """(body, obstacle) pairs in contact at q, without the allowed ones."""
+    def _classify(self, q: np.ndarray) -> tuple[list[tuple[str, str]], dict[tuple[str, str], float]]:
+        """The contacts at q: (body, obstacle) pairs that are collisions wherever the arm is, and the jaws' contacts with
+        wood that may be touches, with their depth (m), deepest per pair."""
         self._rebuild_obstacles()
         jaw_pose: dict[str, np.ndarray] = {}
         for (body_, pose), (_, obj) in zip(self.robot.body_poses(q), self._arm_objs, strict=True):
@@ -197,11 +242,11 @@ class SimWorld:
             if body_.name in self._jaw_half:
                 jaw_pose[body_.name] = self.T_world_base @ pose
         self._arm_manager.update()
-        tcp = self.T_world(q, SHEARS_TCP)[:3, 3]
         req = fcl.CollisionRequest(num_max_contacts=200, enable_contact=True)
         cdata = fcl.CollisionData(request=req)
         self._arm_manager.collide(self._obstacles, cdata, fcl.defaultCollisionCallback)
-        out: set[tuple[str, str]] = set()
+        hard: set[tuple[str, str]] = set()
+        soft: dict[tuple[str, str], float] = {}
         for c in cdata.result.contacts:
             a, b = id(c.o1), id(c.o2)
             body = self._arm_names.get(a) or self._arm_names.get(b)
@@ -211,45 +256,130 @@ class SimWorld:
             category = "vine" if obstacle.startswith("organ:") else obstacle
             if (body, category) in ALLOWED_CONTACTS:
                 continue
-            if (body in JAWS and category == "vine" and np.linalg.norm(np.asarray(c.pos) - tcp) <= JAW_ALLOWANCE_M
-                    and not self._jaw_in_wood_beyond(body, jaw_pose[body], int(obstacle.split(":")[1]), tcp)):
+            if body in jaw_pose and category == "vine":
+                if (body, obstacle) not in soft:
+                    soft[(body, obstacle)] = self._jaw_depth(body, jaw_pose[body], int(obstacle.split(":")[1]))
                 continue
-            out.add((body, obstacle))
-        return sorted(out)
+            hard.add((body, obstacle))
+        return sorted(hard), soft
 
-    def _jaw_in_wood_beyond(self, body: str, T_world_jaw: np.ndarray, organ_id: int, tcp: np.ndarray) -> bool:
-        """Whether the organ's surface (sampled every ``JAW_SURFACE_SPACING_M``) lies inside the jaw farther than
-        ``JAW_ALLOWANCE_M`` from the blade centre. fcl reports a few contact points per mesh triangle; a jaw lying
-        along an organ can have them all near the blade centre while it is in the wood farther up."""
-        if organ_id not in self._surfaces:
+    def contacts(self, q: np.ndarray) -> list[tuple[str, str]]:
+        """(body, obstacle) pairs in contact at q that no engagement allows: every contact but the base on the platform
+        and a jaw on wood no deeper than the touch depth (``robot.shears.touch.max_depth_m``; strict: none)."""
+        hard, soft = self._classify(q)
+        limit = -1.0 if self.touch.strict else self.touch.max_depth_m
+        return sorted(hard + [pair for pair, depth in soft.items() if depth > limit])
+
+    def _jaw_depth(self, body: str, T_world_jaw: np.ndarray, organ_id: int) -> float:
+        """How deep (m) the organ's wood lies in the jaw box: over the organ's axis sampled every ``AXIS_SPACING_M``, the
+        largest radius less the sample's signed distance to the box (0 when the tube only grazes it: fcl's mesh is the
+        tube's polygon)."""
+        if organ_id not in self._axes:
             o = self.vine.organs[organ_id]
-            pts = tube_surface_points(o.points, o.radii, JAW_SURFACE_SPACING_M)
-            self._surfaces[organ_id] = (cKDTree(pts), pts)
-        tree, pts = self._surfaces[organ_id]
+            cum = arc_lengths(o.points)
+            ss = np.arange(0.0, cum[-1] + AXIS_SPACING_M, AXIS_SPACING_M).clip(max=cum[-1])
+            axis = np.column_stack([np.interp(ss, cum, o.points[:, k]) for k in range(3)])
+            self._axes[organ_id] = (cKDTree(axis), axis, np.interp(ss, cum, o.radii))
+        tree, axis, radii = self._axes[organ_id]
         half = self._jaw_half[body]
-        idx = tree.query_ball_point(T_world_jaw[:3, 3], float(np.linalg.norm(half)))
+        idx = tree.query_ball_point(T_world_jaw[:3, 3], float(np.linalg.norm(half) + radii.max()))
         if not idx:
-            return False
-        cand = pts[idx]
-        local = (cand - T_world_jaw[:3, 3]) @ T_world_jaw[:3, :3]
-        inside = np.all(np.abs(local) <= half, axis=1)
-        return bool(np.any(np.linalg.norm(cand[inside] - tcp, axis=1) > JAW_ALLOWANCE_M))
+            return 0.0
+        local = np.abs((axis[idx] - T_world_jaw[:3, 3]) @ T_world_jaw[:3, :3]) - half
+        outside = np.linalg.norm(np.maximum(local, 0.0), axis=1)
+        signed = np.where(outside > 0.0, outside, np.max(local, axis=1))
+        return max(0.0, float(np.max(radii[idx] - signed)))
 
-    def check_collisions(self, q: np.ndarray, stamp: float, motion_id: int) -> list[CollisionEvent]:
-        """Record new contacts (once per motion, body and obstacle), show them to the collision observers (module
-        docstring) and return them."""
+    def _tcp_speed(self, q: np.ndarray, qd: np.ndarray | None) -> float:
+        if qd is None:
+            return 0.0
+        return float(np.linalg.norm(self.robot.jacobian(q)[:3] @ np.asarray(qd, float)))
+
+    def check_collisions(self, q: np.ndarray, stamp: float, motion_id: int,
+                         qd: np.ndarray | None = None) -> list[CollisionEvent]:
+        """Judge the contacts at q (the arm moving at ``qd``) by the touch rule, record the new collisions (once per
+        motion, body and obstacle), show them to the collision observers (module docstring) and return them. A jaw on
+        wood, no deeper than the touch depth and the blade centre no faster than the engagement speed, is a touch of the
+        cut just made while the blade centre has not left the engage radius of it since, else it waits for the next close
+        (``close_shears``), which makes it a touch or a collision; ``settle`` makes those left collisions."""
+        hard, soft = self._classify(q)
+        t = self.touch
+        tcp = self.T_world(q, SHEARS_TCP)[:3, 3]
+        if self._last_close is not None and np.linalg.norm(tcp - self._last_close) > t.engage_radius_m:
+            self._last_close = None  # the way off the cut ends where the blade centre leaves its engage radius
+        speed = self._tcp_speed(q, qd) if soft else 0.0
+        found: list[CollisionEvent] = [CollisionEvent(stamp, body, obstacle) for body, obstacle in hard]
+        for (body, obstacle), depth in sorted(soft.items()):
+            why = ("strict" if t.strict else "deeper" if depth > t.max_depth_m
+                   else "too fast" if speed > t.engage_speed_m_s else None)
+            if why is not None:
+                found.append(CollisionEvent(stamp, body, obstacle, depth, why))
+            elif self._last_close is not None and np.linalg.norm(tcp - self._last_close) <= t.engage_radius_m:
+                self._touch(len(self.cuts) - 1, stamp, body, obstacle, depth)
+            else:
+                pending = self._pending.setdefault((motion_id, body, obstacle), _Pending(stamp, q.copy(), [], 0.0))
+                pending.tcp.append(tcp.copy())
+                pending.depth_m = max(pending.depth_m, depth)
+        return self._record(found, q, stamp, motion_id)
+
+    def _record(self, found: list[CollisionEvent], q: np.ndarray, stamp: float, motion_id: int) -> list[CollisionEvent]:
         new: list[CollisionEvent] = []
-        for body, obstacle in self.contacts(q):
-            key = (f"{motion_id}:{body}", obstacle)
+        for ev in found:
+            key = (f"{motion_id}:{ev.body}", ev.obstacle)
             if key in self._contact_keys:
                 continue
             self._contact_keys.add(key)
-            ev = CollisionEvent(stamp, body, obstacle)
             self.collisions.append(ev)
             new.append(ev)
         if new and self._collision_observers:
             self._collision_observers.notify(self, q, stamp, motion_id, list(new))
         return new
+
+    def _touch(self, cut: int, stamp: float, body: str, obstacle: str, depth: float) -> None:
+        for ev in self.touches:
+            if (ev.cut, ev.body, ev.obstacle) == (cut, body, obstacle):
+                ev.depth_m = max(ev.depth_m, depth)
+                return
+        self.touches.append(TouchEvent(cut, stamp, body, obstacle, depth))
+
+    def reached(self, q: np.ndarray) -> None:
+        """The blades reached a cut at q without closing (the planning benchmark executes approaches only): the contacts
+        waiting for a close are judged against it as against a close (touches of cut -1, or collisions)."""
+        self._engage(self.T_world(q, SHEARS_TCP)[:3, 3], -1)
+
+    def _engage(self, tcp: np.ndarray, cut: int | None = None) -> None:
+        """A close at ``tcp`` (the cut just appended to ``cuts``, unless ``cut`` says which): the contacts waiting for a
+        close become its touches when every sample of them lay within the engage radius of it, collisions otherwise."""
+        cut = len(self.cuts) - 1 if cut is None else cut
+        for (motion_id, body, obstacle), p in sorted(self._pending.items(), key=lambda kv: kv[1].stamp):
+            if max(float(np.linalg.norm(x - tcp)) for x in p.tcp) <= self.touch.engage_radius_m:
+                self._touch(cut, p.stamp, body, obstacle, p.depth_m)
+            else:
+                self._record([CollisionEvent(p.stamp, body, obstacle, p.depth_m, "away from a cut")], p.q, p.stamp,
+                             motion_id)
+        self._pending = {}
+        self._last_close = tcp.copy()
+
+    def settle(self) -> list[CollisionEvent]:
+        """The contacts still waiting for a close become collisions (the mission is over: no cut made them touches);
+        returns them."""
+        before = len(self.collisions)
+        for (motion_id, body, obstacle), p in sorted(self._pending.items(), key=lambda kv: kv[1].stamp):
+            self._record([CollisionEvent(p.stamp, body, obstacle, p.depth_m, "away from a cut")], p.q, p.stamp,
+                         motion_id)
+        self._pending = {}
+        return self.collisions[before:]
+
+    def touch_summary(self) -> dict:
+        """Touches per cut (index in ``cuts``: count and deepest overlap, mm) and over the mission."""
+        per: dict[int, dict] = {}
+        for ev in self.touches:
+            d = per.setdefault(ev.cut, {"touches": 0, "deepest_mm": 0.0})
+            d["touches"] += 1
+            d["deepest_mm"] = round(max(d["deepest_mm"], 1000.0 * ev.depth_m), 3)
+        deepest = max((ev.depth_m for ev in self.touches), default=0.0)
+        return {"touches": len(self.touches), "cuts_touching": len(per), "deepest_mm": round(1000.0 * deepest, 3),
+                "per_cut": {str(k): v for k, v in sorted(per.items())}}
 
     def near_vine(self, q: np.ndarray, within_m: float = 0.02) -> bool:
         """Whether the blade centre at q is within ``within_m`` of an organ's surface (a motion to a cut)."""
@@ -299,4 +429,12 @@ class SimWorld:
                 rec = self.vine.cut(oid, s)
                 ev = CutEvent(stamp, "cut", p.copy(), oid, organ.kind, s, diameter_mm, surf, rec.removed)
         self.cuts.append(ev)
+        self._engage(p)
+        return ev
+
+    def jam(self, q: np.ndarray, stamp: float) -> CutEvent:
+        """Record a close that jammed at q: nothing was cut, but the blades were engaged there."""
+        ev = CutEvent(stamp, "jam", self.T_world(q, SHEARS_TCP)[:3, 3])
+        self.cuts.append(ev)
+        self._engage(ev.tcp_world)
         return ev

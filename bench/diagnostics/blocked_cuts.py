@@ -40,8 +40,10 @@ from mission.runner import MissionRunner
 from mission.sim_mission import build_sim_mission
 from planning.collision import CollisionWorld
 from planning.cut_poses import iter_cut_pose_candidates, translate_along_tool
+from planning.shears_model import is_jaw
 from planning.tasks import CutTarget, MotionPlanner, observing_tasks
 from planning.types import PlanResult
+from sim_hw.expected_cuts import nearest_organ
 from sim_hw.geometry import closest_on_polyline, tangent_at, value_at
 from sim_hw.planning_scene import organ_surface_points, planning_world, to_base
 from sim_hw.sim import SimRobot
@@ -114,6 +116,7 @@ class _Tally:
     blockers: list[np.ndarray] = field(default_factory=list)
     local: list[np.ndarray] = field(default_factory=list)  # the blocking spheres in the candidate's tcp frame
     bodies: Counter = field(default_factory=Counter)
+    true_bodies: Counter = field(default_factory=Counter)  # what the referee says blocks the others, "body on class"
     per_depth: Counter = field(default_factory=Counter)
     false_free: Counter = field(default_factory=Counter)  # perceived free, in contact on the true vine
     clearances: list[float] = field(default_factory=list)
@@ -148,7 +151,7 @@ def _jaw_clearance(planner: MotionPlanner, q: np.ndarray, points: np.ndarray, be
     far = points[np.linalg.norm(points - tcp, axis=1) > beyond_m]
     best = np.inf
     for i, body in enumerate(planner.robot.collision_bodies):
-        if body.name not in ("shears_jaw_a", "shears_jaw_b") or not len(far):
+        if not is_jaw(body.name) or not len(far):
             continue
         local = np.abs((far - Ts[i][:3, 3]) @ Ts[i][:3, :3]) - np.asarray(body.dims) / 2.0
         inside = np.all(local <= 0.0, axis=1)
@@ -176,6 +179,12 @@ def _count_solution(run: _Run, planner: MotionPlanner, q: np.ndarray, T: np.ndar
             t.alt_false += bool(true_contacts)
     t.sols += 1
     if true_contacts:
+        T_wb = run.sim.world.T_world_base
+        cut_organ, _, _ = nearest_organ(run.sim.vine, T_wb[:3, :3] @ cand_T[:3, 3] + T_wb[:3, 3])
+        for body, obstacle in true_contacts:
+            parts = obstacle.split(":")
+            what = "the cut organ" if len(parts) == 3 and int(parts[1]) == cut_organ else parts[-1]
+            t.true_bodies[f"{body} on {what}"] += 1
         return
     t.free += 1
     if truth is not None:
@@ -229,12 +238,26 @@ def _line(run: _Run, target: CutTarget, t: _Tally) -> str:
     """The blocked cut's line (module docstring)."""
     a, sim = run.a, run.sim
     line = f"{target.name}: {t.sols} IK solutions, {t.free} free on the true vine"
+    if t.true_bodies:
+        line += f" (the others blocked there by {dict(t.true_bodies.most_common(4))})"
     if a.clearance:
         line += " (" + _where(sim, target) + ")"
     if t.blockers:
         b = np.unique(np.round(np.asarray(t.blockers), 6), axis=0)
         surf = np.array([_surface_distance(sim, p) for p in b]) * 1000
         to_cut = np.linalg.norm(b - target.point, axis=1) * 1000
+        T = sim.world.T_world_base
+        near: Counter[str] = Counter()
+        cut_organ, _, _ = nearest_organ(sim.vine, T[:3, :3] @ target.point + T[:3, 3])
+        cut_parent = None if cut_organ is None else sim.vine.organs[cut_organ].parent
+        for p in b:
+            o, _, _ = nearest_organ(sim.vine, T[:3, :3] @ p + T[:3, 3])
+            if o is None:
+                near["none"] += 1
+                continue
+            near["the cut organ" if o == cut_organ else "its parent" if o == cut_parent else
+                 "a child of it" if sim.vine.organs[o].parent == cut_organ else sim.vine.organs[o].kind] += 1
+        line += f"; the blocking spheres' nearest true organs {dict(near.most_common())}"
         line += (f"; {len(b)} perceived spheres block those: {np.median(surf):.1f} mm off the true surfaces (median), "
                  f"{np.mean(surf >= 5.0):.0%} 5 mm or more, {np.percentile(to_cut, 10):.0f}-{np.percentile(to_cut, 90):.0f} mm "
                  "from the cut (10-90 %)")

@@ -53,16 +53,36 @@
   </link>
   <link name="shears_link">
     <collision name="shears_body">
-      <origin xyz="0.0 0.0 0.07" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.035" length="0.14"/></geometry>
+      <origin xyz="0.0 0.0 0.0675" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.016" length="0.135"/></geometry>
     </collision>
-    <collision name="shears_jaw_a">
-      <origin xyz="0.0225 0.0 0.1775" rpy="0 0 0"/>
-      <geometry><box size="0.015 0.006 0.075"/></geometry>
+    <collision name="shears_head">
+      <origin xyz="0.0 0.0 0.155" rpy="0 0 0"/>
+      <geometry><box size="0.04 0.03 0.04"/></geometry>
     </collision>
-    <collision name="shears_jaw_b">
-      <origin xyz="-0.0225 0.0 0.1775" rpy="0 0 0"/>
-      <geometry><box size="0.015 0.006 0.075"/></geometry>
+    <collision name="shears_blade_0">
+      <origin xyz="0.024 0.0 0.185" rpy="0 0 0"/>
+      <geometry><box size="0.018 0.003 0.02"/></geometry>
+    </collision>
+    <collision name="shears_blade_1">
+      <origin xyz="0.022 0.0 0.205" rpy="0 0 0"/>
+      <geometry><box size="0.014 0.003 0.02"/></geometry>
+    </collision>
+    <collision name="shears_blade_2">
+      <origin xyz="0.02 0.0 0.225" rpy="0 0 0"/>
+      <geometry><box size="0.01 0.003 0.02"/></geometry>
+    </collision>
+    <collision name="shears_hook_0">
+      <origin xyz="-0.023 0.0 0.183333333333" rpy="0 0 0"/>
+      <geometry><box size="0.016 0.006 0.016666666667"/></geometry>
+    </collision>
+    <collision name="shears_hook_1">
+      <origin xyz="-0.022 0.0 0.2" rpy="0 0 0"/>
+      <geometry><box size="0.014 0.006 0.016666666667"/></geometry>
+    </collision>
+    <collision name="shears_hook_2">
+      <origin xyz="-0.021 0.0 0.216666666667" rpy="0 0 0"/>
+      <geometry><box size="0.012 0.006 0.016666666667"/></geometry>
     </collision>
   </link>
   <link name="shears_tcp">

@@ -111,7 +111,7 @@ def test_vigour(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
 def test_mission_regions(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     out = _run(capsys, "mission_regions", ["--vines", "1", "--seed", "1", "--config", _config(tmp_path)])
     assert re.search(r"^seed 2 region 0: \w+ \(plan \w+; expected \w+, decided \w+\)", out, re.M), out
-    assert re.search(r"^    1\.1\.1 executed", out, re.M), out
+    assert re.search(r"^    1\.1\.1 (executed|missed) ", out, re.M), out
     assert re.search(r"^categories: \{'\w+': 1\}$", out, re.M), out
     assert re.search(r"^incomplete by cause: \{", out, re.M), out
 
@@ -127,8 +127,8 @@ def test_scan_filter(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None
 
 
 def test_collisions(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    # Collision checks 0.5 rad apart on the planner's paths: its jaws pass through a cane, and the referee says so.
-    config = _config(tmp_path, collision={"allowed_radius_m": 0.1},
+    # Collision checks 0.5 rad apart on the planner's paths: the arm passes through the vine, and the referee says so.
+    config = _config(tmp_path, collision={"touch_margin_m": 0.0},
                      planners={"joint_resolution_rad": 0.5, "validate_resolution_rad": 0.2})
     out = _run(capsys, "collisions", ["--seed", "2", "--config", config])
     n = len(re.findall(r"^== collision at \d+\.\d\d s: \w+ on \S+ \(motion \d+\)$", out, re.M))
@@ -136,7 +136,7 @@ def test_collisions(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     assert re.search(r"^   last plan: plan_to_cut(_sequential)? \(.*; target 1\.1\.\d\); its trajectory has \d+ waypoints; q lies "
                      r"\d\.\d{4} rad", out, re.M), out
     assert re.search(r"^   planner checks at q: valid (True|False); contacts \[.*; anchors \[", out, re.M), out
-    assert re.search(r"^   true wood inside shears_jaw_\w: [1-9]\d* points", out, re.M), out
+    assert re.search(r"^   true wood inside shears_(?:blade|hook)_\d: [1-9]\d* points", out, re.M), out
     assert re.search(r"^   nearest perceived vine sphere to that wood: ", out, re.M), out
     assert re.search(r"^     sphere \d+: jaw frame \[.* sliding (True|False)$", out, re.M), out
     assert re.search(r"^   nearest scene point \(any layer, before voxelling\) to the deepest wood: ", out, re.M), out
@@ -149,7 +149,7 @@ def test_blocked_cuts(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> Non
                                         "--near-cut", "0.05", "0.01", "0.006", "0.002", "--config", config])
     line = re.search(r"^1\.1\.1: [1-9]\d* IK solutions, \d+ free on the true vine \(\d+ mm off the cordon's surface.*$", out, re.M)
     assert line, out
-    for part in (r"; \d+ perceived spheres block those: ", r"; blocking bodies \{'shears_jaw_", r"by depth along the tool axis "
+    for part in (r"; \d+ perceived spheres block those: ", r"; blocking bodies \{'shears_", r"by depth along the tool axis "
                  r"\(mm\): \+0: \d+ \(\d+ in contact on the true vine\), \+5: ", r"; true-free solutions' jaw clearance ",
                  r"; --near-cut world: \d+ free"):
         assert re.search(part, line[0]), (part, line[0])

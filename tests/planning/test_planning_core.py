@@ -83,149 +83,6 @@ def test_collision_world_sees_ground_wire_plane_vine_and_self(robot: RobotModel)
     assert any(o == "d405_body" for _, o in CollisionWorld(robot).contacts(selfhit))
 
 
-def test_jaws_may_touch_only_the_organ_being_cut(robot: RobotModel) -> None:
-    w = CollisionWorld(robot)
-    T = robot.fk(Q_A, "shears_tcp")
-    jaw = T[:3, 3] + 0.021 * T[:3, 0] - 0.01 * T[:3, 2]  # inside jaw a, 1 cm behind the blade centre
-    w.set_vine_points(jaw[None])
-    assert {b for b, _ in w.contacts(Q_A)} == {"shears_jaw_a"}
-    w.set_allowed([T[:3, 3]])
-    assert w.contacts(Q_A) == []
-    w.set_allowed([T[:3, 3] + [0.3, 0.0, 0.0]])
-    assert w.contacts(Q_A)
-    # the back of jaw a, 5 cm behind the blade centre, on an allowed point (a cut the shears are leaving):
-    # too far from where the blades are to be the organ they hold
-    back = T[:3, 3] + 0.021 * T[:3, 0] - 0.05 * T[:3, 2]
-    w.set_vine_points(back[None])
-    w.set_allowed([back])
-    assert {b for b, _ in w.contacts(Q_A)} == {"shears_jaw_a"}
-
-
-def test_jaw_contact_counts_by_where_it_touches_relative_to_the_blade_centre(robot: RobotModel) -> None:
-    # a vine sphere on the inside of jaw a whose centre is 2.8 cm from the blade centre: the referee measures
-    # the contact point, which lies nearer (about 2.3 cm) and is the organ entering the jaws
-    T = robot.fk(Q_A, "shears_tcp")
-    for behind, allowed in ((0.012, True), (0.040, False)):
-        w = CollisionWorld(robot)
-        p = T[:3, 3] + 0.024 * T[:3, 0] - behind * T[:3, 2]
-        w.set_vine_points(p[None])
-        w.set_allowed([p])
-        assert (w.contacts(Q_A) == []) is allowed, (behind, w.contacts(Q_A))
-    # with no margin for the sphere model the same contacts count as they do with a large one
-    w = CollisionWorld(robot, CollisionConfig(jaw_contact_margin_m=0.02))
-    p = T[:3, 3] + 0.024 * T[:3, 0] - 0.012 * T[:3, 2]
-    w.set_vine_points(p[None])
-    w.set_allowed([p])
-    assert {b for b, _ in w.contacts(Q_A)} == {"shears_jaw_a"}
-
-
-def test_jaws_sliding_off_or_onto_a_cut_may_touch_what_they_touch_on_it_for_the_last_centimetres(robot: RobotModel) -> None:
-    # a vine sphere inside jaw a near its tip, 2.5 cm from the blade centre: allowed on the cut; backing out along
-    # the tool axis the jaw slides along it, its contact soon more than 2.7 cm from the blade centre
-    from planning.cut_poses import translate_along_tool
-
-    T = robot.fk(Q_A, "shears_tcp")
-    p = T[:3, 3] + 0.024 * T[:3, 0] + 0.005 * T[:3, 2]
-    ik = IKSolver(robot)
-    q_back = {}
-    for d in (0.012,):
-        r = ik.solve_from(translate_along_tool(T, -d), Q_A)
-        assert r.ok
-        q_back[d] = r.q
-    w = CollisionWorld(robot)
-    w.set_vine_points(p[None])
-    w.set_allowed([T[:3, 3]])
-    assert w.contacts(Q_A) == []
-    assert {b for b, _ in w.contacts(q_back[0.012])} == {"shears_jaw_a"}  # without the exemption it counts
-    w.exempt_start(Q_A)
-    assert not w.in_collision(q_back[0.012]) and w.contacts(q_back[0.012]) == []
-    # another sphere, one the jaws did not touch at the start, still counts (the jaws moved 1 cm sideways onto it)
-    T_side = translate_along_tool(T, -0.012)
-    T_side[:3, 3] += 0.01 * T[:3, 0]
-    r = ik.solve_from(T_side, Q_A)
-    assert r.ok
-    w2 = CollisionWorld(robot)
-    w2.set_vine_points(np.vstack([p, T[:3, 3] + 0.038 * T[:3, 0] - 0.02 * T[:3, 2]]))
-    w2.set_allowed([T[:3, 3]])
-    assert w2.contacts(Q_A) == []
-    w2.exempt_start(Q_A)
-    assert w2.in_collision(r.q)
-    w.exempt_start(None)
-    assert w.in_collision(q_back[0.012])
-    # sliding onto the cut (the approach's last centimetres) the same way
-    w.exempt_end(Q_A)
-    assert not w.in_collision(q_back[0.012])
-    w.exempt_end(None)
-    assert w.in_collision(q_back[0.012])
-
-
-def test_wood_a_hair_off_a_jaw_on_a_cut_may_be_brushed_on_the_way_off(robot: RobotModel) -> None:
-    # on a cut: one sphere the jaws may touch (2 cm out along jaw a), one lying against jaw a's face 0.5 mm off it,
-    # 2.6 cm from the blade centre (outside the allowance); the arm backs off and drifts 1 mm towards it, as a
-    # Cartesian retreat from where the arm stopped does: that sphere is brushed
-    from planning.cut_poses import translate_along_tool
-
-    T = robot.fk(Q_A, "shears_tcp")
-    on_cut = T[:3, 3] + 0.020 * T[:3, 0] + 0.005 * T[:3, 2]
-    against = T[:3, 3] + 0.0245 * T[:3, 0] + 0.0085 * T[:3, 1] + 0.004 * T[:3, 2]
-    off = T[:3, 3] + 0.0245 * T[:3, 0] + 0.011 * T[:3, 1] + 0.004 * T[:3, 2]  # 3 mm off the face
-    ik = IKSolver(robot)
-
-    def back(drift_m: float, by_m: float = 0.005) -> np.ndarray:
-        Tb = translate_along_tool(T, -by_m)
-        Tb[:3, 3] += drift_m * T[:3, 1]
-        r = ik.solve_from(Tb, Q_A)
-        assert r.ok
-        return r.q
-
-    for cfg, brushed in ((CollisionConfig(), False), (CollisionConfig(anchor_tolerance_m=0.0), True)):
-        w = CollisionWorld(robot, cfg)
-        w.set_vine_points(np.vstack([on_cut, against]))
-        w.set_allowed([T[:3, 3]])
-        assert w.contacts(Q_A) == [] and w.contacts(back(0.001)) != []
-        w.exempt_start(Q_A)
-        assert w.in_collision(back(0.001)) is brushed
-    # after the cut the part it took off has left the scene: the jaws touch nothing there, the wood against jaw a
-    # may still be brushed on the way off (the mission stuck on cut 1.5.2 of seed 0, 2026-12-21), but not once the
-    # arm is away from the cut (no allowed point near the blade centre)
-    for allowed, brushed in (([T[:3, 3]], False), ([T[:3, 3] + [0.0, 0.0, 0.2]], True)):
-        w = CollisionWorld(robot)
-        w.set_vine_points(against[None, :])
-        w.set_allowed(allowed)
-        w.exempt_start(Q_A)
-        assert w.contacts(Q_A) == [] and w.in_collision(back(0.001)) is brushed
-    # wood farther off the jaw than the tolerance still counts when the arm moves into it
-    w = CollisionWorld(robot)
-    w.set_vine_points(np.vstack([on_cut, off]))
-    w.set_allowed([T[:3, 3]])
-    w.exempt_start(Q_A)
-    assert w.contacts(Q_A) == [] and w.in_collision(back(0.0035))
-
-
-def test_wood_against_a_jaw_on_a_cut_may_be_brushed_until_the_jaw_has_slid_past_it(robot: RobotModel) -> None:
-    # wood between the jaws, 1.3 mm off jaw a's inner face and 2.4 cm behind the blade centre (2.8 cm from it, outside
-    # the spheres the jaws may touch but within the 3 cm of wood lying against them that they may brush): backing
-    # out 3.3 cm along the tool axis with a 2 mm drift towards it, the jaw's front part still runs along it, past the
-    # 3 cm round the blade centre (vine seed 0's mission stuck on cut 1.5.2 there, 2026-12-21)
-    from planning.cut_poses import translate_along_tool
-
-    T = robot.fk(Q_A, "shears_tcp")
-    wood = T[:3, 3] + 0.012 * T[:3, 0] + 0.0085 * T[:3, 1] - 0.024 * T[:3, 2]
-    Tb = translate_along_tool(T, -0.033)
-    Tb[:3, 3] += 0.002 * T[:3, 1]
-    r = IKSolver(robot).solve_from(Tb, Q_A)
-    assert r.ok
-    w = CollisionWorld(robot)
-    w.set_vine_points(wood[None, :])
-    w.set_allowed([T[:3, 3]])
-    assert w.contacts(Q_A) == [] and {b for b, _ in w.contacts(r.q)} == {"shears_jaw_a"}
-    w.exempt_start(Q_A)
-    assert not w.in_collision(r.q)
-    w.exempt_start(None)
-    w.exempt_end(Q_A)  # and the same on the way onto the cut
-    assert not w.in_collision(r.q)
-
-
 def test_self_collision_prefilter_agrees_with_checking_every_pair(robot: RobotModel) -> None:
     import fcl
 
@@ -267,10 +124,10 @@ def test_clearance(robot: RobotModel) -> None:
     T = robot.fk(Q_A, "shears_tcp")
     w.set_vine_points((T[:3, 3] + 0.25 * T[:3, 2])[None])  # 25 cm ahead of the blades
     c = w.clearance(Q_A)
-    # the nearest body is the shears' flat-fronted motor cylinder, 6 cm behind the blade centre (jaws excepted);
+    # the nearest body is the shears' head, its flat front at the pivot, 2.5 cm behind the blade centre (jaws excepted);
     # the vine sphere (at the point: it is its voxel's centroid) has half a 6 mm voxel plus 2 mm of padding, 5 mm
     sh = robot.config.shears
-    assert abs(c - (0.25 + sh.tcp_offset_m - sh.body_length_m - 0.005)) < 0.004, c
+    assert abs(c - (0.25 + sh.tcp_offset_m - sh.pivot_z_m - 0.005)) < 0.004, c
     w.set_vine_points((robot.fk(Q_A, "forearm_link")[:3, 3])[None])
     assert w.clearance(Q_A) <= 0.0
 
@@ -436,3 +293,72 @@ def test_collision_config_is_used(robot: RobotModel) -> None:
     fine = CollisionWorld(robot, CollisionConfig(voxel_m=0.005))
     pts = np.random.default_rng(0).uniform(-0.1, 0.1, (500, 3)) + [0.5, 0.0, 0.5]
     assert coarse.set_vine_points(pts) < fine.set_vine_points(pts)
+
+
+def test_the_planner_lets_a_jaw_touch_wood_near_the_cut_lightly_and_nowhere_else(robot: RobotModel) -> None:
+    """The touch rule with the planner's margins: a vine sphere whose centre (a perceived surface point) lies outside
+    the blade's outer face by the margin less the touch depth, near the cut, is a touch; 3 mm inside it, or with the
+    blade centre 5 cm from the cut, or in strict mode, a collision."""
+    from planning.config import RobotConfig, TouchConfig
+
+    def world(depth_m: float, cut_offset_m: float = 0.0, strict: bool = False) -> tuple[CollisionWorld, np.ndarray]:
+        r = robot if not strict else RobotModel(RobotConfig(shears=robot.config.shears.model_copy(
+            update={"touch": TouchConfig(strict=True)})))
+        body, T = next((b, T) for b, T in r.body_poses(Q_A) if b.name == "shears_blade_1")
+        centre = T[:3, 3] + (body.dims[0] / 2.0 - depth_m) * T[:3, 0]
+        w = CollisionWorld(r)
+        w.set_vine_points(centre[None])
+        tcp = r.fk(Q_A, "shears_tcp")
+        w.set_allowed([tcp[:3, 3] + cut_offset_m * tcp[:3, 1]])
+        return w, centre
+
+    touch = robot.config.shears.touch.max_depth_m - CollisionConfig().touch_margin_m  # how deep a centre may lie
+    w, _ = world(touch - 0.0002)
+    assert w.contacts(Q_A) == []
+    w, _ = world(touch + 0.0005)
+    assert [b for b, _ in w.contacts(Q_A)] == ["shears_blade_1"]
+    w, _ = world(0.003)
+    assert [b for b, _ in w.contacts(Q_A)] == ["shears_blade_1"]
+    w, _ = world(touch - 0.0002, cut_offset_m=0.05)
+    assert [b for b, _ in w.contacts(Q_A)] == ["shears_blade_1"]
+    w, _ = world(touch - 0.0002, strict=True)
+    assert [b for b, _ in w.contacts(Q_A)] == ["shears_blade_1"]
+    w.set_allowed(None)
+    assert w.contacts(Q_A) != []
+
+
+def test_a_path_near_a_cut_moves_the_blade_centre_at_the_engagement_speed(robot: RobotModel) -> None:
+    from planning.timing import SlowZone, toppra_trajectory, zone_speed
+
+    q0, q1 = robot.named("detect"), robot.named("home")
+    path = np.linspace(q0, q1, 12)
+    fast = toppra_trajectory(robot, path)
+    for radius in (0.04, 0.3):  # the zone's cap holds from where the path enters it, not only at toppra's grid points
+        zone = SlowZone(robot.fk(q1, "shears_tcp")[:3, 3][None, :], radius, 0.1)
+        slow = toppra_trajectory(robot, path, slow=zone)
+        assert zone_speed(robot, fast, zone) > 0.2
+        assert 0.08 < zone_speed(robot, slow, zone) <= 0.1
+        # only the zone is slow: within 15 % of toppra's optimum under the same cap
+        assert fast.duration < slow.duration < 1.15 * toppra_optimal_duration(robot, path, zone)
+
+
+def test_a_jaw_sliding_off_a_cut_may_brush_the_padding_of_wood_it_lay_against_not_the_wood(robot: RobotModel) -> None:
+    """On a cut, a vine sphere lies in the opening against the blade's inner face, its centre just over the planner's
+    touch margin off it, 1.5 cm behind the blade centre; backing 4.5 cm off along the tool axis (past the engage
+    radius), the blade slides along it: counted without the cut's anchor, brushed with it. A sphere whose centre
+    lies 1 mm inside the blade is counted either way (the referee would see the wood)."""
+    from planning.cut_poses import translate_along_tool
+
+    T = robot.fk(Q_A, "shears_tcp")
+    r = IKSolver(robot).solve_from(translate_along_tool(T, -0.045), Q_A)
+    assert r.ok
+    inner = robot.config.shears.opening_m / 2.0
+    for off_m, brushed in ((CollisionConfig().touch_margin_m + 0.0005, True), (-0.001, False)):
+        centre = T[:3, 3] + (inner - off_m) * T[:3, 0] - 0.015 * T[:3, 2]
+        w = CollisionWorld(robot)
+        w.set_vine_points(centre[None, :])
+        w.set_allowed([T[:3, 3]])
+        assert (w.contacts(Q_A) == []) == brushed  # on the cut: a touch, or (1 mm in) too deep
+        assert [b for b, _ in w.contacts(r.q)] == ["shears_blade_2"]
+        w.exempt_start(Q_A)
+        assert (w.contacts(r.q) == []) == brushed, off_m

@@ -147,9 +147,9 @@ def test_plan_back_tries_another_transit_when_the_timed_trajectory_fails_the_val
 
 
 def test_a_blocked_cut_slides_along_its_organ_inside_its_window() -> None:
-    """A plate under the pruning point, its top 1 mm above it, blocks every pose there (the jaws are 6 mm thick
-    along the organ); the planner slides the cut up the organ inside the window it was given, and not at all
-    without one."""
+    """A plate under the pruning point, its top 1 mm above it, reaching 2 cm round the organ (short of the shears'
+    head, 2.5 cm behind the blade centre), blocks every pose there (the hook is 6 mm thick along the organ); the
+    planner slides the cut up the organ inside the window it was given, and not at all without one."""
     from planning.tasks import CutTarget
 
     sim = example_sim()
@@ -162,7 +162,7 @@ def test_a_blocked_cut_slides_along_its_organ_inside_its_window() -> None:
     R = np.column_stack([R[:, 1], np.cross(a, R[:, 1]), a])  # z along the organ
     T_box = np.eye(4)
     T_box[:3, :3], T_box[:3, 3] = R, t.point - 0.009 * a
-    mp.world.add_box("plate", T_box, (0.08, 0.08, 0.02))
+    mp.world.add_box("plate", T_box, (0.04, 0.04, 0.02))
     stuck = mp.plan_to_cut(q0, t)
     assert not stuck.ok and stuck.reason == FailureReason.COLLISION
     res = mp.plan_to_cut(q0, CutTarget(t.point, t.axis, t.name, slide=(-0.01, 0.01)))

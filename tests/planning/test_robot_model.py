@@ -130,7 +130,7 @@ def test_shipped_urdf_is_the_generated_default() -> None:
 
 def test_collision_bodies_cover_links_and_tool(robot: RobotModel) -> None:
     names = {b.name for b in robot.collision_bodies}
-    assert {"shears_body", "shears_jaw_a", "shears_jaw_b", "d405_body", "forearm_link_capsule"} <= names
+    assert {"shears_body", "shears_head", "shears_blade_0", "shears_hook_2", "d405_body", "forearm_link_capsule"} <= names
     poses = robot.body_poses(np.zeros(7))
     shoulder = next(T for b, T in poses if b.frame == "half_arm_1_link")
     # At q = 0 the arm is straight up: the half_arm_1 capsule centre lies between joint_3 and joint_2 heights.

@@ -95,27 +95,62 @@ def test_cancel_stops_smoothly_and_busy_arm_refuses() -> None:
     assert 0.0 < m.progress() < 1.0
 
 
-def test_the_referee_counts_wood_inside_a_jaw_beyond_the_allowance_whatever_points_fcl_reports() -> None:
+def _cane_against_blade(depth_m: float, robot=None, touch=None):
+    """A world with a 3 mm-radius cane, 8 mm long, lying along the blade's middle box against its outer face,
+    ``depth_m`` into it, 2.2 cm from the blade centre; the configuration and the world."""
     from planning.robot_model import RobotModel
     from sim_hw.vine import Organ, Vine
     from sim_hw.world import SimWorld
 
-    robot = RobotModel()
+    robot = robot or RobotModel()
     q = np.array([0.0, 0.5, 0.0, 1.5, 0.0, 1.0, 0.0])
     probe = SimWorld(Vine("probe", {}), robot)
-    T = probe.T_world(q, "shears_tcp")
-    c, x, z = T[:3, 3], T[:3, 0], T[:3, 2]
+    body, pose = next((b, p) for b, p in robot.body_poses(q) if b.name == "shears_blade_1")
+    T = probe.T_world_base @ pose
+    half = np.asarray(body.dims) / 2.0
+    r = 0.003
+    x = half[0] + r - depth_m
+    pts = np.array([T[:3, 3] + x * T[:3, 0] + z * T[:3, 2] for z in (-0.004, 0.004)])
+    return q, SimWorld(Vine("v", {1: Organ(1, "cane", pts, np.array([r, r]))}), robot, touch=touch)
 
-    def world_with(z_from: float, z_to: float) -> SimWorld:
-        # a thin cane lying inside jaw a along its length, from z_from to z_to along the tool axis
-        pts = np.array([c + 0.022 * x + z_from * z, c + 0.022 * x + z_to * z])
-        return SimWorld(Vine("v", {1: Organ(1, "cane", pts, np.array([0.002, 0.002]))}), robot)
 
-    near = world_with(0.01, -0.012)  # all of it within 2.5 cm of the blade centre: the organ being cut
-    assert [o for _, o in near.contacts(q) if o.startswith("organ:")] == []
-    far = world_with(0.01, -0.05)  # reaching 5 cm back along the jaw
-    assert ("shears_jaw_a", "organ:1:cane") in far.contacts(q)
-    jaw = {b.name: p for b, p in robot.body_poses(q)}["shears_jaw_a"]
-    T_jaw = far.T_world_base @ jaw
-    assert far._jaw_in_wood_beyond("shears_jaw_a", T_jaw, 1, c)
-    assert not near._jaw_in_wood_beyond("shears_jaw_a", T_jaw, 1, c)
+def test_the_referee_counts_a_light_slow_jaw_contact_near_the_close_as_a_touch() -> None:
+    """shears.md section 2: 1 mm of overlap, the arm still, then the blades close there: a touch of that cut, with its
+    depth measured on the true organ; no collision."""
+    q, w = _cane_against_blade(0.001)
+    assert w.check_collisions(q, 1.0, 7, np.zeros(7)) == []
+    assert w.collisions == [] and w.touches == []  # waiting for the close
+    w.close_shears(q, 1.5)
+    assert [(t.cut, t.body, t.obstacle) for t in w.touches] == [(0, "shears_blade_1", "organ:1:cane")]
+    assert w.touches[0].depth_m == pytest.approx(0.001, abs=2e-4)
+    assert w.settle() == [] and w.collisions == []
+    assert w.touch_summary()["per_cut"] == {"0": {"touches": 1, "deepest_mm": pytest.approx(1.0, abs=0.2)}}
+    # on the way off the cut, within 4 cm of it, a touch of the same cut at once
+    assert w.check_collisions(q, 2.0, 8, np.zeros(7)) == [] and len(w.touches) == 1 and not w._pending
+    # once the blade centre has left the cut's 4 cm, coming back is a new engagement: it waits for a close
+    w.check_collisions(q + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0]), 3.0, 9, np.zeros(7))
+    assert w.check_collisions(q, 4.0, 10, np.zeros(7)) == [] and len(w._pending) == 1
+
+
+def test_the_referee_counts_a_deep_fast_far_or_strict_jaw_contact_as_a_collision() -> None:
+    from planning.config import TouchConfig
+
+    q, deep = _cane_against_blade(0.003)
+    ev = deep.check_collisions(q, 1.0, 7, np.zeros(7))
+    assert [(e.body, e.why) for e in ev] == [("shears_blade_1", "deeper")] and ev[0].depth_m == pytest.approx(0.003, abs=2e-4)
+    q, fast = _cane_against_blade(0.001)
+    qd = np.zeros(7)
+    qd[0] = 1.0  # joint_1 at 1 rad/s swings the blades at far more than 0.10 m/s
+    assert [e.why for e in fast.check_collisions(q, 1.0, 7, qd)] == ["too fast"]
+    q, far = _cane_against_blade(0.001)
+    assert far.check_collisions(q, 1.0, 7, np.zeros(7)) == []
+    far.close_shears(q + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0]), 1.5)  # the blades close elsewhere
+    assert [e.why for e in far.collisions] == ["away from a cut"] and far.touches == []
+    q, never = _cane_against_blade(0.001)
+    never.check_collisions(q, 1.0, 7, np.zeros(7))
+    assert [e.why for e in never.settle()] == ["away from a cut"]  # no close ever came
+    q, strict = _cane_against_blade(0.001, touch=TouchConfig(strict=True))
+    assert [e.why for e in strict.check_collisions(q, 1.0, 7, np.zeros(7))] == ["strict"]
+    assert ("shears_blade_1", "organ:1:cane") in strict.contacts(q) and deep.contacts(q) != []
+    assert far.contacts(q) == []  # a touch's depth is allowed wherever the arm is; where it is engaged decides
+
