@@ -288,6 +288,7 @@ def sim_serve_ros(vine: VineOpt = None, seed: SeedOpt = None, config: ConfigOpt 
 def sim_vine(vine: VineOpt = None, seed: SeedOpt = None, config: ConfigOpt = None,
              json_out: Annotated[bool, typer.Option("--json", help="Print the vine and truth as JSON.")] = False) -> None:
     """Describe a vine: organ counts and the truth of each pruning region."""
+    from sim_hw.expected_cuts import stated_regions
     from sim_hw.export import vine_to_json
     from sim_hw.sim import truth_params
     from sim_hw.vine import VineError
@@ -296,6 +297,7 @@ def sim_vine(vine: VineOpt = None, seed: SeedOpt = None, config: ConfigOpt = Non
     cfg = _load(config, seed, vine)
     try:
         v = load_vine(cfg.sim.vine, cfg.sim.seed, cfg.sim.procedural)
+        stated = stated_regions(cfg.sim.vine, v)
     except VineError as e:
         raise _fail(str(e)) from None
     regions = v.region_truth(truth_params(cfg.sim))
@@ -305,6 +307,9 @@ def sim_vine(vine: VineOpt = None, seed: SeedOpt = None, config: ConfigOpt = Non
     console.print(f"{v.name}: {v.summary()}")
     for r in regions:
         console.print(r.to_json())
+    if stated:
+        console.print(f"the expert's statements (regions:) for region roots {sorted(stated)}: they override the "
+                      "derived decisions in every score")
 
 
 # ---------------------------------------------------------------------------------------------- dataset

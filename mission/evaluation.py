@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import replace
 
 import numpy as np
 
-from sim_hw.expected_cuts import CATEGORIES, expected_regions, score_region
+from sim_hw.expected_cuts import CATEGORIES, expected_regions, score_region, stated_regions
+from sim_hw.world import CutEvent
 
 
 def _pruned(vine, cuts_by_organ: list[tuple[int, float]]):
@@ -44,19 +46,77 @@ def match_record(records: dict, plans: dict, origin: np.ndarray, match_m: float)
     return None if hit is None else records[hit[1]]
 
 
+CLOSE_MATCH_M = 0.01  # a close of the shears this near where a cut's plan put the blades is that cut's
+
+
+def shears_closes(rec, sim, used: set[int]) -> dict[str, CutEvent | None]:
+    """For each executed cut of a region record, the referee's close of the shears that made it (``world.cuts``): the
+    last close, not yet claimed by another cut, within ``CLOSE_MATCH_M`` of where its plan put the blades; None where
+    no close lies there. ``used`` collects the claimed closes' indices."""
+    T = sim.world.T_world_base
+    out: dict[str, CutEvent | None] = {}
+    for c in rec.cuts:
+        if c.status != "executed" or c.closes_at is None:
+            continue
+        at = (T @ np.append(np.asarray(c.closes_at, float), 1.0))[:3]
+        near = [k for k, ev in enumerate(sim.world.cuts)
+                if k not in used and float(np.linalg.norm(ev.tcp_world - at)) <= CLOSE_MATCH_M]
+        out[c.designation] = sim.world.cuts[near[-1]] if near else None
+        if near:
+            used.add(near[-1])
+    return out
+
+
+def _as_closed(plan, closes: dict[str, CutEvent | None], T_world_base: np.ndarray):
+    """The plan with each executed cut's point moved to where the referee saw the blades close (base_link): the
+    scoring judges what the shears did, not the planned point."""
+    if plan is None:
+        return None
+    Tb = np.linalg.inv(T_world_base)
+    cuts = [replace(c, point=(Tb @ np.append(ev.tcp_world, 1.0))[:3]) if (ev := closes.get(c.designation)) is not None
+            else c for c in plan.cuts]
+    return replace(plan, cuts=cuts)
+
+
+def incomplete_cause(rec, plan, closes: dict[str, CutEvent | None]) -> str | None:
+    """Why a region's pruning is incomplete, in the operator's words; None when every cut of its plan was executed
+    and severed its organ. Not detected; no plan (the region's status); a cut missed (its reason: no pose in the
+    window, planning failed with the planner's reason, a jam, skipped after N attempts); a close that cut nothing
+    (the referee's outcome: glance, nothing, wire, too thick)."""
+    if rec is None:
+        return "not detected"
+    if plan is None:
+        return f"no plan ({rec.status}{': ' + rec.reason if rec.reason else ''})"
+    for c in rec.cuts:
+        if c.status != "executed":
+            why = c.reason or rec.last_failure or rec.reason or "not attempted"
+            return f"{c.designation} {c.status}: {why}"
+        ev = closes.get(c.designation)
+        if ev is None:
+            return f"{c.designation}: no close of the shears where its plan put the blades"
+        if ev.outcome != "cut":
+            return f"{c.designation}: the shears closed but {ev.outcome}"
+    if rec.status in ("pending", "skipped", "unreachable"):  # the region was left before its pruning was finished
+        return f"region {rec.status}{': ' + rec.reason if rec.reason else ''}"
+    return None
+
+
 def evaluate_mission(result, sim, cfg, match_m: float = 0.06) -> dict:
-    """Score every true region in reach: the perceived plan (the rules stage's) in the thesis' categories,
-    a region counting as correct only when its plan is right *and* every cut was executed; undetected or
-    skipped regions are incomplete pruning. Also compares the pruned vine with the expected pruned vine."""
+    """Score every true region in reach in the thesis' categories by what the shears did: the perceived plan (the rules
+    stage's) with each executed cut where the referee saw the blades close, a region counting as correct only when
+    that is right *and* every cut was executed and severed its organ (a glance, or a close on nothing, is no cut);
+    undetected or skipped regions are incomplete pruning, each incomplete region with its cause. Also compares the
+    pruned vine with the expected pruned vine."""
     original = sim.vine if getattr(sim, "original_vine", None) is None else sim.original_vine
     rules = cfg.rules
-    expected = expected_regions(original, sim.world.T_world_base, rules)
+    expected = expected_regions(original, sim.world.T_world_base, rules, overrides=stated_regions(cfg.sim.vine, original))
     plans = getattr(getattr(result, "rules", None), "plans", None) or getattr(sim, "rules_plans", {})
     records = {r.id: r for r in result.record.regions}
     Tb = np.linalg.inv(sim.world.T_world_base)
     counts: Counter = Counter()
     per_region = []
     scored = 0
+    used: set[int] = set()
     for exp in expected:
         origin = (Tb @ np.append(exp.truth.origin, 1.0))[:3]
         if np.linalg.norm(origin) > cfg.mission.max_region_distance_m:
@@ -64,13 +124,19 @@ def evaluate_mission(result, sim, cfg, match_m: float = 0.06) -> dict:
         scored += 1
         rec = match_record(records, plans, origin, match_m)
         plan = plans.get(rec.id) if rec is not None else None
-        category, details = score_region(exp, plan, original, sim.world.T_world_base)
-        if category == "correct_cut" and rec is not None and any(c.status != "executed" for c in rec.cuts):
+        closes = shears_closes(rec, sim, used) if rec is not None else {}
+        category, details = score_region(exp, _as_closed(plan, closes, sim.world.T_world_base), original,
+                                         sim.world.T_world_base)
+        cause = incomplete_cause(rec, plan, closes)
+        if category == "correct_cut" and cause is not None:
             category = "incomplete_pruning"
+        row = {"expected_region": exp.index, "expected_decision": exp.decision,
+               "detected_region": None if rec is None else rec.id,
+               "decision": None if plan is None else plan.decision, "category": category}
+        if category == "incomplete_pruning":
+            row["cause"] = cause or "the plan is incomplete (a cut the expert makes is missing)"
         counts[category] += 1
-        per_region.append({"expected_region": exp.index, "expected_decision": exp.decision,
-                           "detected_region": None if rec is None else rec.id,
-                           "decision": None if plan is None else plan.decision, "category": category})
+        per_region.append(row)
     exp_cuts = [(c.organ, c.s) for e in expected for c in e.plans[0].cuts]
     return {
         "scored_regions": scored,
@@ -78,5 +144,6 @@ def evaluate_mission(result, sim, cfg, match_m: float = 0.06) -> dict:
         "correct_rate": round(counts["correct_cut"] / scored, 4) if scored else None,
         "categories": {c: counts[c] for c in CATEGORIES},
         "expected_vs_mission": per_region,
+        "incomplete_causes": [f"{r['expected_region']}: {r['cause']}" for r in per_region if "cause" in r],
         "pruned_vine": compare_pruned(sim.vine, _pruned(original, exp_cuts)),
     }

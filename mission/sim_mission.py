@@ -15,6 +15,7 @@ from mission.report import EventLog
 from mission.runner import MissionRunner
 from perception.rules_stage import RulesStage
 from planning.scene import PerceivedScene
+from sim_hw.expected_cuts import expected_regions, stated_regions
 from sim_hw.oracle_segmenter import OracleSegmenter
 from sim_hw.planning_scene import planning_world
 from sim_hw.sim import SimRobot, build_sim
@@ -31,11 +32,10 @@ def truth_event(sim: SimRobot, config: Config | None = None) -> dict:
 
 def expected_cut_points(sim: SimRobot, config: Config | None = None) -> list[dict]:
     """The expert's cuts on the simulated vine (the primary expected plan of every region), in base_link."""
-    from sim_hw.expected_cuts import expected_regions
-
-    rules = (config or Config()).rules
+    cfg = config or Config()
     out = []
-    for exp in expected_regions(sim.vine, sim.world.T_world_base, rules):
+    for exp in expected_regions(sim.vine, sim.world.T_world_base, cfg.rules,
+                                overrides=stated_regions(cfg.sim.vine, sim.vine)):
         for c in exp.plans[0].cuts:
             out.append({"point_m": c.point.round(4).tolist(), "label": f"{c.designation} {c.kind}"})
     return out
@@ -65,6 +65,8 @@ def build_sim_mission(config: Config, vine: Vine | None = None, faults: list[str
     """The runner, the simulated robot and the report of a mission on the fake. ``rules`` replaces the rules
     stage (tests)."""
     sim = build_sim(config.sim, config.robot, vine=vine, faults=faults)
+    if vine is None:
+        stated_regions(config.sim.vine, sim.vine)  # a vine file's statements are checked before the arm moves
     log = EventLog(report_dir, media=media)
     log.emit("mission_start", 0.0, vine=sim.vine.name, seed=config.sim.seed, faults=[s.text for s in sim.faults.specs])
     ground_z = float(np.linalg.inv(sim.world.T_world_base)[2, 3])

@@ -315,6 +315,15 @@ def _read_cut(c: Any, w: str, vine: Vine, sub: set[int], root: Any) -> dict:
     return item
 
 
+def stated_regions(vine_spec: str | None, vine: Vine) -> dict[int, dict]:
+    """The expert's statements (``read_regions``) of the YAML vine ``vine_spec`` names (a path), checked against
+    ``vine``; none for a procedural vine (None or ``procedural:SEED``)."""
+    if not vine_spec or str(vine_spec).startswith("procedural:"):
+        return {}
+    p = Path(vine_spec)
+    return read_regions(yaml.safe_load(p.read_text()), vine, p.stem)
+
+
 def expected_for_file(path: str | Path, vine: Vine, T_world_base: np.ndarray, config: RulesConfig | None = None,
                       plant: int = 1) -> list[ExpectedRegion]:
     """Expected regions of a YAML vine file, with its ``regions:`` statements applied."""
