@@ -88,7 +88,8 @@ def bench_mission(vines: int = 10, seed: int = 0, config: Config | None = None, 
         "seed": seed,
         "workers": workers,
         "wall_s": round(time.perf_counter() - t0, 1),
-        "targets": {"robot_time_per_vine_s_median": 120, "correct_rate": 0.85, "collisions": 0, "limit_violations": 0},
+        "targets": {"robot_time_per_vine_s_median": 120, "correct_rate": 0.90, "collisions": 0, "touch_deepest_mm": 2.0,
+                    "limit_violations": 0},
     }
     # why each incomplete region is incomplete, by vine seed
     out["incomplete_causes"] = [f"seed {cfg.sim.seed} region {line}" for r, (cfg, seq) in zip(done, jobs, strict=True)
