@@ -75,20 +75,25 @@ class SlowZone:
     speed_m_s: float
 
 
+def _in_zone(robot: RobotModel, q: np.ndarray, points: np.ndarray, radius_m: float) -> bool:
+    """Whether the blade centre at q lies within ``radius_m`` of one of ``points`` (base_link)."""
+    from core.frames import SHEARS_TCP
+
+    tcp = robot.fk(q, SHEARS_TCP)[:3, 3]
+    return bool(len(points)) and float(np.min(np.linalg.norm(points - tcp, axis=1))) <= radius_m
+
+
 def _zone_velocity_limit(robot: RobotModel, spline, zone: SlowZone, v: np.ndarray, margin: float, lead_m: float):
     """toppra's varying joint velocity limit for a slow zone: within ``lead_m`` more than its radius, each joint's limit
     is scaled so that the path speed stays under ``speed_m_s`` over the blade centre's speed per unit path parameter
     (the joints keep their ratio, only the path speed is capped). toppra bounds the speed at its grid points: the
     lead-in lets the path finish slowing down before it enters the zone."""
-    from core.frames import SHEARS_TCP
-
     pts = np.asarray(zone.points, float).reshape(-1, 3)
 
     def limits(s: float) -> np.ndarray:
         q = np.asarray(spline(s), float)
         lim = v.copy()
-        tcp = robot.fk(q, SHEARS_TCP)[:3, 3]
-        if len(pts) and float(np.min(np.linalg.norm(pts - tcp, axis=1))) <= zone.radius_m + lead_m:
+        if _in_zone(robot, q, pts, zone.radius_m + lead_m):
             dq = np.asarray(spline(s, 1), float)
             per_s = float(np.linalg.norm(robot.jacobian(q)[:3] @ dq))
             if per_s > 1e-12:
@@ -101,17 +106,10 @@ def _zone_velocity_limit(robot: RobotModel, spline, zone: SlowZone, v: np.ndarra
 def zone_speed(robot: RobotModel, traj: JointTrajectory, zone: SlowZone) -> float:
     """The blade centre's fastest sampled speed (m/s) inside the zone: |J(q) qd| at each sample whose blade centre
     lies in it, as the fake's referee measures it (0 when none does)."""
-    from core.frames import SHEARS_TCP
-
     pts = np.asarray(zone.points, float).reshape(-1, 3)
-    best = 0.0
-    if not len(pts):
-        return best
-    for q, qd in zip(traj.q, traj.qd, strict=True):
-        tcp = robot.fk(q, SHEARS_TCP)[:3, 3]
-        if float(np.min(np.linalg.norm(pts - tcp, axis=1))) <= zone.radius_m:
-            best = max(best, float(np.linalg.norm(robot.jacobian(q)[:3] @ qd)))
-    return best
+    inside = [float(np.linalg.norm(robot.jacobian(q)[:3] @ qd)) for q, qd in zip(traj.q, traj.qd, strict=True)
+              if _in_zone(robot, q, pts, zone.radius_m)]
+    return max(inside, default=0.0)
 
 
 def toppra_trajectory(robot: RobotModel, path: np.ndarray, dt: float = 0.01, velocity_scale: float = 1.0,

@@ -267,8 +267,7 @@ class SimWorld:
         """(body, obstacle) pairs in contact at q that no engagement allows: every contact but the base on the platform
         and a jaw on wood no deeper than the touch depth (``robot.shears.touch.max_depth_m``; strict: none)."""
         hard, soft = self._classify(q)
-        limit = -1.0 if self.touch.strict else self.touch.max_depth_m
-        return sorted(hard + [pair for pair, depth in soft.items() if depth > limit])
+        return sorted(hard + [pair for pair, depth in soft.items() if self.touch.strict or depth > self.touch.max_depth_m])
 
     def _jaw_depth(self, body: str, T_world_jaw: np.ndarray, organ_id: int) -> float:
         """How deep (m) the organ's wood lies in the jaw box: over the organ's axis sampled every ``AXIS_SPACING_M``, the
@@ -350,24 +349,25 @@ class SimWorld:
     def _engage(self, tcp: np.ndarray, cut: int | None = None) -> None:
         """A close at ``tcp`` (the cut just appended to ``cuts``, unless ``cut`` says which): the contacts waiting for a
         close become its touches when every sample of them lay within the engage radius of it, collisions otherwise."""
-        cut = len(self.cuts) - 1 if cut is None else cut
+        self._resolve(tcp, len(self.cuts) - 1 if cut is None else cut)
+        self._last_close = tcp.copy()
+
+    def _resolve(self, tcp: np.ndarray | None, cut: int) -> None:
+        """The contacts waiting for a close: touches of ``cut`` where every sample lay within the engage radius of
+        ``tcp``, collisions otherwise (all of them when ``tcp`` is None)."""
         for (motion_id, body, obstacle), p in sorted(self._pending.items(), key=lambda kv: kv[1].stamp):
-            if max(float(np.linalg.norm(x - tcp)) for x in p.tcp) <= self.touch.engage_radius_m:
+            if tcp is not None and max(float(np.linalg.norm(x - tcp)) for x in p.tcp) <= self.touch.engage_radius_m:
                 self._touch(cut, p.stamp, body, obstacle, p.depth_m)
             else:
                 self._record([CollisionEvent(p.stamp, body, obstacle, p.depth_m, "away from a cut")], p.q, p.stamp,
                              motion_id)
         self._pending = {}
-        self._last_close = tcp.copy()
 
     def settle(self) -> list[CollisionEvent]:
         """The contacts still waiting for a close become collisions (the mission is over: no cut made them touches);
         returns them."""
         before = len(self.collisions)
-        for (motion_id, body, obstacle), p in sorted(self._pending.items(), key=lambda kv: kv[1].stamp):
-            self._record([CollisionEvent(p.stamp, body, obstacle, p.depth_m, "away from a cut")], p.q, p.stamp,
-                         motion_id)
-        self._pending = {}
+        self._resolve(None, -1)
         return self.collisions[before:]
 
     def touch_summary(self) -> dict:

@@ -107,6 +107,20 @@ def _examine(runner: MissionRunner, last: dict, world: SimWorld, ev: CollisionEv
     print(f"   last plan: {last['task']} ({res.planner}; target {last['target']}); its "
           f"{'path' if res.path is not None else 'trajectory'} has {len(path)} waypoints; q lies "
           f"{_path_deviation(path, q):.4f} rad (max joint) from it")
+    if ev.depth_m is not None:
+        print(f"   the referee: {1000 * ev.depth_m:.2f} mm deep, {ev.why}")
+    w = planner.world
+    before = w.allowed_points
+    w.set_allowed(last["allowed"])  # the cuts the plan let the jaws touch near, as when it was planned
+    try:
+        _check(runner, planner, world, ev, q, Tb)
+    finally:
+        w.set_allowed(before if len(before) else None)
+
+
+def _check(runner: MissionRunner, planner: MotionPlanner, world: SimWorld, ev: CollisionEvent, q: np.ndarray,
+           Tb: np.ndarray) -> None:
+    """The planner's checks at q, the true wood in the body and the perceived spheres near it (``_examine``)."""
     w = planner.world
     print(f"   planner checks at q: valid {w.is_valid(q)}; contacts {w.contacts(q)[:6]}; "
           f"allowed points {len(w.allowed_points)}; anchors {sorted(w.anchors)}")
@@ -147,7 +161,8 @@ def main(argv: list[str] | None = None) -> None:
         """Keep the last successful plan of every planning task."""
         if res.ok:
             target = call["target"] if task in ("plan_to_cut", "plan_to_cut_sequential") else None
-            last.update(task=task, planner=planner, result=res, target=getattr(target, "name", None))
+            allowed = res.info.get("engaged_points", res.info.get("cut_point", call.get("cut_point")))
+            last.update(task=task, planner=planner, result=res, target=getattr(target, "name", None), allowed=allowed)
 
     Tb = np.linalg.inv(sim.world.T_world_base)
 
