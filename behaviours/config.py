@@ -92,6 +92,10 @@ class MissionConfig(Strict):
         "``rules.placement.second_look_scale``), scan the region again with the pattern that many times wider and plan "
         "it again from both scans, before any follow-up; a second look that cannot be planned, executed or fused "
         "leaves the first plan")
+    look_after_cut: bool = Field(
+        True, description="after each cut, one depth frame from where the shears are (LookAtCut): the wood the plant "
+        "model says the cut removed leaves the planning scene only where that frame sees past it; false: by the model "
+        "alone, which forgets a spur growing from just below the cut that the model took for part of what fell")
     sequential_cuts: bool = Field(
         True, description="go cut to cut (plan_to_cut_sequential); false: back to detect after every cut, as the thesis did")
     segmentation_noise: str = Field("thesis", pattern="^(perfect|thesis)$",

@@ -19,6 +19,7 @@ CUT = "/mission/cut"  # MissionCut being executed
 CUT_ATTEMPT = "/mission/cut_attempt"  # int: 0 best pose, 1 skip the first ranked pose, 2 sampling transits
 ENGAGED = "/mission/engaged"  # np.ndarray (k, 3) | None: the cut point the shears are on, then the points the jaws
 # were allowed to touch on the way in (a previous cut they came from), base_link: leaving retraces the way in
+CUT_VIEW = "/mission/cut_view"  # DepthView | None: the camera's depth from where the shears made the current cut
 ERROR = "/mission/error"  # str | None: the error code the last failing step wrote
 LAST_FAILURE = "/mission/last_failure"  # dict | None: the last step that failed (step, code, message, region id or None);
 # unlike ERROR, steps that succeed after it leave it: the region's end and the mission's end report it
@@ -26,7 +27,7 @@ PAUSED = "/operator/paused"  # bool: the operator paused the mission
 RECORD = "/mission/record"  # MissionRecord: what happened, region by region
 
 ALL_KEYS = (DETECT_FRAMES, REGIONS, REGION, SCAN_SCALE, PLAN, CAPTURE_TIMES, SCAN_FRAMES, SCAN_INSTANCES, FUSION,
-            FOLLOW_UP, SECOND_LOOK, CUTS, CUT, CUT_ATTEMPT, ENGAGED, ERROR, LAST_FAILURE, PAUSED, RECORD)
+            FOLLOW_UP, SECOND_LOOK, CUTS, CUT, CUT_ATTEMPT, ENGAGED, CUT_VIEW, ERROR, LAST_FAILURE, PAUSED, RECORD)
 
 # ---------------------------------------------------------------------------------------------- error codes
 TOO_FEW_VIEWS = "too_few_views"  # fusion accepted fewer views than required

@@ -14,7 +14,8 @@ from perception.plant_types import Cut
 class MissionCut:
     """A cut to make: designation ``Plant.Region.Order``, kind, organ class, point and organ axis (base_link);
     ``slide``: the signed offsets along the axis (m) the planner may move it by and still keep the same buds;
-    ``removes``: the plant model's surface of the wood the cut removes (not in the JSON); ``closes_at``: once
+    ``removes`` / ``keeps``: the plant model's surface of the wood the cut removes / leaves standing near it (not in
+    the JSON); ``closes_at``: once
     planned, where the plan puts the blade centre (base_link: the point, or the point slid inside the window)."""
 
     designation: str
@@ -30,6 +31,7 @@ class MissionCut:
     slide: tuple[float, float] = (0.0, 0.0)  # offsets along the axis the cut may move and keep its buds (m)
     # the plant model's surface of what the cut removes (N, 3, base_link): it leaves the planning scene once cut
     removes: np.ndarray | None = field(default=None, repr=False)
+    keeps: np.ndarray | None = field(default=None, repr=False)  # the wood it leaves standing near it
     closes_at: np.ndarray | None = None
 
     @classmethod
@@ -37,7 +39,7 @@ class MissionCut:
         """The mission's record of a rules stage's cut (``perception.plant_types.Cut``): its window becomes the slide."""
         return cls(cut.designation, cut.kind, cut.organ_class, cut.point, cut.axis,
                    extras={"role": cut.role, "organ": cut.organ, "direction": [round(float(v), 4) for v in cut.direction]},
-                   slide=cut.window, removes=cut.removes)
+                   slide=cut.window, removes=cut.removes, keeps=cut.keeps)
 
     def to_json(self) -> dict:
         return {"designation": self.designation, "kind": self.kind, "organ_class": self.organ_class,

@@ -49,10 +49,10 @@ planning:  # Motion planning for the Gen3 and the shears.
     max_step_rad: 0.25  # largest joint change per iteration (rad)
   collision:  # The planning collision world (python-fcl).
     voxel_m: 0.006  # grid of the vine cloud: one sphere per occupied voxel, at its points' centroid, of radius half of it (m)
-    vine_padding_m: 0.002  # extra margin on the vine spheres' radius (m)
+    vine_padding_m: 0.002  # extra margin on the vine spheres' radius (m): on the detect depth and the plant model's hidden wood; a scan's surface has its own (scan_surface.padding_m)
     allowed_radius_m: 0.03  # the blade centre this close to a cut is on it: the wood against the jaws there may be touched on the way off or onto it (m)
     anchor_tolerance_m: 0.002  # on a cut, the vine spheres this close to a jaw (and within allowed_radius_m of the blade centre) may be touched on the way off or onto it, as those it touches (m; 0: only those)
-    touch_margin_m: 0.004  # the planner lets a jaw touch a vine sphere (robot.shears.touch) only when the sphere's centre, a perceived surface point, lies no deeper in the jaw than robot.shears.touch.max_depth_m less this: the margin for the perceived surface's error, which reaches 2-7 mm where the referee saw jaws in the wood (m; the default keeps the centres 2 mm out of the jaws)
+    touch_margin_m: 0.005  # the planner lets a jaw touch a vine sphere (robot.shears.touch) only when the sphere's centre, a perceived surface point, lies no deeper in the jaw than robot.shears.touch.max_depth_m less this: the margin for the perceived surface's error: the scanned surface's tail reaches 4 mm, where the cut organ pressed 2.0-2.2 mm into a blade with the centres 2 mm out (m; the default keeps them 3 mm out of the jaws)
     touch_radius_margin_m: 0.005  # the planner allows touches only while the blade centre is within robot.shears.touch.engage_radius_m less this of the cut (m)
     front_plane: false  # add the thesis' plane in front of the vine as an obstacle
     front_plane_offset_m: 0.1  # plane distance in front of the cordon (m)
@@ -62,6 +62,15 @@ planning:  # Motion planning for the Gen3 and the shears.
     row_keepout_cell_m: 0.03  # the keep-out's cubes (m): a cell two camera views have seen through leaves it
     row_keepout_half_width_m: 0.06  # the keep-out reaches this far either side of the wire's plane (m; a trunk is up to 7 cm thick, leaning)
     local_radius_m: 1.2  # vine points farther than this from the base are ignored (m)
+  scan_surface:  # How a region's scan becomes obstacle points of the planning scene (``planning.surface``).
+    method: tsdf  # tsdf: the surface the accepted views agree on (a truncated signed distance field of their depth) and the scan's points it does not explain; points: every point of the fused cloud as measured
+    voxel_m: 0.002  # the TSDF's voxel (m)
+    trunc_voxels: 4.0  # the TSDF's truncation distance, in voxels (the band round each depth pixel that a view updates)
+    min_views: 2.0  # the surface is extracted where at least this many views updated the voxel
+    keep_m: 0.004  # a scan point farther than this from the TSDF surface and that no view looked straight past stays an obstacle as measured (m)
+    past_margin_m: 0.005  # a view looked past a point when its depth there lies this far beyond it (m)
+    padding_m: 0.001  # with tsdf, the margin the planning scene adds to the radius of this surface's spheres instead of collision.vine_padding_m: the surface lies within 1.5 mm of the wood for 95 % of its points, where the detect depth and a scan's raw points spread 6-13 mm; its tail reaches 4 mm (0: the head grazed a cane 4.3 mm from the nearest surface point) (m)
+    hidden_past_views: 2  # a point of the plant model's unseen wood (the organs' backs) that this many of the scan's views looked straight past is left out of the planning scene: the model lies off the wood there, in space the cameras saw empty (0: keep every point)
   planners:  # Cartesian, joint-interpolation and sampling planners.
     cartesian_step_m: 0.005  # Cartesian waypoint spacing (m)
     cartesian_step_deg: 2.0  # Cartesian orientation step (deg)
@@ -279,6 +288,7 @@ mission:  # How the mission tree sequences and recovers.
   defer_blocked_cuts: true  # a cut no plan reaches is tried once more after the region's later cuts (they may remove what blocks it)
   follow_up_scans: true  # when the rules ask for it (a kept cane's node N + 1 not seen, its seen end close above node N: ``rules.placement.follow_up_within_m``), scan the region again centred on the cane's seen end and place its cut from what both scans show; a follow-up that cannot be planned or fused leaves the first plan
   second_look_scans: true  # when the rules ask for it (a second cut dropped: no point of its span clears the kept cane, ``rules.placement.second_look_scale``), scan the region again with the pattern that many times wider and plan it again from both scans, before any follow-up; a second look that cannot be planned, executed or fused leaves the first plan
+  look_after_cut: true  # after each cut, one depth frame from where the shears are (LookAtCut): the wood the plant model says the cut removed leaves the planning scene only where that frame sees past it; false: by the model alone, which forgets a spur growing from just below the cut that the model took for part of what fell
   sequential_cuts: true  # go cut to cut (plan_to_cut_sequential); false: back to detect after every cut, as the thesis did
   segmentation_noise: thesis  # the simulator's oracle segmenter: perfect or thesis-level noise
 sim:  # The simulated vineyard and the kinematic fake.

@@ -222,8 +222,7 @@ def build_ros_mission(config: Config, hardware, static_world, ground_z: float, s
     """The runner on the ROS 2 hardware, with the same services the in-process mission has."""
     robot = RobotModel(config.robot)
     events = EventLog(report_dir)
-    scene = PerceivedScene(static_world, config.planning.collision.voxel_m, min_z=ground_z + 0.1,
-                           max_range_m=config.planning.collision.local_radius_m)
+    scene = PerceivedScene.from_config(static_world, config.planning, ground_z)
     services = MissionServices(
         robot=robot, planning=config.planning, scene=scene, segmenter=segmenter, fusion=config.perception.fusion,
         rules=rules, log=events, mission=config.mission, jobs=ThreadJobs() if jobs == "thread" else InlineJobs())

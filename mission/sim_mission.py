@@ -75,8 +75,7 @@ def build_sim_mission(config: Config, vine: Vine | None = None, faults: list[str
         return planning_world(sim.world, sim.robot, config.planning.collision, vine_points_world=np.zeros((0, 3)),
                               keepout=True)
 
-    scene = PerceivedScene(static_world, config.planning.collision.voxel_m, min_z=ground_z + 0.1,
-                           max_range_m=config.planning.collision.local_radius_m)
+    scene = PerceivedScene.from_config(static_world, config.planning, ground_z)
     services = MissionServices(
         robot=sim.robot, planning=config.planning, scene=scene,
         segmenter=OracleSegmenter(config.mission.segmentation_noise, seed=config.sim.seed),

@@ -586,11 +586,11 @@ def verticality_chord(cane: Organ, length_m: float, base_skip_m: float = 0.0, ju
     return start, end
 
 
-def _tube_points(o: Organ, s_from: float, step_m: float) -> list[np.ndarray]:
+def _tube_points(o: Organ, s_from: float, step_m: float, s_to: float | None = None) -> list[np.ndarray]:
     """Rings of points on an organ's surface (its axis and diameter profile) every ``step_m`` from ``s_from`` to
-    its end."""
+    ``s_to`` (None: its end)."""
     out = []
-    for s in np.arange(s_from, o.length + 1e-9, step_m):
+    for s in np.arange(s_from, (o.length if s_to is None else min(s_to, o.length)) + 1e-9, step_m):
         d = o.diameter_at(float(s))
         r = (d if np.isfinite(d) else 2.0 * o.radius) / 2.0
         if not np.isfinite(r) or r <= 0.0:
@@ -617,11 +617,30 @@ def organ_surface_points(graph: PlantGraph, step_m: float = 0.003,
     return np.vstack(out) if out else np.zeros((0, 3))
 
 
+def _gone(graph: PlantGraph, organ_id: int, s_cut: float, margin_m: float) -> list[int]:
+    """The organs a cut at arc length ``s_cut`` of organ ``organ_id`` surely takes with it: those growing from more
+    than ``margin_m`` above it, with all that grows from them."""
+    gone: list[int] = []
+    for child in graph.children(organ_id):
+        if child.parent_s > s_cut + margin_m:
+            gone += [child.id, *graph.descendants(child.id)]
+    return gone
+
+
+def _wood(o: Organ) -> bool:
+    return o.class_name in ("cordon", "arm", "spur", "cane") and len(o.axis) >= 2 and o.length > o.base_s
+
+
+ATTACH_MARGIN_M = 0.02  # a child the model attaches this close above a cut may grow from below it: it stays
+
+
 def removed_surface_points(graph: PlantGraph, organ_id: int, point: np.ndarray, step_m: float = 0.003,
-                           gap_m: float = 0.006) -> np.ndarray:
+                           gap_m: float = 0.006, attach_margin_m: float = ATTACH_MARGIN_M) -> np.ndarray:
     """Points all round what a cut at ``point`` on organ ``organ_id`` removes, as ``organ_surface_points`` models
-    the wood: the organ from ``gap_m`` above the cut to its end, and every organ that grows from that part, with
-    all that grows from them (N, 3; base_link, m). The kept wood below the cut is not in it."""
+    the wood: the organ from ``gap_m`` above the cut to its end, and every organ that grows from more than
+    ``attach_margin_m`` above the cut, with all that grows from them (N, 3; base_link, m). The kept wood below the cut
+    is not in it, nor a child the model attaches just above it (where a child leaves its parent is known to a
+    centimetre or two: one growing from just below the cut stays, and forgetting it would let the jaws into it)."""
     if organ_id not in graph.organs:
         raise ValueError(f"organ_id: {organ_id} is not in the plant graph")
     cut = graph.organs[organ_id]
@@ -629,14 +648,36 @@ def removed_surface_points(graph: PlantGraph, organ_id: int, point: np.ndarray, 
         return np.zeros((0, 3))
     s_cut = float(cut.closest(np.asarray(point, float))[0])
     out = _tube_points(cut, s_cut + gap_m, step_m)
-    gone: list[int] = []
-    for child in graph.children(organ_id):
-        if child.parent_s > s_cut:
-            gone += [child.id, *graph.descendants(child.id)]
-    for oid in gone:
+    for oid in _gone(graph, organ_id, s_cut, attach_margin_m):
         o = graph.organs[oid]
-        if o.class_name in ("arm", "spur", "cane") and len(o.axis) >= 2 and o.length > o.base_s:
+        if o.class_name in ("arm", "spur", "cane") and _wood(o):
             out.extend(_tube_points(o, o.base_s, step_m))
+    return np.vstack(out) if out else np.zeros((0, 3))
+
+
+def kept_surface_points(graph: PlantGraph, organ_id: int, point: np.ndarray, radius_m: float, step_m: float = 0.003,
+                        gap_m: float = 0.006, attach_margin_m: float = ATTACH_MARGIN_M) -> np.ndarray:
+    """Points all round the wood a cut at ``point`` on organ ``organ_id`` leaves standing, within ``radius_m`` of
+    the point: the organ below ``gap_m`` above the cut, and every other organ of the cordon, arms, spurs and canes
+    that it does not take with it (``removed_surface_points``' complement; N, 3, base_link, m). A cut forgets the
+    perceived wood nearer to what it removed than to this (``PerceivedScene.forget_cut``)."""
+    if organ_id not in graph.organs:
+        raise ValueError(f"organ_id: {organ_id} is not in the plant graph")
+    p = np.asarray(point, float)
+    cut = graph.organs[organ_id]
+    s_cut = float(cut.closest(p)[0]) if len(cut.axis) >= 2 else 0.0
+    gone = set(_gone(graph, organ_id, s_cut, attach_margin_m))
+    out: list[np.ndarray] = []
+    for o in graph.organs.values():
+        if o.id in gone or not _wood(o):
+            continue
+        if o.id == organ_id:
+            rings = _tube_points(o, o.base_s, step_m, s_to=s_cut + gap_m)
+        else:
+            if float(o.closest(p)[1]) > radius_m + 2.0 * o.radius:
+                continue
+            rings = _tube_points(o, o.base_s, step_m)
+        out.extend(r[np.linalg.norm(r - p, axis=1) <= radius_m] for r in rings)
     return np.vstack(out) if out else np.zeros((0, 3))
 
 

@@ -341,7 +341,8 @@ class Cut:
     lengths of the two points it lies between (eq. 4.5's p1 and p2); ``moved_m``: how far the straight-line
     point of eq. 4.5 was moved to lie on the organ; ``window``: the signed offsets along the axis (m) the cut may
     move by and keep its buds (set by the mission's rules stage; (0, 0): the point only); ``removes``: the plant
-    model's surface of what the cut removes (N x 3, or None; it leaves the planning scene once cut).
+    model's surface of what the cut removes (N x 3, or None; it leaves the planning scene once cut); ``keeps``: the
+    model's surface of the wood it leaves standing near it (N x 3, or None; what lies nearer to it stays).
     """
 
     point: np.ndarray
@@ -358,6 +359,7 @@ class Cut:
     moved_m: float = 0.0
     window: tuple[float, float] = (0.0, 0.0)
     removes: np.ndarray | None = field(default=None, repr=False)
+    keeps: np.ndarray | None = field(default=None, repr=False)
 
     def to_json(self) -> dict:
         return {"designation": self.designation, "kind": self.kind, "role": self.role, "organ": self.organ,

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from perception.follow_up import replan_with_follow_up
-from perception.measurements import organ_surface_points, removed_surface_points
+from perception.measurements import kept_surface_points, organ_surface_points, removed_surface_points
 from perception.plant_graph import build_plant_graph
 from perception.plant_types import Cut, CutPlan, PlantGraph, PlantGraphError
 from perception.rules import RegionNotFoundError, plan_region
@@ -19,6 +19,9 @@ DUPLICATE = "duplicate"
 # the organs the plant graph adds to the planning scene all round: the cameras see their front halves, and the jaws
 # reaching round a cane near the cordon meet the cordon's underside and back as well as the neighbours' backs
 VOLUME_CLASSES = ("cordon", "arm", "spur", "cane")
+# how far round a cut the model's kept wood is handed to the planning scene: the perceived wood nearer to it than to
+# what the cut removed stays when the cut forgets what fell (as far as the removed part's neighbours lie)
+KEEPS_RADIUS_M = 0.12
 
 
 @dataclass
@@ -136,7 +139,8 @@ class RulesStage:
     def windowed_cuts(self, graph: PlantGraph, plan: CutPlan) -> list[Cut]:
         """The plan's cuts with the window they may slide in (``cut_window``) and what they remove."""
         margin = self.config.mission.cut_window_margin_m
-        return [replace(c, window=cut_window(c, margin), removes=_removes_points(graph, c)) for c in plan.cuts]
+        return [replace(c, window=cut_window(c, margin), removes=_removes_points(graph, c), keeps=_keeps_points(graph, c))
+                for c in plan.cuts]
 
     def follow_up_of(self, fusion, region) -> RulesOutcome:
         """The outcome of ``region`` placed again from ``fusion``, the cloud of its first scan and of the follow-up
@@ -161,6 +165,14 @@ def _removes_points(graph, cut) -> np.ndarray | None:
     if cut.organ is None or cut.organ not in graph.organs:
         return None
     return removed_surface_points(graph, cut.organ, cut.point, step_m=0.002)
+
+
+def _keeps_points(graph, cut) -> np.ndarray | None:
+    """The plant model's surface of the wood ``cut`` leaves standing within ``KEEPS_RADIUS_M`` of it (None when its
+    organ is not in the graph)."""
+    if cut.organ is None or cut.organ not in graph.organs:
+        return None
+    return kept_surface_points(graph, cut.organ, cut.point, KEEPS_RADIUS_M, step_m=0.002)
 
 
 def cut_window(cut, margin_m: float) -> tuple[float, float]:

@@ -90,7 +90,7 @@ class CollisionWorld:
         self._keepout_across = 1
         self._keepout_boxes: list[tuple[fcl.CollisionGeometry, fcl.CollisionObject, Obstacle]] = []
         self._vine_centers = np.zeros((0, 3))
-        self._vine_radius = 0.0
+        self._vine_radii = np.zeros(0)  # one per sphere
         self._vine_geoms: list[fcl.CollisionGeometry] = []
         self._vine_objs: list[fcl.CollisionObject] = []
         self._obstacle_of: dict[int, Obstacle] = {}
@@ -262,25 +262,30 @@ class CollisionWorld:
         T[:3, 3] = np.asarray(point, float) - n * 0.005
         self._add_static(fcl.Box(2 * half_size, 2 * half_size, 0.01), T, "front_plane", "plane")
 
-    def set_vine_points(self, points_base: np.ndarray) -> int:
+    def set_vine_points(self, points_base: np.ndarray, padding_m: np.ndarray | float | None = None) -> int:
         """Model the vine from a point cloud (base frame) as one sphere per occupied voxel, at the centroid of
-        its points, of radius half a voxel plus the padding; returns the sphere count. (The centroid lies on the
-        organ's surface, and a sphere adds the same margin in every direction, where the corners of an axis-
-        aligned box reach 1.7 times as far: that matters for a cut 1 cm from the cordon.)"""
+        its points, of radius half a voxel plus the padding (``padding_m``: one per point, or one for all; the voxel's
+        largest; None: ``vine_padding_m``); returns the sphere count. (The centroid lies on the organ's surface, and a
+        sphere adds the same margin in every direction, where the corners of an axis-aligned box reach 1.7 times as
+        far: that matters for a cut 1 cm from the cordon.)"""
         pts = np.asarray(points_base, float).reshape(-1, 3)
-        pts = pts[np.all(np.isfinite(pts), axis=1)]
-        pts = pts[np.linalg.norm(pts, axis=1) <= self.cfg.local_radius_m]
+        pad = np.broadcast_to(np.asarray(self.cfg.vine_padding_m if padding_m is None else padding_m, float),
+                              (len(pts),))
+        ok = np.all(np.isfinite(pts), axis=1) & (np.linalg.norm(pts, axis=1) <= self.cfg.local_radius_m)
+        pts, pad = pts[ok], pad[ok]
         v = self.cfg.voxel_m
         if len(pts):
             keys, inverse = np.unique(np.floor(pts / v).astype(np.int64), axis=0, return_inverse=True)
             inverse = inverse.reshape(-1)
             counts = np.bincount(inverse, minlength=len(keys)).astype(float)
             centers = np.column_stack([np.bincount(inverse, pts[:, k], len(keys)) for k in range(3)]) / counts[:, None]
+            voxel_pad = np.zeros(len(keys))
+            np.maximum.at(voxel_pad, inverse, pad)
         else:
-            centers = np.zeros((0, 3))
-        radius = v / 2.0 + self.cfg.vine_padding_m
-        self._vine_radius = radius
-        self._vine_geoms = [fcl.Sphere(radius) for _ in range(len(centers))]
+            centers, voxel_pad = np.zeros((0, 3)), np.zeros(0)
+        radii = v / 2.0 + voxel_pad
+        self._vine_radii = radii
+        self._vine_geoms = [fcl.Sphere(float(r)) for r in radii]
         self._vine_objs = [fcl.CollisionObject(g, fcl.Transform(c)) for g, c in zip(self._vine_geoms, centers, strict=True)]
         self._vine_centers = centers
         self._vine_index = {id(g): i for i, g in enumerate(self._vine_geoms)}
@@ -346,7 +351,7 @@ class CollisionWorld:
         for i in self._jaw_idx:
             T, half = Ts[i], np.asarray(self._bodies[i].dims, float) / 2.0
             local = (self._vine_centers[near] - T[:3, 3]) @ T[:3, :3]
-            gap = np.linalg.norm(np.maximum(np.abs(local) - half, 0.0), axis=1) - self._vine_radius
+            gap = np.linalg.norm(np.maximum(np.abs(local) - half, 0.0), axis=1) - self._vine_radii[near]
             out |= {int(k) for k in near[gap <= tol]}
         return out
 
@@ -535,9 +540,9 @@ class CollisionWorld:
         return view
 
     @property
-    def vine_radius(self) -> float:
-        """The vine spheres' radius (m): half a voxel plus the padding (0 before ``set_vine_points``)."""
-        return self._vine_radius
+    def vine_radii(self) -> np.ndarray:
+        """The vine spheres' radii (m), one per sphere (``vine_centers``): half a voxel plus the padding."""
+        return self._vine_radii.copy()
 
     @property
     def anchors(self) -> tuple[str, ...]:

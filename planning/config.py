@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
@@ -147,7 +149,10 @@ class CollisionConfig(Strict):
     voxel_m: float = Field(
         0.006, gt=0.001, le=0.1,
         description="grid of the vine cloud: one sphere per occupied voxel, at its points' centroid, of radius half of it (m)")
-    vine_padding_m: float = Field(0.002, ge=0.0, le=0.05, description="extra margin on the vine spheres' radius (m)")
+    vine_padding_m: float = Field(
+        0.002, ge=0.0, le=0.05,
+        description="extra margin on the vine spheres' radius (m): on the detect depth and the plant model's hidden wood; "
+        "a scan's surface has its own (scan_surface.padding_m)")
     allowed_radius_m: float = Field(
         0.03, ge=0.0, le=0.2,
         description="the blade centre this close to a cut is on it: the wood against the jaws there may be touched on the "
@@ -157,11 +162,11 @@ class CollisionConfig(Strict):
         description="on a cut, the vine spheres this close to a jaw (and within allowed_radius_m of the blade centre) may be "
         "touched on the way off or onto it, as those it touches (m; 0: only those)")
     touch_margin_m: float = Field(
-        0.004, ge=0.0, le=0.02,
+        0.005, ge=0.0, le=0.02,
         description="the planner lets a jaw touch a vine sphere (robot.shears.touch) only when the sphere's centre, a "
         "perceived surface point, lies no deeper in the jaw than robot.shears.touch.max_depth_m less this: the margin for "
-        "the perceived surface's error, which reaches 2-7 mm where the referee saw jaws in the wood (m; the default keeps "
-        "the centres 2 mm out of the jaws)")
+        "the perceived surface's error: the scanned surface's tail reaches 4 mm, where the cut organ pressed 2.0-2.2 mm "
+        "into a blade with the centres 2 mm out (m; the default keeps them 3 mm out of the jaws)")
     touch_radius_margin_m: float = Field(
         0.005, ge=0.0, le=0.05,
         description="the planner allows touches only while the blade centre is within robot.shears.touch.engage_radius_m "
@@ -181,6 +186,38 @@ class CollisionConfig(Strict):
         0.06, gt=0.0, le=0.5,
         description="the keep-out reaches this far either side of the wire's plane (m; a trunk is up to 7 cm thick, leaning)")
     local_radius_m: float = Field(1.2, gt=0.1, le=5.0, description="vine points farther than this from the base are ignored (m)")
+
+
+class ScanSurfaceConfig(Strict):
+    """How a region's scan becomes obstacle points of the planning scene (``planning.surface``)."""
+
+    method: Literal["tsdf", "points"] = Field(
+        "tsdf",
+        description="tsdf: the surface the accepted views agree on (a truncated signed distance field of their depth) "
+        "and the scan's points it does not explain; points: every point of the fused cloud as measured")
+    voxel_m: float = Field(0.002, ge=0.0005, le=0.02, description="the TSDF's voxel (m)")
+    trunc_voxels: float = Field(
+        4.0, ge=1.0, le=20.0, description="the TSDF's truncation distance, in voxels (the band round each depth pixel "
+        "that a view updates)")
+    min_views: float = Field(
+        2.0, ge=1.0, le=50.0, description="the surface is extracted where at least this many views updated the voxel")
+    keep_m: float = Field(
+        0.004, ge=0.0, le=0.05,
+        description="a scan point farther than this from the TSDF surface and that no view looked straight past stays "
+        "an obstacle as measured (m)")
+    past_margin_m: float = Field(
+        0.005, ge=0.0, le=0.05, description="a view looked past a point when its depth there lies this far beyond it (m)")
+    padding_m: float = Field(
+        0.001, ge=0.0, le=0.05,
+        description="with tsdf, the margin the planning scene adds to the radius of this surface's spheres instead of "
+        "collision.vine_padding_m: the surface lies within 1.5 mm of the wood for 95 % of its points, where the detect "
+        "depth and a scan's raw points spread 6-13 mm; its tail reaches 4 mm (0: the head grazed a cane 4.3 mm from "
+        "the nearest surface point) (m)")
+    hidden_past_views: int = Field(
+        2, ge=0, le=100,
+        description="a point of the plant model's unseen wood (the organs' backs) that this many of the scan's views "
+        "looked straight past is left out of the planning scene: the model lies off the wood there, in space the "
+        "cameras saw empty (0: keep every point)")
 
 
 class PlannerConfig(Strict):
@@ -258,6 +295,7 @@ class PlanningConfig(Strict):
 
     ik: IKConfig = IKConfig()
     collision: CollisionConfig = CollisionConfig()
+    scan_surface: ScanSurfaceConfig = ScanSurfaceConfig()
     planners: PlannerConfig = PlannerConfig()
     tasks: TaskConfig = TaskConfig()
     cost: str = Field("path_length", pattern="^(path_length|duration|clearance)$",

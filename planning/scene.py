@@ -1,10 +1,13 @@
 """The planning scene a mission builds up: static obstacles plus what perception has seen.
 
-Two layers of perceived voxels: ``detect`` (the depth of the detect frames: coarse and noisy, but it covers
-the whole vine) and ``fused`` (the registered cloud of each scanned region). When a region's fused cloud
-arrives, the detect voxels around that region are replaced by it: those near a surface the scan saw, and those
-in space the scan's views looked through (``seen_through``). The static world's row keep-out (the trunks' plane
-under the wire, ``CollisionWorld.add_row_keepout``) loses the cells the views have seen through (``see``).
+Three layers of perceived voxels: ``detect`` (the depth of the detect frames: coarse and noisy, but it covers
+the whole vine), ``fused`` (the surface each scanned region's views agree on, ``planning.surface``) and ``hidden``
+(the wood no camera saw: the plant model's backs of the organs a scan saw the front of). When a region's fused
+cloud arrives, the detect voxels around that region are replaced by it: those near a surface the scan saw, and those
+in space the scan's views looked through (``seen_through``). Each layer's spheres get their own padding
+(``padding_m``): the scanned surface is a few times more accurate than the detect depth or the model. The static
+world's row keep-out (the trunks' plane under the wire, ``CollisionWorld.add_row_keepout``) loses the cells the views
+have seen through (``see``).
 """
 
 from __future__ import annotations
@@ -17,6 +20,9 @@ from scipy.spatial import cKDTree
 
 from core.observers import Observers
 from planning.collision import CollisionWorld
+from planning.config import PlanningConfig
+
+LAYERS = ("fused", "hidden", "detect")  # where layers fill the same voxel, the first one's centroid is the scene's
 
 
 def _empty() -> tuple[np.ndarray, np.ndarray]:
@@ -84,32 +90,51 @@ _seen_past_observers: Observers[SeenPastObserver] = Observers()
 observing_seen_past = _seen_past_observers.observing
 
 
-def seen_past(points: np.ndarray, views: Sequence[DepthView], min_depth_m: float, max_depth_m: float,
-              margin_m: float) -> np.ndarray:
-    """(N,) int: how many views looked straight past each point: inside the image and the depth range, and the
-    view's depth at the pixel lies more than ``margin_m`` beyond it (or there is none). A point many views see
-    past is not a surface: a mixed pixel at an organ's edge, depth noise."""
+def _past(points: np.ndarray, views: Sequence[DepthView], min_depth_m: float, max_depth_m: float,
+          margin_m: float) -> np.ndarray:
     out = np.zeros(len(np.asarray(points).reshape(-1, 3)), int)
     for ok, z, d in _view_depths(points, views, min_depth_m, max_depth_m):
         out += ok & ((d <= 0.0) | (d > z + margin_m))
-    if _seen_past_observers:
+    return out
+
+
+def seen_past(points: np.ndarray, views: Sequence[DepthView], min_depth_m: float, max_depth_m: float,
+              margin_m: float, observed: bool = True) -> np.ndarray:
+    """(N,) int: how many views looked straight past each point: inside the image and the depth range, and the
+    view's depth at the pixel lies more than ``margin_m`` beyond it (or there is none). A point many views see
+    past is not a surface: a mixed pixel at an organ's edge, depth noise. The observers see the call (the scan
+    filter's) unless ``observed`` is off (the scene's own checks of the model and of a cut)."""
+    out = _past(points, views, min_depth_m, max_depth_m, margin_m)
+    if observed and _seen_past_observers:
         _seen_past_observers.notify(np.asarray(points), out)
     return out
 
 
 class PerceivedScene:
+    """The perceived vine by layers (module docstring) and the static world; ``world()`` is the collision world
+    of both. ``padding_m``: the spheres' padding per layer (a layer not named: ``planning.collision.vine_padding_m``);
+    ``hidden_past_views``: a hidden point that this many of the last scan's views looked straight past is left out
+    (0: none is)."""
+
     def __init__(self, static_world: Callable[[], CollisionWorld], voxel_m: float = 0.006,
                  min_z: float = -np.inf, max_range_m: float = 1.2, min_points: dict[str, int] | None = None,
-                 keepout_views: int = 2) -> None:
+                 keepout_views: int = 2, padding_m: dict[str, float] | None = None, hidden_past_views: int = 0) -> None:
         self._static = static_world
         self._voxel = voxel_m
         # A voxel is an obstacle when at least this many points of one batch fall in it: real surfaces fill
         # voxels densely, depth noise and flying pixels scatter single points into free space.
-        self.min_points = {"detect": 2, "fused": 3, **(min_points or {})}
+        self.min_points = {"detect": 2, "fused": 3, "hidden": 1, **(min_points or {})}
         self.min_z = min_z
         self.max_range_m = max_range_m
+        self.padding_m = dict(padding_m or {})
+        unknown = sorted(set(self.padding_m) - set(LAYERS))
+        if unknown:
+            raise ValueError(f"padding_m: expected layers among {list(LAYERS)}, got {unknown}")
+        self.hidden_past_views = hidden_past_views
+        # The last scan's accepted views and their depth range (``add_fused``): what ``add_hidden`` checks against.
+        self._scan_views: tuple[list[DepthView], tuple[float, float]] = ([], (0.07, 0.5))
         # Per layer: the occupied voxels' keys and the centroid of the points that filled each.
-        self._layers: dict[str, tuple[np.ndarray, np.ndarray]] = {name: _empty() for name in ("detect", "fused")}
+        self._layers: dict[str, tuple[np.ndarray, np.ndarray]] = {name: _empty() for name in LAYERS}
         self._world: CollisionWorld | None = None
         self._keepout_centers: np.ndarray | None = None  # the static world's keep-out cells
         self._keepout_views = np.zeros(0, int)  # how many views saw through each
@@ -127,6 +152,17 @@ class PerceivedScene:
         cents = np.column_stack([np.bincount(inverse, pts[:, k], len(keys)) for k in range(3)]) / counts[:, None]
         keep = counts >= min_points
         return keys[keep], cents[keep]
+
+    @classmethod
+    def from_config(cls, static_world: Callable[[], CollisionWorld], planning: PlanningConfig,
+                    ground_z: float) -> PerceivedScene:
+        """The mission's scene: ``planning.collision``'s voxel and range, ``planning.scan_surface``'s padding of the
+        scanned surface (with ``method: points`` the raw cloud's: ``vine_padding_m``) and its check of the hidden
+        wood; nothing below 10 cm above the ground."""
+        coll, surf = planning.collision, planning.scan_surface
+        padding = {"fused": surf.padding_m} if surf.method == "tsdf" else {}
+        return cls(static_world, coll.voxel_m, min_z=ground_z + 0.1, max_range_m=coll.local_radius_m,
+                   padding_m=padding, hidden_past_views=surf.hidden_past_views)
 
     def add_points(self, points: np.ndarray, layer: str = "detect") -> int:
         """Add points (N, 3, base_link) to a layer; returns how many new voxels they filled (a voxel filled again
@@ -156,6 +192,7 @@ class PerceivedScene:
         wood. Returns how many new voxels the cloud filled."""
         keys, cents = self._layers["detect"]
         pts = np.asarray(points, float).reshape(-1, 3)
+        self._scan_views = (list(views), depth_range_m)
         if len(keys):
             drop = np.linalg.norm(cents - np.asarray(center, float), axis=1) <= radius_m
             if covers_m is not None and np.any(drop):
@@ -172,6 +209,18 @@ class PerceivedScene:
             self._layers["detect"] = (keys[~drop], cents[~drop])
         self._world = None
         return self.add_points(pts, "fused")
+
+    def add_hidden(self, points: np.ndarray, margin_m: float = 0.005) -> int:
+        """Wood no camera saw (N, 3, base_link: the plant model's backs of what the last scan saw the front of) joins
+        the ``hidden`` layer, but the points that ``hidden_past_views`` of the last scan's views looked straight past
+        (their depth more than ``margin_m`` beyond: ``seen_past``), where the model's surface lies off the wood in
+        space the cameras saw empty. Returns how many new voxels the rest filled."""
+        pts = np.asarray(points, float).reshape(-1, 3)
+        views, depth_range = self._scan_views
+        if self.hidden_past_views > 0 and views and len(pts):
+            past = seen_past(pts, views, depth_range[0], depth_range[1], margin_m, observed=False)
+            pts = pts[past < self.hidden_past_views]
+        return self.add_points(pts, "hidden")
 
     def clear_cut_part(self, point: np.ndarray, axis: np.ndarray, length_m: float = 0.6, radius_m: float = 0.025) -> int:
         """After a cut, the part above it is gone: drop the voxels within ``radius_m`` of the organ axis from the
@@ -192,9 +241,14 @@ class PerceivedScene:
             self._world = None
         return dropped
 
-    def clear_near(self, points: np.ndarray, radius_m: float = 0.006) -> int:
+    def clear_near(self, points: np.ndarray, radius_m: float = 0.006, keeps: np.ndarray | None = None,
+                   views: Sequence[DepthView] = (), depth_range_m: tuple[float, float] = (0.07, 0.5),
+                   past_margin_m: float = 0.005) -> int:
         """After a cut, what it removed is gone: drop the voxels (every layer) within ``radius_m`` of these points
-        (the plant model's surface of the removed wood); returns how many were dropped."""
+        (the plant model's surface of the removed wood), but those nearer to ``keeps`` (the model's surface of what
+        the cut leaves standing) and, with ``views`` (depth taken after the cut), those that no view looked past
+        (``seen_past`` within ``depth_range_m``, by ``past_margin_m``: what still stands, or what no view saw). Returns
+        how many were dropped."""
         pts = np.asarray(points, float).reshape(-1, 3)
         pts = pts[np.all(np.isfinite(pts), axis=1)]
         if not len(pts):
@@ -202,12 +256,20 @@ class PerceivedScene:
         if not np.isfinite(radius_m) or radius_m <= 0.0:
             raise ValueError(f"radius_m: expected a positive distance, got {radius_m!r}")
         tree = cKDTree(pts)
+        kept = None if keeps is None or not len(keeps) else cKDTree(np.asarray(keeps, float).reshape(-1, 3))
         dropped = 0
         for name, (keys, cents) in self._layers.items():
             if not len(keys):
                 continue
             d, _ = tree.query(cents, distance_upper_bound=radius_m)
             gone = np.isfinite(d)
+            if kept is not None and np.any(gone):
+                dk, _ = kept.query(cents[gone])
+                gone[np.flatnonzero(gone)[dk < d[gone]]] = False
+            if len(views) and np.any(gone):
+                idx = np.flatnonzero(gone)
+                past = seen_past(cents[idx], views, depth_range_m[0], depth_range_m[1], past_margin_m, observed=False)
+                gone[idx[past == 0]] = False
             dropped += int(gone.sum())
             self._layers[name] = (keys[~gone], cents[~gone])
         if dropped:
@@ -215,21 +277,26 @@ class PerceivedScene:
         return dropped
 
     def forget_cut(self, point: np.ndarray, axis: np.ndarray, removes: np.ndarray | None = None,
-                   stump_radius_m: float = 0.03) -> int:
-        """After a cut closed at ``point`` on an organ along ``axis``: drop the part above it (``clear_cut_part``)
-        and the plant model's surface of what it removed (``removes``, ``clear_near``), but not the stump: points
-        of ``removes`` within ``stump_radius_m`` of the axis and below 4 mm above ``point`` stay (the rules placed the
-        cut lower than where a slid pose closed the blades). Returns how many voxels were dropped."""
+                   keeps: np.ndarray | None = None, stump_radius_m: float = 0.03,
+                   views: Sequence[DepthView] = (), depth_range_m: tuple[float, float] = (0.07, 0.5)) -> int:
+        """After a cut closed at ``point`` on an organ along ``axis``: drop the plant model's surface of what it
+        removed (``removes``; ``clear_near``, but what lies nearer to ``keeps``, the model's surface of what it leaves
+        standing: a cane growing alongside the removed part, or from below the cut, is not forgotten with it where the
+        two lie a few millimetres apart; with ``views``, depth taken after the cut, only where one of them looked past
+        it), but not the stump: points of ``removes`` within ``stump_radius_m`` of the axis and below 4 mm above
+        ``point`` stay (the rules placed the cut lower than where a slid pose closed the blades). Without a model, the
+        part above it (``clear_cut_part``: a straight cylinder along the axis, which also takes the kept wood beside
+        the organ). Returns how many voxels were dropped."""
         p = np.asarray(point, float)
         a = np.asarray(axis, float) / max(float(np.linalg.norm(axis)), 1e-12)
-        dropped = self.clear_cut_part(p, a)
         if removes is None or not len(removes):
-            return dropped
+            return self.clear_cut_part(p, a)
         rel = np.asarray(removes, float).reshape(-1, 3) - p
         along = rel @ a
         off = np.linalg.norm(rel - along[:, None] * a, axis=1)
         stump = (along < 0.004) & (off < stump_radius_m)
-        return dropped + self.clear_near(np.asarray(removes, float).reshape(-1, 3)[~stump])
+        return self.clear_near(np.asarray(removes, float).reshape(-1, 3)[~stump], keeps=keeps, views=views,
+                               depth_range_m=depth_range_m)
 
     def _keepout(self) -> np.ndarray:
         if self._keepout_centers is None:
@@ -262,28 +329,35 @@ class PerceivedScene:
         return int(len(self._keepout()) - self._keepout_seen.sum())
 
     def layer_points(self, layer: str) -> np.ndarray:
-        """The occupied voxels' centroids of one layer (``detect`` or ``fused``)."""
+        """The occupied voxels' centroids of one layer (``LAYERS``)."""
         if layer not in self._layers:
             raise ValueError(f"layer: expected one of {sorted(self._layers)}, got {layer!r}")
         return self._layers[layer][1].copy()
 
+    def _merged(self) -> tuple[np.ndarray, np.ndarray]:
+        """One point per occupied voxel (the centroid of the first of ``LAYERS`` that filled it) and its layer's index."""
+        keys = np.vstack([self._layers[n][0] for n in LAYERS])
+        cents = np.vstack([self._layers[n][1] for n in LAYERS])
+        layer = np.concatenate([np.full(len(self._layers[n][0]), i) for i, n in enumerate(LAYERS)])
+        if not len(keys):
+            return np.zeros((0, 3)), np.zeros(0, int)
+        _, first = np.unique(keys, axis=0, return_index=True)
+        first = np.sort(first)
+        return cents[first], layer[first]
+
     @property
     def points(self) -> np.ndarray:
-        """One point per occupied voxel: the centroid of the points that filled it (the fused layer's where the
-        layers overlap)."""
-        layers = [self._layers["fused"], self._layers["detect"]]
-        keys = np.vstack([k for k, _ in layers])
-        cents = np.vstack([c for _, c in layers])
-        if not len(keys):
-            return np.zeros((0, 3))
-        _, first = np.unique(keys, axis=0, return_index=True)
-        return cents[np.sort(first)]
+        """One point per occupied voxel: the centroid of the points that filled it (where layers overlap, the first
+        of ``LAYERS``: what a scan measured before what the model says is behind it)."""
+        return self._merged()[0]
 
     def world(self) -> CollisionWorld:
         if self._world is None:
             w = self._static()
             if self._keepout_seen.any() and len(w.keepout_centers) == len(self._keepout_seen):
                 w.clear_keepout(self._keepout_seen)
-            w.set_vine_points(self.points)
+            points, layer = self._merged()
+            pads = np.array([self.padding_m.get(n, w.cfg.vine_padding_m) for n in LAYERS])
+            w.set_vine_points(points, pads[layer] if len(layer) else None)
             self._world = w
         return self._world

@@ -25,6 +25,7 @@ from behaviours.actions.detect_regions import DetectRegions
 from behaviours.actions.end_mission import EndMission
 from behaviours.actions.execute_trajectory import ExecuteTrajectory
 from behaviours.actions.fuse_scan import FuseScan
+from behaviours.actions.look_at_cut import LookAtCut
 from behaviours.actions.next_cut_attempt import NextCutAttempt
 from behaviours.actions.note_recovery import NoteRecovery
 from behaviours.actions.operate_shears import CloseShears, OpenShears
@@ -161,8 +162,9 @@ def create_cut_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
         OpenShears("OpenJammed"), PlanRetreat("PlanJamRetreat"),
         ExecuteTrajectory("ExecuteJamRetreat"), PlanCut("ReplanAfterJam"), ExecuteTrajectory("ReengageAfterJam")]),
         max_retries=config.max_jam_retries)
+    look = [FailureIsSuccess("TolerateNoCutView", LookAtCut("LookAtCut"))] if config.look_after_cut else []
     steps: list[py_trees.behaviour.Behaviour] = [WaitWhilePaused("PausePoint"), plan, execute, close,
-                                                 OpenShears("OpenAfterCut"), RecordCut("CutDone", "executed")]
+                                                 OpenShears("OpenAfterCut"), *look, RecordCut("CutDone", "executed")]
     if not config.sequential_cuts:  # the thesis' way: back to the detect pose after every cut
         steps.append(_move("BackAfterCut", "detect"))
     attempt = Sequence(name="Cut", memory=True, children=steps)

@@ -20,8 +20,8 @@ class ApplyRules(JobBehaviour):
     The rules stage (``services.rules``) returns a ``perception.rules_stage.RulesOutcome``; its cuts become the
     mission's (``MissionCut.from_cut``). Regions of the scan's plant graph that no detection accounts for
     (``outcome.discovered``) are added to REGIONS: the region loop scans and prunes them after the others. The plant
-    graph's arms, spurs and canes, all round (``outcome.volume_points``), join the planning scene's fused layer: the
-    scan saw their front halves.
+    graph's arms, spurs and canes, all round (``outcome.volume_points``), join the planning scene's hidden layer
+    (``PerceivedScene.add_hidden``): the scan saw their front halves.
     Reads FUSION, REGION, REGIONS, SCAN_FRAMES, SCAN_INSTANCES (the segmented views, for the vigour); writes
     CUTS, CUT_ATTEMPT, REGIONS (the regions found in the scan), FOLLOW_UP (where the plan asks a follow-up scan
     to look, ``outcome.follow_up``, when ``mission.follow_up_scans``; else None) and SECOND_LOOK (the pattern factor
@@ -97,6 +97,6 @@ class ApplyRules(JobBehaviour):
         self.add_found_regions(result.discovered)
         volume = result.volume_points
         if volume is not None and len(volume):  # the organs' unseen backs: the jaws reach round them
-            self.services.scene.add_points(np.asarray(volume, float), "fused")
+            self.services.scene.add_hidden(np.asarray(volume, float))
         self.event("decision", decision=decision, cuts=[c.to_json() for c in cuts], second_look=self.second_look)
         return self.ok(f"{decision}: {len(cuts)} cuts" + (" after the second look" if self.second_look else ""))

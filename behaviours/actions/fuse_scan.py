@@ -7,12 +7,14 @@ from behaviours import keys
 from behaviours.base import JobBehaviour
 from perception.fusion import fuse_views
 from planning.scene import DepthView, seen_past
+from planning.surface import scan_surface
 
 
 class FuseScan(JobBehaviour):
     """Segment the scan frames and fuse them into one instance-labelled cloud; the cloud, with every other
     surface the accepted views saw, joins the planning scene (but the points many accepted views looked straight past,
-    ``mission.fused_free_views``) and replaces the detect depth near it inside the accepted views' images and where
+    ``mission.fused_free_views``; by default as the surface the accepted views' depth agrees on, ``planning.scan_surface``:
+    ``planning.surface.scan_surface``) and replaces the detect depth near it inside the accepted views' images and where
     they looked through (``mission.fused_seen_views``). SUCCESS with FUSION; FAILURE ``too_few_views``
     when registration accepted fewer than ``mission.min_fused_views`` views. RUNNING while the job runs.
     ``follow_up``: SCAN_FRAMES holds the first scan's frames and then a further scan's (a second look, a follow-up);
@@ -74,6 +76,7 @@ class FuseScan(JobBehaviour):
         if m.fused_free_views and views:
             free = seen_past(obstacles, views, *depth_range, m.fused_free_margin_m) >= m.fused_free_views
             obstacles, dropped = obstacles[~free], int(free.sum())
+        obstacles = scan_surface(obstacles, views, self.services.planning.scan_surface, depth_range)
         self.services.scene.see(views, depth_range)
         self.services.scene.add_fused(obstacles, region_target, m.fused_replaces_m, m.fused_covers_m,
                                       views=views, depth_range_m=depth_range,

@@ -9,12 +9,13 @@ from behaviours.base import MissionBehaviour
 
 class RecordCut(MissionBehaviour):
     """Record the outcome of the current cut: ``executed`` (the shears closed fully on it; the part above the
-    cut, and what the plant model says grew from it, leave the planning scene) or ``missed`` (after the
-    recoveries gave up; the reason is the last error). Always SUCCESS. Reads CUT, ERROR.
+    cut, and what the plant model says grew from it, leave the planning scene, but the perceived wood nearer to what
+    the model says stays, and with CUT_VIEW (``LookAtCut``) only where that frame sees past it) or ``missed`` (after the
+    recoveries gave up; the reason is the last error). Always SUCCESS. Reads CUT, ERROR, CUT_VIEW; clears CUT_VIEW.
     """
 
-    reads = (keys.CUT, keys.ERROR, keys.REGION)
-    writes = (keys.CUT_ATTEMPT, keys.RECORD)
+    reads = (keys.CUT, keys.ERROR, keys.REGION, keys.CUT_VIEW)
+    writes = (keys.CUT_ATTEMPT, keys.RECORD, keys.CUT_VIEW)
 
     def __init__(self, name: str, status: str) -> None:
         super().__init__(name)
@@ -26,7 +27,11 @@ class RecordCut(MissionBehaviour):
         if self.result == "executed":  # the part above the cut fell: the planning scene forgets it
             a = np.asarray(cut.axis, float) / np.linalg.norm(cut.axis)
             at = cut.closes_at if cut.closes_at is not None else np.asarray(cut.point, float)  # where the blades closed
-            self.services.scene.forget_cut(at, a, cut.removes)
+            view = self.bb.get(keys.CUT_VIEW)
+            fusion = self.services.fusion.view
+            self.services.scene.forget_cut(at, a, cut.removes, cut.keeps, views=[view] if view is not None else (),
+                                           depth_range_m=(fusion.min_depth_m, fusion.max_depth_m))
+        self.bb.set(keys.CUT_VIEW, None)
         if self.result == "missed" and not cut.reason:
             cut.reason = str(self.bb.get(keys.ERROR) or "failed")
         self.bb.set(keys.CUT_ATTEMPT, 0)

@@ -82,10 +82,11 @@ def _spheres(planner: MotionPlanner, q: np.ndarray, wood: np.ndarray, T: np.ndar
         return
     dc = np.linalg.norm(centers[None, :, :] - wood[:, None, :], axis=2)
     near = dc.min(axis=1)
+    radii = w.vine_radii
     print(f"   nearest perceived vine sphere to that wood: {1000 * near.min():.1f} - {1000 * near.max():.1f} mm "
-          f"(radius {1000 * w.vine_radius:.1f} mm); {len(centers)} spheres in the world")
+          f"(radii {1000 * radii.min():.1f} - {1000 * radii.max():.1f} mm); {len(centers)} spheres in the world")
     touching = np.flatnonzero(np.min(np.linalg.norm(centers[:, None, :] - wood[None, :, :], axis=2), axis=1)
-                              <= w.vine_radius + 0.004)
+                              <= radii + 0.004)
     for i in touching[:8]:
         c = centers[i]
         lc = (c - T[:3, 3]) @ T[:3, :3]

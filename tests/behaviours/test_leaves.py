@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import threading
 
+import numpy as np
 import py_trees
 import pytest
 from py_trees.common import Status
 
 from behaviours import keys
 from behaviours.actions.capture_frame import CaptureDetectFrame
+from behaviours.actions.look_at_cut import LookAtCut
 from behaviours.actions.plan_move import PlanMove
 from behaviours.conditions.is_error import IsError
 from behaviours.jobs import ThreadJobs
@@ -125,5 +127,25 @@ def test_capture_detect_frame_retries_one_attempt_a_tick_then_fails_with_camera_
         assert statuses == [Status.RUNNING, Status.RUNNING, Status.FAILURE]
         assert runner.bb.get(keys.ERROR) == keys.CAMERA_FAILED and leaf._tries == 3
         assert runner.bb.get(keys.LAST_FAILURE)["step"] == "CaptureDetect0"
+    finally:
+        log.close()
+
+
+def test_look_at_cut_keeps_the_depth_from_where_the_shears_are(fake) -> None:
+    leaf = _leaf(LookAtCut("LookAtCut"), fake)
+    assert _tick_until_done(leaf) == Status.SUCCESS
+    view = fake.bb.get(keys.CUT_VIEW)
+    assert view is not None and view.depth_m.shape == (240, 424)
+    T = fake.services.robot.fk(fake.hardware.arm.joint_state().q, "camera_color_optical_frame")
+    assert np.allclose(view.T_base_camera, T, atol=1e-6)
+
+
+def test_look_at_cut_without_a_frame_fails_with_camera_failed_and_leaves_no_view() -> None:
+    runner, sim, log = _fake(["camera_drop@p=1.0"])
+    try:
+        runner.bb.set(keys.CUT_VIEW, "stale")
+        leaf = _leaf(LookAtCut("LookAtCut"), runner)
+        assert _tick_until_done(leaf) == Status.FAILURE
+        assert runner.bb.get(keys.ERROR) == keys.CAMERA_FAILED and runner.bb.get(keys.CUT_VIEW) is None
     finally:
         log.close()

@@ -128,7 +128,7 @@ def test_scan_filter(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None
 
 def test_collisions(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     # Collision checks 0.5 rad apart on the planner's paths: the arm passes through the vine, and the referee says so.
-    config = _config(tmp_path, collision={"touch_margin_m": 0.0},
+    config = _config(tmp_path, collision={"touch_margin_m": 0.0, "vine_padding_m": 0.0}, scan_surface={"padding_m": 0.0},
                      planners={"joint_resolution_rad": 0.5, "validate_resolution_rad": 0.2})
     out = _run(capsys, "collisions", ["--seed", "2", "--config", config])
     n = len(re.findall(r"^== collision at \d+\.\d\d s: \w+ on \S+ \(motion \d+\)$", out, re.M))

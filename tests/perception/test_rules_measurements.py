@@ -9,6 +9,7 @@ from perception.clustering import UNASSIGNED
 from perception.fusion import FusedInstance, FusionResult, VineCloud
 from perception.measurements import (
     MaskViews,
+    kept_surface_points,
     leave_s,
     location,
     mask_widths,
@@ -529,7 +530,7 @@ def test_removed_surface_points_are_what_a_cut_takes_off_and_nothing_below_it():
     node = Organ(5, "node", np.array([[0.0, 0.05, 0.08], [0.0, 0.051, 0.08]]), parent=4, parent_s=0.05)
     cordon = Organ(1, "cordon", np.c_[np.linspace(-0.3, 0.3, n), np.zeros(n), np.full(n, -0.02)], np.full(n, 0.05))
     graph = PlantGraph({1: cordon, 2: spur, 3: low, 4: high, 5: node})
-    pts = removed_surface_points(graph, 2, np.array([0.0, 0.0, 0.06]), step_m=0.002, gap_m=0.006)
+    pts = removed_surface_points(graph, 2, np.array([0.0, 0.0, 0.06]), step_m=0.002, gap_m=0.006, attach_margin_m=0.01)
     on_spur = np.linalg.norm(pts[:, :2], axis=1) <= 0.0071
     assert pts[on_spur, 2].min() >= 0.066 - 1e-9 and pts[on_spur, 2].max() == pytest.approx(0.12, abs=0.002)
     assert np.any(pts[:, 1] > 0.1)  # the upper cane, to its end
@@ -537,3 +538,18 @@ def test_removed_surface_points_are_what_a_cut_takes_off_and_nothing_below_it():
     assert len(removed_surface_points(graph, 2, np.array([0.0, 0.0, 0.125]))) == 0  # above the end: nothing
     with pytest.raises(ValueError, match="organ_id"):
         removed_surface_points(graph, 9, np.zeros(3))
+    # what it leaves standing within 10 cm: the spur below the cut, the lower cane, the cordon; not the upper cane
+    kept = kept_surface_points(graph, 2, np.array([0.0, 0.0, 0.06]), radius_m=0.10, step_m=0.002, gap_m=0.006,
+                               attach_margin_m=0.01)
+    on_spur = np.linalg.norm(kept[:, :2], axis=1) <= 0.0071
+    assert kept[on_spur, 2].max() <= 0.066 + 1e-9 and kept[on_spur, 2].min() < 0.01
+    assert np.any(kept[:, 0] > 0.05)  # the lower cane
+    assert np.any(kept[:, 2] < -0.02)  # the cordon under the spur
+    assert not np.any((kept[:, 1] > 0.02) & (kept[:, 2] > 0.01))  # nothing of the upper cane
+    assert np.all(np.linalg.norm(kept - [0.0, 0.0, 0.06], axis=1) <= 0.10 + 1e-9)
+    with pytest.raises(ValueError, match="organ_id"):
+        kept_surface_points(graph, 9, np.zeros(3), radius_m=0.1)
+    # a child the model attaches within attach_margin_m (default 2 cm) above the cut may grow from below it: it stays
+    near = np.array([0.0, 0.0, 0.065])
+    assert not np.any(removed_surface_points(graph, 2, near, step_m=0.002)[:, 1] > 0.1)
+    assert np.any(kept_surface_points(graph, 2, near, radius_m=0.10, step_m=0.002)[:, 1] > 0.05)

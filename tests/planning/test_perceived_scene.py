@@ -186,3 +186,86 @@ def test_seen_past_counts_the_views_whose_depth_lies_beyond_a_point() -> None:
         assert seen_past(pts, [_view(depth)] * 3, 0.07, 0.5, 0.005).tolist() == [3, 0, 0, 3, 0]
     seen_past(pts, [_view(depth)] * 3, 0.07, 0.5, 0.005)
     assert len(seen) == 1 and np.array_equal(seen[0][0], pts) and seen[0][1] == [3, 0, 0, 3, 0]
+
+
+def test_hidden_wood_the_scan_saw_empty_is_left_out_and_each_layer_has_its_padding(robot: RobotModel) -> None:
+    s = PerceivedScene(lambda: CollisionWorld(robot), voxel_m=0.006, padding_m={"fused": 0.0}, hidden_past_views=2)
+    depth = np.zeros((40, 40))
+    depth[:, :20] = 0.30  # the wall the scan saw, on the image's left half
+    wall = np.column_stack([np.full(50, -0.05), np.linspace(-0.02, 0.02, 50), np.full(50, 0.30)])
+    s.add_fused(np.repeat(wall, 3, axis=0), center=np.array([-0.05, 0.0, 0.3]), radius_m=0.2,
+                views=[_view(depth)] * 3, depth_range_m=(0.07, 0.5))
+    behind = np.array([[-0.05, 0.0, 0.33]] * 2)  # the model's back of the wall: hidden from every view
+    in_front = np.array([[-0.05, 0.0, 0.25]] * 2)  # the model off the wood, where all three views saw empty space
+    assert s.add_hidden(np.vstack([behind, in_front])) == 1
+    assert np.allclose(s.layer_points("hidden"), behind[:1])
+    s.add_points(np.array([[0.2, 0.1, 0.4]] * 2), "detect")
+    w = s.world()
+    radii = dict(zip(map(tuple, np.round(w.vine_centers, 4)), w.vine_radii, strict=True))
+    assert radii[(-0.05, 0.0, 0.33)] == pytest.approx(0.003 + w.cfg.vine_padding_m)  # the model: the default padding
+    assert radii[(0.2, 0.1, 0.4)] == pytest.approx(0.003 + w.cfg.vine_padding_m)  # the detect depth: the same
+    wall_r = [r for c, r in radii.items() if abs(c[2] - 0.30) < 1e-6]
+    assert wall_r and np.allclose(wall_r, 0.003)  # the scanned surface: no padding
+    with pytest.raises(ValueError, match="padding_m"):
+        PerceivedScene(lambda: CollisionWorld(robot), padding_m={"lidar": 0.0})
+
+
+def test_forget_cut_keeps_the_kept_cane_beside_the_removed_wood(robot: RobotModel) -> None:
+    # an arm cut at z 0.50 above where a cane leaves it; the cane runs up beside the arm, 12 mm from its axis (its
+    # surface 2 mm from the arm's)
+    def scene() -> PerceivedScene:
+        s = _scene(robot)
+        s.add_points(_rod(0.40, 0.40, 0.70), "fused")
+        s.add_points(_rod(0.412, 0.46, 0.70, rng=np.random.default_rng(5)), "fused")
+        return s
+
+    def cane_voxels(s: PerceivedScene) -> int:
+        pts = s.points
+        return int(np.sum((np.hypot(pts[:, 0] - 0.412, pts[:, 1] - 0.1) < 0.0065) & (pts[:, 2] > 0.52)))
+
+    removes = _rod(0.40, 0.506, 0.70, n=400, rng=np.random.default_rng(6))  # the model of the arm above the cut
+    keeps = _rod(0.412, 0.46, 0.70, n=400, rng=np.random.default_rng(7))  # the model of the cane
+    at, up = np.array([0.40, 0.1, 0.50]), np.array([0.0, 0.0, 1.0])
+    before = cane_voxels(scene())
+    cylinder, model, both = scene(), scene(), scene()
+    cylinder.forget_cut(at, up)  # no model: a cylinder round the axis takes the cane too
+    model.forget_cut(at, up, removes)  # the removed surface: the cane's side facing the arm goes with it
+    both.forget_cut(at, up, removes, keeps)  # and what the model says stays: the cane stays whole
+    for s in (model, both):
+        pts = s.points
+        assert not np.any((np.hypot(pts[:, 0] - 0.40, pts[:, 1] - 0.1) < 0.004) & (pts[:, 2] > 0.52))  # the arm is gone
+    assert cane_voxels(cylinder) == 0
+    assert cane_voxels(model) < before
+    assert cane_voxels(both) >= 0.95 * before
+
+
+def test_forget_cut_with_a_view_after_the_cut_forgets_only_what_the_view_sees_past(robot: RobotModel) -> None:
+    # the model says the cut removed two rods above it; the camera after the cut sees the first gone (its depth lies
+    # behind where the rod stood) and the second still standing (its depth on the rod), the third out of its image
+    s = PerceivedScene(lambda: CollisionWorld(robot), voxel_m=0.006)
+    rods = [_rod(x, 0.15, 0.3, rng=np.random.default_rng(i)) + [0.0, -0.1, 0.0] for i, x in enumerate((-0.05, 0.05))]
+    far = _rod(0.9, 0.15, 0.3, rng=np.random.default_rng(9)) + [0.0, -0.1, 0.0]  # outside the 40 x 40 px image
+    for r in (*rods, far):
+        s.add_points(r, "fused")
+    # the camera at the origin looking along +z sees the rods end on (x right, y down): put each rod along z
+    depth = np.zeros((40, 40))
+    depth[:, :20] = 0.45  # the left rod is gone: the view sees the row behind it
+    view = _view(depth)  # the right rod still stands: its depth is its own (set below)
+    pts_right = s.points[s.points[:, 0] > 0.0]
+    pts_right = pts_right[pts_right[:, 0] < 0.5]
+    # the right half's depth: the standing rod's nearest surface at every pixel it covers, nothing elsewhere
+    u = np.floor(40.0 * pts_right[:, 0] / pts_right[:, 2] + 20.0).astype(int)
+    v = np.floor(40.0 * pts_right[:, 1] / pts_right[:, 2] + 20.0).astype(int)
+    ok = (u >= 20) & (u < 40) & (v >= 0) & (v < 40)
+    for uu, vv, z in zip(u[ok], v[ok], pts_right[ok, 2], strict=True):
+        if depth[vv, uu] == 0.0 or z < depth[vv, uu]:
+            depth[vv, uu] = z
+    removes = np.vstack([*rods, far])
+    n_left, n_far = (len(s.points[np.abs(s.points[:, 0] - x) < 0.01]) for x in (-0.05, 0.9))
+    s.forget_cut(np.array([0.0, -0.1, -0.01]), np.array([0.0, 0.0, 1.0]), removes, views=[view],
+                 depth_range_m=(0.0, 0.5), stump_radius_m=0.0)
+    pts = s.points
+    assert len(pts[np.abs(pts[:, 0] + 0.05) < 0.01]) == 0 < n_left  # the left rod: seen gone
+    assert len(pts[np.abs(pts[:, 0] - 0.9) < 0.01]) == n_far  # out of view: stays
+    right = pts[np.abs(pts[:, 0] - 0.05) < 0.01]
+    assert len(right) >= 0.5 * len(pts_right[ok])  # the front of the standing rod stays: the view saw it there

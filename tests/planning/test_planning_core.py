@@ -353,9 +353,10 @@ def test_a_jaw_sliding_off_a_cut_may_brush_the_padding_of_wood_it_lay_against_no
     r = IKSolver(robot).solve_from(translate_along_tool(T, -0.045), Q_A)
     assert r.ok
     inner = robot.config.shears.opening_m / 2.0
-    for off_m, brushed in ((CollisionConfig().touch_margin_m + 0.0005, True), (-0.001, False)):
+    cfg = CollisionConfig(touch_margin_m=0.004)  # below the spheres' 5 mm radius: a sphere just past it still reaches the blade
+    for off_m, brushed in ((cfg.touch_margin_m + 0.0005, True), (-0.001, False)):
         centre = T[:3, 3] + (inner - off_m) * T[:3, 0] - 0.015 * T[:3, 2]
-        w = CollisionWorld(robot)
+        w = CollisionWorld(robot, cfg)
         w.set_vine_points(centre[None, :])
         w.set_allowed([T[:3, 3]])
         assert (w.contacts(Q_A) == []) == brushed  # on the cut: a touch, or (1 mm in) too deep

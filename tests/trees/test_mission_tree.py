@@ -73,8 +73,8 @@ def test_a_blocked_cut_is_tried_again_after_the_regions_later_cuts_and_they_clea
     cleared: list[tuple[int, float]] = []
     clear_near = PerceivedScene.clear_near
 
-    def spy(self, points, radius_m=0.006):
-        dropped = clear_near(self, points, radius_m)
+    def spy(self, points, radius_m=0.006, **kwargs):
+        dropped = clear_near(self, points, radius_m, **kwargs)
         left = self.points
         gap = min((float(np.min(np.linalg.norm(left - p, axis=1))) for p in points[::5]), default=np.inf)
         cleared.append((dropped, gap))
@@ -93,7 +93,9 @@ def test_a_blocked_cut_is_tried_again_after_the_regions_later_cuts_and_they_clea
         return replace(out, cuts=[far, good])
 
     monkeypatch.setattr(PerceivedScene, "clear_near", spy)
-    result, sim, runner = run_mission(rules=rules, report_dir=tmp_path)
+    cfg = small_config()
+    cfg.mission.look_after_cut = False  # the scene forgets by the model alone (with a look: what the camera sees gone)
+    result, sim, runner = run_mission(cfg, rules=rules, report_dir=tmp_path)
     assert result.outcome == "completed", result.reason
     regions = [r for r in result.record.regions if r.cuts]
     assert regions and removed
@@ -395,10 +397,13 @@ def test_the_scan_leaves_the_points_its_views_saw_past_out_of_the_planning_scene
         dropped = [e.get("free_points_dropped", 0) for e in read_events(report) if e["kind"] == "fused"]
         return int(np.sum(d > 0.006)), len(fused), dropped
 
+    # the filter of the raw scan (planning.scan_surface.method: points); the TSDF surface has its own tests
     cfg = small_config()
+    cfg.planning.scan_surface.method = "points"
     cfg.mission.fused_free_views = 0
     off_all, n_all, dropped_none = off_surface(cfg, tmp_path / "all")
     cfg = small_config()
+    cfg.planning.scan_surface.method = "points"
     off_kept, n_kept, dropped = off_surface(cfg, tmp_path / "filtered")
     assert dropped_none and not any(dropped_none) and all(k > 0 for k in dropped)
     # voxels well off every organ's surface (mixed pixels, noise) are fewer; the surfaces themselves stay
@@ -417,15 +422,17 @@ def test_the_rules_stages_organ_volumes_join_the_planning_scene() -> None:
             a = np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False)
             ring = np.asarray(region.target, float) + [0.0, 0.0, -0.12] + 0.02 * np.c_[np.cos(a), np.sin(a), 0 * a]
             self.rings.append(ring)
-            # the fused layer keeps voxels of 3 points or more
-            return replace(simple_rules(fusion, region, regions, views), volume_points=np.repeat(ring, 3, axis=0))
+            return replace(simple_rules(fusion, region, regions, views), volume_points=ring)
 
+    # the ring lies in space the scan may have seen empty: keep every hidden point (the filter has its own test)
+    cfg = small_config()
+    cfg.planning.scan_surface.hidden_past_views = 0
     rules = VolumeRules()
-    result, _, runner = run_mission(rules=rules)
+    result, _, runner = run_mission(cfg, rules=rules)
     assert result.outcome == "completed" and rules.rings
-    fused = runner.services.scene.layer_points("fused")
+    hidden = runner.services.scene.layer_points("hidden")
     for ring in rules.rings:
-        d = np.linalg.norm(fused[None, :, :] - ring[:, None, :], axis=2).min(axis=1)
+        d = np.linalg.norm(hidden[None, :, :] - ring[:, None, :], axis=2).min(axis=1)
         assert np.all(d < 0.006), d.max()
 
 
@@ -549,3 +556,19 @@ def test_second_looks_can_be_turned_off() -> None:
     rules = SecondLookRules()
     result, _, _ = run_mission(cfg, rules=rules)
     assert result.outcome == "completed" and rules.calls and all(len(c) == 1 for c in rules.calls.values())
+
+
+def test_each_executed_cut_is_looked_at_before_the_scene_forgets_what_it_removed(tmp_path: Path) -> None:
+    """With ``mission.look_after_cut`` (the default) a depth frame is taken from where the shears cut, right before
+    the cut is recorded; without it, none."""
+    result, _, _ = run_mission(report_dir=tmp_path / "look")
+    events = read_events(tmp_path / "look")
+    executed = [i for i, e in enumerate(events) if e["kind"] == "cut" and e["status"] == "executed"]
+    assert result.outcome == "completed" and executed
+    for i in executed:
+        frames = [e for e in events[max(0, i - 3):i] if e["kind"] == "frame"]
+        assert frames and frames[-1]["role"] == "cut" and frames[-1]["step"] == "LookAtCut"
+    cfg = small_config()
+    cfg.mission.look_after_cut = False
+    run_mission(cfg, report_dir=tmp_path / "no_look")
+    assert not [e for e in read_events(tmp_path / "no_look") if e["kind"] == "frame" and e["role"] == "cut"]
