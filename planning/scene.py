@@ -90,21 +90,15 @@ _seen_past_observers: Observers[SeenPastObserver] = Observers()
 observing_seen_past = _seen_past_observers.observing
 
 
-def _past(points: np.ndarray, views: Sequence[DepthView], min_depth_m: float, max_depth_m: float,
-          margin_m: float) -> np.ndarray:
-    out = np.zeros(len(np.asarray(points).reshape(-1, 3)), int)
-    for ok, z, d in _view_depths(points, views, min_depth_m, max_depth_m):
-        out += ok & ((d <= 0.0) | (d > z + margin_m))
-    return out
-
-
 def seen_past(points: np.ndarray, views: Sequence[DepthView], min_depth_m: float, max_depth_m: float,
               margin_m: float, observed: bool = True) -> np.ndarray:
     """(N,) int: how many views looked straight past each point: inside the image and the depth range, and the
     view's depth at the pixel lies more than ``margin_m`` beyond it (or there is none). A point many views see
     past is not a surface: a mixed pixel at an organ's edge, depth noise. The observers see the call (the scan
     filter's) unless ``observed`` is off (the scene's own checks of the model and of a cut)."""
-    out = _past(points, views, min_depth_m, max_depth_m, margin_m)
+    out = np.zeros(len(np.asarray(points).reshape(-1, 3)), int)
+    for ok, z, d in _view_depths(points, views, min_depth_m, max_depth_m):
+        out += ok & ((d <= 0.0) | (d > z + margin_m))
     if observed and _seen_past_observers:
         _seen_past_observers.notify(np.asarray(points), out)
     return out
