@@ -1,15 +1,15 @@
 """The surface a scan's depth views agree on, for the planning scene: a truncated signed distance field.
 
-A depth pixel of the D405 at scan range is a few millimetres off (``sim.depth_noise``: 2 % at 0.5 m, falling as
-the square of the range), and at an organ's silhouette a pixel can mix the organ's depth with the wood behind it
+A depth pixel of the D405 at scan range is a few millimetres off (``sim.depth_noise``: 2 % at 0.5 m, its spread
+growing as the square of the range), and at an organ's silhouette a pixel can mix the organ's depth with the wood behind it
 (a flying pixel). The union of a scan's points keeps all of that: a third of them lie 2-12 mm outside the wood,
 and voxel spheres on them put the planning scene's surface centimetres in front of the true one, where the shears'
 head must pass. Integrating the registered views into a TSDF (Open3D's ``VoxelBlockGrid``) averages each surface
 voxel over every view that saw it and lets the views that looked through a stray pixel's voxel outvote it: the
 surface extracted at the zero crossing lies within 1.5 mm of the wood for 95 % of its points.
 
-``tsdf_surface(views, cfg)``: that surface (N x 3, base_link), from the voxels at least ``min_views`` views updated.
-``scan_surface(points, views, cfg)``: it, plus the scan's own points that lie farther than ``keep_m`` from it and
+``tsdf_surface(views, cfg, max_depth_m)``: that surface (N x 3, base_link), from the voxels at least ``min_views`` views updated.
+``scan_surface(points, views, cfg, depth_range_m)``: it, plus the scan's own points that lie farther than ``keep_m`` from it and
 that no view looked straight past (``seen_past``): what fewer views saw than the TSDF needs (a thin cane's edge, a
 stretch at the side of the pattern), or depth noise behind the surface, inside the wood, is kept as measured.
 """
