@@ -45,7 +45,8 @@ class MissionConfig(Strict):
         6, ge=0, le=100,
         description="a point of a region's fused cloud that this many of the scan's accepted views looked straight past "
         "(their depth beyond it by fused_free_margin_m, or none) is left out of the planning scene: mixed pixels at the "
-        "organs' edges and depth noise, which block the jaws' way between neighbouring canes (0: keep every point)")
+        "organs' edges and depth noise, which block the jaws' way between neighbouring canes (0: keep every point); with "
+        "planning.scan_surface.method tsdf, the points the surface leaves are dropped when any view looked past them")
     fused_free_margin_m: float = Field(
         0.005, ge=0.0, le=0.1, description="a view looked past a point when its depth there lies this far beyond it (m)")
     fused_seen_margin_m: float = Field(

@@ -69,7 +69,7 @@ planning:  # Motion planning for the Gen3 and the shears.
     min_views: 2.0  # the surface is extracted where at least this many views updated the voxel
     keep_m: 0.004  # a scan point farther than this from the TSDF surface and that no view looked straight past stays an obstacle as measured (m)
     past_margin_m: 0.005  # a view looked past a point when its depth there lies this far beyond it (m)
-    padding_m: 0.001  # with tsdf, the margin the planning scene adds to the radius of this surface's spheres instead of collision.vine_padding_m: the surface lies within 1.5 mm of the wood for 95 % of its points, where the detect depth and a scan's raw points spread 6-13 mm; its tail reaches 4 mm (0: the head grazed a cane 4.3 mm from the nearest surface point) (m)
+    padding_m: 0.001  # with tsdf, the margin the planning scene adds to the radius of this surface's spheres instead of collision.vine_padding_m: the surface averages the depth noise the detect depth and a scan's raw points keep (bench.diagnostics.scan_filter), but its error still reaches 4 mm (0: the head grazed a cane 4.3 mm from the nearest surface point, bench.diagnostics.collisions --seed 4) (m)
     hidden_past_views: 2  # a point of the plant model's unseen wood (the organs' backs) that this many of the scan's views looked straight past is left out of the planning scene: the model lies off the wood there, in space the cameras saw empty (0: keep every point)
   planners:  # Cartesian, joint-interpolation and sampling planners.
     cartesian_step_m: 0.005  # Cartesian waypoint spacing (m)
@@ -270,7 +270,7 @@ mission:  # How the mission tree sequences and recovers.
   fused_replaces_m: 0.25  # a region's fused cloud replaces the detect depth this close to it (m)
   fused_covers_m: 0.03  # of that detect depth, only what lies this close to a surface the scan saw, inside one of its accepted views' images, is replaced; the rest (outside the scan's view: the top of a cane taller than the scan looked) stays in the planning scene (m)
   fused_seen_views: 2  # detect depth within fused_replaces_m that this many of the scan's accepted views looked through (within the fusion's depth range: empty, or on the surface they saw) is replaced too: the detect frames' noisier depth leaves stray voxels beside the canes that block the jaws (0: off)
-  fused_free_views: 6  # a point of a region's fused cloud that this many of the scan's accepted views looked straight past (their depth beyond it by fused_free_margin_m, or none) is left out of the planning scene: mixed pixels at the organs' edges and depth noise, which block the jaws' way between neighbouring canes (0: keep every point)
+  fused_free_views: 6  # a point of a region's fused cloud that this many of the scan's accepted views looked straight past (their depth beyond it by fused_free_margin_m, or none) is left out of the planning scene: mixed pixels at the organs' edges and depth noise, which block the jaws' way between neighbouring canes (0: keep every point); with planning.scan_surface.method tsdf, the points the surface leaves are dropped when any view looked past them
   fused_free_margin_m: 0.005  # a view looked past a point when its depth there lies this far beyond it (m)
   fused_seen_margin_m: 0.01  # a scan view looked through a point when its depth at the point's pixel reaches at least this close in front of it (m)
   min_fused_views: 6  # fusion must accept this many views, else rescan

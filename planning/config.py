@@ -210,9 +210,9 @@ class ScanSurfaceConfig(Strict):
     padding_m: float = Field(
         0.001, ge=0.0, le=0.05,
         description="with tsdf, the margin the planning scene adds to the radius of this surface's spheres instead of "
-        "collision.vine_padding_m: the surface lies within 1.5 mm of the wood for 95 % of its points, where the detect "
-        "depth and a scan's raw points spread 6-13 mm; its tail reaches 4 mm (0: the head grazed a cane 4.3 mm from "
-        "the nearest surface point) (m)")
+        "collision.vine_padding_m: the surface averages the depth noise the detect depth and a scan's raw points keep "
+        "(bench.diagnostics.scan_filter), but its error still reaches 4 mm (0: the head grazed a cane 4.3 mm from the "
+        "nearest surface point, bench.diagnostics.collisions --seed 4) (m)")
     hidden_past_views: int = Field(
         2, ge=0, le=100,
         description="a point of the plant model's unseen wood (the organs' backs) that this many of the scan's views "

@@ -2,28 +2,38 @@
 
 A depth pixel of the D405 at scan range is a few millimetres off (``sim.depth_noise``: 2 % at 0.5 m, its spread
 growing as the square of the range), and at an organ's silhouette a pixel can mix the organ's depth with the wood behind it
-(a flying pixel). The union of a scan's points keeps all of that: a third of them lie 2-12 mm outside the wood,
-and voxel spheres on them put the planning scene's surface centimetres in front of the true one, where the shears'
-head must pass. Integrating the registered views into a TSDF (Open3D's ``VoxelBlockGrid``) averages each surface
-voxel over every view that saw it and lets the views that looked through a stray pixel's voxel outvote it: the
-surface extracted at the zero crossing lies within 1.5 mm of the wood for 95 % of its points.
+(a flying pixel). The union of a scan's points keeps all of that, and voxel spheres on them put the planning
+scene's surface up to centimetres in front of the true one, where the shears' head must pass. Integrating the
+registered views into a TSDF (Open3D's ``VoxelBlockGrid``) averages each surface voxel over every view that saw it
+and lets the views that looked through a stray pixel's voxel outvote it (``bench.diagnostics.scan_filter`` counts
+the scene's voxels off the wood with the raw points, the filtered ones and this surface).
 
 ``tsdf_surface(views, cfg, max_depth_m)``: that surface (N x 3, base_link), from the voxels at least ``min_views`` views updated.
-``scan_surface(points, views, cfg, depth_range_m)``: it, plus the scan's own points that lie farther than ``keep_m`` from it and
-that no view looked straight past (``seen_past``): what fewer views saw than the TSDF needs (a thin cane's edge, a
-stretch at the side of the pattern), or depth noise behind the surface, inside the wood, is kept as measured.
+``scan_surface(points, views, cfg, depth_range_m, free_views)``: it, plus the scan's own points that lie farther than
+``keep_m`` from it and that no view looked straight past (``seen_past``): what fewer views saw than the TSDF needs (a
+thin cane's edge, a stretch at the side of the pattern), or depth noise behind the surface, inside the wood, is kept as
+measured. With ``method: points``, the scan's points but those ``free_views`` views looked straight past.
+
+Observers (for diagnosis: ``bench.diagnostics.scan_filter``): ``observing_scan_surface(observer)`` registers, round a
+``with`` block, a callable that every ``scan_surface`` calls as ``observer(points, views, depth_range_m, out)``: its
+arguments and the obstacle points it returns. It must not change them.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import open3d as o3d
 from scipy.spatial import cKDTree
 
+from core.observers import Observers
 from planning.config import ScanSurfaceConfig
 from planning.scene import DepthView, seen_past
+
+ScanSurfaceObserver = Callable[[np.ndarray, Sequence[DepthView], tuple[float, float], np.ndarray], None]
+_observers: Observers[ScanSurfaceObserver] = Observers()
+observing_scan_surface = _observers.observing
 
 
 def _tensor(a: np.ndarray) -> o3d.core.Tensor:
@@ -60,18 +70,23 @@ def tsdf_surface(views: Sequence[DepthView], cfg: ScanSurfaceConfig, max_depth_m
 
 
 def scan_surface(points: np.ndarray, views: Sequence[DepthView], cfg: ScanSurfaceConfig,
-                 depth_range_m: tuple[float, float]) -> np.ndarray:
-    """The obstacle points of a scan (module docstring): with ``cfg.method`` ``points``, ``points`` as they are;
-    with ``tsdf``, the views' TSDF surface and the points farther than ``cfg.keep_m`` from it that no view looked
-    straight past (within ``depth_range_m``)."""
+                 depth_range_m: tuple[float, float], free_views: int = 0, free_margin_m: float = 0.005) -> np.ndarray:
+    """The obstacle points of a scan (module docstring), the views' depth read within ``depth_range_m``: with
+    ``cfg.method`` ``tsdf``, the views' TSDF surface and the points farther than ``cfg.keep_m`` from it that no view
+    looked straight past; with ``points`` (or no surface), ``points`` but those ``free_views`` views (0: none) looked
+    straight past by ``free_margin_m`` (``mission.fused_free_views``: mixed pixels and depth noise; the TSDF's check
+    of the points it leaves is stricter)."""
     pts = np.asarray(points, float).reshape(-1, 3)
-    if cfg.method == "points" or not views:
-        return pts
-    surface = tsdf_surface(views, cfg, depth_range_m[1])
-    if not len(surface):
-        return pts
-    far = cKDTree(surface).query(pts, distance_upper_bound=cfg.keep_m)[0] > cfg.keep_m
-    unexplained = pts[far]
-    unexplained = unexplained[seen_past(unexplained, views, depth_range_m[0], depth_range_m[1], cfg.past_margin_m,
-                                       observed=False) == 0]
-    return np.vstack([surface, unexplained])
+    surface = tsdf_surface(views, cfg, depth_range_m[1]) if cfg.method == "tsdf" and views else np.zeros((0, 3))
+    if len(surface):
+        far = cKDTree(surface).query(pts, distance_upper_bound=cfg.keep_m)[0] > cfg.keep_m
+        unexplained = pts[far]
+        past = seen_past(unexplained, views, depth_range_m[0], depth_range_m[1], cfg.past_margin_m, observed=False)
+        out = np.vstack([surface, unexplained[past == 0]])
+    elif free_views and views:
+        out = pts[seen_past(pts, views, depth_range_m[0], depth_range_m[1], free_margin_m) < free_views]
+    else:
+        out = pts
+    if _observers:
+        _observers.notify(pts, views, depth_range_m, out)
+    return out

@@ -6,17 +6,18 @@ from py_trees.common import Status
 from behaviours import keys
 from behaviours.base import JobBehaviour
 from perception.fusion import fuse_views
-from planning.scene import DepthView, seen_past
+from planning.scene import DepthView
 from planning.surface import scan_surface
 
 
 class FuseScan(JobBehaviour):
     """Segment the scan frames and fuse them into one instance-labelled cloud; the cloud, with every other
-    surface the accepted views saw, joins the planning scene (but the points many accepted views looked straight past,
-    ``mission.fused_free_views``; by default as the surface the accepted views' depth agrees on, ``planning.scan_surface``:
-    ``planning.surface.scan_surface``) and replaces the detect depth near it inside the accepted views' images and where
-    they looked through (``mission.fused_seen_views``). SUCCESS with FUSION; FAILURE ``too_few_views``
-    when registration accepted fewer than ``mission.min_fused_views`` views. RUNNING while the job runs.
+    surface the accepted views saw, joins the planning scene (``planning.surface.scan_surface``: by default as the surface
+    the accepted views' depth agrees on, ``planning.scan_surface``; with its ``method: points``, as measured but the
+    points many accepted views looked straight past, ``mission.fused_free_views``) and replaces the detect depth near it
+    inside the accepted views' images and where they looked through (``mission.fused_seen_views``). SUCCESS with FUSION;
+    FAILURE ``too_few_views`` when registration accepted fewer than ``mission.min_fused_views`` views. RUNNING while the
+    job runs.
     ``follow_up``: SCAN_FRAMES holds the first scan's frames and then a further scan's (a second look, a follow-up);
     only the new ones are segmented (the earlier ones' segmentation is SCAN_INSTANCES) and the region's record keeps
     the first fusion's figures, with the further one's beside them under ``record_as``. Reads SCAN_FRAMES,
@@ -72,11 +73,10 @@ class FuseScan(JobBehaviour):
                 k = frames[v.view].intrinsics
                 views.append(DepthView(frames[v.view].depth_m, k.fx, k.fy, k.cx, k.cy, v.T_base_camera))
         depth_range = (self.services.fusion.view.min_depth_m, self.services.fusion.view.max_depth_m)
-        dropped = 0
-        if m.fused_free_views and views:
-            free = seen_past(obstacles, views, *depth_range, m.fused_free_margin_m) >= m.fused_free_views
-            obstacles, dropped = obstacles[~free], int(free.sum())
-        obstacles = scan_surface(obstacles, views, self.services.planning.scan_surface, depth_range)
+        surface_cfg = self.services.planning.scan_surface
+        raw = len(obstacles)
+        obstacles = scan_surface(obstacles, views, surface_cfg, depth_range, m.fused_free_views, m.fused_free_margin_m)
+        dropped = raw - len(obstacles) if surface_cfg.method == "points" else 0
         self.services.scene.see(views, depth_range)
         self.services.scene.add_fused(obstacles, region_target, m.fused_replaces_m, m.fused_covers_m,
                                       views=views, depth_range_m=depth_range,
@@ -86,5 +86,5 @@ class FuseScan(JobBehaviour):
             media = self.services.log.save_arrays(f"fused_{self.services.log.count + 1:06d}", points=res.cloud.points,
                                                   class_id=res.cloud.class_id, instance=res.cloud.instance)
         self.event("fused", points=len(res.cloud), instances=len(res.instances), accepted_views=accepted, media=media,
-                   free_points_dropped=dropped)
+                   free_points_dropped=dropped, obstacle_points=len(obstacles))
         return self.ok(f"{len(res.cloud)} points, {len(res.instances)} instances")

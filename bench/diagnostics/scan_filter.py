@@ -1,12 +1,16 @@
-"""What ``mission.fused_free_views`` takes out of the planning scene: each scan's obstacle points against the true vine.
+"""What the planning scene makes of each scan's obstacle points, against the true vine: the raw points, without
+what ``mission.fused_free_views`` drops, and the obstacle points the scene gets (``planning.scan_surface``: by default
+the TSDF surface the views agree on).
 
 Runs ``vineprune mission --seed S`` with thesis-level segmentation noise. At every region's fusion, the scan's
 obstacle points (the fused cloud and every surface the accepted views saw) are voxelised as the planning scene does
-(``collision.voxel_m``, ``min_points['fused']``) twice, with every point and without the points the filter drops,
-and each voxel's centroid is measured against the true organs' surfaces: on the wood (< 2 mm) or off it (>= 5 mm).
+(``collision.voxel_m``, ``min_points['fused']``) three times: with every point, without the points the filter drops,
+and as ``scan_surface`` returned them; each voxel's centroid is measured against the true organs' surfaces: on the
+wood (< 2 mm) or off it (>= 5 mm). The scene's points themselves are measured too: the share within 1.5 mm of the
+wood's surface and the 95th percentile of their distance to it.
 
-The scan's points and the filter's counts are taken where the mission's ``FuseScan`` calls ``seen_past``, through its
-observer point (``planning.scene.observing_seen_past``).
+The scan's points, its views and what the scene got are taken where the mission's ``FuseScan`` calls ``scan_surface``,
+through its observer point (``planning.surface.observing_scan_surface``).
 
     .venv/bin/python -m bench.diagnostics.scan_filter --seed 6
 """
@@ -22,7 +26,8 @@ from scipy.spatial import cKDTree
 from mission.config import load_config
 from mission.sim_mission import build_sim_mission
 from planning.collision import CollisionWorld
-from planning.scene import PerceivedScene, observing_seen_past
+from planning.scene import PerceivedScene, seen_past
+from planning.surface import observing_scan_surface
 
 
 def _surface(sim) -> tuple[cKDTree, np.ndarray]:
@@ -55,28 +60,38 @@ def main(argv: list[str] | None = None) -> None:
     cfg.mission.segmentation_noise = "thesis"
     runner, sim, log = build_sim_mission(cfg)
     voxel, min_points = cfg.planning.collision.voxel_m, runner.services.scene.min_points["fused"]
-    totals = np.zeros(4, int)  # on / off voxels with every point, on / off without the dropped ones
+    m = cfg.mission
+    totals = np.zeros(6, int)  # on / off voxels: every point, without the dropped ones, what the scene got
+    tree, radii = _surface(sim)
 
-    def voxels(points: np.ndarray, tree: cKDTree, radii: np.ndarray) -> tuple[int, int]:
+    def off_wood(points: np.ndarray) -> np.ndarray:
+        """Each point's distance outside the nearest true organ's surface (m; negative: inside)."""
+        d, i = tree.query(points)
+        return d - radii[i]
+
+    def voxels(points: np.ndarray) -> tuple[int, int]:
         scene = PerceivedScene(_no_world, voxel, min_points={"fused": min_points})
         scene.add_points(points, "fused")
-        d, i = tree.query(scene.layer_points("fused"))
-        off = d - radii[i]
+        off = off_wood(scene.layer_points("fused"))
         return int(np.sum(off < 0.002)), int(np.sum(off >= 0.005))
 
-    def measured(points: np.ndarray, counts: np.ndarray) -> None:
-        tree, radii = _surface(sim)
-        kept = np.asarray(points)[counts < cfg.mission.fused_free_views]
-        row = np.array([*voxels(np.asarray(points), tree, radii), *voxels(kept, tree, radii)])
+    def measured(points: np.ndarray, views, depth_range: tuple[float, float], out: np.ndarray) -> None:
+        counts = seen_past(points, views, depth_range[0], depth_range[1], m.fused_free_margin_m, observed=False)
+        kept = points[counts < m.fused_free_views] if m.fused_free_views else points
+        row = np.array([*voxels(points), *voxels(kept), *voxels(out)])
         totals[:] += row
-        print(f"scan at {sim.clock.now():.1f} s: {len(points)} points, {len(points) - len(kept)} dropped; voxels on the wood "
-              f"{row[0]} -> {row[2]}, 5 mm or more off it {row[1]} -> {row[3]}", flush=True)
+        near = np.abs(off_wood(out)) if len(out) else np.zeros(1)
+        print(f"scan at {sim.clock.now():.1f} s: {len(points)} points, {len(points) - len(kept)} dropped; voxels on the "
+              f"wood {row[0]} -> {row[2]} -> {row[4]}, 5 mm or more off it {row[1]} -> {row[3]} -> {row[5]}; the scene's "
+              f"{len(out)} points: {np.mean(near <= 0.0015):.3f} within 1.5 mm of the wood, "
+              f"p95 {1000 * np.percentile(near, 95):.1f} mm", flush=True)
 
-    with observing_seen_past(measured):
+    with observing_scan_surface(measured):
         result = runner.run()
     log.close()
-    print(f"mission {result.outcome}; all scans: voxels on the wood {totals[0]} -> {totals[2]}, "
-          f"5 mm or more off it {totals[1]} -> {totals[3]}")
+    print(f"mission {result.outcome}; all scans: voxels on the wood {totals[0]} -> {totals[2]} -> {totals[4]}, "
+          f"5 mm or more off it {totals[1]} -> {totals[3]} -> {totals[5]} (every point -> without the dropped ones -> "
+          f"the scene's, {cfg.planning.scan_surface.method})")
 
 
 if __name__ == "__main__":

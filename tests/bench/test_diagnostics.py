@@ -18,6 +18,7 @@ import yaml
 import behaviours.actions.fuse_scan as fuse_scan
 import perception.rules as rules
 import planning.scene
+import planning.surface
 import planning.tasks as tasks
 from perception.rules import add_vigour_observer, measure_vigour, observing_vigour, remove_vigour_observer
 from perception.rules_config import RulesConfig
@@ -57,7 +58,8 @@ def _run(capsys: pytest.CaptureFixture[str], name: str, argv: list[str]) -> str:
     module = importlib.import_module(f"bench.diagnostics.{name}")
     assert module.main(argv) is None
     assert not tasks._task_observers and not rules._vigour_observers and not planning.scene._seen_past_observers
-    assert fuse_scan.seen_past is planning.scene.seen_past
+    assert not planning.surface._observers
+    assert fuse_scan.scan_surface is planning.surface.scan_surface
     return capsys.readouterr().out
 
 
@@ -118,12 +120,13 @@ def test_mission_regions(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> 
 
 def test_scan_filter(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     out = _run(capsys, "scan_filter", ["--seed", "2", "--config", _config(tmp_path)])
-    scans = re.findall(r"^scan at \d+\.\d s: (\d+) points, (\d+) dropped; voxels on the wood (\d+) -> (\d+), 5 mm or more off "
-                       r"it (\d+) -> (\d+)$", out, re.M)
+    scans = re.findall(r"^scan at \d+\.\d s: (\d+) points, (\d+) dropped; voxels on the wood (\d+) -> (\d+) -> (\d+), 5 mm or "
+                       r"more off it (\d+) -> (\d+) -> (\d+); the scene's \d+ points: (0\.\d{3}|1\.000) within 1\.5 mm of the "
+                       r"wood, p95 \d+\.\d mm$", out, re.M)
     assert scans and all(int(n) > int(dropped) > 0 for n, dropped, *_ in scans), out
-    total = np.sum(np.array(scans, int)[:, 2:], axis=0)
-    assert (f"; all scans: voxels on the wood {total[0]} -> {total[1]}, 5 mm or more off it {total[2]} -> {total[3]}"
-            in out), out
+    total = np.sum(np.array([row[2:8] for row in scans], int), axis=0)
+    assert (f"; all scans: voxels on the wood {total[0]} -> {total[1]} -> {total[2]}, 5 mm or more off it {total[3]} -> "
+            f"{total[4]} -> {total[5]} (every point -> without the dropped ones -> the scene's, tsdf)" in out), out
 
 
 def test_collisions(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
