@@ -35,6 +35,8 @@ class TrajectoryTracker:
 
     With ``anchor_window_s`` > 0 the trajectory was sent to start on arrival: its time origin moves to when
     the arm is seen leaving the start (less the command's own time to get there), within the window.
+    ``latency_s`` is that measured latency (s, 0 when the arm left the start early), recorded also when it
+    exceeds the window (the origin then stays at the send time and the following error judges the motion).
 
     ``update`` returns None while the motion goes on, ``Verdict(True)`` once the arm is within the goal
     tolerance and at rest after the trajectory's end, ``Verdict(False, reason)`` when a joint lags its
@@ -55,15 +57,18 @@ class TrajectoryTracker:
         moved = np.max(np.abs(trajectory.q - trajectory.q[0]), axis=1) > self.MOVED_RAD
         self._t_moved = float(trajectory.t[int(np.argmax(moved))]) if moved.any() else 0.0
 
+    def _moved(self, q: np.ndarray) -> bool:
+        return bool(np.max(np.abs(q - self.trajectory.q[0])) > self.MOVED_RAD)
+
     def _anchor(self, stamp: float, q: np.ndarray) -> bool:
         """A trajectory sent to start on arrival: wait (up to the anchor window) for the arm to leave the start,
         then move the time origin by the measured latency. False while still waiting."""
         tau = stamp - self.t_start
-        if np.max(np.abs(q - self.trajectory.q[0])) > self.MOVED_RAD:
+        if self._moved(q):
             latency = tau - self._t_moved
+            self.latency_s = max(0.0, latency)  # measured even when too late to move the origin by
             if 0.0 < latency <= self.anchor_window_s:
                 self.t_start += latency
-                self.latency_s = latency
             self.anchored = True
             return True
         if tau > self._t_moved + self.anchor_window_s:
@@ -79,6 +84,8 @@ class TrajectoryTracker:
             return None
         if not self.anchored and not self._anchor(stamp, q):
             return None
+        if self.latency_s is None and self.anchor_window_s > 0.0 and self._moved(q):
+            self.latency_s = max(0.0, stamp - self.t_start - self._t_moved)  # seen moving after the window
         tau = stamp - self.t_start
         duration = self.trajectory.duration
         self.progress = float(min(1.0, tau / duration)) if duration > 0 else 1.0

@@ -183,6 +183,11 @@ def test_tracker_success_following_error_goal_and_anchoring(robot) -> None:
         v = tr.update(t, traj.sample(max(0.0, t - 0.04))[0], np.zeros(7))
         assert v is None
     assert tr.latency_s == pytest.approx(0.04, abs=0.011)
+    # 300 ms late, past the 0.2 s window: measured, but the origin stays at the send time
+    tr = TrajectoryTracker(traj, 0.0, tol, anchor_window_s=0.2)
+    for t in np.arange(0.0, 0.5, 0.01):
+        tr.update(t, traj.sample(max(0.0, t - 0.3))[0], np.zeros(7))
+    assert tr.latency_s == pytest.approx(0.3, abs=0.011) and tr.t_start == 0.0
 
 
 def test_ros2_config_defaults_and_robot_yaml_load() -> None:
