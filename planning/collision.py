@@ -11,6 +11,8 @@ their centres at least ``touch_margin_m`` outside it: the padding, not the wood.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import fcl
@@ -309,6 +311,17 @@ class CollisionWorld:
             return
         q = self.robot.check_q(q_start, "q_start")
         self._start_q, self._start_pairs, self._start_radius = q.copy(), self._anchor(q, "start"), radius_rad
+
+    @contextlib.contextmanager
+    def allowance_kept(self) -> Iterator[None]:
+        """Whatever the body changes of the jaw allowance and the start and end exemptions is undone on leaving
+        it: a check made in the middle of a plan (another configuration's exemptions) leaves the plan's own."""
+        saved = (self.allowed_points.copy(), self._start_q, set(self._start_pairs), self._start_radius,
+                 dict(self._anchors))
+        try:
+            yield
+        finally:
+            (self.allowed_points, self._start_q, self._start_pairs, self._start_radius, self._anchors) = saved
 
     def exempt_end(self, q_end: np.ndarray | None) -> None:
         """The approach's counterpart of ``exempt_start``'s sliding: the vine spheres the jaws are allowed to touch at

@@ -374,7 +374,25 @@ class MotionPlanner:
             pts = np.vstack([pose.T[:3, 3][None, :], *self._allowed_extra])
             _, first = np.unique(pts.round(6), axis=0, return_index=True)
             res.info["engaged_points"] = pts[np.sort(first)]
+            stuck = self._no_way_out(res.info["cut_q"], res.info["engaged_points"])
+            if stuck is not None:
+                return stuck
         return res
+
+    def _no_way_out(self, q_cut: np.ndarray, engaged: np.ndarray) -> PlanResult | None:
+        """Every later plan leaves a cut by backing off along the tool axis (``plan_back``, ``plan_retreat``,
+        ``plan_to_cut_sequential``): a cut pose with no such retreat would hold the shears on the vine with no
+        plan out, so it is refused here (None: a retreat plans; else the failure, for the next pose to be tried).
+        The check runs with the allowance and exemptions a plan from the cut would have, then restores the plan's."""
+        with self.world.allowance_kept():
+            self.world.set_allowed(engaged)
+            self.world.exempt_start(q_cut)
+            self.world.exempt_end(None)
+            seg, err = self._retreat(q_cut)
+        if seg is not None:
+            return None
+        assert err is not None  # _retreats: no segment, then the first failure
+        return _fail(err.reason, f"no retreat from the cut pose ({err.message})")
 
     # ------------------------------------------------------------------ tasks
     @_observed
@@ -382,7 +400,8 @@ class MotionPlanner:
                     skip_poses: int = 0, sampling: bool = False) -> PlanResult:
         """Aim at the pruning point and engage the shears on it: transit to an approach pose 5-15 cm back
         along the tool axis (joint interpolation, then sampling), then a Cartesian approach (joint
-        interpolation as fallback)."""
+        interpolation as fallback). A cut pose that cannot be left by backing off along the tool axis is passed
+        over for the next (``_no_way_out``): every later plan starts with that retreat."""
         q_start = self.robot.check_q(q_start, "q_start")
         self._allowed_extra = [np.asarray(p, float).reshape(-1, 3) for p in allowed_extra or []]
         self.world.exempt_start(q_start)

@@ -222,3 +222,44 @@ def test_a_plan_whose_timed_trajectory_fails_the_validator_falls_back_to_the_nex
                                                               message="validator: shears_body touches vine:0", planner="task")
     bad = mp.plan_to_cut(q0, target)
     assert not bad.ok and bad.reason == FailureReason.COLLISION and "validator" in bad.message and "1.1.1" in bad.message
+
+
+class _NoBackingOff:
+    """The task's approach planner, but a back-off along the tool axis from a refused configuration fails (as when
+    IK leaves the line part way): what the cut-pose search must see before it settles on a pose."""
+
+    name = "no_backing_off"
+
+    def __init__(self, inner, refuse) -> None:
+        self.inner, self.refuse, self.refused = inner, refuse, 0
+
+    def plan(self, ctx, q_start, goal):
+        if goal.T is not None:
+            T0 = ctx.robot.fk(q_start, "shears_tcp")
+            backwards = float((goal.T[:3, 3] - T0[:3, 3]) @ T0[:3, 2]) < -0.01
+            if backwards and self.refuse(q_start):
+                self.refused += 1
+                return PlanResult(reason=FailureReason.CARTESIAN_INCOMPLETE, message="IK failed at 24% of the line",
+                                  planner=self.name)
+        return self.inner.plan(ctx, q_start, goal)
+
+
+def test_a_cut_pose_with_no_retreat_is_passed_over_for_one_that_can_be_left() -> None:
+    sim = example_sim()
+    mp = planner_for(sim)
+    q0 = sim.robot.named("detect")
+    target = target_on(sim, 3, 0.12, "1.1.1")
+    first = mp.plan_to_cut(q0, target)
+    assert first.ok and first.info["cut_pose_rank"] == 0, first.message
+    stuck = first.info["cut_q"]
+    mp.approach_planner = _NoBackingOff(mp.approach_planner, lambda q: np.allclose(q, stuck, atol=1e-6))
+    res = mp.plan_to_cut(q0, target)
+    assert res.ok, res.message
+    assert mp.approach_planner.refused >= 1 and res.info["cut_pose_rank"] >= 1
+    assert not np.allclose(res.info["cut_q"], stuck, atol=1e-6)
+    out = mp.plan_retreat(res.info["cut_q"], res.info["engaged_points"])
+    assert out.ok, out.message
+    # no pose of the cut can be left: no plan, and the failure says why
+    mp.approach_planner = _NoBackingOff(mp.approach_planner.inner, lambda q: True)
+    bad = mp.plan_to_cut(q0, target)
+    assert not bad.ok and "no retreat from the cut pose" in bad.message and "1.1.1" in bad.message
