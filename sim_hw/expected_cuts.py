@@ -1,14 +1,15 @@
 """The expert's decision and expected cuts for every pruning region of a simulated vine, and the scoring of a
 perceived plan against them in the thesis' categories (Table 5.1).
 
-**Expected decisions** are derived from the *true* geometry by the same documented decision table and placement
-rules as perception (``perception.rules``): the true vine becomes a ``PlantGraph`` (true axes, radii, parentage,
-nodes) in ``base_link``, each region is assessed from the truth (``Vine.region_truth``: location eq. 4.1, basal
-cane by distance along the plant, vigour = mean true diameter over the vigour window, verticality eq. 4.2 on the
-chord perception measures, ``assessment.verticality_length_m`` from where the cane emerges), and
-``perception.rules.plan_cuts`` decides and places the cuts. Canes growing within ``basal_tie_m`` (along the
-plant) of the closest one are equally basal to an expert: each gives an alternative expected plan, and a
-perceived plan may match any of them.
+**Expected decisions** are the expert's, read from the *true* geometry by ``sim_hw.expert``: code written apart
+from the rules under test (``perception.rules``, which this module and ``sim_hw.expert`` never import), from the
+same configured decision table and placement parameters. The true vine becomes a ``PlantGraph`` (true axes,
+radii, parentage, nodes) in ``base_link``, each region is assessed from the truth (``Vine.region_truth``: location
+eq. 4.1, basal cane by distance along the plant, vigour = mean true diameter over the vigour window, verticality
+eq. 4.2 on the chord from where the cane emerges over ``assessment.verticality_length_m``), the first row of the
+decision table it meets decides, and ``sim_hw.expert.expert_cuts`` places the cuts. Canes growing within
+``basal_tie_m`` (along the plant) of the closest one are equally basal to an expert: each gives an alternative
+expected plan, and a perceived plan may match any of them.
 
 **YAML vines may state the expert's decision** (``regions:``, documented in ``examples/vines/README.md``); a
 stated decision, basal cane or list of cuts overrides the derived one for that region.
@@ -33,7 +34,7 @@ above where it emerges when it has none), and it is within ``tolerance_m`` (10 m
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -41,11 +42,10 @@ import numpy as np
 import yaml
 
 from perception import polyline as pl
-from perception.measurements import verticality, verticality_chord
 from perception.plant_graph import graph_from_organs
 from perception.plant_types import DECISIONS, Cut, CutPlan, Organ, PlantGraph, PruningRegion
-from perception.rules import adjacent_origins, decide, parent_span, place_cuts
 from perception.rules_config import RulesConfig
+from sim_hw.expert import chord_verticality, expert_cuts, neighbour_origins, optional_parent_cut, table_decision
 from sim_hw.vine import RegionTruth, TruthParams, Vine, VineError
 
 CATEGORIES: tuple[str, ...] = ("correct_cut", "incorrect_length", "incorrect_cane", "incorrect_case", "incomplete_pruning")
@@ -128,8 +128,7 @@ def _true_region(vine: Vine, graph: PlantGraph, truth: RegionTruth, basal: int |
     if basal is not None:
         c = graph.organs[basal]
         parent = graph.organs[c.parent].class_name  # type: ignore[index]
-        vertical, ratios = verticality(*verticality_chord(c, a.verticality_length_m), graph.up, graph.row,
-                                       a.alpha_lateral_deg, a.alpha_cross_deg)
+        vertical, ratios = chord_verticality(graph, c, a.verticality_length_m, a.alpha_lateral_deg, a.alpha_cross_deg)
         vig = true_vigour_mm(vine, graph, basal, cfg)
         growth = "up" if float((c.end - c.origin) @ graph.up) >= 0 else "down"
     sp = None
@@ -145,38 +144,19 @@ def _true_region(vine: Vine, graph: PlantGraph, truth: RegionTruth, basal: int |
         too_close=bool(sp is not None and sp < a.spacing_threshold_m))
 
 
-def _optional_parent_cut(graph: PlantGraph, plan: CutPlan, cfg: RulesConfig, plant: int, number: int) -> list[Cut]:
-    """The second cut the rules skipped because the parent extends too little above the kept cane."""
-    if plan.decision not in ("spur_cut", "replacement_cut", "base_bud_cut") or plan.region.basal_cane is None:
-        return []
-    cane = graph.organs[plan.region.basal_cane]
-    parent = graph.organs[cane.parent]  # type: ignore[index]
-    if parent.class_name == "cordon" or any(c.role == "parent" for c in plan.cuts):
-        return []
-    a, b = parent_span(graph, cane)
-    if b - a <= 1e-4:
-        return []
-    s = (a + b) / 2.0
-    t = parent.tangent_at(s)
-    return [Cut(parent.point_at(s), t, pl.across(t, graph.view), plan.decision, "parent", f"{plant}.{number}.opt",
-                parent.id, parent.class_name, s, (a, b), len(plan.cuts) + 1)]
-
-
 def expected_regions(vine: Vine, T_world_base: np.ndarray, config: RulesConfig | None = None, plant: int = 1,
                      basal_tie_m: float = 0.005, overrides: dict[int, dict] | None = None) -> list[ExpectedRegion]:
     """The expected decision and cuts of every region of ``vine`` (module docstring); positions in base_link.
 
     ``overrides``: per region root id, the expert's statement read from a YAML vine (``read_regions``).
     """
-    cfg = (config or RulesConfig()).model_copy(deep=True)
-    cfg.placement.span_uncertainty_m = 0.0  # the expert sees the true span ...
-    cfg.placement.next_organ_margin_m = 0.0  # ... and where the next organ truly emerges
+    cfg = config or RulesConfig()
     graph = truth_graph(vine, T_world_base)
     truths = vine.region_truth(truth_params_for(cfg))
     out = []
     for t in truths:
         root = graph.organs[t.root]
-        neighbours = adjacent_origins(graph, root)
+        neighbours = neighbour_origins(graph, root)
         number = t.index + 1
         ov = (overrides or {}).get(t.root, {})
         if "basal_cane" in ov:
@@ -191,29 +171,18 @@ def expected_regions(vine: Vine, T_world_base: np.ndarray, config: RulesConfig |
         plans = []
         for basal in cands:
             region = _true_region(vine, graph, t, basal, neighbours, cfg)
-            decision, row, reason = decide(region, cfg)
+            decision, row, reason = table_decision(region, cfg.decision_table)
             if "decision" in ov:
                 decision, row, reason = ov["decision"], -1, "stated in the vine file"
-            cuts, warnings = place_cuts(graph, region, decision, cfg, plant, number)
-            cuts = [_open_above(graph, c) for c in cuts]
+            cuts = expert_cuts(graph, region, decision, cfg.placement, plant, number)
             if "cuts" in ov:
                 cuts = _stated_cuts(graph, ov["cuts"], decision, plant, number)
-            plans.append(CutPlan(plant, region, decision, row, reason, cuts, warnings))
-        optional = [] if "cuts" in ov else _optional_parent_cut(graph, plans[0], cfg, plant, number)
+            plans.append(CutPlan(plant, region, decision, row, reason, cuts))
+        first = plans[0]
+        optional = [] if "cuts" in ov else optional_parent_cut(graph, first.region, first.decision, first.cuts, plant,
+                                                                number)
         out.append(ExpectedRegion(t.index, t.root, t, plans, optional, "yaml" if ov else "table"))
     return out
-
-
-def _open_above(graph: PlantGraph, cut: Cut) -> Cut:
-    """``cut`` with its upper bound at the end of its cane where that bound is eq. 4.5's d-point, not a node (the
-    true cane has no node N + 1, or no node at all for a base-bud cut): anywhere above node N keeps N nodes, and
-    the tolerance still holds the cut to the expert's point."""
-    if cut.role not in ("kept_cane", "base_bud"):
-        return cut
-    lo, hi = cut.between
-    if any(abs(n.parent_s - hi) < 1e-9 for n in graph.nodes_of(cut.organ)):
-        return cut
-    return replace(cut, between=(lo, max(hi, graph.organs[cut.organ].length)))
 
 
 def _stated_cuts(graph: PlantGraph, stated: list[dict], decision: str, plant: int, number: int) -> list[Cut]:

@@ -140,6 +140,33 @@ def test_a_kept_cane_with_no_node_above_the_last_kept_one_is_cut_anywhere_near_t
     assert score_region(spur, higher, vine, T_WB)[0] == "incorrect_length"
 
 
+def test_the_expected_cuts_import_nothing_from_the_rules_under_test():
+    import subprocess
+    import sys
+
+    code = ("import sys, sim_hw.expected_cuts, sim_hw.expert; "
+            "print(sorted(m for m in sys.modules if m in ('perception.rules', 'perception.rules_stage')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=Path(__file__).resolve().parents[2])
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+def test_a_bug_in_the_rules_placement_is_graded_against_the_experts_own_cuts(monkeypatch):
+    import perception.rules as rules
+
+    vine = load_vine_file(VINE)
+    spur = expected_for_file(VINE, vine, T_WB)[0]
+    graph = truth_graph(vine, T_WB)
+    plan = rules.plan_cuts(graph, spur.plans[0].region, RulesConfig())
+    assert score_region(spur, plan, vine, T_WB)[0] == "correct_cut"  # the rules on the truth agree with the expert
+    # the rules' eq. 4.5 broken: every cut at its lower point (on node N, not half way to node N + 1)
+    monkeypatch.setattr(rules, "eq45_point", lambda p1, p2, d: np.asarray(p1, float).copy())
+    bugged = rules.plan_cuts(graph, spur.plans[0].region, RulesConfig())
+    again = expected_for_file(VINE, vine, T_WB)[0]
+    assert [c.s for c in again.plans[0].cuts] == [c.s for c in spur.plans[0].cuts]  # the expert is not moved by it
+    assert score_region(again, bugged, vine, T_WB)[0] == "incorrect_length"
+
+
 # ---------------------------------------------------------------------------------------------- end to end
 def low_res_sim() -> SimConfig:
     sim = sim_for("perfect")
