@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -12,8 +13,9 @@ from py_trees.common import Access, Status
 from behaviours import keys
 from behaviours.config import MissionConfig
 from behaviours.jobs import InlineJobs
-from behaviours.record import MissionRecord
+from behaviours.record import MissionRecord, RegionEnd
 from core.frames import SHEARS_TCP
+from core.observers import Observers
 from hardware.interfaces import Hardware
 from perception.types import CLASS_IDS
 
@@ -27,7 +29,8 @@ class MissionServices:
     ``(fusion, region, regions, views=None) -> perception.rules_stage.RulesOutcome``, ``views`` the scan's
     (frames, instances per frame); ``rules.follow_up_of(fusion, region) -> RulesOutcome`` for follow-up scans);
     ``log``: the report's EventLog; ``jobs``:
-    InlineJobs or ThreadJobs; ``mission``: MissionConfig.
+    InlineJobs or ThreadJobs; ``mission``: MissionConfig; ``region_ends``: observers of every region's end, each called
+    with a ``behaviours.record.RegionEnd`` (the report's region pictures); they must change nothing.
     """
 
     robot: Any
@@ -39,6 +42,7 @@ class MissionServices:
     log: Any
     mission: MissionConfig
     jobs: Any = None
+    region_ends: Observers[Callable[[RegionEnd], None]] = field(default_factory=Observers)
 
     def __post_init__(self) -> None:
         self.jobs = self.jobs or InlineJobs()

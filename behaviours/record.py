@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from perception.plant_types import Cut
+from perception.types import RGBDFrame
 
 
 @dataclass
@@ -67,6 +68,19 @@ class RegionRecord:
     follow_up: str = ""  # what a follow-up scan changed ("" when none was made)
     second_look: str = ""  # what a second look changed ("" when none was made)
 
+    def unfinished(self) -> str | None:
+        """Why this record shows the region's pruning unfinished, in the operator's words; None when every cut was
+        executed and the region was not left before its end. The first cut not executed (its reason: no pose in the
+        window, planning failed with the planner's reason, a jam, skipped after N attempts), else the region's status
+        when it was left (pending, skipped, unreachable) with its reason. The score adds what the referee saw
+        (``mission.evaluation.incomplete_cause``); the region's picture shows this."""
+        for c in self.cuts:
+            if c.status != "executed":
+                return f"{c.designation} {c.status}: {c.reason or self.last_failure or self.reason or 'not attempted'}"
+        if self.status in ("pending", "skipped", "unreachable"):
+            return f"region {self.status}{': ' + self.reason if self.reason else ''}"
+        return None
+
     def to_json(self) -> dict:
         return {"id": self.id, "class": self.class_name, "origin_m": [round(float(v), 4) for v in self.origin],
                 "found_in_scan": self.found, "status": self.status, "decision": self.decision, "reason": self.reason,
@@ -74,6 +88,21 @@ class RegionRecord:
                 "cuts_missed": sum(c.status == "missed" for c in self.cuts), "recoveries": self.recoveries,
                 "cuts": [c.to_json() for c in self.cuts], "fusion": self.fusion, "follow_up": self.follow_up,
                 "second_look": self.second_look}
+
+
+@dataclass(frozen=True, eq=False)  # holds arrays: compared by identity
+class RegionEnd:
+    """A region's work has ended: done, skipped, no cut, duplicate, unreachable, or the mission ended first
+    (``MissionServices.region_ends`` is notified with it; the report draws the region's picture from it).
+
+    ``region``: its record; ``target``: the centre of its scan pattern (base_link; None when it was never scanned);
+    ``frames``: its scan frames (RGBDFrame, empty when it was never scanned); ``note``: why it ended otherwise than by
+    its own steps ("" when it did)."""
+
+    region: RegionRecord
+    target: np.ndarray | None = None
+    frames: tuple[RGBDFrame, ...] = ()
+    note: str = ""
 
 
 @dataclass

@@ -3,7 +3,8 @@
 An ``Observers`` registry sits beside the code it observes (a module or an instance); the code calls it with what it
 has computed after computing it, and registered callbacks must not change it. With nothing registered a call costs
 one truth test. Registries: ``planning.tasks`` (every planning task), ``planning.scene`` (``seen_past``),
-``perception.rules`` (the mask-width vigour read), ``sim_hw.world.SimWorld`` (the referee's collisions)."""
+``perception.rules`` (the mask-width vigour read), ``sim_hw.world.SimWorld`` (the referee's collisions),
+``behaviours.base.MissionServices.region_ends`` (each region's end: the report's region pictures)."""
 
 from __future__ import annotations
 

@@ -89,16 +89,13 @@ def incomplete_cause(rec, plan, closes: dict[str, CutEvent | None]) -> str | Non
         return f"no plan ({rec.status}{': ' + rec.reason if rec.reason else ''})"
     for c in rec.cuts:
         if c.status != "executed":
-            why = c.reason or rec.last_failure or rec.reason or "not attempted"
-            return f"{c.designation} {c.status}: {why}"
+            break  # the record names it (RegionRecord.unfinished)
         ev = closes.get(c.designation)
         if ev is None:
             return f"{c.designation}: no close of the shears where its plan put the blades"
         if ev.outcome != "cut":
             return f"{c.designation}: the shears closed but {ev.outcome}"
-    if rec.status in ("pending", "skipped", "unreachable"):  # the region was left before its pruning was finished
-        return f"region {rec.status}{': ' + rec.reason if rec.reason else ''}"
-    return None
+    return rec.unfinished()  # a cut not executed, or the region left before its pruning was finished
 
 
 def evaluate_mission(result, sim, cfg, match_m: float = 0.06) -> dict:

@@ -37,6 +37,7 @@ from behaviours.base import MissionServices
 from behaviours.jobs import InlineJobs, ThreadJobs
 from hardware.ros2.config import Ros2Config
 from mission.config import Config, ConfigError, config_from_dict, read_config_data
+from mission.region_pictures import RegionPictures
 from mission.report import EventLog
 from mission.runner import MissionResult, MissionRunner
 from mission.summary import build_summary
@@ -219,13 +220,16 @@ class _Pacer:
 def build_ros_mission(config: Config, hardware, static_world, ground_z: float, segmenter, rules,
                       report_dir: str | Path | None = None, jobs: str = "inline",
                       advance=None) -> tuple[MissionRunner, EventLog]:
-    """The runner on the ROS 2 hardware, with the same services the in-process mission has."""
+    """The runner on the ROS 2 hardware, with the same services the in-process mission has (with ``report_dir``,
+    the region pictures too: the same tree tells them of each region's end with the adapters' frames)."""
     robot = RobotModel(config.robot)
     events = EventLog(report_dir)
     scene = PerceivedScene.from_config(static_world, config.planning, ground_z)
     services = MissionServices(
         robot=robot, planning=config.planning, scene=scene, segmenter=segmenter, fusion=config.perception.fusion,
         rules=rules, log=events, mission=config.mission, jobs=ThreadJobs() if jobs == "thread" else InlineJobs())
+    if report_dir is not None:
+        services.region_ends.add(RegionPictures(Path(report_dir) / "regions", plant=getattr(rules, "plant", 1)))
     runner = MissionRunner(hardware, services, advance or _Pacer())
     return runner, events
 

@@ -7,12 +7,13 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
 import py_trees
 from py_trees.common import Status
 
 from behaviours import keys
 from behaviours.base import MissionServices
-from behaviours.record import MissionRecord
+from behaviours.record import MissionRecord, RegionEnd
 from core.frames import BASE, END_EFFECTOR, SHEARS_TCP
 from hardware.interfaces import Hardware
 from trees.mission_tree import create_mission_tree, initialise_blackboard
@@ -57,6 +58,8 @@ class MissionRunner:
         self.recorder = recorder
         if recorder is not None:
             services.log.subscribe(recorder)
+        self._ended: set[int] = set()  # the regions whose end services.region_ends was told
+        services.region_ends.add(lambda end: self._ended.add(end.region.id))
         self.tree.setup(hardware=hardware, services=services, recorder=recorder)
         self._stop_requested = False
         self._ticks = 0
@@ -114,6 +117,21 @@ class MissionRunner:
         links = [frames[f][:3, 3].round(4).tolist() for f in _LINK_FRAMES]
         log.emit("tick", now, tick=self._ticks, changed=changed, q=q.round(5).tolist(), links=links)
 
+    def _end_open_regions(self, outcome: str) -> None:
+        """Every region of the record ends once (``services.region_ends``): those the mission left unfinished end with
+        it, the one it was in with its scan frames (the tree empties SCAN_FRAMES at each region's end)."""
+        current = self.bb.get(keys.REGION)
+        for r in self.record.regions:
+            if r.id in self._ended:
+                continue
+            if current is not None and current.id == r.id:
+                frames = tuple(self.bb.get(keys.SCAN_FRAMES) or ())
+                end = RegionEnd(r, np.asarray(current.target, float), frames,
+                                note=f"the mission ended ({outcome}) during this region")
+            else:
+                end = RegionEnd(r, note=f"not reached: the mission ended ({outcome})")
+            self.services.region_ends.notify(end)
+
     def run(self, on_tick: Callable[[MissionRunner], None] | None = None) -> MissionResult:
         cfg = self.services.mission
         t_start = time.perf_counter()
@@ -150,6 +168,7 @@ class MissionRunner:
         rec = self.record
         rec.outcome = outcome
         rec.reason = reason
+        self._end_open_regions(outcome)
         result = MissionResult(outcome, reason, self.hardware.clock.now(), compute, rec, ticks)
         result.rules = self.services.rules
         return result

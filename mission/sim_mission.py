@@ -11,6 +11,7 @@ import numpy as np
 from behaviours.base import MissionServices
 from hardware.interfaces import Camera
 from mission.config import Config
+from mission.region_pictures import RegionPictures
 from mission.report import EventLog
 from mission.runner import MissionRunner
 from perception.rules_stage import RulesStage
@@ -63,7 +64,7 @@ def build_sim_mission(config: Config, vine: Vine | None = None, faults: list[str
                       report_dir: str | Path | None = None, rules=None, media: bool = False,
                       recorder_stream=None) -> tuple[MissionRunner, SimRobot, EventLog]:
     """The runner, the simulated robot and the report of a mission on the fake. ``rules`` replaces the rules
-    stage (tests)."""
+    stage (tests). With ``report_dir``, every region's picture goes to ``report_dir/regions`` as its work ends."""
     sim = build_sim(config.sim, config.robot, vine=vine, faults=faults)
     if vine is None:
         stated_regions(config.sim.vine, sim.vine)  # a vine file's statements are checked before the arm moves
@@ -81,6 +82,8 @@ def build_sim_mission(config: Config, vine: Vine | None = None, faults: list[str
         segmenter=OracleSegmenter(config.mission.segmentation_noise, seed=config.sim.seed),
         fusion=config.perception.fusion, rules=rules or RulesStage(config, sim.camera.intrinsics), log=log,
         mission=config.mission)
+    if report_dir is not None:
+        services.region_ends.add(RegionPictures(Path(report_dir) / "regions", plant=getattr(services.rules, "plant", 1)))
     camera = _TimedCamera(sim.camera)
     hardware = sim.hardware
     hardware.camera = camera

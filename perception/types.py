@@ -38,6 +38,16 @@ class CameraIntrinsics:
     def K(self) -> np.ndarray:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
+    def project(self, points_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates ``(N, 2)`` (u right, v down; pixel centres at integers, OpenCV) of points ``(N, 3)`` in
+        ``camera_color_optical_frame``, and which of them lie in front of the camera (z > 0). A point at or behind the
+        camera's plane has no pixel (NaN): the pinhole would mirror it into the image."""
+        p = np.asarray(points_camera, float).reshape(-1, 3)
+        front = p[:, 2] > 0.0
+        z = np.where(front, p[:, 2], np.nan)
+        uv = np.column_stack([self.fx * p[:, 0] / z + self.cx, self.fy * p[:, 1] / z + self.cy])
+        return uv, front
+
     @classmethod
     def from_hfov(cls, width: int, height: int, hfov_deg: float) -> CameraIntrinsics:
         fx = (width / 2.0) / np.tan(np.radians(hfov_deg) / 2.0)
@@ -75,6 +85,13 @@ class RGBDFrame:
     @property
     def K(self) -> np.ndarray:
         return self.intrinsics.K
+
+    def project(self, points_base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates in this frame's image of points ``(N, 3)`` in ``base_link``, and which lie in front of
+        the camera (``CameraIntrinsics.project``, after ``T_base_camera``'s inverse)."""
+        T = self.T_base_camera
+        p_cam = (np.asarray(points_base, float).reshape(-1, 3) - T[:3, 3]) @ T[:3, :3]
+        return self.intrinsics.project(p_cam)
 
 
 @dataclass

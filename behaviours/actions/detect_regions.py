@@ -5,7 +5,7 @@ from py_trees.common import Status
 
 from behaviours import keys
 from behaviours.base import MissionBehaviour
-from behaviours.record import RegionRecord
+from behaviours.record import RegionEnd, RegionRecord
 from perception.regions import RegionTarget, merge_region_candidates, region_candidates
 
 
@@ -14,7 +14,8 @@ class DetectRegions(MissionBehaviour):
     cordon), merged across frames, nearest first; regions beyond reach are recorded as unreachable.
 
     SUCCESS always once the frames are processed (a vine with no regions is a valid, empty mission).
-    Reads DETECT_FRAMES; writes REGIONS and the mission record.
+    Reads DETECT_FRAMES; writes REGIONS and the mission record. An unreachable region's work ends here
+    (``services.region_ends`` is told, without frames).
     """
 
     reads = (keys.DETECT_FRAMES,)
@@ -38,6 +39,8 @@ class DetectRegions(MissionBehaviour):
             if r in far:
                 rr.status, rr.reason = "unreachable", f"{np.linalg.norm(r.origin):.2f} m from the base"
             rec.regions.append(rr)
+            if r in far:
+                self.services.region_ends.notify(RegionEnd(rr))
         self.bb.set(keys.REGIONS, reach)
         self.event("regions", detected=len(regions), reachable=len(reach), regions=[r.to_json() for r in regions])
         return self.ok(f"{len(reach)} regions in reach, {len(far)} out of reach")

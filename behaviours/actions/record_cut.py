@@ -5,6 +5,7 @@ from py_trees.common import Status
 
 from behaviours import keys
 from behaviours.base import MissionBehaviour
+from behaviours.record import RegionEnd
 
 
 class RecordCut(MissionBehaviour):
@@ -41,10 +42,12 @@ class RecordCut(MissionBehaviour):
 
 class RecordRegion(MissionBehaviour):
     """Record the end of the current region: ``done`` or ``skipped`` (with the last error; the region's last failure
-    when the steps that made the arm safe since cleared it). Always SUCCESS."""
+    when the steps that made the arm safe since cleared it), and tell ``services.region_ends`` (a ``RegionEnd`` with
+    the region's scan frames and the centre of its scan pattern). Always SUCCESS. Empties SCAN_FRAMES and
+    SCAN_INSTANCES: the region's scan is over, and a region left before its scan must not be given this one's frames."""
 
     reads = (keys.REGION, keys.ERROR, keys.LAST_FAILURE)
-    writes = (keys.SCAN_SCALE, keys.RECORD)
+    writes = (keys.SCAN_SCALE, keys.RECORD, keys.SCAN_FRAMES, keys.SCAN_INSTANCES)
 
     def __init__(self, name: str, status: str) -> None:
         super().__init__(name)
@@ -63,4 +66,9 @@ class RecordRegion(MissionBehaviour):
             rec.reason = str(self.bb.get(keys.ERROR) or rec.last_failure or "failed")
         self.bb.set(keys.SCAN_SCALE, 1.0)
         self.event("region_end", region=None if rec is None else rec.id, status=self.result)
+        if rec is not None:
+            frames = tuple(self.bb.get(keys.SCAN_FRAMES) or ())
+            self.services.region_ends.notify(RegionEnd(rec, np.asarray(self.bb.get(keys.REGION).target, float), frames))
+        self.bb.set(keys.SCAN_FRAMES, [])
+        self.bb.set(keys.SCAN_INSTANCES, [])
         return self.ok(self.result)
