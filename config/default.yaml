@@ -82,11 +82,11 @@ planning:  # Motion planning for the Gen3 and the shears.
     validate_resolution_rad: 0.005  # fine validator spacing (rad)
   tasks:  # The four pruning tasks (thesis chapter 6).
     approach_distances_m: [0.08, 0.05, 0.12, 0.15]  # approach/retreat distances along the tool axis tried in order (m)
-    cut_yaw_deg: [0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0]  # approach rotations about the organ axis (deg)
-    cut_pitch_deg: [0.0, 20.0, -20.0, 40.0, -40.0]  # approach tilts towards or away from the organ (deg)
-    cut_roll_deg: [0.0, 25.0, -25.0]  # blade-plane rotations about the tool axis (deg)
+    cut_yaw_deg: [0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0, 75.0, -75.0, 90.0, -90.0]  # approach rotations about the organ axis (deg)
+    cut_pitch_deg: [0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0]  # approach tilts towards or away from the organ (deg)
+    cut_roll_deg: [0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0]  # blade-plane rotations about the tool axis (deg)
     max_cut_poses: 6  # best-ranked cut poses tried by plan_to_cut
-    cut_pose_candidates: 150  # reachable pose candidates plan_to_cut checks with IK and collision, per point
+    cut_pose_candidates: 600  # reachable pose candidates plan_to_cut checks with IK and collision, per point (best first: the first collision-free ones end the search; a cut no pose fits costs them all)
     cut_slide_m: [0.003, -0.003, 0.006, -0.006, 0.01, -0.01, 0.015, 0.02]  # offsets along the organ tried, in order, when no pose at the pruning point is collision-free; only those inside the cut's window (the rules' bounds less a margin) (m)
     behind_limit_deg: 80.0  # max angle of the approach from the into-row direction (deg)
     scan_distance_m: 0.3  # camera distance to the scan target (m)

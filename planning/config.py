@@ -245,18 +245,21 @@ class TaskConfig(Strict):
         (0.08, 0.05, 0.12, 0.15), description="approach/retreat distances along the tool axis tried in order (m)"
     )
     cut_yaw_deg: tuple[float, ...] = Field(
-        (0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0),
+        (0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0, 75.0, -75.0, 90.0, -90.0),
         description="approach rotations about the organ axis (deg)",
     )
     cut_pitch_deg: tuple[float, ...] = Field(
-        (0.0, 20.0, -20.0, 40.0, -40.0), description="approach tilts towards or away from the organ (deg)"
+        (0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0),
+        description="approach tilts towards or away from the organ (deg)",
     )
     cut_roll_deg: tuple[float, ...] = Field(
-        (0.0, 25.0, -25.0), description="blade-plane rotations about the tool axis (deg)"
+        (0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0), description="blade-plane rotations about the tool axis (deg)"
     )
     max_cut_poses: int = Field(6, ge=1, le=200, description="best-ranked cut poses tried by plan_to_cut")
     cut_pose_candidates: int = Field(
-        150, ge=1, le=2000, description="reachable pose candidates plan_to_cut checks with IK and collision, per point")
+        600, ge=1, le=2000,
+        description="reachable pose candidates plan_to_cut checks with IK and collision, per point (best first: the "
+        "first collision-free ones end the search; a cut no pose fits costs them all)")
     cut_slide_m: tuple[float, ...] = Field(
         (0.003, -0.003, 0.006, -0.006, 0.01, -0.01, 0.015, 0.02),
         description="offsets along the organ tried, in order, when no pose at the pruning point is collision-free; "

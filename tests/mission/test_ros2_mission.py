@@ -83,9 +83,9 @@ def test_mission_over_dds_in_lockstep_matches_the_in_process_mission(tmp_path) -
     assert via["ros"]["frames_dropped"] == 0 and via["ros"]["frames_captured"] >= 12
     assert (tmp_path / "summary.json").is_file() and (tmp_path / "events.jsonl").is_file()
     assert json.loads((tmp_path / "summary.json").read_text())["referee"]["cuts"]
-    for r in via["regions"]:  # the region pictures, drawn on the adapters' frames (424 px, upscaled twice)
+    for r in via["regions"]:  # the region pictures, drawn on the adapters' 424 x 240 frames, upright, upscaled
         with Image.open(tmp_path / "regions" / f"1.{r['id']}.png") as image:
-            assert image.size[0] == 848 and image.size[1] > 480, r
+            assert image.size[0] in (848, 720) and image.size[1] > 480, r  # 424 px twice, or turned: 240 px 3 times
     # what the node published
     designations = sorted(c["designation"] for r in via["regions"] for c in r["cuts"])
     labels = sorted(m.text for m in obs.markers.markers if m.text)
