@@ -304,7 +304,10 @@ def test_cut_window_keeps_the_cut_between_its_nodes() -> None:
 
 def test_a_mission_with_the_real_rules_is_reproducible() -> None:
     """Seeded everything (the oracle segmenter, IK seeds, OMPL's generator, iteration budgets): the same vine and
-    seed give the same decisions, cut points and robot time, recoveries and slides included."""
+    seed give the same decisions, cut points and robot time, recoveries and slides included. Open3D runs on one
+    thread here: its parallel reductions (registration, the scan's TSDF) sum in the order its threads finish, and a
+    last-digit difference can move a candidate pose across a collision threshold."""
+    import open3d as o3d
     from scipy.spatial import cKDTree
 
     from mission.sim_mission import build_sim_mission
@@ -312,14 +315,18 @@ def test_a_mission_with_the_real_rules_is_reproducible() -> None:
     from perception.rules_stage import RulesStage
 
     runs = []
-    for _ in range(2):
-        cfg = small_config(seed=2)
-        cfg.planning.planners.sampling_time_s = 30.0  # only the iteration budget may stop OMPL, even on a slow machine
-        runner, sim, log = build_sim_mission(cfg, rules=None)
-        result = runner.run()
-        log.close()
-        assert isinstance(result.rules, RulesStage)
-        runs.append((result, build_summary(result, sim)))
+    o3d.utility.set_max_threads(1)
+    try:
+        for _ in range(2):
+            cfg = small_config(seed=2)
+            cfg.planning.planners.sampling_time_s = 30.0  # only the iteration budget may stop OMPL, even on a slow machine
+            runner, sim, log = build_sim_mission(cfg, rules=None)
+            result = runner.run()
+            log.close()
+            assert isinstance(result.rules, RulesStage)
+            runs.append((result, build_summary(result, sim)))
+    finally:
+        o3d.utility.set_max_threads(0)  # Open3D's own default again
     (r1, s1), (r2, s2) = runs
     # the last region's plant graph put its cordon in the planning scene all round: the underside no camera saw, on the
     # true cordon's surface (within a few mm: its axis and diameter are measured on the front half)
