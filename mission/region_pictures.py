@@ -286,8 +286,8 @@ def region_picture(end: RegionEnd, plant: int = 1) -> RegionPicture:
 class RegionPictures:
     """Writes ``directory/P.R.png`` for every region whose end it is told of (``MissionServices.region_ends``), at
     once (a killed mission keeps those of the regions already ended); a region ended again is drawn again. A picture
-    that cannot be written is logged and skipped: the report's pictures never stop a mission. ``seconds``: the time
-    spent drawing and writing, all regions together."""
+    that cannot be drawn or written is logged and skipped: the report's pictures never stop a mission. ``seconds``:
+    the time spent drawing and writing, all regions together."""
 
     def __init__(self, directory: str | Path, plant: int = 1) -> None:
         self.directory = Path(directory)
@@ -304,7 +304,7 @@ class RegionPictures:
             region_picture(end, self.plant).image.save(tmp, format="PNG", compress_level=1)
             tmp.replace(path)
             self.written[end.region.id] = path
-        except OSError as e:
-            log.warning("region picture %s not written: %s", path, e)
+        except Exception as e:  # a picture is the report's, never the mission's: a disk or drawing error is logged
+            log.warning("region picture %s not written: %s: %s", path, type(e).__name__, e)
         finally:
             self.seconds += time.perf_counter() - t

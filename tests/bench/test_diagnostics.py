@@ -169,6 +169,17 @@ def _same_plan(a, b) -> bool:
     return all(np.array_equal(getattr(a.trajectory, k), getattr(b.trajectory, k)) for k in ("t", "q", "qd", "qdd"))
 
 
+def test_true_poses(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    one_pose = tmp_path / "one_pose.yaml"  # a grid of the nominal pose alone, checked once: fewer cuts fit
+    one_pose.write_text(yaml.safe_dump({"planning": {"tasks": {"cut_yaw_deg": [0.0], "cut_pitch_deg": [0.0],
+                                                               "cut_roll_deg": [0.0], "cut_pose_candidates": 1}}}))
+    out = _run(capsys, "true_poses", ["--seeds", "3", "--config", str(one_pose), "--config", ""])
+    rows = re.findall(r"^vine 3 1\.\d+\.\d \w+: \[.+\] (?:yaw|no pose).*$", out, re.M)
+    totals = dict(re.findall(r"^(\S+): (\d+) of \d+ cuts with a collision-free pose on the true vine$", out, re.M))
+    assert rows and set(totals) == {str(one_pose), "defaults"}, out
+    assert int(totals[str(one_pose)]) < int(totals["defaults"]) <= len(rows), out
+
+
 def test_task_observers_see_every_task_and_change_nothing() -> None:
     sim = example_sim()
     q0 = sim.robot.named("detect")

@@ -215,3 +215,21 @@ def test_a_frame_taken_rolled_is_turned_upright_with_its_marks() -> None:
         assert _is(pic.image, (x, h - 5), (255, 0, 0), tol=0), corner  # the camera's top left, turned with it
         assert _ring_at(pic.image, pic.marks["planned 1.1.1"]) == 4
         assert np.allclose(pic.marks["planned 1.1.1"], _pixel(frame, high, pic.scale))
+
+
+def test_a_picture_that_cannot_be_drawn_is_logged_and_the_mission_goes_on(tmp_path: Path, caplog, monkeypatch) -> None:
+    import mission.region_pictures as pictures_module
+
+    rec = RegionRecord(2, "spur", np.zeros(3), status="done", decision="spur cut")
+    pictures = pictures_module.RegionPictures(tmp_path / "regions")
+
+    def broken(end, plant=1):
+        raise ValueError("a drawing bug")
+
+    with monkeypatch.context() as m:
+        m.setattr(pictures_module, "region_picture", broken)
+        pictures(RegionEnd(rec))  # returns: nothing raised into the tree
+    assert 2 not in pictures.written and not (tmp_path / "regions" / "1.2.png").exists()
+    assert "region picture" in caplog.text and "ValueError: a drawing bug" in caplog.text
+    pictures(RegionEnd(rec))  # the next picture is written as before
+    assert (tmp_path / "regions" / "1.2.png").is_file()
