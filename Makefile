@@ -19,7 +19,9 @@ system-deps:
 	@bash scripts/system-deps.sh
 
 mission: system-deps $(STAMP)
-	$(VENV)/bin/vineprune mission --seed $(SEED) --report $(REPORT)
+	@# a report directory takes one mission: the latest replaces the report before it (and nothing that is no report)
+	if [ -f "$(REPORT)/events.jsonl" ]; then rm -rf -- "$(REPORT)"; fi
+	$(VENV)/bin/vineprune mission --seed $(SEED) --report $(REPORT) || [ $$? -eq 3 ]  # 3: ran to its end, with misses
 
 PACKAGES := core cli bench mission trees behaviours perception planning hardware sim_hw
 

@@ -30,7 +30,8 @@ class MissionServices:
     (frames, instances per frame); ``rules.follow_up_of(fusion, region) -> RulesOutcome`` for follow-up scans);
     ``log``: the report's EventLog; ``jobs``:
     InlineJobs or ThreadJobs; ``mission``: MissionConfig; ``region_ends``: observers of every region's end, each called
-    with a ``behaviours.record.RegionEnd`` (the report's region pictures); they must change nothing.
+    with a ``behaviours.record.RegionEnd`` (the report's region pictures); they must change nothing; ``planner_wrap``:
+    called with every MotionPlanner a leaf makes, returns the planner to use (the fake's injected planning failures).
     """
 
     robot: Any
@@ -43,6 +44,7 @@ class MissionServices:
     mission: MissionConfig
     jobs: Any = None
     region_ends: Observers[Callable[[RegionEnd], None]] = field(default_factory=Observers)
+    planner_wrap: Callable[[Any], Any] | None = None  # wraps every MotionPlanner the leaves make (fault injection)
 
     def __post_init__(self) -> None:
         self.jobs = self.jobs or InlineJobs()
@@ -199,4 +201,5 @@ class JobBehaviour(MissionBehaviour):
         from planning.tasks import MotionPlanner
 
         sv = self.services
-        return MotionPlanner(sv.robot, sv.scene.world(), sv.planning)
+        planner = MotionPlanner(sv.robot, sv.scene.world(), sv.planning)
+        return planner if sv.planner_wrap is None else sv.planner_wrap(planner)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from core.config import Strict
 
@@ -11,7 +11,18 @@ class MissionConfig(Strict):
     """How the mission tree sequences and recovers."""
 
     tick_s: float = Field(0.05, gt=0.001, le=1.0, description="time between ticks of the tree (s, robot time)")
-    timeout_s: float = Field(900.0, gt=1.0, description="robot time after which the mission is stopped (s)")
+    timeout_s: float = Field(
+        900.0, gt=1.0, description="robot time after which the mission is stopped safely (s; time paused by the "
+        "operator does not count)")
+    estop_wait_s: float = Field(
+        60.0, ge=0.0, le=3600.0,
+        description="after an e-stop or arm fault with the shears in the canopy, the safe stop waits this long for it to "
+        "be cleared, then backs out along the tool axis; not cleared by then, the arm holds where it stopped (s, robot "
+        "time)")
+    safe_stop_timeout_s: float = Field(
+        120.0, gt=1.0, le=3600.0,
+        description="a safe stop (and the wait for the e-stop) that has not ended after this long is cut short: the "
+        "runner halts the arm, opens the shears and ends the mission (s, robot time)")
     detect_yaw_offsets_rad: tuple[float, ...] = Field(
         (0.0, 0.45, -0.45), description="detect poses: joint_1 offsets from the named detect configuration (rad)"
     )
@@ -101,3 +112,10 @@ class MissionConfig(Strict):
         True, description="go cut to cut (plan_to_cut_sequential); false: back to detect after every cut, as the thesis did")
     segmentation_noise: str = Field("thesis", pattern="^(perfect|thesis)$",
                                     description="the simulator's oracle segmenter: perfect or thesis-level noise")
+
+    @model_validator(mode="after")
+    def _safe_stop_outlasts_the_wait(self) -> MissionConfig:
+        if self.safe_stop_timeout_s <= self.estop_wait_s:
+            raise ValueError(f"mission.safe_stop_timeout_s ({self.safe_stop_timeout_s}) must exceed mission.estop_wait_s "
+                             f"({self.estop_wait_s}): the safe stop must outlast its wait for the e-stop")
+        return self

@@ -24,10 +24,14 @@ ERROR = "/mission/error"  # str | None: the error code the last failing step wro
 LAST_FAILURE = "/mission/last_failure"  # dict | None: the last step that failed (step, code, message, region id or None);
 # unlike ERROR, steps that succeed after it leave it: the region's end and the mission's end report it
 PAUSED = "/operator/paused"  # bool: the operator paused the mission
+STOP = "/operator/stop"  # dict | None: why the mission is stopping ({"outcome", "reason"}): an operator's stop, a signal,
+# the timeout or an internal error (the runner), an e-stop, an arm fault or a failed step (the safe stop); once set it
+# stays set: the mission never resumes on its own
 RECORD = "/mission/record"  # MissionRecord: what happened, region by region
 
 ALL_KEYS = (DETECT_FRAMES, REGIONS, REGION, SCAN_SCALE, PLAN, CAPTURE_TIMES, SCAN_FRAMES, SCAN_INSTANCES, FUSION,
-            FOLLOW_UP, SECOND_LOOK, CUTS, CUT, CUT_ATTEMPT, ENGAGED, CUT_VIEW, ERROR, LAST_FAILURE, PAUSED, RECORD)
+            FOLLOW_UP, SECOND_LOOK, CUTS, CUT, CUT_ATTEMPT, ENGAGED, CUT_VIEW, ERROR, LAST_FAILURE, PAUSED, STOP,
+            RECORD)
 
 # ---------------------------------------------------------------------------------------------- error codes
 TOO_FEW_VIEWS = "too_few_views"  # fusion accepted fewer views than required

@@ -10,6 +10,12 @@ import numpy as np
 from perception.plant_types import Cut
 from perception.types import RGBDFrame
 
+PROCESSED = ("done", "no_cut", "duplicate")  # region statuses that leave nothing undone
+
+
+def _counts(counts: Counter) -> str:
+    return ", ".join(f"{n} {k}" for k, n in counts.most_common())
+
 
 @dataclass
 class MissionCut:
@@ -56,7 +62,7 @@ class RegionRecord:
     id: int
     class_name: str
     origin: np.ndarray
-    status: str = "pending"  # pending / done / skipped / unreachable / no_cut / duplicate
+    status: str = "pending"  # pending / done / missed / skipped / unreachable / no_cut / duplicate
     decision: str = ""
     reason: str = ""
     last_failure: str = ""  # "code: message" of the last step that failed in this region (why it was skipped)
@@ -109,7 +115,7 @@ class RegionEnd:
 class MissionRecord:
     regions: list[RegionRecord] = field(default_factory=list)
     recoveries: Counter = field(default_factory=Counter)
-    outcome: str = "running"  # running / completed / aborted
+    outcome: str = "running"  # running, then one of mission.outcome.OUTCOMES
     reason: str = ""
     detections: int = 0
     last_failure: str = ""  # "step: code: message" of the last step that failed (what an abort reports)
@@ -119,6 +125,23 @@ class MissionRecord:
             if r.id == region_id:
                 return r
         raise KeyError(region_id)
+
+    def shortfall(self) -> str | None:
+        """Why this record is not a whole vine pruned, in one line, or None when every region was processed (done, no
+        cut, duplicate) and every planned cut made: no region found, or how many regions (by status) and cuts (by the
+        error that ended them) were missed, e.g. ``1 of 6 regions missed (1 skipped); 2 of 9 cuts missed (1 plan_failed,
+        1 shears_jammed)``."""
+        if not self.regions:
+            return "no pruning region was found"
+        regions = Counter(r.status for r in self.regions if r.status not in PROCESSED)
+        cuts = [c for r in self.regions for c in r.cuts]
+        causes = Counter((c.reason or "not attempted").split(":")[0] for c in cuts if c.status != "executed")
+        parts = []
+        if regions:
+            parts.append(f"{sum(regions.values())} of {len(self.regions)} regions missed ({_counts(regions)})")
+        if causes:
+            parts.append(f"{sum(causes.values())} of {len(cuts)} cuts missed ({_counts(causes)})")
+        return "; ".join(parts) or None
 
     def note_recovery(self, region: RegionRecord | None, cut: MissionCut | None, name: str) -> None:
         self.recoveries[name] += 1

@@ -66,7 +66,8 @@ def bench_mission(vines: int = 10, seed: int = 0, config: Config | None = None, 
     out: dict[str, Any] = {
         "bench": "mission",
         "vines": vines,
-        "completed": sum(r["outcome"] == "completed" for r in ours),
+        "completed": sum(r["outcome"] == "completed" for r in ours),  # every region processed, every cut made
+        "completed_with_misses": sum(r["outcome"] == "completed_with_misses" for r in ours),
         "regions_per_vine_median": med([{"n": r["regions_detected"]} for r in ours], "n"),
         "robot_time_per_vine_s_median": med(ours, "robot_time_s"),
         "compute_time_per_vine_s_median": med(ours, "compute_time_s"),

@@ -10,6 +10,7 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from hardware.interfaces import HardwareError
 
@@ -37,8 +38,8 @@ app.add_typer(robot_app, name="robot")
 app.add_typer(ros_app, name="ros")
 app.add_typer(eval_app, name="eval")
 
-console = Console(stderr=False)
-err_console = Console(stderr=True)
+console = Console(stderr=False, emoji=False)  # a reason such as "plan_failed:collision: ..." is text, not an emoji code
+err_console = Console(stderr=True, emoji=False)
 
 ConfigOpt = Annotated[Path | None, typer.Option("--config", "-c", help="YAML config file (default: built-in defaults).")]
 VineOpt = Annotated[str | None, typer.Option("--vine", help="YAML vine file, or procedural:SEED.")]
@@ -46,7 +47,8 @@ SeedOpt = Annotated[int | None, typer.Option("--seed", help="Seed of the procedu
 
 
 def _fail(msg: str, code: int = 2) -> typer.Exit:
-    err_console.print(f"[bold red]error:[/] {msg}", highlight=False)
+    """Print ``error: msg`` on stderr (never wrapped, never read as markup) and give the Exit to raise."""
+    err_console.print(f"[bold red]error:[/] {escape(msg)}", highlight=False, soft_wrap=True)
     return typer.Exit(code)
 
 
@@ -98,11 +100,15 @@ def mission(
 ) -> None:
     """Run a whole-vine mission on the kinematic fake (the default hardware).
 
-    Exit code 0 when the mission completed; 1 with a one-line reason otherwise; 2 for bad input.
-    Send SIGUSR1 to pause or resume at the next safe point, SIGINT to stop (the arm stops smoothly).
+    Exit code 0 when the vine was pruned (completed); 3 when the mission ran to its end with misses (a line names
+    them); 1 when it stopped before its end (stop, e-stop, fault, timeout, error); 2 for bad input, before anything
+    moves. SIGINT or SIGTERM stops safely at once (the arm stops smoothly, the shears open, the arm backs out of the
+    canopy, the summary is written); a second one cuts the safe stop short. SIGUSR1 pauses or resumes at the next safe
+    point (the mission timeout does not run while paused).
     """
     import signal
 
+    from mission.report import ReportDirError
     from mission.sim_mission import build_sim_mission
     from mission.summary import print_summary, write_summary
     from sim_hw.vine import VineError
@@ -111,15 +117,19 @@ def mission(
     if realtime:
         cfg.sim.realtime = True
     report_dir = report or (Path(cfg.report_dir) if cfg.report_dir else None)
+    if report_dir is not None:
+        _prepare_report(report_dir, "--report" if report else "report_dir")
     if via_ros:
         from mission.ros_mission import run_mission_via_ros
 
-        summary = run_mission_via_ros(cfg, report_dir=report_dir, faults=fault, realtime=realtime)
+        try:
+            summary = run_mission_via_ros(cfg, report_dir=report_dir, faults=fault, realtime=realtime)
+        except (VineError, ReportDirError) as e:
+            raise _fail(str(e)) from None
         from mission.summary import print_summary
 
         print_summary(console, summary)
-        if summary.get("outcome") != "completed":
-            raise _fail(f"mission {summary.get('outcome')}: {summary.get('reason') or 'see the report'}", code=1)
+        _exit_with(summary.get("outcome", "failed"), summary.get("reason", ""))
         return
     stream = None
     if rerun:
@@ -132,21 +142,21 @@ def mission(
     try:
         runner, sim, log = build_sim_mission(cfg, faults=fault, report_dir=report_dir, media=report_media,
                                              recorder_stream=stream)
-    except VineError as e:
+    except (VineError, ReportDirError) as e:
         raise _fail(str(e)) from None
 
     def toggle(_sig, _frame) -> None:
         (runner.resume if runner.bb.get("/operator/paused") else runner.pause)()
 
     signal.signal(signal.SIGUSR1, toggle)
-    signal.signal(signal.SIGINT, lambda _s, _f: runner.request_stop())
-    if live and sys.stdout.isatty():
-        from rich.live import Live
+    with runner.signals_stop():
+        if live and sys.stdout.isatty():
+            from rich.live import Live
 
-        with Live(console=console, refresh_per_second=4) as display:
-            result = runner.run(on_tick=lambda r: display.update(_progress(r)))
-    else:
-        result = runner.run()
+            with Live(console=console, refresh_per_second=4) as display:
+                result = runner.run(on_tick=lambda r: display.update(_progress(r)))
+        else:
+            result = runner.run()
     summary = write_summary(result, sim, cfg, log)
     if stream is not None:
         stream.flush()
@@ -154,8 +164,28 @@ def mission(
     print_summary(console, summary)
     if report_dir:
         console.print(f"report: {report_dir}/events.jsonl, {report_dir}/summary.json")
-    if not result.ok:
-        raise _fail(f"mission {result.outcome}: {result.reason or 'see the report'}", code=1)
+    _exit_with(result.outcome, result.reason)
+
+
+def _exit_with(outcome: str, reason: str) -> None:
+    """End a mission command with the exit status of its outcome (``mission.outcome.exit_code``), and one line saying
+    why when the vine was not pruned."""
+    from mission.outcome import exit_code
+
+    code = exit_code(outcome)
+    if code:
+        raise _fail(f"mission {outcome}: {reason or 'see the report'}", code=code)
+
+
+def _prepare_report(report_dir: Path, option: str = "--report") -> None:
+    """A new or empty, writable report directory before anything moves (``mission.report.prepare_report_dir``), else
+    exit 2 with one line naming it (and the option or config key that gave it)."""
+    from mission.report import ReportDirError, prepare_report_dir
+
+    try:
+        prepare_report_dir(report_dir)
+    except ReportDirError as e:
+        raise _fail(f"{option} {e}") from None
 
 
 def _progress(runner):
@@ -279,9 +309,13 @@ def sim_serve_ros(vine: VineOpt = None, seed: SeedOpt = None, config: ConfigOpt 
     """Serve the kinematic fake as ROS 2 nodes shaped like the real ones (joint trajectory controller,
     /joint_states, shears service, RealSense-like camera), until Ctrl-C."""
     from sim_hw.ros_nodes import serve_sim
+    from sim_hw.vine import VineError
 
     cfg = _load(config, seed, vine, fault)
-    serve_sim(cfg, faults=fault, domain_id=domain_id)
+    try:
+        serve_sim(cfg, faults=fault, domain_id=domain_id)
+    except VineError as e:  # the vine is built before any node is served
+        raise _fail(str(e)) from None
 
 
 @sim_app.command("vine")
@@ -446,6 +480,41 @@ def bench_mission_cmd(
     typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
 
 
+@app.command()
+def campaign(
+    missions: Annotated[int, typer.Option("--missions", help="Missions to run.")] = 200,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the vines, the faults and the operator's actions.")] = 0,
+    workers: Annotated[int, typer.Option("--workers", help="Missions side by side (processes).")] = 1,
+    json_out: Annotated[bool, typer.Option("--json", help="One JSON line.")] = False,
+    config: ConfigOpt = None,
+) -> None:
+    """A fault campaign: seeded small missions on procedural vines, each with a random mix of faults and operator
+    stops and pauses, checking that every one ends safe (completed, with misses, or safely stopped; shears open; arm at
+    rest and out of the canopy unless an e-stop holds it; no collision, no limit violation, no traceback; the log
+    parses and agrees with the summary). Exit 1 when a mission broke an invariant (its seed and faults are listed)."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from bench.campaign import campaign as run_campaign
+
+    cfg = _load(config)
+    if missions < 1 or workers < 1:
+        raise _fail(f"--missions and --workers: expected at least 1, got {missions} and {workers}")
+    with Progress(TextColumn("campaign"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TextColumn("{task.fields[broken]} broken"), console=err_console, transient=True,
+                  disable=not err_console.is_terminal) as bar:
+        task = bar.add_task("campaign", total=missions, broken=0)
+        broken = [0]
+
+        def done(result: dict) -> None:
+            broken[0] += bool(result["broken"])
+            bar.update(task, advance=1, broken=broken[0])
+
+        res = run_campaign(missions, seed=seed, workers=workers, config=cfg, on_done=done)
+    typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
+    if res["broken"]:
+        raise typer.Exit(1)
+
+
 @bench_app.command("planning")
 def bench_planning_cmd(
     cases: Annotated[int, typer.Option("--cases", help="Cut targets to plan.")] = 200,
@@ -471,15 +540,20 @@ def ros_run(
 ) -> None:
     """Run the mission tree on the real Gen3, shears and D405 through ROS 2 (start/pause/resume/stop services)."""
     from mission.config import ConfigError
+    from mission.report import ReportDirError
     from mission.ros_mission import load_robot_config, run_ros_mission
 
     try:
         cfg, ros_cfg = load_robot_config(config)
     except ConfigError as e:
         raise _fail(str(e)) from None
-    summary = run_ros_mission(cfg, ros_cfg, report_dir=report)
-    if summary.get("outcome") != "completed":
-        raise _fail(f"mission {summary.get('outcome')}: {summary.get('reason') or 'see the report'}", code=1)
+    if report is not None:
+        _prepare_report(report)
+    try:
+        summary = run_ros_mission(cfg, ros_cfg, report_dir=report)
+    except (ConfigError, ReportDirError) as e:  # found before the arm moves (the segmenter, the report)
+        raise _fail(str(e)) from None
+    _exit_with(summary.get("outcome", "failed"), summary.get("reason", ""))
 
 
 # ---------------------------------------------------------------------------------------------- config / robot
@@ -493,8 +567,16 @@ def config_defaults() -> None:
 
 @config_app.command("check")
 def config_check(path: Annotated[Path, typer.Argument(help="YAML config file.")]) -> None:
-    """Validate a config file; errors name the key and the expected type or range."""
-    _load(path)
+    """Validate a config file and the vine it gives (sim.vine, or the procedural vine of sim.seed); errors name the
+    key and the expected type or range."""
+    from sim_hw.vine import VineError
+    from sim_hw.vine_yaml import load_vine
+
+    cfg = _load(path)
+    try:
+        load_vine(cfg.sim.vine, cfg.sim.seed, cfg.sim.procedural)
+    except VineError as e:
+        raise _fail(f"{path}: {'sim.vine: ' if cfg.sim.vine else ''}{e}") from None
     console.print(f"{path}: ok")
 
 

@@ -262,7 +262,9 @@ rules:  # The plant model and the agronomic pruning rules (thesis 1.2, 4.2, 5.1.
       reason: basal cane not vertical or out of the vigour band
 mission:  # How the mission tree sequences and recovers.
   tick_s: 0.05  # time between ticks of the tree (s, robot time)
-  timeout_s: 900.0  # robot time after which the mission is stopped (s)
+  timeout_s: 900.0  # robot time after which the mission is stopped safely (s; time paused by the operator does not count)
+  estop_wait_s: 60.0  # after an e-stop or arm fault with the shears in the canopy, the safe stop waits this long for it to be cleared, then backs out along the tool axis; not cleared by then, the arm holds where it stopped (s, robot time)
+  safe_stop_timeout_s: 120.0  # a safe stop (and the wait for the e-stop) that has not ended after this long is cut short: the runner halts the arm, opens the shears and ends the mission (s, robot time)
   detect_yaw_offsets_rad: [0.0, 0.45, -0.45]  # detect poses: joint_1 offsets from the named detect configuration (rad)
   detect_tilts_rad: [0.6]  # more detect poses at every yaw offset, each with joint_6 turned by one of these from the named detect configuration (positive: the camera looks up at the canes above the cordon), so that the planning scene holds the canopy wherever the arm may move; their depth joins the planning scene, regions come from the level poses (rad; empty: none; a negative tilt would look down, but from the detect configuration it puts the shears body into the shoulder and the move is refused)
   region_merge_m: 0.03  # detections closer than this are one region (m); the rules stage also recognises a region detected twice (duplicate_region_m), so this stays below the closest spacing of real regions
@@ -344,6 +346,7 @@ sim:  # The simulated vineyard and the kinematic fake.
     step_s: 0.01  # simulation step (s)
     collision_check_s: 0.02  # time between collision checks (s)
     limit_tolerance: 0.02  # relative slack before a limit violation
+    joint_state_timeout_s: 0.2  # joint states older than this make the arm's health report them lost, as the ROS 2 adapter's watchdog does (s; the joint_states_stale fault)
   shears:  # The fake shears' referee: what counts as an organ between the blades.
     cut_tolerance_m: 0.008  # blade centre to organ surface to cut (m)
   base:  # Where the robot base stands (base_link in world).

@@ -15,10 +15,12 @@ from pydantic import Field, ValidationError
 
 from behaviours.config import MissionConfig
 from core.config import Strict
+from core.yaml_file import read_yaml_file
 from perception.config import PerceptionConfig
 from perception.rules_config import RulesConfig
 from planning.config import PlanningConfig, RobotConfig
 from sim_hw.config import SimConfig
+from sim_hw.faults import FaultSpecError, parse_fault
 
 DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "config" / "default.yaml"
 
@@ -39,20 +41,24 @@ class ConfigError(ValueError):
     """The configuration is invalid; the message lists each bad key."""
 
 
-def _format_errors(err: ValidationError, source: str) -> str:
+def _format_errors(err: ValidationError, source: str, prefix: str = "") -> str:
+    """The message of a validation error: one line for one bad key, else a line per key (``prefix`` leads each key,
+    e.g. ``ros2.`` for a section validated on its own)."""
     lines = [f"{source}: invalid configuration"]
     for e in err.errors():
-        key = ".".join(str(p) for p in e["loc"]) or "(root)"
+        key = prefix + (".".join(str(p) for p in e["loc"]) or "(root)")
         value = e.get("input")
         shown = repr(value)
         if len(shown) > 60:
             shown = shown[:57] + "..."
-        msg = e["msg"]
+        msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
             msg = "unknown key (check the spelling against config/default.yaml)"
             lines.append(f"  {key}: {msg}")
         else:
             lines.append(f"  {key}: {msg} (got {shown})")
+    if len(lines) == 2:  # one bad key: one line
+        return f"{lines[0]}: {lines[1].strip()}"
     return "\n".join(lines)
 
 
@@ -62,26 +68,32 @@ def config_from_dict(data: Any, source: str = "config") -> Config:
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
     try:
-        return Config.model_validate(data)
+        cfg = Config.model_validate(data)
     except ValidationError as e:
         raise ConfigError(_format_errors(e, source)) from None
+    _check_faults(cfg, source)
+    return cfg
+
+
+def _check_faults(cfg: Config, source: str) -> None:
+    """Every ``sim.faults`` entry parses (a bad one is refused with the config, not when the fake first meets it)."""
+    for i, text in enumerate(cfg.sim.faults):
+        try:
+            parse_fault(text)
+        except FaultSpecError as e:
+            raise ConfigError(f"{source}: invalid configuration: sim.faults[{i}]: {e}") from None
 
 
 def read_config_data(path: str | Path | None = None,
                      overrides: dict[str, Any] | None = None) -> tuple[dict[str, Any], str]:
     """The raw mapping of a YAML config file (empty when path is None) with dotted-key overrides applied, and
-    its source name for error messages. ConfigError for a missing file, bad YAML or a non-mapping."""
+    its source name for error messages. ConfigError (one line naming the file) for a missing, unreadable, binary or
+    non-UTF-8 file, a directory, bad YAML or a non-mapping."""
     data: dict[str, Any] = {}
     source = "defaults"
     if path is not None:
-        p = Path(path)
-        source = str(p)
-        if not p.is_file():
-            raise ConfigError(f"{source}: config file does not exist")
-        try:
-            loaded = yaml.safe_load(p.read_text())
-        except yaml.YAMLError as e:
-            raise ConfigError(f"{source}: not valid YAML ({e})") from None
+        source = str(Path(path))
+        loaded = read_yaml_file(path, "config file", ConfigError)
         if loaded is not None and not isinstance(loaded, dict):
             raise ConfigError(f"{source}: expected a mapping at the top level, got {type(loaded).__name__}")
         data = loaded or {}

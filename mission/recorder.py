@@ -22,12 +22,13 @@ Timelines: ``tick`` (tree ticks) and ``robot_time`` (seconds of robot time). Eve
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 
-from mission.report import EventLog, read_events
+from mission.report import EventLog, EventLogError, load_event_log
 from perception.types import CLASS_IDS, ORGAN_CLASSES
 
 STATUS_COLOURS = {"SUCCESS": (60, 180, 75), "FAILURE": (230, 25, 75), "RUNNING": (255, 200, 0), "INVALID": (160, 160, 160)}
@@ -37,18 +38,31 @@ ANNOTATION = [(0, "background", (0, 0, 0))] + [(CLASS_IDS[c], c, CLASS_COLOURS[c
 
 
 def open_stream(sink: str, application: str = "vineprune") -> rr.RecordingStream:
-    """``save:FILE.rrd``, ``spawn`` or ``connect:URL`` (rerun's gRPC URL, e.g. rerun+http://127.0.0.1:9876/proxy)."""
-    rec = rr.RecordingStream(application)
-    if sink.startswith("save:"):
-        path = Path(sink[5:])
-        path.parent.mkdir(parents=True, exist_ok=True)
-        rec.save(str(path))
-    elif sink == "spawn":
-        rec.spawn()
-    elif sink.startswith("connect:"):
-        rec.connect_grpc(sink[8:])
-    else:
+    """``save:FILE.rrd``, ``spawn`` or ``connect:URL`` (rerun's gRPC URL, e.g. rerun+http://127.0.0.1:9876/proxy).
+    ValueError (one line naming the sink) for a sink that cannot be opened: an unwritable file, a bad URL."""
+    if not (sink.startswith(("save:", "connect:")) or sink == "spawn"):
         raise ValueError(f"--rerun: expected save:FILE.rrd, spawn or connect:URL, got {sink!r}")
+    rec = rr.RecordingStream(application)
+    try:
+        if sink.startswith("save:"):
+            path = Path(sink[5:])
+            if not sink[5:] or path.is_dir():
+                raise ValueError(f"--rerun {sink}: expected a file name after save:")
+            above = next(a for a in path.absolute().parents if a.exists())
+            if not above.is_dir():
+                raise ValueError(f"--rerun {sink}: {above} is not a directory")
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with open(path, "wb"):  # rerun reports a file it cannot create only when it writes
+                pass
+            rec.save(str(path))
+        elif sink == "spawn":
+            rec.spawn()
+        else:
+            rec.connect_grpc(sink[8:])
+    except OSError as e:
+        raise ValueError(f"--rerun {sink}: cannot write there: {e.strerror or e}") from None
+    except RuntimeError as e:  # rerun's errors (a bad URL, no viewer to spawn)
+        raise ValueError(f"--rerun {sink}: {str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
     return rec
 
 
@@ -192,14 +206,25 @@ class RerunRecorder:
 
 
 def replay(report_dir: str | Path, sink: str) -> int:
-    """Rebuild a recording from a report's JSONL event log (and its media, when kept); returns the events."""
+    """Rebuild a recording from a report's JSONL event log (and its media, when kept); returns the events.
+
+    The log is checked before the sink is opened (``load_event_log``: EventLogError names the first bad line);
+    an event the recorder cannot draw (a field of the wrong shape, a broken media file) is named by its line too.
+    ValueError for a sink that cannot be opened."""
+    events = load_event_log(report_dir)
     log = EventLog(None)
     log.directory = Path(report_dir)
     stream = open_stream(sink)
     recorder = RerunRecorder(stream, log.load_arrays)
-    events = read_events(report_dir)
-    for e in events:
-        recorder(e)
-    stream.flush()
-    stream.disconnect()
+    try:
+        for line, e in events:
+            try:
+                recorder(e)
+            except (KeyError, IndexError, TypeError, ValueError, AttributeError, OSError, zipfile.BadZipFile) as err:
+                raise EventLogError(f"{Path(report_dir) / 'events.jsonl'} line {line}: cannot replay the {e['kind']} "
+                                    f"event ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''})"
+                                    ) from None
+    finally:
+        stream.flush()
+        stream.disconnect()
     return len(events)

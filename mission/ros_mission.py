@@ -66,7 +66,7 @@ def load_robot_config(path: str | Path | None, overrides: dict[str, Any] | None 
         from mission.config import _format_errors
 
         if isinstance(e, ValidationError):
-            raise ConfigError(_format_errors(e, f"{source} (ros2)").replace("\n  ", "\n  ros2.")) from None
+            raise ConfigError(_format_errors(e, source, prefix="ros2.")) from None
         raise
     return config_from_dict(data, source), ros_cfg
 
@@ -263,7 +263,7 @@ def run_ros_mission(config: Config, ros_cfg: Ros2Config | None = None, report_di
                     vine_name: str = "robot", on_ready=None, lockstep: bool = False) -> dict:
     """Run the mission tree on the robot over ROS 2 (the real one, or the simulated nodes) and return the
     summary. Waits for joint states, the controller, the shears service and a camera frame, then for the
-    start service unless ``autostart`` (default ``ros2.node.autostart``). SIGINT stops smoothly.
+    start service unless ``autostart`` (default ``ros2.node.autostart``). SIGINT and SIGTERM stop safely.
 
     ``static_world``: a callable giving the CollisionWorld of what is known before perception (default: the
     ``ros2.scene`` site); ``segmenter``: a perception Segmenter (default: the oracle when the camera has the
@@ -305,14 +305,8 @@ def run_ros_mission(config: Config, ros_cfg: Ros2Config | None = None, report_di
         node.attach_log(events)
         events.emit("mission_start", rr.clock.now(), vine=vine_name, seed=config.sim.seed, via="ros2")
         node.started.set()
-        previous = None
-        if threading.current_thread() is threading.main_thread():
-            previous = signal.signal(signal.SIGINT, lambda *_: runner.request_stop())
-        try:
+        with runner.signals_stop():
             result = runner.run(on_tick=node.on_tick)
-        finally:
-            if previous is not None:
-                signal.signal(signal.SIGINT, previous)
         stats = rr.stats()
         if driver is not None:
             stats["lockstep_wait_s"] = {k: round(v, 2) for k, v in driver.wait_s.items()}
@@ -528,13 +522,29 @@ def main(argv: list[str] | None = None) -> int:
     mission.add_argument("--realtime", action="store_true")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    from mission.report import ReportDirError
+    from sim_hw.faults import FaultSpecError
+    from sim_hw.vine import VineError
+
+    try:
+        return _main(args)
+    except (ConfigError, ReportDirError, VineError, FaultSpecError) as e:  # bad input: one line, exit 2
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+def _main(args) -> int:
     from mission.config import load_config
+    from mission.outcome import exit_code
+    from mission.report import prepare_report_dir
 
     if args.cmd == "run":
         config, ros_cfg = load_robot_config(args.config)
+        if args.report:
+            prepare_report_dir(args.report)
         summary = run_ros_mission(config, ros_cfg, args.report, autostart=args.autostart or None)
         print(json.dumps({k: summary.get(k) for k in ("outcome", "reason", "robot_time_s", "cuts_executed")}))
-        return 0 if summary.get("outcome") == "completed" else 1
+        return exit_code(summary.get("outcome", "failed"))
     if args.cmd == "serve":
         from sim_hw.ros_nodes import serve_sim
 
@@ -548,10 +558,12 @@ def main(argv: list[str] | None = None) -> int:
         serve_sim(config, args.seed, args.vine, args.fault, ros_cfg=ros_cfg, domain_id=args.domain)
         return 0
     config = load_config(getattr(args, "config", None))
+    if args.report:
+        prepare_report_dir(args.report)
     summary = run_mission_via_ros(config, args.seed, args.report, args.fault, vine=args.vine, realtime=args.realtime)
     print(json.dumps({k: summary.get(k) for k in ("outcome", "reason", "robot_time_s", "cuts_executed", "collisions",
                                                      "lockstep", "wall_time_s")}))
-    return 0 if summary.get("outcome") == "completed" else 1
+    return exit_code(summary.get("outcome", "failed"))
 
 
 if __name__ == "__main__":

@@ -1,10 +1,22 @@
 """The tick loop: sets the tree up on the hardware, ticks it, advances the simulated clock (on the fake),
-logs every step's transitions to the report, and builds the summary."""
+logs every step's transitions to the report, and builds the summary.
+
+Every way a mission stops early goes through the tree's one SafeStop (``trees.mission_tree``): the runner writes
+why into STOP (the operator's stop, SIGINT / SIGTERM, the mission timeout, an internal error) and ticks on until
+the safe stop has stopped the arm, opened the shears and backed out. A signal that arrives during a long tick cuts
+the tick short, so the stop acts within a fraction of a second whatever the tree is doing. Only when the safe stop
+itself cannot end (an error inside it, or beyond ``mission.safe_stop_timeout_s``) does the runner halt the arm and open
+the shears directly."""
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import signal
+import threading
 import time
-from collections.abc import Callable
+import traceback
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -12,19 +24,28 @@ import py_trees
 from py_trees.common import Status
 
 from behaviours import keys
+from behaviours.actions.wait_while_paused import WaitWhilePaused
 from behaviours.base import MissionServices
 from behaviours.record import MissionRecord, RegionEnd
 from core.frames import BASE, END_EFFECTOR, SHEARS_TCP
-from hardware.interfaces import Hardware
+from hardware.interfaces import Hardware, HardwareError, ShearsState
+from mission.outcome import FINISHED
 from trees.mission_tree import create_mission_tree, initialise_blackboard
+
+logger = logging.getLogger(__name__)
 
 _LINK_FRAMES = (BASE, "shoulder_link", "half_arm_1_link", "half_arm_2_link", "forearm_link",
                 "spherical_wrist_1_link", "spherical_wrist_2_link", "bracelet_link", END_EFFECTOR, SHEARS_TCP)
 
 
+class _StopNow(BaseException):
+    """Raised by the signal handler inside a tick: the tick is cut short and the safe stop runs (a BaseException, so
+    that no ``except Exception`` on the way swallows it)."""
+
+
 @dataclass
 class MissionResult:
-    outcome: str  # completed / aborted / timeout / stopped
+    outcome: str  # one of mission.outcome.OUTCOMES
     reason: str
     robot_time_s: float
     compute_time_s: float
@@ -32,10 +53,18 @@ class MissionResult:
     ticks: int
     summary: dict = field(default_factory=dict)
     rules: object = None  # the rules stage (its per-region plans feed the evaluation)
+    paused_s: float = 0.0  # robot time the operator held the mission paused (not counted by the timeout)
+    final_state: dict = field(default_factory=dict)  # the arm and the shears as the mission left them
 
     @property
     def ok(self) -> bool:
+        """The whole vine was pruned: every region processed, every cut made."""
         return self.outcome == "completed"
+
+    @property
+    def finished(self) -> bool:
+        """The mission ran to its end (``completed`` or ``completed_with_misses``), not stopped."""
+        return self.outcome in FINISHED
 
 
 class MissionRunner:
@@ -61,7 +90,10 @@ class MissionRunner:
         self._ended: set[int] = set()  # the regions whose end services.region_ends was told
         services.region_ends.add(lambda end: self._ended.add(end.region.id))
         self.tree.setup(hardware=hardware, services=services, recorder=recorder)
-        self._stop_requested = False
+        self._halt_reason = ""  # why the safe stop is cut short ("" while it is not)
+        self._in_tick = False
+        self._held_s = 0.0  # robot time spent held at a pause point
+        self._logged_q: np.ndarray | None = None
         self._ticks = 0
         self._emit_structure()
         self._last_status: dict[str, Status] = {}
@@ -76,8 +108,35 @@ class MissionRunner:
         self.bb.set(keys.PAUSED, False)
         self.services.log.emit("operator", self.hardware.clock.now(), action="resume")
 
-    def request_stop(self) -> None:
-        self._stop_requested = True
+    def request_stop(self, reason: str = "stopped by the operator", outcome: str = "stopped") -> None:
+        """Stop the mission safely (from any thread): the tree's SafeStop runs at the next tick. A request while a safe
+        stop already runs cuts it short: the runner halts the arm where it is and opens the shears."""
+        if self.bb.get(keys.STOP) is None:
+            self.bb.set(keys.STOP, {"outcome": outcome, "reason": reason})
+            self.services.log.emit("operator", self.hardware.clock.now(), action="stop", reason=reason)
+        else:
+            self._halt_reason = self._halt_reason or f"{reason} during the safe stop"
+
+    def _on_signal(self, signum: int, _frame) -> None:
+        first = self.bb.get(keys.STOP) is None
+        name = signal.Signals(signum).name
+        self.request_stop(f"stopped by {name}")
+        if self._in_tick and first:  # cut the tick short: the safe stop must act now
+            raise _StopNow(name)
+
+    @contextlib.contextmanager
+    def signals_stop(self, signals: tuple[int, ...] = (signal.SIGINT, signal.SIGTERM)) -> Iterator[None]:
+        """While inside, ``signals`` stop the mission safely (``request_stop``), cutting a long tick short; the previous
+        handlers are restored after. Outside the main thread (where Python cannot take signals) it does nothing."""
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        previous = {s: signal.signal(s, self._on_signal) for s in signals}
+        try:
+            yield
+        finally:
+            for s, h in previous.items():
+                signal.signal(s, h)
 
     @property
     def record(self) -> MissionRecord:
@@ -103,7 +162,7 @@ class MissionRunner:
         self._ticks += 1
         if not log.active:
             return
-        changed = []
+        changed: list[tuple[str, str, str]] = []
         for node in tree.root.iterate():
             key = str(node.id)
             prev = self._last_status.get(key)
@@ -113,6 +172,9 @@ class MissionRunner:
                     log.emit("step", now, step=node.name, status=node.status.value, message=node.feedback_message)
             self._last_status[key] = node.status
         q = self.hardware.arm.joint_state().q
+        if not changed and self._logged_q is not None and np.array_equal(q, self._logged_q):
+            return  # nothing changed, the arm stands still (a pause, a wait): the last tick event still holds
+        self._logged_q = q
         frames = self.services.robot.fk_frames(q, _LINK_FRAMES)
         links = [frames[f][:3, 3].round(4).tolist() for f in _LINK_FRAMES]
         log.emit("tick", now, tick=self._ticks, changed=changed, q=q.round(5).tolist(), links=links)
@@ -132,43 +194,107 @@ class MissionRunner:
                 end = RegionEnd(r, note=f"not reached: the mission ended ({outcome})")
             self.services.region_ends.notify(end)
 
+    def _held(self) -> bool:
+        """Whether the tree stands at a pause point, held by the operator."""
+        tip = self.tree.tip()
+        return isinstance(tip, WaitWhilePaused) and tip.status == Status.RUNNING
+
+    def _tick(self) -> None:
+        """One tick. A signal's ``_StopNow`` cuts it short and leaves the tree interrupted with the stop latched: the
+        next tick runs the safe stop. An error inside it is logged with its traceback and stops the mission safely the
+        same way; an error during the safe stop itself makes the runner halt the arm (``_halt_reason``)."""
+        self._in_tick = True
+        try:
+            self.tree.tick()
+        except _StopNow:
+            self.tree.interrupt()
+        except Exception as e:  # an internal error: the safe stop takes over (the arm never runs on unattended)
+            what = f"internal error: {type(e).__name__}: {e}"
+            logger.error("%s\n%s", what, traceback.format_exc())
+            self.services.log.emit("internal_error", self.hardware.clock.now(), error=what,
+                                   traceback=traceback.format_exc())
+            self.tree.interrupt()
+            if self.bb.get(keys.STOP) is None:
+                self.request_stop(what, outcome="failed")
+            else:
+                self._halt_reason = self._halt_reason or f"{what} during the safe stop"
+                rec = self.record
+                rec.outcome, rec.reason = "failed", f"{self.bb.get(keys.STOP)['reason']}; then {what}"
+        finally:
+            self._in_tick = False
+
+    def _halt(self, cfg) -> None:
+        """The last resort when the safe stop cannot end: interrupt the tree, stop the arm, open the shears, and let
+        the clock run until the arm is at rest (bounded)."""
+        with contextlib.suppress(Exception):
+            self.tree.interrupt()
+        hw = self.hardware
+        for act in (hw.arm.stop, hw.shears.open):
+            try:
+                act()
+            except (HardwareError, RuntimeError, ValueError) as e:
+                logger.error("halting: %s", e)
+        for _ in range(int(10.0 / cfg.tick_s)):
+            if np.max(np.abs(hw.arm.joint_state().qd)) <= 1e-6 and hw.shears.state() in (ShearsState.OPEN,
+                                                                                          ShearsState.FAULT):
+                break
+            self.advance(cfg.tick_s)
+
+    def final_state(self) -> dict:
+        """The arm and the shears as the mission leaves them: at rest or not (the fastest joint), the shears' state,
+        whether the shears are still in the canopy (ENGAGED), the e-stop and arm fault."""
+        hw = self.hardware
+        js, h = hw.arm.joint_state(), hw.arm.health()
+        speed = float(np.max(np.abs(js.qd)))
+        return {"arm_at_rest": speed <= 1e-3, "max_joint_speed_rad_s": round(speed, 5),
+                "q": js.q.round(5).tolist(), "shears": hw.shears.state().value, "shears_fault": hw.shears.fault(),
+                "in_canopy": self.bb.get(keys.ENGAGED) is not None, "estop": h.estop, "arm_fault": h.fault}
+
     def run(self, on_tick: Callable[[MissionRunner], None] | None = None) -> MissionResult:
         cfg = self.services.mission
         t_start = time.perf_counter()
         sim0 = self.sim_time()
         ticks = 0
-        outcome, reason = "stopped", ""
+        stopping_since: float | None = None
         try:
             while True:
-                self.tree.tick()
+                self._tick()
                 ticks += 1
                 status = self.tree.root.status
                 if on_tick is not None:
                     on_tick(self)
-                if status != Status.RUNNING:
-                    rec = self.record
-                    outcome = rec.outcome if rec.outcome != "running" else ("completed" if status == Status.SUCCESS
-                                                                           else "failed")
-                    reason = rec.reason
+                if status not in (Status.RUNNING, Status.INVALID):
                     break
-                if self._stop_requested:
-                    outcome, reason = "stopped", "stopped by the operator"
-                    break
-                if self.hardware.clock.now() > cfg.timeout_s:
-                    outcome, reason = "timeout", f"robot time beyond {cfg.timeout_s:.0f} s"
-                    break
+                now = self.hardware.clock.now()
+                if self.bb.get(keys.STOP) is not None:
+                    stopping_since = now if stopping_since is None else stopping_since
+                    if not self._halt_reason and now - stopping_since > cfg.safe_stop_timeout_s:
+                        self._halt_reason = f"the safe stop lasted beyond {cfg.safe_stop_timeout_s:.0f} s"
+                    if self._halt_reason:
+                        self.services.log.emit("halt", now, reason=self._halt_reason)
+                        self._halt(cfg)
+                        break
+                elif now - self._held_s > cfg.timeout_s:
+                    self.request_stop(f"robot time beyond {cfg.timeout_s:.0f} s", outcome="timeout")
+                if self._held():  # paused: pace to wall time, and the timeout's clock stands still
+                    self._held_s += cfg.tick_s
+                    time.sleep(cfg.tick_s)
                 self.advance(cfg.tick_s)
+        except BaseException:
+            self._halt(cfg)
+            raise
         finally:
-            if outcome in ("stopped", "timeout"):
-                self.tree.interrupt()
-                self.hardware.arm.stop()
             self.services.jobs.shutdown()
         wall = time.perf_counter() - t_start
-        compute = max(0.0, wall - (self.sim_time() - sim0))
+        compute = max(0.0, wall - (self.sim_time() - sim0) - self._held_s)
         rec = self.record
-        rec.outcome = outcome
-        rec.reason = reason
-        self._end_open_regions(outcome)
-        result = MissionResult(outcome, reason, self.hardware.clock.now(), compute, rec, ticks)
+        stop = self.bb.get(keys.STOP)
+        if rec.outcome in ("running", ""):  # cut short by the runner, or a tree that ended without EndMission
+            rec.outcome, rec.reason = (stop["outcome"], stop["reason"]) if stop else ("failed", "the tree ended early")
+        final = self.final_state()
+        self.services.log.emit("final_state", self.hardware.clock.now(), **final)
+        self._end_open_regions(rec.outcome)
+        result = MissionResult(rec.outcome, rec.reason, self.hardware.clock.now(), compute, rec, ticks,
+                               paused_s=self._held_s, final_state=final)
         result.rules = self.services.rules
         return result

@@ -17,6 +17,7 @@ from mission.runner import MissionRunner
 from perception.rules_stage import RulesStage
 from planning.scene import PerceivedScene
 from sim_hw.expected_cuts import expected_regions, stated_regions
+from sim_hw.fault_injection import FaultyPlanner, FaultySegmenter
 from sim_hw.oracle_segmenter import OracleSegmenter
 from sim_hw.planning_scene import planning_world
 from sim_hw.sim import SimRobot, build_sim
@@ -79,9 +80,10 @@ def build_sim_mission(config: Config, vine: Vine | None = None, faults: list[str
     scene = PerceivedScene.from_config(static_world, config.planning, ground_z)
     services = MissionServices(
         robot=sim.robot, planning=config.planning, scene=scene,
-        segmenter=OracleSegmenter(config.mission.segmentation_noise, seed=config.sim.seed),
+        segmenter=FaultySegmenter(OracleSegmenter(config.mission.segmentation_noise, seed=config.sim.seed), sim.faults,
+                                  sim.clock),
         fusion=config.perception.fusion, rules=rules or RulesStage(config, sim.camera.intrinsics), log=log,
-        mission=config.mission)
+        mission=config.mission, planner_wrap=lambda planner: FaultyPlanner(planner, sim.faults, sim.clock))
     if report_dir is not None:
         services.region_ends.add(RegionPictures(Path(report_dir) / "regions", plant=getattr(services.rules, "plant", 1)))
     camera = _TimedCamera(sim.camera)

@@ -19,6 +19,7 @@ def build_summary(result: MissionResult, sim=None, extra: dict | None = None) ->
         "reason": result.reason,
         "robot_time_s": round(result.robot_time_s, 3),
         "compute_time_s": round(result.compute_time_s, 3),
+        "paused_s": round(result.paused_s, 3),
         "ticks": result.ticks,
         "regions_detected": rec.detections,
         "regions": regions,
@@ -26,6 +27,7 @@ def build_summary(result: MissionResult, sim=None, extra: dict | None = None) ->
         "cuts_executed": sum(r["cuts_executed"] for r in regions),
         "cuts_missed": sum(r["cuts_missed"] for r in regions),
         "recoveries": dict(rec.recoveries),
+        "final_state": result.final_state,
     }
     if sim is not None:
         ref = sim.report()

@@ -122,6 +122,17 @@ class NamedConfigurations(Strict):
         description="Kinova's Retract pose, wrist turned so the D405 clears the arm: shears over the base",
     )
 
+    @field_validator("home", "detect", "fold")
+    @classmethod
+    def _within_joint_limits(cls, q: Joints7) -> Joints7:
+        """A named configuration lies inside the Gen3's joint limits (``planning.gen3_urdf.GEN3_JOINTS``)."""
+        from planning.gen3_urdf import GEN3_JOINTS  # imports this module: not at the top
+
+        for value, j in zip(q, GEN3_JOINTS, strict=False):
+            if j.lower is not None and j.upper is not None and not j.lower <= value <= j.upper:
+                raise ValueError(f"{j.name} = {value:g} rad is outside its joint limits [{j.lower:g}, {j.upper:g}] rad")
+        return q
+
 
 class RobotConfig(Strict):
     """The arm, its tool and camera."""

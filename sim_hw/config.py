@@ -102,6 +102,9 @@ class FakeArmConfig(Strict):
     step_s: float = Field(0.01, gt=0.0, le=0.1, description="simulation step (s)")
     collision_check_s: float = Field(0.02, gt=0.0, le=0.5, description="time between collision checks (s)")
     limit_tolerance: float = Field(0.02, ge=0.0, le=0.5, description="relative slack before a limit violation")
+    joint_state_timeout_s: float = Field(
+        0.2, gt=0.0, le=5.0, description="joint states older than this make the arm's health report them lost, as the "
+        "ROS 2 adapter's watchdog does (s; the joint_states_stale fault)")
 
 
 class FakeShearsConfig(Strict):

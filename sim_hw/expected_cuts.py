@@ -39,7 +39,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from perception import polyline as pl
 from perception.plant_graph import graph_from_organs
@@ -47,6 +46,7 @@ from perception.plant_types import DECISIONS, Cut, CutPlan, Organ, PlantGraph, P
 from perception.rules_config import RulesConfig
 from sim_hw.expert import chord_verticality, expert_cuts, neighbour_origins, optional_parent_cut, table_decision
 from sim_hw.vine import RegionTruth, TruthParams, Vine, VineError
+from sim_hw.vine_yaml import read_vine_data
 
 CATEGORIES: tuple[str, ...] = ("correct_cut", "incorrect_length", "incorrect_cane", "incorrect_case", "incomplete_pruning")
 
@@ -290,14 +290,14 @@ def stated_regions(vine_spec: str | None, vine: Vine) -> dict[int, dict]:
     if not vine_spec or str(vine_spec).startswith("procedural:"):
         return {}
     p = Path(vine_spec)
-    return read_regions(yaml.safe_load(p.read_text()), vine, p.stem)
+    return read_regions(read_vine_data(p), vine, p.stem)
 
 
 def expected_for_file(path: str | Path, vine: Vine, T_world_base: np.ndarray, config: RulesConfig | None = None,
                       plant: int = 1) -> list[ExpectedRegion]:
     """Expected regions of a YAML vine file, with its ``regions:`` statements applied."""
     p = Path(path)
-    data = yaml.safe_load(p.read_text())
+    data = read_vine_data(p)
     return expected_regions(vine, T_world_base, config, plant, overrides=read_regions(data, vine, p.stem))
 
 

@@ -83,6 +83,9 @@ class FakeArm(Arm):
         self.violations: list[LimitViolation] = []
         self._violation_keys: dict[tuple[int, str, str], LimitViolation] = {}
         self._estop = False
+        self._estop_clears_at: float | None = None  # robot time an injected e-stop is cleared (``clear=``)
+        self._stale: JointState | None = None  # the joint state a ``joint_states_stale`` fault freezes, until:
+        self._stale_until = 0.0
         self._fault: str | None = None
         self._stop_traj: Trajectory | None = None
         self._stop_t0 = 0.0
@@ -91,9 +94,19 @@ class FakeArm(Arm):
 
     # ------------------------------------------------------------------ Arm
     def joint_state(self) -> JointState:
+        """The measured state; while a ``joint_states_stale`` fault lasts, the last one before it (its old stamp)."""
+        if self._stale is not None:
+            if self.clock.now() < self._stale_until - 1e-9:
+                return self._stale
+            self._stale = None
         return JointState(self.clock.now(), self.q.copy(), self.qd.copy())
 
     def health(self) -> ArmHealth:
+        """E-stop and fault; joint states stale beyond ``joint_state_timeout_s`` are a fault while they last."""
+        if not self._estop and self._fault is None and self._stale is not None:
+            silent = self.clock.now() - self._stale.stamp
+            if silent > self.cfg.joint_state_timeout_s and self.clock.now() < self._stale_until - 1e-9:
+                return ArmHealth(False, f"joint states lost ({silent:.2f} s)")
         return ArmHealth(self._estop, self._fault)
 
     def execute(self, trajectory: JointTrajectory) -> Motion:
@@ -173,17 +186,36 @@ class FakeArm(Arm):
                 elif abs(float(value[j])) > abs(prev.value):
                     prev.value = float(value[j])
 
-    def _step(self, now: float) -> None:
-        if not self._estop and self.faults.estop_due(now):
+    def clear_estop(self) -> None:
+        """The operator's reset: the e-stop is released and the arm accepts motion again (it stays where it halted)."""
+        if self._estop:
+            self._estop = False
+            self._estop_clears_at = None
+            log.info("e-stop cleared at t=%.2f", self.clock.now())
+
+    def _timed_faults(self, now: float) -> bool:
+        """The timed faults' turn: joint states going stale, the e-stop tripping (the arm halts at once) or clearing.
+        True while the arm is e-stopped (it then does nothing else this step)."""
+        if self._stale is None and (stale := self.faults.due("joint_states_stale", now)) is not None:
+            self._stale = JointState(now, self.q.copy(), self.qd.copy())
+            self._stale_until = now + stale.duration
+        if self._estop and self._estop_clears_at is not None and now >= self._estop_clears_at - 1e-9:
+            self.clear_estop()
+            return True
+        spec = None if self._estop else self.faults.estop_due(now)
+        if spec is not None:
             self._estop = True
+            self._estop_clears_at = None if spec.clear is None else now + spec.clear
             self.qd[:] = 0.0
             self.qdd[:] = 0.0
             self._stop_traj = None
             if self.motion is not None and not self.motion.status().done:
                 self.motion._status = MotionStatus.ABORTED
                 self.motion._error = "estop"
-            return
-        if self._estop:
+        return self._estop or spec is not None
+
+    def _step(self, now: float) -> None:
+        if self._timed_faults(now):
             return
         m = self.motion
         motion_id = m.id if m is not None else 0

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import numpy as np
+from scipy import ndimage
+
 from core.frames import CAMERA_OPTICAL
 from hardware.interfaces import Camera, CameraError
 from perception.types import CameraIntrinsics, RGBDFrame
@@ -13,6 +16,17 @@ from sim_hw.faults import FaultPlan
 from sim_hw.pose_streams import PoseStreams
 from sim_hw.renderer import VineRenderer
 from sim_hw.world import SimWorld
+
+
+def depth_with_holes(depth: np.ndarray, rng: np.random.Generator, cover: float = 0.4) -> np.ndarray:
+    """``depth`` with no return (0) over random blobs covering about ``cover`` of the image (the ``depth_holes``
+    fault: sunlight, a wet or dark surface, the D405 out of its range)."""
+    h, w = depth.shape
+    noise = ndimage.gaussian_filter(rng.standard_normal((h // 8 + 1, w // 8 + 1)), 2.0)
+    holes = np.kron(noise > np.quantile(noise, 1.0 - cover), np.ones((8, 8), bool))[:h, :w]
+    out = depth.copy()
+    out[holes] = 0.0
+    return out
 
 
 def intrinsics_from_config(cfg: CameraConfig) -> CameraIntrinsics:
@@ -47,6 +61,8 @@ class FakeCamera(Camera):
         rng = self.streams.next(T_world_camera)
         res = self.renderer.render(T_world_camera, self.intrinsics, rng)
         depth = apply_depth_noise(res.depth_m, res.cos_incidence, res.radius_m, self.intrinsics.fx, self.noise, rng)
+        if self.faults.opportunity("depth_holes", now) is not None:
+            depth = depth_with_holes(depth, rng)
         self.captures += 1
         return RGBDFrame(
             res.rgb, depth, self.intrinsics, T_base_camera, now,

@@ -40,6 +40,7 @@ class FakeShears(Shears):
         self._fault: str | None = None
         self._action: FakeShearsAction | None = None
         self._jam = False
+        self._driver_fault = False
         self.closes = 0
         clock.add_stepper(self._step)
 
@@ -56,6 +57,7 @@ class FakeShears(Shears):
             raise HardwareError(f"shears are {self._state.value}: can only close from open")
         now = self.clock.now()
         self._jam = self.faults.opportunity("shears_jam", now) is not None
+        self._driver_fault = not self._jam and self.faults.opportunity("shears_fault", now) is not None
         self.faults.note_close()
         self.closes += 1
         self._state = ShearsState.CLOSING
@@ -91,12 +93,13 @@ class FakeShears(Shears):
             self._fault = None
             a._status = MotionStatus.SUCCEEDED
             return
-        if self._jam:
-            self._jam = False
+        if self._jam or self._driver_fault:  # the blades stop without cutting
+            fault = "jammed" if self._jam else "overcurrent"
+            self._jam = self._driver_fault = False
             self._state = ShearsState.FAULT
-            self._fault = "jammed"
+            self._fault = fault
             a._status = MotionStatus.ABORTED
-            a._error = "jammed"
+            a._error = fault if fault == "jammed" else f"driver fault: {fault}"
             self.world.jam(self.arm.q, now)
             return
         ev = self.world.close_shears(self.arm.q, now)

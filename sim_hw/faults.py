@@ -6,9 +6,13 @@ Grammar: ``KIND@TRIGGER[,TRIGGER...]`` where each trigger is ``key=value``:
 - ``n=N``   the N-th opportunity fails (1-based), once;
 - ``t=T``   the first opportunity at or after robot time T s fails, once (``estop`` trips at T);
 - ``cut=K`` the opportunity that belongs to cut K fails, once: for ``exec_abort`` the first motion toward
-  a cut (it ends with the blades on the vine) started after K-1 shears closes; for ``shears_jam`` the
-  K-th close; for ``camera_drop`` the first capture after K-1 closes; for ``estop`` the K-th close.
+  a cut (it ends with the blades on the vine) started after K-1 shears closes; for ``plan_fail`` the first plan
+  toward a cut after K-1 closes; for ``shears_jam`` and ``shears_fault`` the K-th close; for the others the first
+  opportunity after K-1 closes; for ``estop`` and ``joint_states_stale`` while close K is under way.
 - ``at=F``  (``exec_abort`` only) abort after fraction F of the motion's duration (default 0.5).
+- ``clear=D`` (``estop`` only, with ``t`` or ``cut``) the e-stop is cleared D s after it tripped (the operator's
+  reset); without it the e-stop stays engaged.
+- ``for=D`` (``joint_states_stale`` only) how long the joint states stay stale (s, default 1).
 
 Kinds and the opportunity each one counts:
 
@@ -18,6 +22,12 @@ Kinds and the opportunity each one counts:
 | ``shears_jam`` | ``Shears.close`` | blades stop half-closed without cutting, the shears report ``jammed`` |
 | ``camera_drop`` | ``Camera.capture`` | no frame: ``CameraError('frame dropped')`` |
 | ``estop`` | robot time, or close K (``cut=K``) | the arm halts at once, health reports e-stop, commands are refused |
+| ``shears_fault`` | ``Shears.close`` | the driver reports a fault (``overcurrent``) and the blades stop without cutting |
+| ``depth_holes`` | ``Camera.capture`` | the frame's depth has holes: blobs over about 40 % of the image read 0 (no return) |
+| ``joint_states_stale`` | robot time, or close K | the arm's joint states stop updating for ``for=D`` s (default 1) |
+| ``plan_fail`` | each plan a mission step asks for | the planner finds nothing (``ik``: injected planning failure) |
+| ``missed_detection`` | each segmented frame | the segmenter finds no organ in the frame |
+| ``false_detection`` | each segmented frame | the segmenter adds a spur where there is none (a blob on the background) |
 """
 
 from __future__ import annotations
@@ -26,12 +36,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-KINDS = ("exec_abort", "shears_jam", "camera_drop", "estop")
+KINDS = ("exec_abort", "shears_jam", "camera_drop", "estop", "shears_fault", "depth_holes", "joint_states_stale",
+         "plan_fail", "missed_detection", "false_detection")
 TRIGGERS = {
     "exec_abort": ("p", "n", "t", "cut", "at"),
     "shears_jam": ("p", "n", "t", "cut"),
     "camera_drop": ("p", "n", "t", "cut"),
-    "estop": ("t", "cut"),
+    "estop": ("t", "cut", "clear"),
+    "shears_fault": ("p", "n", "t", "cut"),
+    "depth_holes": ("p", "n", "t", "cut"),
+    "joint_states_stale": ("t", "cut", "for"),
+    "plan_fail": ("p", "n", "t", "cut"),
+    "missed_detection": ("p", "n", "t", "cut"),
+    "false_detection": ("p", "n", "t", "cut"),
 }
 
 
@@ -47,6 +64,8 @@ class FaultSpec:
     t: float | None = None
     cut: int | None = None
     at: float = 0.5
+    clear: float | None = None
+    duration: float = 1.0  # ``for=``
     fired: int = 0
     text: str = ""
 
@@ -82,9 +101,11 @@ def parse_fault(text: str) -> FaultSpec:
         except ValueError:
             want = "a positive integer" if key in ("n", "cut") else "a non-negative number"
             raise FaultSpecError(f"fault {text!r}: {key} expects {want}, got {value!r}") from None
+        if key in ("clear", "for") and v <= 0:
+            raise FaultSpecError(f"fault {text!r}: {key} expects a positive number of seconds, got {value!r}")
         if key in ("p", "at") and v > 1:
             raise FaultSpecError(f"fault {text!r}: {key} must be in [0, 1], got {value}")
-        setattr(spec, key, v)
+        setattr(spec, "duration" if key == "for" else key, v)
     triggers = [k for k in ("p", "n", "t", "cut") if getattr(spec, k) is not None]
     if len(triggers) != 1:
         raise FaultSpecError(f"fault {text!r}: give exactly one of the triggers p, n, t, cut (got {triggers or 'none'})")
@@ -133,10 +154,10 @@ class FaultPlan:
             elif spec.t is not None:
                 fire = stamp >= spec.t
             elif spec.cut is not None:
-                if kind == "shears_jam":
+                if kind in ("shears_jam", "shears_fault"):
                     fire = self.closes + 1 == spec.cut
                 else:
-                    fire = self.closes == spec.cut - 1 and (kind != "exec_abort" or toward_cut)
+                    fire = self.closes == spec.cut - 1 and (kind not in ("exec_abort", "plan_fail") or toward_cut)
             if fire:
                 spec.fired += 1
                 self.fired.append(FaultEvent(kind, stamp, spec.text))
@@ -144,13 +165,18 @@ class FaultPlan:
         return None
 
     def estop_due(self, stamp: float) -> FaultSpec | None:
+        return self.due("estop", stamp)
+
+    def due(self, kind: str, stamp: float) -> FaultSpec | None:
+        """The not yet fired ``kind`` fault (a timed one: ``estop``, ``joint_states_stale``) due at robot time ``stamp``:
+        its time ``t`` has come, or close ``cut`` is under way."""
         for spec in self.specs:
-            if spec.kind != "estop" or spec.fired:
+            if spec.kind != kind or spec.fired:
                 continue
             due = (spec.t is not None and stamp >= spec.t) or (spec.cut is not None and self.closing == spec.cut)
             if due:
                 spec.fired += 1
-                self.fired.append(FaultEvent("estop", stamp, spec.text))
+                self.fired.append(FaultEvent(kind, stamp, spec.text))
                 return spec
         return None
 

@@ -9,7 +9,7 @@
 - ``camera`` (like realsense2_camera): colour ``rgb8``, aligned depth ``16UC1`` (mm) or ``32FC1``, camera info and
   (simulator only) true class / organ id images, rendered from the arm's pose;
 - ``vineprune_sim``: the e-stop state (``std_msgs/Bool``, latched), ``~/report`` (std_srvs/Trigger: the referee's
-  JSON), ``~/estop`` (SetBool: trip the e-stop).
+  JSON), ``~/estop`` (SetBool: true trips the e-stop, false clears it).
 
 The controller follows ros2_controllers' rules where the fake can: a trajectory stamped in the past loses
 the part already past, a new trajectory replaces the running one, an empty one stops (smoothly), and one
@@ -355,7 +355,9 @@ class SimRobotNodes:
             self.trip_estop()
             response.success, response.message = True, "e-stop tripped"
         else:
-            response.success, response.message = False, "the simulated e-stop cannot be reset"
+            with self.lock:
+                self.arm.clear_estop()
+            response.success, response.message = True, "e-stop cleared"
         return response
 
     # ------------------------------------------------------------------ stepping (sim thread)

@@ -13,9 +13,9 @@ from sim_hw.fake_arm import FakeArm
 from sim_hw.fake_camera import FakeCamera
 from sim_hw.fake_shears import FakeShears
 from sim_hw.faults import FaultPlan
-from sim_hw.vine import TruthParams, Vine
+from sim_hw.vine import TruthParams, Vine, VineError
 from sim_hw.vine_yaml import load_vine
-from sim_hw.world import SimWorld
+from sim_hw.world import SimWorld, check_clear_of_base
 
 
 def truth_params(cfg: SimConfig) -> TruthParams:
@@ -56,12 +56,18 @@ class SimRobot:
 
 def build_sim(sim: SimConfig | None = None, robot_cfg: RobotConfig | None = None, vine: Vine | None = None,
               faults: list[str] | None = None, robot: RobotModel | None = None) -> SimRobot:
-    """The kinematic fake with the configured (or given) vine; the arm starts folded."""
+    """The kinematic fake with the configured (or given) vine; the arm starts folded. VineError when the vine does
+    not stand clear of the robot's base (``sim_hw.world.check_clear_of_base``)."""
     sim = sim or SimConfig()
     robot = robot or RobotModel(robot_cfg)
+    source = vine.name if vine is not None else sim.vine or f"procedural:{sim.seed}"
     vine = vine if vine is not None else load_vine(sim.vine, sim.seed, sim.procedural)
     world = SimWorld(vine, robot, sim.base, sim.shears.cut_tolerance_m, robot.config.shears.max_cut_diameter_mm,
                      touch=robot.config.shears.touch)
+    try:
+        check_clear_of_base(vine, world.T_world_base)
+    except VineError as e:
+        raise VineError(f"{source}: {e}") from None
     clock = SimClock(sim.arm.step_s, sim.realtime)
     plan = FaultPlan.parse(list(sim.faults) + list(faults or []), seed=sim.seed)
     arm = FakeArm(robot, world, clock, plan, sim.arm)

@@ -13,6 +13,7 @@ import numpy as np
 
 from perception.types import ORGAN_CLASSES
 from sim_hw.geometry import arc_lengths, closest_on_polyline, point_at, tangent_at, truncate, value_at
+from sim_hw.plausibility import organ_problem
 
 # Thesis Table 4.2: which organ classes may be the parent of each class.
 ALLOWED_PARENTS: dict[str, tuple[str, ...]] = {
@@ -177,7 +178,8 @@ class Vine:
 
     # ------------------------------------------------------------ validation
     def validate(self) -> None:
-        """Raise VineError naming the organ and field for any inconsistency."""
+        """Raise VineError naming the organ and field for any inconsistency or implausible size or place (the bounds
+        of ``sim_hw.plausibility``: the message gives the value and the bound)."""
         if not any(o.kind == "cordon" for o in self.organs.values()):
             raise VineError(f"vine {self.name!r}: has no cordon")
         for oid, o in self.organs.items():
@@ -212,6 +214,16 @@ class Vine:
                     raise VineError(f"organ {oid}.parent: parentage forms a cycle through organ {o.parent}")
                 seen.add(o.parent)
                 o = self.organs[o.parent]
+        self._validate_plausible()
+
+    def _validate_plausible(self) -> None:
+        """VineError naming the organ, the field, the value and the bound of ``sim_hw.plausibility`` it breaks."""
+        for oid, o in self.organs.items():
+            parent = self.organs[o.parent] if o.parent is not None and o.kind != "node" else None
+            problem = organ_problem(o.kind, o.points, o.radii, None if parent is None else parent.points,
+                                    None if parent is None else parent.radii)
+            if problem:
+                raise VineError(f"organ {oid} ({o.kind}).{problem}")
 
     # ------------------------------------------------------------ truth
     def region_truth(self, params: TruthParams | None = None) -> list[RegionTruth]:

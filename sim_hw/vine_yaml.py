@@ -6,8 +6,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from core.yaml_file import read_yaml_file
 from perception.types import ORGAN_CLASSES
 from sim_hw.config import ProceduralVineConfig
 from sim_hw.procedural import generate_vine
@@ -123,25 +123,36 @@ def _structures(data: dict, name: str) -> Structures:
     return Structures(height, radius, x_range, posts, s.post_size, height + 0.6)
 
 
+def read_vine_data(path: str | Path) -> Any:
+    """The parsed YAML of a vine file; VineError (one line naming the file) for a missing, unreadable, binary or
+    non-UTF-8 file, a directory, bad YAML or a file that does not hold a mapping."""
+    data = read_yaml_file(path, "vine file", VineError)
+    if not isinstance(data, dict):
+        got = "nothing" if data is None else f"a {type(data).__name__}"
+        raise VineError(f"{path}: expected a mapping with an 'organs' list, the file holds {got}")
+    return data
+
+
 def load_vine_file(path: str | Path) -> Vine:
     p = Path(path)
-    if not p.is_file():
-        raise VineError(f"vine file {str(p)!r} does not exist")
+    data = read_vine_data(p)
     try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as e:
-        raise VineError(f"{p}: not valid YAML ({e})") from None
-    return vine_from_dict(data, name=p.stem)
+        return vine_from_dict(data, name=p.stem)
+    except VineError as e:
+        raise VineError(f"{p}: {e}") from None
 
 
 def load_vine(spec: str | None, seed: int, procedural: ProceduralVineConfig | None = None) -> Vine:
     """The one loader: a YAML path, ``procedural:SEED``, or None for the procedural vine of ``seed``."""
-    if spec is None or spec == "":
-        return generate_vine(procedural or ProceduralVineConfig(), seed)
-    if spec.startswith("procedural:"):
+    if spec is None or spec == "" or spec.startswith("procedural:"):
+        s = seed
+        if spec:
+            try:
+                s = int(spec.split(":", 1)[1])
+            except ValueError:
+                raise VineError(f"vine spec {spec!r}: expected procedural:SEED with an integer seed") from None
         try:
-            s = int(spec.split(":", 1)[1])
-        except ValueError:
-            raise VineError(f"vine spec {spec!r}: expected procedural:SEED with an integer seed") from None
-        return generate_vine(procedural or ProceduralVineConfig(), s)
+            return generate_vine(procedural or ProceduralVineConfig(), s)
+        except VineError as e:  # the sim.procedural ranges drew an implausible vine
+            raise VineError(f"procedural:{s} (sim.procedural): {e}") from None
     return load_vine_file(spec)

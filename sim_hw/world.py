@@ -30,7 +30,8 @@ from planning.shears_model import is_jaw
 from sim_hw.config import BaseConfig
 from sim_hw.geometry import arc_lengths, closest_on_polyline, tangent_at, value_at
 from sim_hw.meshes import organ_sides, tube
-from sim_hw.vine import Vine
+from sim_hw.plausibility import BASE_LINK_CLEARANCE_M, PLATFORM_TOLERANCE_M
+from sim_hw.vine import Vine, VineError
 
 # Bodies allowed to touch a given obstacle class: the base sits on the platform.
 ALLOWED_CONTACTS = {("base_link_capsule", "platform"), ("shoulder_link_capsule", "platform")}
@@ -132,6 +133,27 @@ def platform_box(T_world_base: np.ndarray) -> tuple[np.ndarray, tuple[float, flo
     T[:3, 3] = T_world_base[:3, 3] - T_world_base[:3, :3] @ np.array([0.15, 0.0, 0.0])
     T[2, 3] = height / 2
     return T, (0.7, 0.6, height)
+
+
+def check_clear_of_base(vine: Vine, T_world_base: np.ndarray) -> None:
+    """VineError naming the organ unless the vine stands clear of the robot's base: its surface
+    ``BASE_LINK_CLEARANCE_M`` from base_link's origin, its axis no deeper than ``PLATFORM_TOLERANCE_M`` into the
+    platform (``platform_box``)."""
+    T_box, size = platform_box(T_world_base)
+    half = np.asarray(size) / 2.0 - PLATFORM_TOLERANCE_M
+    base = T_world_base[:3, 3]
+    for oid, o in sorted(vine.organs.items()):
+        gap = np.linalg.norm(o.points - base, axis=1) - o.radii
+        if gap.min() < BASE_LINK_CLEARANCE_M:
+            raise VineError(f"organ {oid} ({o.kind}).points: passes {1000 * max(gap.min(), 0.0):.0f} mm from the "
+                            f"robot's base (base_link at {np.round(base, 3).tolist()} m), closer than "
+                            f"{1000 * BASE_LINK_CLEARANCE_M:.0f} mm")
+        local = (o.points - T_box[:3, 3]) @ T_box[:3, :3]
+        inside = np.all(np.abs(local) < half, axis=1)
+        if inside.any():
+            p = o.points[int(np.argmax(inside))]
+            raise VineError(f"organ {oid} ({o.kind}).points: {np.round(p, 3).tolist()} m is inside the platform the "
+                            f"robot stands on (more than {1000 * PLATFORM_TOLERANCE_M:.0f} mm in)")
 
 
 def _fcl_tf(T: np.ndarray) -> fcl.Transform:

@@ -3,9 +3,12 @@
     Mission (root, Sequence, memory off: the hardware is checked every tick)
     ├── MonitorHardware                    writes /hardware/ok
     └── MissionOrSafeStop (Selector)
-        ├── HardwareGuard (EternalGuard on /hardware/ok)
+        ├── SafetyGuard (EternalGuard: /hardware/ok and no /operator/stop)
         │   └── Pruning (Sequence): deploy → detect → for each region → fold → completed
-        └── SafeStop: stop, open the shears, back out of the canopy when possible, aborted
+        └── SafeStop: latch the stop, stop, open the shears, back out of the canopy once the arm may move, stopped
+
+The operator's stop, SIGINT / SIGTERM, the mission timeout and an internal error (``mission.runner``), an e-stop, an
+arm fault and a failed step all end through the one SafeStop.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from behaviours.actions.detect_regions import DetectRegions
 from behaviours.actions.end_mission import EndMission
 from behaviours.actions.execute_trajectory import ExecuteTrajectory
 from behaviours.actions.fuse_scan import FuseScan
+from behaviours.actions.latch_stop import LatchStop
 from behaviours.actions.look_at_cut import LookAtCut
 from behaviours.actions.next_cut_attempt import NextCutAttempt
 from behaviours.actions.note_recovery import NoteRecovery
@@ -35,6 +39,7 @@ from behaviours.actions.plan_retreat import PlanRetreat
 from behaviours.actions.plan_scan import PlanScan
 from behaviours.actions.record_cut import RecordCut, RecordRegion
 from behaviours.actions.stop_arm import StopArm
+from behaviours.actions.wait_for_arm import WaitUntilArmReady
 from behaviours.actions.wait_while_paused import WaitWhilePaused
 from behaviours.actions.widen_scan import WidenScan
 from behaviours.base import MissionBehaviour
@@ -59,18 +64,23 @@ class MonitorHardware(MissionBehaviour):
         return Status.SUCCESS
 
 
-def _hardware_ok(blackboard: py_trees.blackboard.Blackboard) -> bool:
-    return bool(blackboard.get(HARDWARE_OK))
+def _safe_to_prune(blackboard: py_trees.blackboard.Blackboard) -> bool:
+    return bool(blackboard.get(HARDWARE_OK)) and blackboard.get(keys.STOP) is None
 
 
 def _move(name: str, target: str = "detect", joint_1_offset: float = 0.0, replans: int = 2,
           joint_6_offset: float = 0.0) -> py_trees.behaviour.Behaviour:
-    """Plan and execute a move to a named configuration; an aborted motion stops and is re-planned."""
+    """Plan and execute a move to a named configuration; an aborted motion stops and is re-planned, a plan that failed
+    is made again (from where the arm is)."""
     move = Sequence(name=name, memory=True, children=[
         PlanMove(f"Plan{name}", target, joint_1_offset, joint_6_offset), ExecuteTrajectory(f"Execute{name}")])
-    replan = Sequence(name=f"Replan{name}", memory=True, children=[
-        IsError(f"{name}Aborted?", (keys.EXEC_ABORTED,)), NoteRecovery(f"Note{name}Replan", "replan_after_abort"),
-        StopArm(f"Stop{name}")])
+    replan = Selector(name=f"Replan{name}", memory=True, children=[
+        Sequence(name=f"Stop{name}AndReplan", memory=True, children=[
+            IsError(f"{name}Aborted?", (keys.EXEC_ABORTED,)), NoteRecovery(f"Note{name}Replan", "replan_after_abort"),
+            StopArm(f"Stop{name}")]),
+        Sequence(name=f"Plan{name}Again", memory=True, children=[
+            IsError(f"{name}PlanFailed?", (keys.PLAN_FAILED,)), NoteRecovery(f"Note{name}PlanAgain", "plan_move_again")]),
+    ])
     return RecoveryNode(f"{name}WithReplan", move, replan, max_retries=replans)
 
 
@@ -88,12 +98,13 @@ def detect_poses(config: MissionConfig) -> list[tuple[float, float]]:
 def create_deploy_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
     """Move to each detect pose (``detect_poses``) and capture a frame there. The level poses' frames are
     segmented for the regions; the tilted ones (looking up at the canopy above the cordon) serve the planning scene
-    only."""
+    only. A detect pose the arm cannot reach (its move failed after its re-plans) or whose frame is lost is passed over:
+    the other poses' frames still find regions (none found: the mission ends with misses)."""
     children: list[py_trees.behaviour.Behaviour] = []
     for i, (off, tilt) in enumerate(detect_poses(config)):
-        children.append(_move(f"ToDetect{i}", "detect", off, joint_6_offset=tilt))
         capture = CaptureDetectFrame(f"CaptureDetect{i}", for_regions=not tilt)
-        children.append(FailureIsSuccess(f"TolerateCamera{i}", capture))
+        children.append(FailureIsSuccess(f"SkipDetectPose{i}", Sequence(name=f"DetectPose{i}", memory=True, children=[
+            _move(f"ToDetect{i}", "detect", off, joint_6_offset=tilt), capture])))
     children.append(DetectRegions("DetectRegions"))
     return Sequence(name="DeployAndDetect", memory=True, children=children)
 
@@ -148,8 +159,8 @@ def create_follow_up_subtree(config: MissionConfig) -> py_trees.behaviour.Behavi
 
 def create_cut_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
     """One cut: plan (next pose, then sampling, on failure), execute (stop and re-plan on an abort), close
-    (retract and retry on a jam), open, record; a cut no plan reaches is deferred once to after the region's
-    later cuts; a cut that still fails is recorded as missed."""
+    (retract and retry on a jam or a fault the shears report), open, record; a cut no plan reaches is deferred once to
+    after the region's later cuts; a cut that still fails is recorded as missed."""
     plan = RecoveryNode("PlanCutWithRecovery", PlanCut("PlanCut"), Sequence(name="NextPlanAttempt", memory=True, children=[
         IsError("PlanFailed?", (keys.PLAN_FAILED,)), NextCutAttempt("NextCutAttempt")]),
         max_retries=config.max_plan_attempts - 1)
@@ -158,7 +169,7 @@ def create_cut_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
         PlanCut("ReplanCut")]),
         max_retries=config.max_exec_replans)
     close = RecoveryNode("CloseWithJamRecovery", CloseShears("CloseShears"), Sequence(name="ClearJam", memory=True, children=[
-        IsError("Jammed?", (keys.SHEARS_JAMMED,)), NoteRecovery("NoteJam", "retract_retry_after_jam"),
+        IsError("JammedOrFaulted?", (keys.SHEARS_JAMMED, keys.SHEARS_FAULT)), NoteRecovery("NoteJam", "retract_retry_after_jam"),
         OpenShears("OpenJammed"), PlanRetreat("PlanJamRetreat"),
         ExecuteTrajectory("ExecuteJamRetreat"), PlanCut("ReplanAfterJam"), ExecuteTrajectory("ReengageAfterJam")]),
         max_retries=config.max_jam_retries)
@@ -197,17 +208,23 @@ def create_region_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour
 
 
 def create_safe_stop_subtree() -> py_trees.behaviour.Behaviour:
-    """E-stop or arm fault: stop, open the shears, back out along the tool axis when that is
-    collision-free, end the mission aborted (FAILURE)."""
+    """The one way a mission stops before its end (a stop, a signal, the timeout, an internal error, an e-stop, an arm
+    fault, a failed step): latch why (STOP), stop the arm smoothly, open the shears, and when the shears are in the
+    canopy wait for the arm to be cleared (``mission.estop_wait_s``) and back out along the tool axis when that is
+    collision-free; end the mission with STOP's outcome (FAILURE). With the e-stop never cleared the arm holds where
+    it stopped, the blades open."""
     back_out = Selector(name="BackOutIfEngaged", memory=True, children=[
         Sequence(name="BackOut", memory=True, children=[
-            IsEngaged("Engaged?"), PlanRetreat("PlanSafeRetreat"), ExecuteTrajectory("ExecuteSafeRetreat")]),
+            IsEngaged("Engaged?"), WaitUntilArmReady("WaitForArmClear"),
+            Retry("RetreatAttempts", Sequence(name="Retreat", memory=True, children=[
+                PlanRetreat("PlanSafeRetreat"), ExecuteTrajectory("ExecuteSafeRetreat")]), num_failures=3)]),
         py_trees.behaviours.Success("StayPut")])
     return Sequence(name="SafeStop", memory=True, children=[
+        LatchStop("LatchStop"),
         StopArm("SafeStopArm"),
         FailureIsSuccess("TolerateSafeOpen", OpenShears("SafeOpenShears")),
         FailureIsSuccess("TolerateBackOut", back_out),
-        EndMission("Aborted", "aborted")])
+        EndMission("Stopped", "stopped")])
 
 
 def create_mission_tree(config: MissionConfig | None = None) -> py_trees.behaviour.Behaviour:
@@ -219,7 +236,8 @@ def create_mission_tree(config: MissionConfig | None = None) -> py_trees.behavio
         _move("Fold", "fold"),
         EndMission("Completed", "completed"),
     ])
-    guard = EternalGuard(name="HardwareGuard", child=pruning, condition=_hardware_ok, blackboard_keys=[HARDWARE_OK])
+    guard = EternalGuard(name="SafetyGuard", child=pruning, condition=_safe_to_prune,
+                         blackboard_keys=[HARDWARE_OK, keys.STOP])
     return Sequence(name="Mission", memory=False, children=[
         MonitorHardware("MonitorHardware"),
         Selector(name="MissionOrSafeStop", memory=False, children=[guard, create_safe_stop_subtree()]),

@@ -18,7 +18,8 @@ class ApplyRules(JobBehaviour):
     one the rules stage recognises as a region already planned, decision ``duplicate``);
     FAILURE ``no_valid_cut`` only when the rules stage itself fails on the cloud. RUNNING while the job runs.
     The rules stage (``services.rules``) returns a ``perception.rules_stage.RulesOutcome``; its cuts become the
-    mission's (``MissionCut.from_cut``). Regions of the scan's plant graph that no detection accounts for
+    mission's (``MissionCut.from_cut``); a region tried again keeps in its record the cuts its earlier attempt made
+    (they happened), the new plan's follow them. Regions of the scan's plant graph that no detection accounts for
     (``outcome.discovered``) are added to REGIONS: the region loop scans and prunes them after the others. The plant
     graph's arms, spurs and canes, all round (``outcome.volume_points``), join the planning scene's hidden layer
     (``PerceivedScene.add_hidden``): the scan saw their front halves.
@@ -82,10 +83,11 @@ class ApplyRules(JobBehaviour):
                 rec.second_look = (f"second look made: {rec.decision} with {len(rec.cuts)} cuts before, {decision} with "
                                    f"{len(cuts)} after")
             rec.decision = decision
-            rec.cuts = list(cuts)
-            if decision == "duplicate":
+            made = [c for c in rec.cuts if c.status == "executed"]  # a retried region keeps the cuts it made before
+            rec.cuts = made + list(cuts)
+            if decision == "duplicate" and not made:
                 rec.status, rec.reason = "duplicate", "the fused region is one already planned (detected twice)"
-            elif not cuts:
+            elif not rec.cuts:
                 rec.status, rec.reason = "no_cut", "no valid cut"
         self.bb.set(keys.CUTS, list(cuts))
         self.bb.set(keys.CUT_ATTEMPT, 0)

@@ -52,10 +52,10 @@ def test_killed_mission_keeps_every_event_up_to_the_kill(tmp_path: Path) -> None
 
 
 def test_mission_cli_reports_an_estop_with_exit_1(tmp_path: Path) -> None:
-    r = runner.invoke(app, ["mission", "--seed", "1", "--fault", "estop@t=3", "--report", str(tmp_path), "--no-live",
-                            "--config", str(_small_config(tmp_path))])
+    r = runner.invoke(app, ["mission", "--seed", "1", "--fault", "estop@t=3", "--report", str(tmp_path / "rep"),
+                            "--no-live", "--config", str(_small_config(tmp_path))])
     assert r.exit_code == 1 and "e-stop" in r.output
-    s = json.loads((tmp_path / "summary.json").read_text())
+    s = json.loads((tmp_path / "rep" / "summary.json").read_text())
     assert s["outcome"] == "aborted" and s["collisions"] == 0
 
 
@@ -64,3 +64,33 @@ def _small_config(tmp_path: Path) -> Path:
     p.write_text("sim:\n  camera: {width: 424, height: 240}\n  procedural: {regions_per_side: [2, 3]}\n"
                  "mission:\n  detect_yaw_offsets_rad: [0.0]\n  detect_tilts_rad: []\n")
     return p
+
+
+def test_shears_that_always_jam_exit_with_the_misses_code(tmp_path: Path) -> None:
+    r = runner.invoke(app, ["mission", "--seed", "1", "--fault", "shears_jam@p=1.0", "--no-live",
+                            "--config", str(_small_config(tmp_path))])
+    assert r.exit_code == 3, r.output
+    assert "mission completed_with_misses" in r.output and "cuts missed" in r.output and "shears_jammed" in r.output
+
+
+def test_sigterm_stops_safely_and_writes_the_summary(tmp_path: Path) -> None:
+    exe = Path(sys.executable).with_name("vineprune")
+    report = tmp_path / "rep"
+    p = subprocess.Popen([str(exe), "mission", "--seed", "1", "--report", str(report), "--no-live",
+                          "--config", str(_small_config(tmp_path))], cwd=ROOT,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 180
+    log = report / "events.jsonl"
+    while time.time() < deadline and p.poll() is None:  # SIGTERM once the arm is on its way to the first region
+        if log.is_file() and '"kind": "motion_start"' in log.read_text():
+            break
+        time.sleep(0.1)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 1, err
+    assert "mission stopped: stopped by SIGTERM" in err and "Traceback" not in err
+    s = json.loads((report / "summary.json").read_text())
+    assert s["outcome"] == "stopped" and s["reason"] == "stopped by SIGTERM"
+    assert s["final_state"]["arm_at_rest"] and s["final_state"]["shears"] == "open" and s["collisions"] == 0
+    events = read_events(report)
+    assert [e["kind"] for e in events[-2:]] == ["final_state", "mission_end"]

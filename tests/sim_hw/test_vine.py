@@ -153,3 +153,44 @@ def test_cut_removes_the_part_above_and_what_grows_on_it() -> None:
     assert {2, 3, 4, 5, 8, 9, 10} <= set(rec.removed)
     assert set(v.organs) == {1, 11, 12, 13, 14}
     assert set(before) - set(v.organs) == {2, 3, 4, 5, 6, 7, 8, 9, 10}
+
+
+def test_every_procedural_seed_and_example_vine_is_plausible_and_clear_of_the_base() -> None:
+    """The plausibility bounds (sim_hw.plausibility) hold for what the generator draws: seeds 0..300, one and two
+    cordon sides, and the example vines, with the robot's base where the default config puts it."""
+    from sim_hw.config import BaseConfig
+    from sim_hw.world import base_transform, check_clear_of_base
+
+    T = base_transform(BaseConfig())
+    for seed in range(301):
+        check_clear_of_base(load_vine(f"procedural:{seed}", 0), T)  # generate_vine validates
+    two = ProceduralVineConfig(sides=2)
+    for seed in range(0, 301, 10):
+        check_clear_of_base(generate_vine(two, seed), T)
+    for path in sorted(EXAMPLE.parent.glob("*.yaml")):
+        check_clear_of_base(load_vine_file(path), T)
+
+
+@pytest.mark.parametrize(
+    ("mutation", "message"),
+    [
+        (lambda d: d["organs"][10].update({"radius_mm": 2000}), r"organ 11 \(cane\)\.radius_mm: 2000 mm is beyond 15 mm"),
+        (lambda d: d["organs"][0].update({"radius_mm": 61}), r"organ 1 \(cordon\)\.radius_mm: 61 mm is beyond 60 mm"),
+        (lambda d: d["organs"][10].update({"radius_mm": 0.3}), r"organ 11 \(cane\)\.radius_mm: 0.3 mm is below 0.5 mm"),
+        (lambda d: d["organs"][0]["points"][0].__setitem__(2, -0.01), r"organ 1 \(cordon\)\.points: z -0.010 m is below"),
+        (lambda d: d["organs"][1].update({"points": [[-0.10, 0.1, 0.925], [-0.10, 0.1, 0.965], [-0.098, 0.1, 0.985]]}),
+         r"organ 2 \(spur\)\.points: starts 100 mm from its parent's axis, beyond 68 mm"),
+    ],
+)
+def test_implausible_vines_name_the_organ_the_value_and_the_bound(mutation, message: str) -> None:
+    with pytest.raises(VineError, match=message):
+        vine_from_dict(_mutate(mutation), "bad")
+
+
+def test_a_vine_in_the_robots_base_is_refused_by_the_fake() -> None:
+    from sim_hw.sim import build_sim
+
+    d = _example_dict()
+    d["organs"][10]["points"] = [[0.15, 0, 0.925], [0.1, -0.2, 0.7], [0.05, -0.35, 0.6], [0.0, -0.40, 0.55]]
+    with pytest.raises(VineError, match=r"organ 11 \(cane\)\.points: passes \d+ mm from the robot's base"):
+        build_sim(vine=vine_from_dict(d, "near"))

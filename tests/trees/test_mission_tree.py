@@ -43,7 +43,7 @@ def test_clean_mission_completes_without_collisions_and_is_reproducible() -> Non
 
 def test_too_few_views_triggers_a_wider_rescan() -> None:
     result, sim, _ = run_mission(faults=["camera_drop@p=0.65"])
-    assert result.outcome == "completed", result.reason
+    assert result.finished, result.reason
     assert "rescan_wider" in _recoveries(result)
     assert result.record.recoveries["rescan_wider"] <= len(result.record.regions)  # bounded: one per region
 
@@ -55,7 +55,7 @@ def test_unplannable_cut_tries_next_pose_then_sampling_then_is_missed() -> None:
         return replace(out, cuts=[far, *out.cuts])
 
     result, sim, _ = run_mission(rules=rules)
-    assert result.outcome == "completed"
+    assert result.outcome == "completed_with_misses" and "plan_failed" in result.reason, result.reason
     assert {"next_cut_pose", "sampling_planner"} <= _recoveries(result)
     cuts = [c for r in result.record.regions for c in r.cuts]
     assert all(c.status == "missed" for c in cuts if c.designation.endswith(".9"))
@@ -96,7 +96,7 @@ def test_a_blocked_cut_is_tried_again_after_the_regions_later_cuts_and_they_clea
     cfg = small_config()
     cfg.mission.look_after_cut = False  # the scene forgets by the model alone (with a look: what the camera sees gone)
     result, sim, runner = run_mission(cfg, rules=rules, report_dir=tmp_path)
-    assert result.outcome == "completed", result.reason
+    assert result.finished, result.reason
     regions = [r for r in result.record.regions if r.cuts]
     assert regions and removed
     for r in regions:
@@ -134,9 +134,11 @@ def test_jammed_shears_retract_and_retry_then_skip() -> None:
     first = next(c for r in result.record.regions for c in r.cuts)
     assert first.status == "executed" and "retract_retry_after_jam" in first.recoveries
     result, sim, _ = run_mission(faults=["shears_jam@p=1.0"])
-    assert result.outcome == "completed"
+    assert result.outcome == "completed_with_misses" and not result.ok and result.finished
     cuts = [c for r in result.record.regions for c in r.cuts]
     assert cuts and all(c.status == "missed" for c in cuts)
+    assert all(r.status == "missed" for r in result.record.regions if r.cuts)  # none of its cuts made: missed, not done
+    assert f"{len(cuts)} of {len(cuts)} cuts missed" in result.reason, result.reason
     assert sim.shears.state() == ShearsState.OPEN  # never left closed on the vine
     assert all(c.outcome == "jam" for c in sim.world.cuts)
 
@@ -148,7 +150,7 @@ def test_region_is_skipped_after_bounded_failures() -> None:
             faults.specs.append(parse_fault("camera_drop@p=1.0"))
 
     result, sim, _ = run_mission(on_tick=blind_after_detection)
-    assert result.outcome == "completed"
+    assert result.outcome == "completed_with_misses" and "skipped" in result.reason
     assert result.record.regions and all(r.status == "skipped" for r in result.record.regions)
     assert result.record.recoveries["rescan_wider"] <= 2 * len(result.record.regions)  # max_rescans x attempts
 
@@ -208,7 +210,7 @@ def test_a_region_the_rules_cannot_read_is_skipped_with_their_reason() -> None:
         raise ValueError("rules: the closest pruning region grows 0.076 m along the cordon from the target")
 
     result, sim, _ = run_mission(rules=unreadable)
-    assert result.outcome == "completed"
+    assert result.outcome == "completed_with_misses"
     assert result.record.regions and all(r.status == "skipped" for r in result.record.regions)
     assert all(r.reason.startswith("no_valid_cut: rules: the closest pruning region") for r in result.record.regions), [
         r.reason for r in result.record.regions]
@@ -219,7 +221,8 @@ def test_vine_with_no_regions() -> None:
     vine = vine_from_dict({"name": "bare", "organs": [
         {"id": 1, "class": "cordon", "points": [[-0.5, 0, 0.0], [-0.5, 0, 0.9], [0.5, 0, 0.92]], "radius_mm": 22}]})
     result, sim, _ = run_mission(vine=vine)
-    assert result.outcome == "completed" and result.record.regions == []
+    assert result.outcome == "completed_with_misses" and result.record.regions == []
+    assert result.reason == "no pruning region was found"
     assert np.allclose(sim.arm.q, sim.robot.named("fold"), atol=1e-3)
 
 
@@ -341,7 +344,7 @@ def test_a_mission_with_the_real_rules_is_reproducible() -> None:
     on = np.abs(d - r_true) < 0.006
     below = on & (vol[:, 2] < dense[i, 2] - 0.7 * r_true)
     assert on.sum() > 200 and below.sum() > 50, (int(on.sum()), int(below.sum()))
-    assert r1.outcome == "completed" and r1.robot_time_s == r2.robot_time_s
+    assert r1.finished and r1.robot_time_s == r2.robot_time_s
     assert [(r["id"], r["status"], r["decision"]) for r in s1["regions"]] == [
         (r["id"], r["status"], r["decision"]) for r in s2["regions"]]
     assert [c["point_m"] for r in s1["regions"] for c in r["cuts"]] == [c["point_m"] for r in s2["regions"] for c in r["cuts"]]
@@ -466,7 +469,7 @@ class FollowUpRules:
 def test_a_follow_up_scan_the_rules_ask_for_is_made_and_its_cuts_are_the_ones_executed(tmp_path: Path) -> None:
     rules = FollowUpRules()
     result, sim, _ = run_mission(rules=rules, report_dir=tmp_path)
-    assert result.outcome == "completed", result.reason
+    assert result.finished, result.reason
     asked = [r for r in result.record.regions if rules.cuts.get(r.id)]
     assert asked and all(r.follow_up == "moved" for r in asked)
     views = small_config().planning.tasks.scan_views
