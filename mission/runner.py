@@ -204,10 +204,13 @@ class MissionRunner:
         next tick runs the safe stop. An error inside it is logged with its traceback and stops the mission safely the
         same way; an error during the safe stop itself makes the runner halt the arm (``_halt_reason``)."""
         self._in_tick = True
+        ticked = False
         try:
             self.tree.tick()
+            ticked = True
         except _StopNow:
-            self.tree.interrupt()
+            if not ticked:  # cut short (a signal just after a whole tick leaves it as it ended)
+                self.tree.interrupt()
         except Exception as e:  # an internal error: the safe stop takes over (the arm never runs on unattended)
             what = f"internal error: {type(e).__name__}: {e}"
             logger.error("%s\n%s", what, traceback.format_exc())
@@ -273,6 +276,10 @@ class MissionRunner:
                     if self._halt_reason:
                         self.services.log.emit("halt", now, reason=self._halt_reason)
                         self._halt(cfg)
+                        rec = self.record
+                        if rec.outcome in ("running", ""):
+                            rec.outcome = self.bb.get(keys.STOP)["outcome"]
+                            rec.reason = f"{self.bb.get(keys.STOP)['reason']} (the safe stop was cut short: {self._halt_reason})"
                         break
                 elif now - self._held_s > cfg.timeout_s:
                     self.request_stop(f"robot time beyond {cfg.timeout_s:.0f} s", outcome="timeout")

@@ -156,8 +156,8 @@ def test_region_is_skipped_after_bounded_failures() -> None:
 
 
 def test_a_region_retried_with_the_shears_on_a_cut_backs_out_along_the_tool_axis_first(monkeypatch) -> None:
-    """The plan back from the region's last cut fails once (as when its timed spline grazes the vine), so the
-    region is retried with the shears still on that cut: the rescan's plan retreats along the tool axis before
+    """The plan back from the region's last cut fails, and so do its two re-plans (as when its timed spline grazes the
+    vine), so the region is retried with the shears still on that cut: the rescan's plan retreats along the tool axis before
     it turns to the scan, and the arm never sweeps the jaws sideways out of the canopy."""
     from planning.tasks import MotionPlanner
 
@@ -166,7 +166,7 @@ def test_a_region_retried_with_the_shears_on_a_cut_backs_out_along_the_tool_axis
     scans: list[tuple[bool, list[str]]] = []
 
     def failing_back(self, q_start, named="detect", cut_point=None, goal=None):
-        if cut_point is not None and not failed:
+        if cut_point is not None and (not failed or len(failed) < 3 and np.allclose(cut_point, failed[0])):
             failed.append(np.asarray(cut_point, float))
             return PlanResult(reason=FailureReason.COLLISION, message="validator: injected")
         return plan_back(self, q_start, named, cut_point=cut_point, goal=goal)
@@ -385,13 +385,32 @@ def test_the_detect_poses_look_up_at_every_yaw_without_swinging_the_wrist_back()
     assert detect_poses(MissionConfig(detect_yaw_offsets_rad=(0.0,), detect_tilts_rad=())) == [(0.0, 0.0)]
 
 
-def test_an_abort_names_the_step_that_failed_and_why() -> None:
+def test_a_detect_pose_no_plan_reaches_is_passed_over(tmp_path: Path) -> None:
     cfg = small_config()
     cfg.mission.detect_tilts_rad = (-0.3,)  # the first pose, the camera pitched down: the shears body meets the shoulder
-    result, sim, _ = run_mission(cfg)
+    result, sim, _ = run_mission(cfg, report_dir=tmp_path / "rep")
+    assert result.finished and result.record.regions, result.reason
+    failures = [e for e in read_events(tmp_path / "rep") if e["kind"] == "failure" and e["step"] == "PlanToDetect0"]
+    assert len(failures) == 3 and all("in collision" in e["message"] for e in failures)  # the plan and its re-plans
+    assert "plan_move_again" in result.record.recoveries
+    assert sim.report()["collisions"] == []
+
+
+def test_an_abort_names_the_step_that_failed_and_why(monkeypatch) -> None:
+    from planning.tasks import MotionPlanner
+
+    plan_back = MotionPlanner.plan_back
+
+    def no_fold(self, q_start, named="detect", cut_point=None, goal=None):
+        if named == "fold":
+            return PlanResult(reason=FailureReason.COLLISION, message="validator: the fold is blocked")
+        return plan_back(self, q_start, named, cut_point=cut_point, goal=goal)
+
+    monkeypatch.setattr(MotionPlanner, "plan_back", no_fold)
+    result, sim, _ = run_mission()
     assert result.outcome == "aborted"
-    assert "PlanToDetect0: plan_failed" in result.reason and "in collision" in result.reason, result.reason
-    assert sim.report()["collisions"] == [] and sim.shears.closes == 0
+    assert "PlanFold: plan_failed:collision" in result.reason and "the fold is blocked" in result.reason, result.reason
+    assert sim.report()["collisions"] == [] and result.final_state["shears"] == "open"
 
 
 def test_the_scan_leaves_the_points_its_views_saw_past_out_of_the_planning_scene(tmp_path: Path) -> None:

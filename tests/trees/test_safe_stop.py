@@ -132,3 +132,23 @@ def test_a_pause_of_a_minute_holds_without_running_the_timeout_or_flooding_the_l
     resumed_at = events[ops[1]]["robot_time"]
     held = [e for e in events if e["kind"] == "tick" and resumed_at - result.paused_s + 0.1 < e["robot_time"] < resumed_at]
     assert len(held) <= 2, len(held)  # the held ticks (about 1200) are not logged one by one
+
+
+def test_a_stop_while_the_safe_stop_waits_for_the_estop_cuts_the_wait_short() -> None:
+    sent: list[float] = []
+
+    def operator(runner) -> None:
+        tip = runner.tree.tip()
+        if not sent and tip is not None and tip.name == "WaitForArmClear":
+            sent.append(runner.hardware.clock.now())
+            os.kill(os.getpid(), signal.SIGINT)
+
+    from mission.sim_mission import build_sim_mission
+
+    runner, sim, log = build_sim_mission(small_config(), faults=["estop@cut=1"], rules=simple_rules)
+    with runner.signals_stop():
+        result = runner.run(on_tick=operator)
+    log.close()
+    assert sent and result.robot_time_s < sent[0] + 1.0  # not the 60 s wait
+    assert result.outcome == "aborted" and "the safe stop was cut short: stopped by SIGINT" in result.reason, result.reason
+    assert result.final_state["shears"] == "open" and result.final_state["estop"]
