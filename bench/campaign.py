@@ -139,9 +139,11 @@ def check_mission(summary: dict) -> list[str]:
 
 def run_campaign_mission(job: dict) -> dict:
     """One campaign mission (``job`` from ``plan_campaign`` with its ``config``): its outcome and the invariants it
-    broke (a Python exception escaping the mission is one, with its last line)."""
+    broke (a Python exception escaping the mission is one, with its last line). A vine the fake refuses (it grows
+    through the folded arm, say) is outcome ``refused``: bad input, nothing moved."""
     from mission.sim_mission import build_sim_mission
     from mission.summary import write_summary
+    from sim_hw.vine import VineError
 
     cfg: Config = job["config"].model_copy(deep=True)
     cfg.sim.seed = job["seed"]
@@ -150,7 +152,11 @@ def run_campaign_mission(job: dict) -> dict:
     with tempfile.TemporaryDirectory(prefix="vineprune-campaign-") as tmp:
         report = Path(tmp) / "report"
         try:
-            runner, sim, log = build_sim_mission(cfg, faults=job["faults"], report_dir=report)
+            try:
+                runner, sim, log = build_sim_mission(cfg, faults=job["faults"], report_dir=report)
+            except VineError as e:  # bad input, refused before anything moved (the CLI's exit 2): no mission to check
+                out.update(outcome="refused", reason=str(e), broken=[], wall_s=round(time.perf_counter() - t0, 2))
+                return out
             result = runner.run(on_tick=_operator(job["operator"]))
             summary = write_summary(result, sim, cfg, log)
             out.update(outcome=summary["outcome"], reason=summary["reason"],
@@ -181,6 +187,7 @@ def campaign(missions: int, seed: int = 0, workers: int = 1, config: Config | No
         "kept_every_invariant": missions - len(bad),
         "outcomes": dict(Counter(d["outcome"] for d in done)),
         "estop_held": sum(d.get("estop_held", False) for d in done),
+        "refused": [{"seed": d["seed"], "reason": d["reason"]} for d in done if d["outcome"] == "refused"],
         "faults_drawn": dict(Counter(f.split("@")[0] for d in done for f in d["faults"])),
         "operator_stops": sum("stop_at_s" in d["operator"] for d in done),
         "operator_pauses": sum("pause_at_s" in d["operator"] for d in done),

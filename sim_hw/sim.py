@@ -15,7 +15,7 @@ from sim_hw.fake_shears import FakeShears
 from sim_hw.faults import FaultPlan
 from sim_hw.vine import TruthParams, Vine, VineError
 from sim_hw.vine_yaml import load_vine
-from sim_hw.world import SimWorld, check_clear_of_base
+from sim_hw.world import SimWorld, check_clear_of_arm, check_clear_of_base
 
 
 def truth_params(cfg: SimConfig) -> TruthParams:
@@ -57,7 +57,8 @@ class SimRobot:
 def build_sim(sim: SimConfig | None = None, robot_cfg: RobotConfig | None = None, vine: Vine | None = None,
               faults: list[str] | None = None, robot: RobotModel | None = None) -> SimRobot:
     """The kinematic fake with the configured (or given) vine; the arm starts folded. VineError when the vine does
-    not stand clear of the robot's base (``sim_hw.world.check_clear_of_base``)."""
+    not stand clear of the robot's base (``sim_hw.world.check_clear_of_base``) or grows through the folded arm
+    (``check_clear_of_arm``)."""
     sim = sim or SimConfig()
     robot = robot or RobotModel(robot_cfg)
     source = vine.name if vine is not None else sim.vine or f"procedural:{sim.seed}"
@@ -71,6 +72,10 @@ def build_sim(sim: SimConfig | None = None, robot_cfg: RobotConfig | None = None
     clock = SimClock(sim.arm.step_s, sim.realtime)
     plan = FaultPlan.parse(list(sim.faults) + list(faults or []), seed=sim.seed)
     arm = FakeArm(robot, world, clock, plan, sim.arm)
+    try:
+        check_clear_of_arm(world, arm.q)
+    except VineError as e:
+        raise VineError(f"{source}: {e}") from None
     shears = FakeShears(world, arm, clock, plan, robot.config.shears.actuation_s)
     camera = FakeCamera(world, arm, clock, sim.camera, sim.depth_noise, plan, seed=sim.seed)
     return SimRobot(robot, vine, world, clock, plan, arm, shears, camera)

@@ -156,6 +156,16 @@ def check_clear_of_base(vine: Vine, T_world_base: np.ndarray) -> None:
                             f"robot stands on (more than {1000 * PLATFORM_TOLERANCE_M:.0f} mm in)")
 
 
+def check_clear_of_arm(world: SimWorld, q: np.ndarray) -> None:
+    """VineError naming the organ and the body unless the arm at ``q`` (where it starts: folded) touches no wood: a
+    vine grown through the folded robot is a robot placed into the vine, and its first move would break canes."""
+    for body, obstacle in world.contacts(q):
+        if obstacle.startswith("organ:"):
+            oid = int(obstacle.split(":")[1])
+            raise VineError(f"organ {oid} ({world.vine.organs[oid].kind}).points: passes through the arm where it starts "
+                            f"(folded: {body}); the robot would stand inside the vine")
+
+
 def _fcl_tf(T: np.ndarray) -> fcl.Transform:
     return fcl.Transform(T[:3, :3], T[:3, 3])
 
