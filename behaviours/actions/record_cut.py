@@ -37,8 +37,11 @@ class RecordCut(MissionBehaviour):
         if self.result == "missed":  # why: the failure that ended its recoveries (a plan's with the planner's reason)
             failure = self.bb.get(keys.LAST_FAILURE)
             if failure is not None:
-                planned = keys.matches(failure["code"], keys.PLAN_FAILED) and cut.reason
-                cut.reason = f"{failure['code']}: {cut.reason if planned else failure['message']}"
+                code = failure["code"]
+                planned = keys.matches(code, keys.PLAN_FAILED) and cut.reason
+                detail = cut.reason if planned else failure["message"]
+                kind = code.split(":", 1)[1] + ": " if ":" in code else ""
+                cut.reason = f"{code}: {detail.removeprefix(kind) if kind else detail}"  # the kind is in the code
             elif not cut.reason:
                 cut.reason = str(self.bb.get(keys.ERROR) or "failed")
         self.bb.set(keys.CUT_ATTEMPT, 0)
