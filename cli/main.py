@@ -157,7 +157,7 @@ def mission(
                 result = runner.run(on_tick=lambda r: display.update(_progress(r)))
         else:
             result = runner.run()
-    summary = write_summary(result, sim, cfg, log)
+        summary = write_summary(result, sim, cfg, log)  # a late signal must not lose the summary
     if stream is not None:
         stream.flush()
         stream.disconnect()
