@@ -91,6 +91,16 @@ def cut_pose_candidates(point: np.ndarray, axis: np.ndarray, into_row: np.ndarra
     return list(iter_cut_pose_candidates(point, axis, into_row, cfg, straddle_max_deg))
 
 
+def back_off(T: np.ndarray, d: float, tilt_deg: float = 0.0, side: int = 0) -> np.ndarray:
+    """The pose moved d metres back (away from the organ), along its own -z axis tilted by ``tilt_deg`` towards the
+    tool's side ``side`` (0: +x, 1: +y, 2: -x, 3: -y); the orientation is kept."""
+    t = np.radians(tilt_deg)
+    lateral = (T[:3, 0], T[:3, 1], -T[:3, 0], -T[:3, 1])[side % 4]
+    out = T.copy()
+    out[:3, 3] = T[:3, 3] + d * (-np.cos(t) * T[:3, 2] + np.sin(t) * lateral)
+    return out
+
+
 def translate_along_tool(T: np.ndarray, d: float) -> np.ndarray:
     """The pose moved d metres along its own z axis (negative: backwards, away from the organ)."""
     out = T.copy()

@@ -29,7 +29,7 @@ from core.frames import CAMERA_OPTICAL, SHEARS_TCP
 from core.observers import Observers
 from planning.collision import CollisionWorld
 from planning.config import PlanningConfig
-from planning.cut_poses import CutPose, iter_cut_pose_candidates, translate_along_tool
+from planning.cut_poses import CutPose, back_off, iter_cut_pose_candidates, translate_along_tool
 from planning.planners import (
     CartesianPlanner,
     Goal,
@@ -250,23 +250,46 @@ class MotionPlanner:
         return [], FailureReason.COLLISION if stats.get("ik") else FailureReason.IK
 
     def _retreats(self, q_start: np.ndarray):
-        """Back-offs along the tool axis, one per approach distance (5-15 cm) that can be planned, Cartesian
-        first, joint interpolation as fallback: (segment, None) each, then (None, first failure) when none
-        could be planned."""
+        """Back-offs from where the arm stands, Cartesian first, joint interpolation as fallback: along the tool axis,
+        one per approach distance (5-15 cm), then, when none of those plans, tilted off the axis towards each of the
+        tool's sides (``tasks.retreat_tilts_deg``, at the first distance). Yields (segment, None) for each that plans,
+        then (None, the first failure) when none could be planned."""
         T = self.robot.fk(q_start, SHEARS_TCP)
-        failures = []
-        for d in self.cfg.tasks.approach_distances_m:
-            r = self.approach_planner.plan(self.ctx, q_start, Goal(T=translate_along_tool(T, -d)))
+        dists = self.cfg.tasks.approach_distances_m
+        tried = [(d, 0.0, 0) for d in dists]
+        tilted = [(dists[0], t, side) for t in self.cfg.tasks.retreat_tilts_deg for side in range(4)] if dists else []
+        failures: list[PlanResult] = []
+        planned = False
+        for i, (d, tilt, side) in enumerate(tried + tilted):
+            if i == len(tried) and planned:
+                return  # a straight back-off planned: the tilted ones are for when none does
+            r = self.approach_planner.plan(self.ctx, q_start, Goal(T=back_off(T, d, tilt, side)))
             if r.ok:
+                planned = True
                 yield _Segment("retreat", r), None
             else:
                 failures.append(r)
-        if len(failures) == len(self.cfg.tasks.approach_distances_m):
+        if not planned and failures:
             yield None, failures[0]
 
     def _retreat(self, q_start: np.ndarray) -> tuple[_Segment | None, PlanResult | None]:
-        """The first back-off along the tool axis that can be planned (see ``_retreats``)."""
+        """The first back-off that can be planned (see ``_retreats``)."""
         return next(self._retreats(q_start))
+
+    def _timed_retreat(self, q_start: np.ndarray) -> PlanResult:
+        """The first back-off (``_retreats``) whose timed trajectory passes the validator, as a plan; else the first
+        failure (a back-off that plans but whose trajectory fails, when every one that planned did)."""
+        res: PlanResult | None = None
+        for seg, err in self._retreats(q_start):
+            if err is not None:
+                return _fail(err.reason, f"retreat: {err.message}")
+            assert seg is not None  # _retreats: a segment or a failure
+            timed = self._finish(q_start, [seg])
+            if timed.ok:
+                return timed
+            res = res or timed
+        assert res is not None  # _retreats yields at least once
+        return res
 
     def _approach_from(self, q_from: np.ndarray, poses: list[CutPose], with_sampling: bool) -> tuple[
             list[_Segment] | None, PlanResult | None, CutPose | None]:
@@ -380,19 +403,18 @@ class MotionPlanner:
         return res
 
     def _no_way_out(self, q_cut: np.ndarray, engaged: np.ndarray) -> PlanResult | None:
-        """Every later plan leaves a cut by backing off along the tool axis (``plan_back``, ``plan_retreat``,
+        """Every later plan leaves a cut by backing off (``_retreats``: ``plan_back``, ``plan_retreat``,
         ``plan_to_cut_sequential``): a cut pose with no such retreat would hold the shears on the vine with no
-        plan out, so it is refused here (None: a retreat plans; else the failure, for the next pose to be tried).
-        The check runs with the allowance and exemptions a plan from the cut would have, then restores the plan's."""
+        plan out, so it is refused here (None: a retreat plans; else the failure, for the next pose to be tried). The
+        retreat must pass as ``plan_retreat`` would execute it: timed and through the validator, whose spline may
+        stray from the checked path by the millimetre that drags a hook through the wood it lay against. The check runs
+        with the allowance and exemptions a plan from the cut would have, then restores the plan's."""
         with self.world.allowance_kept():
             self.world.set_allowed(engaged)
             self.world.exempt_start(q_cut)
             self.world.exempt_end(None)
-            seg, err = self._retreat(q_cut)
-        if seg is not None:
-            return None
-        assert err is not None  # _retreats: no segment, then the first failure
-        return _fail(err.reason, f"no retreat from the cut pose ({err.message})")
+            out = self._timed_retreat(q_cut)
+        return None if out.ok else _fail(out.reason, f"no retreat from the cut pose ({out.message})")
 
     # ------------------------------------------------------------------ tasks
     @_observed
@@ -450,17 +472,14 @@ class MotionPlanner:
 
     @_observed
     def plan_retreat(self, q_start: np.ndarray, cut_point: np.ndarray | None = None) -> PlanResult:
-        """Only back off 5-15 cm along the tool axis (used to clear a jam or to leave the canopy safely);
+        """Only back off 5-15 cm along the tool axis, or tilted off it when no straight back-off plans (``_retreats``;
+        used to clear a jam or to leave the canopy safely): the first whose timed trajectory passes the validator;
         ``cut_point`` as for ``plan_back``."""
         q_start = self.robot.check_q(q_start, "q_start")
         self.world.set_allowed(None if cut_point is None else [cut_point])
         self.world.exempt_start(q_start)
         try:
-            seg, err = self._retreat(q_start)
-            if seg is None:
-                assert err is not None  # _retreats: no segment, then the first failure
-                return _fail(err.reason, f"retreat: {err.message}")
-            return self._finish(q_start, [seg])
+            return self._timed_retreat(q_start)
         finally:
             self.world.set_allowed(None)
             self.world.exempt_start(None)

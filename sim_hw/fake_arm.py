@@ -1,8 +1,10 @@
 """The kinematic fake Gen3: follows timed trajectories on the simulated clock and referees them.
 
 It records, never silently accepts, every position, velocity or acceleration limit violation and every
-collision of the arm with the vine, the trellis, the platform or the ground. Stops are smooth (ruckig,
-within the velocity, acceleration and jerk limits), except the e-stop, which halts at once.
+collision of the arm with the vine, the trellis, the platform or the ground. A motion cancelled or aborted part-way
+slows down to rest on its own path (``PathStop``: the trajectory time-scaled to a stop within the acceleration limits),
+so the arm goes nowhere the validated plan did not; an arm still moving with no motion under way stops with ruckig
+(within the velocity, acceleration and jerk limits). The e-stop halts at once.
 """
 
 from __future__ import annotations
@@ -67,6 +69,43 @@ class FakeMotion(Motion):
         return self._progress
 
 
+@dataclass
+class PathStop:
+    """A stop along the trajectory being executed, from its time ``s0`` (robot time ``t0``): the rate r = ds/dt of its
+    time falls from 1 to 0 over ``duration`` s (r = 1 - 3u^2 + 2u^3, u = t / duration; smooth at both ends), so the
+    arm slows down on the path the planner validated, ending ``duration`` / 2 s of trajectory time further on (or at
+    its end, where it is at rest anyway). A joint-wise stop (ruckig) from a time-optimal trajectory's acceleration
+    runs on along the tangent, off a curved path by centimetres at the blades: into the wood beside an approach."""
+
+    trajectory: JointTrajectory
+    s0: float
+    t0: float
+    duration: float
+
+    @classmethod
+    def plan(cls, trajectory: JointTrajectory, s0: float, t0: float, amax: np.ndarray) -> PathStop:
+        """The shortest stop (in steps of 1.5 x) whose accelerations, sampled, stay within ``amax``."""
+        _, qd, _ = trajectory.sample(s0)
+        duration = max(0.05, 2.5 * float(np.max(np.abs(qd) / amax)))
+        for _ in range(12):
+            stop = cls(trajectory, s0, t0, duration)
+            if all(np.all(np.abs(stop.at(t0 + duration * u)[2]) <= amax * 1.001) for u in np.linspace(0.0, 1.0, 41)):
+                return stop
+            duration *= 1.5
+        return stop
+
+    def at(self, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+        """(q, qd, qdd, done) at robot time ``now``."""
+        u = float(np.clip((now - self.t0) / self.duration, 0.0, 1.0))
+        r = 1.0 - 3.0 * u * u + 2.0 * u ** 3
+        r_dot = (-6.0 * u + 6.0 * u * u) / self.duration
+        s = self.s0 + self.duration * (u - u ** 3 + u ** 4 / 2.0)
+        q, qd, qdd = self.trajectory.sample(s)
+        if s >= self.trajectory.duration:
+            qd, qdd = np.zeros_like(qd), np.zeros_like(qdd)
+        return q, qd * r, qdd * r * r + qd * r_dot, u >= 1.0
+
+
 class FakeArm(Arm):
     def __init__(self, robot: RobotModel, world: SimWorld, clock: SimClock, faults: FaultPlan | None = None,
                  cfg: FakeArmConfig | None = None, q0: np.ndarray | None = None) -> None:
@@ -89,6 +128,7 @@ class FakeArm(Arm):
         self._fault: str | None = None
         self._stop_traj: Trajectory | None = None
         self._stop_t0 = 0.0
+        self._path_stop: PathStop | None = None
         self._last_check = -np.inf
         clock.add_stepper(self._step)
 
@@ -209,6 +249,7 @@ class FakeArm(Arm):
             self.qd[:] = 0.0
             self.qdd[:] = 0.0
             self._stop_traj = None
+            self._path_stop = None
             if self.motion is not None and not self.motion.status().done:
                 self.motion._status = MotionStatus.ABORTED
                 self.motion._error = "estop"
@@ -219,7 +260,17 @@ class FakeArm(Arm):
             return
         m = self.motion
         motion_id = m.id if m is not None else 0
-        if self._stop_traj is not None:
+        if self._path_stop is not None and m is not None:
+            q, qd, qdd, done = self._path_stop.at(now)
+            self._record_limits(now, m.id, q, qd, qdd)
+            self.q, self.qd, self.qdd = q, qd, qdd
+            if done:
+                self.qd[:] = 0.0
+                self.qdd[:] = 0.0
+                self._path_stop = None
+                if m.status() == MotionStatus.STOPPING:
+                    m._status = m._final or MotionStatus.CANCELLED
+        elif self._stop_traj is not None:
             tau = now - self._stop_t0
             pos, vel, acc = self._stop_traj.at_time(min(tau, self._stop_traj.duration))
             self.q, self.qd, self.qdd = np.array(pos), np.array(vel), np.array(acc)
@@ -235,9 +286,8 @@ class FakeArm(Arm):
                 m._final = MotionStatus.ABORTED if aborted else MotionStatus.CANCELLED
                 m._error = "injected abort" if aborted else None
                 m._status = MotionStatus.STOPPING
-                self._begin_stop(now)
-                if self._stop_traj is None:
-                    m._status = m._final
+                self._path_stop = PathStop.plan(m.trajectory, min(now - m.t0, m.trajectory.duration), now,
+                                                self.robot.amax)
             else:
                 tau = now - m.t0
                 q, qd, qdd = m.trajectory.sample(tau)

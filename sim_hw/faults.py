@@ -18,7 +18,7 @@ Kinds and the opportunity each one counts:
 
 | kind | opportunity | effect in the fake |
 |---|---|---|
-| ``exec_abort`` | ``Arm.execute`` | the motion stops smoothly part-way and ends ABORTED (``injected abort``) |
+| ``exec_abort`` | ``Arm.execute`` | the motion stops smoothly part-way, on its own path, and ends ABORTED (``injected abort``) |
 | ``shears_jam`` | ``Shears.close`` | blades stop half-closed without cutting, the shears report ``jammed`` |
 | ``camera_drop`` | ``Camera.capture`` | no frame: ``CameraError('frame dropped')`` |
 | ``estop`` | robot time, or close K (``cut=K``) | the arm halts at once, health reports e-stop, commands are refused |

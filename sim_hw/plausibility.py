@@ -14,6 +14,11 @@ the ground or the robot, not an unusual but real plant. One place for all of the
   origin, and its axis reaches no deeper than this into the platform the arm stands on (procedural canes that
   hang low lean on its front edge, up to 27 mm in with the default base). Checked where the robot's base is known
   (``sim_hw.world.check_clear_of_base``).
+- ``FOLD_CLEARANCE_M``: the folded arm, where a mission starts, stands this far from any wood
+  (``sim_hw.world.check_clear_of_arm``). Its first move is planned before any camera has seen the vine: a cane
+  closer than this is met unseen (the robot was placed into the vine). Among the campaign's 200 small vines of seed 0,
+  four come closer (three through the arm, one 4 mm from the folded camera), the next 32 mm off; the default vines of
+  seeds 0-39 stand 48 mm off or more.
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ ATTACH_SLACK_M = 0.02
 GROUND_Z_M = 0.0
 BASE_LINK_CLEARANCE_M = 0.10
 PLATFORM_TOLERANCE_M = 0.05
+FOLD_CLEARANCE_M = 0.02
 
 
 def organ_problem(kind: str, points: np.ndarray, radii: np.ndarray, parent_points: np.ndarray | None = None,

@@ -30,7 +30,7 @@ from planning.shears_model import is_jaw
 from sim_hw.config import BaseConfig
 from sim_hw.geometry import arc_lengths, closest_on_polyline, tangent_at, value_at
 from sim_hw.meshes import organ_sides, tube
-from sim_hw.plausibility import BASE_LINK_CLEARANCE_M, PLATFORM_TOLERANCE_M
+from sim_hw.plausibility import BASE_LINK_CLEARANCE_M, FOLD_CLEARANCE_M, PLATFORM_TOLERANCE_M
 from sim_hw.vine import Vine, VineError
 
 # Bodies allowed to touch a given obstacle class: the base sits on the platform.
@@ -157,13 +157,15 @@ def check_clear_of_base(vine: Vine, T_world_base: np.ndarray) -> None:
 
 
 def check_clear_of_arm(world: SimWorld, q: np.ndarray) -> None:
-    """VineError naming the organ and the body unless the arm at ``q`` (where it starts: folded) touches no wood: a
-    vine grown through the folded robot is a robot placed into the vine, and its first move would break canes."""
-    for body, obstacle in world.contacts(q):
-        if obstacle.startswith("organ:"):
-            oid = int(obstacle.split(":")[1])
-            raise VineError(f"organ {oid} ({world.vine.organs[oid].kind}).points: passes through the arm where it starts "
-                            f"(folded: {body}); the robot would stand inside the vine")
+    """VineError naming the organ and the body unless the arm at ``q`` (where it starts: folded) stands
+    ``FOLD_CLEARANCE_M`` or more from every organ: a vine grown through the folded robot, or against it, is a robot
+    placed into the vine, and its first move, planned before any camera has seen the vine, would break canes."""
+    gap, body, obstacle = world.wood_clearance(q)
+    if obstacle is not None and gap < FOLD_CLEARANCE_M:
+        oid = int(obstacle.split(":")[1])
+        where = "passes through the arm" if gap <= 0.0 else f"passes {1000 * gap:.0f} mm from the arm"
+        raise VineError(f"organ {oid} ({world.vine.organs[oid].kind}).points: {where} where it starts (folded: {body}), "
+                        f"closer than {1000 * FOLD_CLEARANCE_M:.0f} mm; the robot would stand inside the vine")
 
 
 def _fcl_tf(T: np.ndarray) -> fcl.Transform:
@@ -294,6 +296,23 @@ class SimWorld:
                 continue
             hard.add((body, obstacle))
         return sorted(hard), soft
+
+    def wood_clearance(self, q: np.ndarray) -> tuple[float, str | None, str | None]:
+        """The smallest distance (m; 0 in contact) from any arm or tool body at q to any organ, with the body and the
+        organ (``organ:ID:kind``); (inf, None, None) for a vine without organs."""
+        self._rebuild_obstacles()
+        best: tuple[float, str | None, str | None] = (np.inf, None, None)
+        for (_, pose), (_, obj) in zip(self.robot.body_poses(q), self._arm_objs, strict=True):
+            obj.setTransform(_fcl_tf(self.T_world_base @ pose))
+        for geom, obj in zip(self._geoms, self._objs, strict=True):
+            organ = self._names[id(geom)]
+            if not organ.startswith("organ:"):
+                continue
+            for name, arm in self._arm_objs:
+                d = max(float(fcl.distance(arm, obj, fcl.DistanceRequest(), fcl.DistanceResult())), 0.0)
+                if d < best[0]:
+                    best = (d, name, organ)
+        return best
 
     def contacts(self, q: np.ndarray) -> list[tuple[str, str]]:
         """(body, obstacle) pairs in contact at q that no engagement allows: every contact but the base on the platform

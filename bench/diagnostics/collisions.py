@@ -11,6 +11,7 @@ and the referee are watched through ``planning.tasks.add_task_observer`` and ``S
 
     .venv/bin/python -m bench.diagnostics.collisions --seed 5
     .venv/bin/python -m bench.diagnostics.collisions --seed 5 --config FILE --sequential false
+    .venv/bin/python -m bench.diagnostics.collisions --seed 20 --campaign --fault shears_jam@p=0.28   # a campaign's
 """
 
 from __future__ import annotations
@@ -48,6 +49,10 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--config", default=None, help="a config file, as `vineprune mission --config` takes")
     ap.add_argument("--sequential", default="true", choices=("true", "false"),
                     help="false: the thesis' way (back to the detect pose after every cut), the benchmark's baseline")
+    ap.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                    help="a fault to inject, as `vineprune mission --fault` takes (repeatable)")
+    ap.add_argument("--campaign", action="store_true",
+                    help="the fault campaign's small mission (bench.campaign.campaign_config) on top of --config")
     return ap.parse_args(argv)
 
 
@@ -152,10 +157,14 @@ def _check(runner: MissionRunner, planner: MotionPlanner, world: SimWorld, ev: C
 def main(argv: list[str] | None = None) -> None:
     a = _parse(argv)
     cfg = load_config(a.config)
+    if a.campaign:
+        from bench.campaign import campaign_config
+
+        cfg = campaign_config(cfg)
     cfg.sim.seed = a.seed
     cfg.mission.segmentation_noise = "thesis"
     cfg.mission.sequential_cuts = a.sequential == "true"
-    runner, sim, log = build_sim_mission(cfg)
+    runner, sim, log = build_sim_mission(cfg, faults=a.fault)
     last: dict = {}
 
     def planned(task: str, planner: MotionPlanner, call: Mapping[str, Any], res: PlanResult) -> None:

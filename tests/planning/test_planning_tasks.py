@@ -207,6 +207,8 @@ def test_a_plan_whose_timed_trajectory_fails_the_validator_falls_back_to_the_nex
     calls: list[np.ndarray] = []
 
     def finish_failing_first(q_start, segments, **info):
+        if "cut_pose" not in info:  # the retreat checked from a finished cut pose (``_no_way_out``)
+            return real(q_start, segments, **info)
         calls.append(info["cut_pose"])
         if len(calls) == 1:  # as if the spline had strayed into the vine
             return PlanResult(reason=FailureReason.COLLISION, message="validator: shears_body touches vine:0", planner="task")
@@ -218,8 +220,9 @@ def test_a_plan_whose_timed_trajectory_fails_the_validator_falls_back_to_the_nex
     assert len(calls) == 2 and not np.allclose(calls[0], calls[1])
     assert res.info["cut_pose_rank"] == 1 and np.allclose(res.info["cut_pose"], calls[1])
     # when every finished plan fails, the failure says so
-    mp._finish = lambda q_start, segments, **info: PlanResult(reason=FailureReason.COLLISION,
-                                                              message="validator: shears_body touches vine:0", planner="task")
+    mp._finish = lambda q_start, segments, **info: (PlanResult(reason=FailureReason.COLLISION,
+                                                               message="validator: shears_body touches vine:0", planner="task")
+                                                    if "cut_pose" in info else real(q_start, segments, **info))
     bad = mp.plan_to_cut(q0, target)
     assert not bad.ok and bad.reason == FailureReason.COLLISION and "validator" in bad.message and "1.1.1" in bad.message
 
@@ -263,3 +266,66 @@ def test_a_cut_pose_with_no_retreat_is_passed_over_for_one_that_can_be_left() ->
     mp.approach_planner = _NoBackingOff(mp.approach_planner.inner, lambda q: True)
     bad = mp.plan_to_cut(q0, target)
     assert not bad.ok and "no retreat from the cut pose" in bad.message and "1.1.1" in bad.message
+
+
+class _NoStraightBack(_NoBackingOff):
+    """A back-off straight along the tool axis fails; one tilted off it plans (a hook wrapped round wood)."""
+
+    def plan(self, ctx, q_start, goal):
+        if goal.T is not None:
+            T0 = ctx.robot.fk(q_start, "shears_tcp")
+            move = goal.T[:3, 3] - T0[:3, 3]
+            along = float(move @ T0[:3, 2])
+            if along < -0.01 and np.linalg.norm(move - along * T0[:3, 2]) < 0.01 and self.refuse(q_start):
+                self.refused += 1
+                return PlanResult(reason=FailureReason.COLLISION, message="shears_hook_2 touches vine:7",
+                                  planner=self.name)
+        return self.inner.plan(ctx, q_start, goal)
+
+
+def test_a_cut_left_sideways_when_straight_back_drags_the_hook() -> None:
+    sim = example_sim()
+    mp = planner_for(sim)
+    q0 = sim.robot.named("detect")
+    target = target_on(sim, 3, 0.12, "1.1.1")
+    first = mp.plan_to_cut(q0, target)
+    assert first.ok, first.message
+    stuck = first.info["cut_q"]
+    mp.approach_planner = _NoStraightBack(mp.approach_planner, lambda q: np.allclose(q, stuck, atol=1e-6))
+    out = mp.plan_retreat(stuck, first.info["engaged_points"])
+    assert out.ok, out.message
+    assert mp.approach_planner.refused == len(mp.cfg.tasks.approach_distances_m)  # every straight one, then tilted
+    T0, T1 = (sim.robot.fk(q, "shears_tcp") for q in (stuck, out.trajectory.q[-1]))
+    move = T1[:3, 3] - T0[:3, 3]
+    along = float(move @ T0[:3, 2])
+    tilt = np.degrees(np.arctan2(np.linalg.norm(move - along * T0[:3, 2]), -along))
+    assert along < -0.05 and tilt == pytest.approx(mp.cfg.tasks.retreat_tilts_deg[0], abs=3.0)
+    # with no tilt configured, the same cut pose has no way out and the next pose is taken
+    mp.cfg.tasks.retreat_tilts_deg = ()
+    assert not mp.plan_retreat(stuck, first.info["engaged_points"]).ok
+    res = mp.plan_to_cut(q0, target)
+    assert res.ok and not np.allclose(res.info["cut_q"], stuck, atol=1e-6), res.message
+
+
+def test_a_cut_pose_whose_timed_retreat_fails_the_validator_is_passed_over() -> None:
+    sim = example_sim()
+    mp = planner_for(sim)
+    q0 = sim.robot.named("detect")
+    target = target_on(sim, 3, 0.12, "1.1.1")
+    first = mp.plan_to_cut(q0, target)
+    assert first.ok and first.info["cut_pose_rank"] == 0, first.message
+    stuck = first.info["cut_q"]
+    real = mp._finish
+
+    def retreat_strays(q_start, segments, **info):  # the spline of a retreat from that pose drags the hook
+        if [s.name for s in segments] == ["retreat"] and np.allclose(q_start, stuck, atol=1e-6):
+            return PlanResult(reason=FailureReason.COLLISION, message="validator: shears_hook_2 touches vine:7",
+                              planner="task")
+        return real(q_start, segments, **info)
+
+    mp._finish = retreat_strays
+    res = mp.plan_to_cut(q0, target)
+    assert res.ok and res.info["cut_pose_rank"] >= 1 and not np.allclose(res.info["cut_q"], stuck, atol=1e-6), res.message
+    assert mp.plan_retreat(res.info["cut_q"], res.info["engaged_points"]).ok
+    failed = mp.plan_retreat(stuck, first.info["engaged_points"])
+    assert not failed.ok and "validator" in failed.message

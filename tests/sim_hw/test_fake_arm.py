@@ -95,6 +95,32 @@ def test_cancel_stops_smoothly_and_busy_arm_refuses() -> None:
     assert 0.0 < m.progress() < 1.0
 
 
+def test_an_aborted_curved_motion_stops_on_its_own_path_within_the_limits() -> None:
+    from sim_hw.faults import FaultPlan
+
+    sim = small_sim()
+    sim.arm.faults = FaultPlan.parse(["exec_abort@n=1,at=0.4"])
+    q0, q1 = sim.arm.q.copy(), sim.robot.named("detect")
+    # a curved joint path (a bow through a third configuration), timed time-optimally: mid-motion, its acceleration is
+    # large and the path bends, where a joint-wise stop would run on along the tangent
+    mid = (q0 + q1) / 2 + np.array([0.5, 0.0, 0.4, 0.0, 0.5, 0.0, 0.0])
+    from planning.timing import toppra_trajectory
+
+    legs = [q0 + (mid - q0) * k for k in np.linspace(0, 1, 20)] + [mid + (q1 - mid) * k for k in np.linspace(0, 1, 20)[1:]]
+    traj = toppra_trajectory(sim.robot, np.vstack(legs))
+    m = sim.arm.execute(traj)
+    qs = []
+    while not m.status().done:
+        sim.clock.advance(0.01)
+        qs.append(sim.arm.q.copy())
+    assert m.status() == MotionStatus.ABORTED and m.error == "injected abort"
+    assert np.all(sim.arm.qd == 0) and sim.arm.violations == []
+    dense = np.vstack([traj.sample(t)[0] for t in np.linspace(0.0, traj.duration, 2000)])
+    off = max(float(np.min(np.max(np.abs(dense - q), axis=1))) for q in qs)
+    assert off < 0.002  # rad, on the path (its samples are about 1e-3 apart); a joint-wise stop strays 6e-3 here
+    assert 0.35 < m.progress() < 1.0 and not np.allclose(sim.arm.q, q1, atol=1e-3)  # stopped part-way
+
+
 def _cane_against_blade(depth_m: float, robot=None, touch=None):
     """A world with a 3 mm-radius cane, 8 mm long, lying along the blade's middle box against its outer face,
     ``depth_m`` into it, 2.2 cm from the blade centre; the configuration and the world."""
