@@ -236,24 +236,35 @@ class _NoBackingOff:
     def __init__(self, inner, refuse) -> None:
         self.inner, self.refuse, self.refused = inner, refuse, 0
 
+    failure = PlanResult(reason=FailureReason.CARTESIAN_INCOMPLETE, message="IK failed at 24% of the line",
+                         planner="no_backing_off")
+
+    def blocks(self, T0: np.ndarray, move: np.ndarray) -> bool:
+        """Whether the blade centre's ``move`` from the pose ``T0`` is refused: any back-off."""
+        return float(move @ T0[:3, 2]) < -0.01
+
     def plan(self, ctx, q_start, goal):
         if goal.T is not None:
             T0 = ctx.robot.fk(q_start, "shears_tcp")
-            backwards = float((goal.T[:3, 3] - T0[:3, 3]) @ T0[:3, 2]) < -0.01
-            if backwards and self.refuse(q_start):
+            if self.blocks(T0, goal.T[:3, 3] - T0[:3, 3]) and self.refuse(q_start):
                 self.refused += 1
-                return PlanResult(reason=FailureReason.CARTESIAN_INCOMPLETE, message="IK failed at 24% of the line",
-                                  planner=self.name)
+                return self.failure
         return self.inner.plan(ctx, q_start, goal)
 
 
-def test_a_cut_pose_with_no_retreat_is_passed_over_for_one_that_can_be_left() -> None:
+def _first_cut():
+    """The example vine, its planner, the detect configuration, cut 1.1.1 and its plan (the best pose)."""
     sim = example_sim()
     mp = planner_for(sim)
     q0 = sim.robot.named("detect")
     target = target_on(sim, 3, 0.12, "1.1.1")
     first = mp.plan_to_cut(q0, target)
     assert first.ok and first.info["cut_pose_rank"] == 0, first.message
+    return sim, mp, q0, target, first
+
+
+def test_a_cut_pose_with_no_retreat_is_passed_over_for_one_that_can_be_left() -> None:
+    sim, mp, q0, target, first = _first_cut()
     stuck = first.info["cut_q"]
     mp.approach_planner = _NoBackingOff(mp.approach_planner, lambda q: np.allclose(q, stuck, atol=1e-6))
     res = mp.plan_to_cut(q0, target)
@@ -271,25 +282,15 @@ def test_a_cut_pose_with_no_retreat_is_passed_over_for_one_that_can_be_left() ->
 class _NoStraightBack(_NoBackingOff):
     """A back-off straight along the tool axis fails; one tilted off it plans (a hook wrapped round wood)."""
 
-    def plan(self, ctx, q_start, goal):
-        if goal.T is not None:
-            T0 = ctx.robot.fk(q_start, "shears_tcp")
-            move = goal.T[:3, 3] - T0[:3, 3]
-            along = float(move @ T0[:3, 2])
-            if along < -0.01 and np.linalg.norm(move - along * T0[:3, 2]) < 0.01 and self.refuse(q_start):
-                self.refused += 1
-                return PlanResult(reason=FailureReason.COLLISION, message="shears_hook_2 touches vine:7",
-                                  planner=self.name)
-        return self.inner.plan(ctx, q_start, goal)
+    failure = PlanResult(reason=FailureReason.COLLISION, message="shears_hook_2 touches vine:7", planner="no_straight_back")
+
+    def blocks(self, T0: np.ndarray, move: np.ndarray) -> bool:
+        along = float(move @ T0[:3, 2])
+        return along < -0.01 and float(np.linalg.norm(move - along * T0[:3, 2])) < 0.01
 
 
 def test_a_cut_left_sideways_when_straight_back_drags_the_hook() -> None:
-    sim = example_sim()
-    mp = planner_for(sim)
-    q0 = sim.robot.named("detect")
-    target = target_on(sim, 3, 0.12, "1.1.1")
-    first = mp.plan_to_cut(q0, target)
-    assert first.ok, first.message
+    sim, mp, q0, target, first = _first_cut()
     stuck = first.info["cut_q"]
     mp.approach_planner = _NoStraightBack(mp.approach_planner, lambda q: np.allclose(q, stuck, atol=1e-6))
     out = mp.plan_retreat(stuck, first.info["engaged_points"])
@@ -308,12 +309,7 @@ def test_a_cut_left_sideways_when_straight_back_drags_the_hook() -> None:
 
 
 def test_a_cut_pose_whose_timed_retreat_fails_the_validator_is_passed_over() -> None:
-    sim = example_sim()
-    mp = planner_for(sim)
-    q0 = sim.robot.named("detect")
-    target = target_on(sim, 3, 0.12, "1.1.1")
-    first = mp.plan_to_cut(q0, target)
-    assert first.ok and first.info["cut_pose_rank"] == 0, first.message
+    _, mp, q0, target, first = _first_cut()
     stuck = first.info["cut_q"]
     real = mp._finish
 
