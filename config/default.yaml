@@ -82,7 +82,7 @@ planning:  # Motion planning for the Gen3 and the shears.
     validate_resolution_rad: 0.005  # fine validator spacing (rad)
   tasks:  # The four pruning tasks (thesis chapter 6).
     approach_distances_m: [0.08, 0.05, 0.12, 0.15]  # approach/retreat distances along the tool axis tried in order (m)
-    retreat_tilts_deg: [25.0]  # when no back-off straight along the tool axis plans, back-offs tilted this far from it towards each of the tool's four sides are tried, at the first approach distance (deg; (): none): a hook wrapped round wood may leave it sideways where straight back would drag it
+    retreat_tilts_deg: [25.0]  # when no back-off straight along the tool axis serves (none plans, or its timed trajectory fails the validator), back-offs tilted this far from it towards each of the tool's four sides are tried, at the first approach distance (deg; (): none): a hook wrapped round wood may leave it sideways where straight back would drag it
     cut_yaw_deg: [0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0, 75.0, -75.0, 90.0, -90.0]  # approach rotations about the organ axis (deg)
     cut_pitch_deg: [0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0]  # approach tilts towards or away from the organ (deg)
     cut_roll_deg: [0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0]  # blade-plane rotations about the tool axis (deg)

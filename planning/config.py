@@ -256,9 +256,10 @@ class TaskConfig(Strict):
         (0.08, 0.05, 0.12, 0.15), description="approach/retreat distances along the tool axis tried in order (m)"
     )
     retreat_tilts_deg: tuple[float, ...] = Field(
-        (25.0,), description="when no back-off straight along the tool axis plans, back-offs tilted this far from it "
-        "towards each of the tool's four sides are tried, at the first approach distance (deg; (): none): a hook "
-        "wrapped round wood may leave it sideways where straight back would drag it"
+        (25.0,), description="when no back-off straight along the tool axis serves (none plans, or its timed trajectory "
+        "fails the validator), back-offs tilted this far from it towards each of the tool's four sides are tried, at "
+        "the first approach distance (deg; (): none): a hook wrapped round wood may leave it sideways where straight "
+        "back would drag it"
     )
     cut_yaw_deg: tuple[float, ...] = Field(
         (0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0, 60.0, -60.0, 75.0, -75.0, 90.0, -90.0),

@@ -251,18 +251,17 @@ class MotionPlanner:
 
     def _retreats(self, q_start: np.ndarray):
         """Back-offs from where the arm stands, Cartesian first, joint interpolation as fallback: along the tool axis,
-        one per approach distance (5-15 cm), then, when none of those plans, tilted off the axis towards each of the
-        tool's sides (``tasks.retreat_tilts_deg``, at the first distance). Yields (segment, None) for each that plans,
-        then (None, the first failure) when none could be planned."""
+        one per approach distance (5-15 cm), then tilted off the axis towards each of the tool's sides
+        (``tasks.retreat_tilts_deg``, at the first distance), which a caller reaches only when no straight one served
+        it (none planned, or the plans after them failed). Yields (segment, None) for each that plans, then (None, the
+        first failure) when none could be planned."""
         T = self.robot.fk(q_start, SHEARS_TCP)
         dists = self.cfg.tasks.approach_distances_m
         tried = [(d, 0.0, 0) for d in dists]
         tilted = [(dists[0], t, side) for t in self.cfg.tasks.retreat_tilts_deg for side in range(4)] if dists else []
         failures: list[PlanResult] = []
         planned = False
-        for i, (d, tilt, side) in enumerate(tried + tilted):
-            if i == len(tried) and planned:
-                return  # a straight back-off planned: the tilted ones are for when none does
+        for d, tilt, side in tried + tilted:
             r = self.approach_planner.plan(self.ctx, q_start, Goal(T=back_off(T, d, tilt, side)))
             if r.ok:
                 planned = True
