@@ -16,9 +16,8 @@ the ground or the robot, not an unusual but real plant. One place for all of the
   (``sim_hw.world.check_clear_of_base``).
 - ``FOLD_CLEARANCE_M``: the folded arm, where a mission starts, stands this far from any wood
   (``sim_hw.world.check_clear_of_arm``). Its first move is planned before any camera has seen the vine: a cane
-  closer than this is met unseen (the robot was placed into the vine). Among the campaign's 200 small vines of seed 0,
-  four come closer (three through the arm, one 4 mm from the folded camera), the next 32 mm off; the default vines of
-  seeds 0-39 stand 48 mm off or more.
+  closer than this is met unseen (the robot was placed into the vine). The campaign's `refused` list names the
+  procedural vines that come closer.
 """
 
 from __future__ import annotations
