@@ -92,6 +92,7 @@ class MissionRunner:
         self.tree.setup(hardware=hardware, services=services, recorder=recorder)
         self._halt_reason = ""  # why the safe stop is cut short ("" while it is not)
         self._in_tick = False
+        self._signalled: str | None = None  # a signal's stop, logged by the loop (a handler must not write the log)
         self._held_s = 0.0  # robot time spent held at a pause point
         self._logged_q: np.ndarray | None = None
         self._ticks = 0
@@ -108,19 +109,23 @@ class MissionRunner:
         self.bb.set(keys.PAUSED, False)
         self.services.log.emit("operator", self.hardware.clock.now(), action="resume")
 
-    def request_stop(self, reason: str = "stopped by the operator", outcome: str = "stopped") -> None:
+    def request_stop(self, reason: str = "stopped by the operator", outcome: str = "stopped", log: bool = True) -> None:
         """Stop the mission safely (from any thread): the tree's SafeStop runs at the next tick. A request while a safe
-        stop already runs cuts it short: the runner halts the arm where it is and opens the shears."""
+        stop already runs cuts it short: the runner halts the arm where it is and opens the shears. ``log`` False: the
+        caller (a signal handler, which may interrupt a write to the event log) leaves the event to the loop."""
         if self.bb.get(keys.STOP) is None:
             self.bb.set(keys.STOP, {"outcome": outcome, "reason": reason})
-            self.services.log.emit("operator", self.hardware.clock.now(), action="stop", reason=reason)
+            if log:
+                self.services.log.emit("operator", self.hardware.clock.now(), action="stop", reason=reason)
+            else:
+                self._signalled = reason
         else:
             self._halt_reason = self._halt_reason or f"{reason} during the safe stop"
 
     def _on_signal(self, signum: int, _frame) -> None:
         first = self.bb.get(keys.STOP) is None
         name = signal.Signals(signum).name
-        self.request_stop(f"stopped by {name}")
+        self.request_stop(f"stopped by {name}", log=False)
         if self._in_tick and first:  # cut the tick short: the safe stop must act now
             raise _StopNow(name)
 
@@ -203,6 +208,9 @@ class MissionRunner:
         """One tick. A signal's ``_StopNow`` cuts it short and leaves the tree interrupted with the stop latched: the
         next tick runs the safe stop. An error inside it is logged with its traceback and stops the mission safely the
         same way; an error during the safe stop itself makes the runner halt the arm (``_halt_reason``)."""
+        if self._signalled is not None:
+            self.services.log.emit("operator", self.hardware.clock.now(), action="stop", reason=self._signalled)
+            self._signalled = None
         self._in_tick = True
         ticked = False
         try:
