@@ -122,6 +122,12 @@ class MissionRunner:
         else:
             self._halt_reason = self._halt_reason or f"{reason} during the safe stop"
 
+    def _log_signal(self) -> None:
+        """Log the stop a signal latched since the last call (its handler does not write the log)."""
+        if self._signalled is not None:
+            self.services.log.emit("operator", self.hardware.clock.now(), action="stop", reason=self._signalled)
+            self._signalled = None
+
     def _on_signal(self, signum: int, _frame) -> None:
         first = self.bb.get(keys.STOP) is None
         name = signal.Signals(signum).name
@@ -208,9 +214,7 @@ class MissionRunner:
         """One tick. A signal's ``_StopNow`` cuts it short and leaves the tree interrupted with the stop latched: the
         next tick runs the safe stop. An error inside it is logged with its traceback and stops the mission safely the
         same way; an error during the safe stop itself makes the runner halt the arm (``_halt_reason``)."""
-        if self._signalled is not None:
-            self.services.log.emit("operator", self.hardware.clock.now(), action="stop", reason=self._signalled)
-            self._signalled = None
+        self._log_signal()
         self._in_tick = True
         ticked = False
         try:
@@ -300,6 +304,7 @@ class MissionRunner:
             raise
         finally:
             self.services.jobs.shutdown()
+        self._log_signal()  # a signal during the last tick
         wall = time.perf_counter() - t_start
         compute = max(0.0, wall - (self.sim_time() - sim0) - self._held_s)
         rec = self.record

@@ -266,15 +266,21 @@ class SimWorld:
         self._names = names
         self._vine_version = self.vine.version
 
+    def _place_arm(self, q: np.ndarray) -> dict[str, np.ndarray]:
+        """Put the arm's collision objects where they are at q; their world poses by body name."""
+        placed: dict[str, np.ndarray] = {}
+        for (body, pose), (_, obj) in zip(self.robot.body_poses(q), self._arm_objs, strict=True):
+            T = self.T_world_base @ pose
+            obj.setTransform(_fcl_tf(T))
+            placed[body.name] = T
+        return placed
+
     def _classify(self, q: np.ndarray) -> tuple[list[tuple[str, str]], dict[tuple[str, str], float]]:
         """The contacts at q: (body, obstacle) pairs that are collisions wherever the arm is, and the jaws' contacts with
         wood that may be touches, with their depth (m), deepest per pair."""
         self._rebuild_obstacles()
-        jaw_pose: dict[str, np.ndarray] = {}
-        for (body_, pose), (_, obj) in zip(self.robot.body_poses(q), self._arm_objs, strict=True):
-            obj.setTransform(_fcl_tf(self.T_world_base @ pose))
-            if body_.name in self._jaw_half:
-                jaw_pose[body_.name] = self.T_world_base @ pose
+        placed = self._place_arm(q)
+        jaw_pose = {name: T for name, T in placed.items() if name in self._jaw_half}
         self._arm_manager.update()
         req = fcl.CollisionRequest(num_max_contacts=200, enable_contact=True)
         cdata = fcl.CollisionData(request=req)
@@ -301,9 +307,8 @@ class SimWorld:
         """The smallest distance (m; 0 in contact) from any arm or tool body at q to any organ, with the body and the
         organ (``organ:ID:kind``); (inf, None, None) for a vine without organs."""
         self._rebuild_obstacles()
+        self._place_arm(q)
         best: tuple[float, str | None, str | None] = (np.inf, None, None)
-        for (_, pose), (_, obj) in zip(self.robot.body_poses(q), self._arm_objs, strict=True):
-            obj.setTransform(_fcl_tf(self.T_world_base @ pose))
         for geom, obj in zip(self._geoms, self._objs, strict=True):
             organ = self._names[id(geom)]
             if not organ.startswith("organ:"):

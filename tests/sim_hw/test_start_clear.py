@@ -29,6 +29,6 @@ def test_a_cane_against_the_folded_arm_is_refused_with_its_distance() -> None:
                                         r"starts \(folded: d405_body\), closer than 20 mm"):
         build_sim(sim)
     sim.seed = 7  # 40 mm off: it runs
-    world = build_sim(sim).world
-    gap, body, organ = world.wood_clearance(build_sim(sim).arm.q)
+    built = build_sim(sim)
+    gap, body, organ = built.world.wood_clearance(built.arm.q)
     assert 0.03 < gap < 0.05 and body is not None and organ is not None and organ.startswith("organ:")
