@@ -70,7 +70,8 @@ class MissionConfig(Strict):
     max_plan_attempts: int = Field(3, ge=1, le=3, description="plan a cut: best pose, next pose, sampling transits")
     max_exec_replans: int = Field(2, ge=0, le=10, description="re-plans after an aborted execution")
     max_jam_retries: int = Field(1, ge=0, le=5, description="retract and retry after a shears jam before skipping")
-    max_region_attempts: int = Field(2, ge=1, le=5, description="attempts of a region before it is skipped")
+    max_region_attempts: int = Field(
+        2, ge=1, le=5, description="attempts of a region's scan and rules before it is skipped (its cuts are never retried)")
     region_match_m: float = Field(
         0.06, gt=0.0, le=0.2,
         description="the rules plan the fused region whose origin is closest to the detected target along the row, "

@@ -3,8 +3,8 @@ actions, and the invariants every mission must keep whatever happened to it.
 
 A campaign mission is small (424 x 240 frames, 2-3 regions per side of the trunk, one detect pose, as the tree tests
 use) so that hundreds run in minutes; the faults still reach every branch: the hardware's (motion aborts, jams, the
-shears' own faults, dropped frames, depth holes, stale joint states, e-stops held or cleared), the planner's and the
-segmenter's (``sim_hw.fault_injection``), and the operator's (a stop, a pause) at random times."""
+shears' own faults, dropped, late and misplaced frames, depth holes, stale joint states, e-stops held or cleared), the
+planner's and the segmenter's (``sim_hw.fault_injection``), and the operator's (a stop, a pause) at random times."""
 
 from __future__ import annotations
 
@@ -53,6 +53,8 @@ def draw_faults(rng: np.random.Generator) -> list[str]:
         "missed_detection": lambda: f"missed_detection@{p(0.05, 0.4)}",
         "false_detection": lambda: f"false_detection@{p(0.05, 0.4)}",
         "joint_states_stale": lambda: f"joint_states_stale@cut={cut()},for={rng.uniform(0.3, 2.0):.1f}",
+        "slow_camera": lambda: f"slow_camera@{p(0.1, 0.6)},lag={rng.uniform(0.05, 0.8):.2f}",
+        "pose_error": lambda: f"pose_error@{p(0.05, 0.5)},by={rng.uniform(0.01, 0.1):.3f}",
         "estop": lambda: (f"estop@cut={cut()}" if rng.uniform() < 0.5 else f"estop@t={rng.uniform(5, 60):.1f}")
         + (f",clear={rng.uniform(1, 20):.1f}" if rng.uniform() < 0.7 else ""),
     }

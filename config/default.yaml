@@ -282,7 +282,7 @@ mission:  # How the mission tree sequences and recovers.
   max_plan_attempts: 3  # plan a cut: best pose, next pose, sampling transits
   max_exec_replans: 2  # re-plans after an aborted execution
   max_jam_retries: 1  # retract and retry after a shears jam before skipping
-  max_region_attempts: 2  # attempts of a region before it is skipped
+  max_region_attempts: 2  # attempts of a region's scan and rules before it is skipped (its cuts are never retried)
   region_match_m: 0.06  # the rules plan the fused region whose origin is closest to the detected target along the row, when it is this close (m)
   duplicate_region_m: 0.025  # a fused region whose root grows this close to one already planned is the same region detected twice and is not pruned again (m)
   found_region_radius_m: 0.18  # a region root of a scan's plant graph this close to the scan's target that no detection accounts for becomes a region of the mission (0: never) (m)
@@ -334,6 +334,7 @@ sim:  # The simulated vineyard and the kinematic fake.
     min_range_m: 0.07  # closest valid depth (m)
     max_range_m: 1.5  # farthest depth reported (m)
     frame_period_s: 0.033  # time between frames (s)
+    max_age_s: 0.5  # frames older than this at capture are refused as stale, as the ROS 2 camera refuses them (s; the slow_camera fault)
   depth_noise:  # D405-like depth noise; ``enabled: false`` gives perfect depth.
     enabled: true  # apply the noise model
     sigma_at_half_m: 0.01  # depth std-dev at 0.5 m (m); grows as z^2

@@ -81,6 +81,8 @@ class CameraConfig(Strict):
     min_range_m: float = Field(0.07, ge=0.0, le=1.0, description="closest valid depth (m)")
     max_range_m: float = Field(1.5, gt=0.1, le=10.0, description="farthest depth reported (m)")
     frame_period_s: float = Field(0.033, gt=0.0, le=1.0, description="time between frames (s)")
+    max_age_s: float = Field(0.5, gt=0.0, le=10.0, description="frames older than this at capture are refused as stale, "
+                             "as the ROS 2 camera refuses them (s; the slow_camera fault)")
 
 
 class DepthNoiseConfig(Strict):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -130,6 +131,9 @@ class FakeArm(Arm):
         self._stop_t0 = 0.0
         self._path_stop: PathStop | None = None
         self._last_check = -np.inf
+        # where the arm was over the last seconds (robot time, q): a late camera frame shows the scene from there
+        self._history: deque[tuple[float, np.ndarray]] = deque(maxlen=max(2, int(round(3.0 / clock.step_s))))
+        self._history.append((clock.now(), self.q.copy()))
         clock.add_stepper(self._step)
 
     # ------------------------------------------------------------------ Arm
@@ -140,6 +144,19 @@ class FakeArm(Arm):
                 return self._stale
             self._stale = None
         return JointState(self.clock.now(), self.q.copy(), self.qd.copy())
+
+    def q_at(self, stamp: float) -> np.ndarray:
+        """Where the arm was at robot time ``stamp``: linear between the simulated steps of the last 3 s (the oldest
+        kept before them, the current one after the last step)."""
+        if stamp >= self._history[-1][0]:
+            return self.q.copy()
+        times = np.array([t for t, _ in self._history])
+        i = int(np.searchsorted(times, stamp))
+        if i == 0:
+            return self._history[0][1].copy()
+        (t0, q0), (t1, q1) = self._history[i - 1], self._history[i]
+        u = (stamp - t0) / max(t1 - t0, 1e-12)
+        return q0 + u * (q1 - q0)
 
     def health(self) -> ArmHealth:
         """E-stop and fault; joint states stale beyond ``joint_state_timeout_s`` are a fault while they last."""
@@ -306,7 +323,9 @@ class FakeArm(Arm):
                     self.qdd[:] = 0.0
                     m._status = MotionStatus.SUCCEEDED
         else:
+            self._history.append((now, self.q.copy()))
             return  # at rest: nothing moves, nothing new can collide
+        self._history.append((now, self.q.copy()))
         if now - self._last_check >= self.cfg.collision_check_s - 1e-9:
             self._last_check = now
             for ev in self.world.check_collisions(self.q, now, motion_id, self.qd):

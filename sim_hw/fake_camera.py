@@ -52,10 +52,18 @@ class FakeCamera(Camera):
         self.captures = 0
 
     def capture(self) -> RGBDFrame:
+        """Render the view from where the arm is (from where it was ``lag`` s ago for a ``slow_camera`` frame, stamped
+        then). CameraError for a dropped frame, and for a late one older than ``max_age_s``. A ``pose_error`` frame
+        (taken on the move) carries a camera pose off by ``by`` m from the one it was rendered from."""
         now = self.clock.now()
         if self.faults.opportunity("camera_drop", now) is not None:
             raise CameraError("frame dropped")
-        q = self.arm.q.copy()
+        stamp, q = now, self.arm.q.copy()
+        if (slow := self.faults.opportunity("slow_camera", now)) is not None:
+            if slow.lag > self.cfg.max_age_s:
+                raise CameraError(f"stale frame ({slow.lag:.2f} s old)")
+            stamp = now - slow.lag
+            q = self.arm.q_at(stamp)
         T_base_camera = self.world.robot.fk(q, CAMERA_OPTICAL)
         T_world_camera = self.world.T_world_base @ T_base_camera
         rng = self.streams.next(T_world_camera)
@@ -63,9 +71,14 @@ class FakeCamera(Camera):
         depth = apply_depth_noise(res.depth_m, res.cos_incidence, res.radius_m, self.intrinsics.fx, self.noise, rng)
         if self.faults.opportunity("depth_holes", now) is not None:
             depth = depth_with_holes(depth, rng)
+        moving = bool(np.any(np.abs(self.arm.qd) > 1e-9))  # at rest the pose does not depend on when it was read
+        if moving and (off := self.faults.opportunity("pose_error", now)) is not None:
+            direction = self.faults.rng.normal(size=3)
+            T_base_camera = T_base_camera.copy()
+            T_base_camera[:3, 3] += off.by * direction / np.linalg.norm(direction)
         self.captures += 1
         return RGBDFrame(
-            res.rgb, depth, self.intrinsics, T_base_camera, now,
+            res.rgb, depth, self.intrinsics, T_base_camera, stamp,
             extras={"class_ids": res.class_ids, "instance_ids": res.instance_ids, "depth_true_m": res.depth_m,
                     "q": q},
         )

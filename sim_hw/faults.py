@@ -13,6 +13,8 @@ Grammar: ``KIND@TRIGGER[,TRIGGER...]`` where each trigger is ``key=value``:
 - ``clear=D`` (``estop`` only, with ``t`` or ``cut``) the e-stop is cleared D s after it tripped (the operator's
   reset); without it the e-stop stays engaged.
 - ``for=D`` (``joint_states_stale`` only) how long the joint states stay stale (s, default 1).
+- ``lag=L`` (``slow_camera`` only) how late the frame is (s, default 0.3).
+- ``by=M`` (``pose_error`` only) how far the frame's camera pose is off (m, default 0.05).
 
 Kinds and the opportunity each one counts:
 
@@ -28,6 +30,13 @@ Kinds and the opportunity each one counts:
 | ``plan_fail`` | each plan a mission step asks for | the planner finds nothing (``ik``: injected planning failure) |
 | ``missed_detection`` | each segmented frame | the segmenter finds no organ in the frame |
 | ``false_detection`` | each segmented frame | the segmenter adds a spur where there is none (a blob on the background) |
+| ``slow_camera`` | ``Camera.capture`` | the frame is ``lag=L`` s late: stamped, posed and rendered where the arm was then |
+| ``pose_error`` | ``Camera.capture`` on the move | the frame's camera pose is off by ``by=M`` m in a random direction |
+
+A late frame older than ``camera.max_age_s`` is refused as stale (``CameraError``), as the ROS 2 camera refuses it. A
+pose error is a frame paired with a pose the camera was not at (its stamp and the joint states disagree while the arm
+moves; at rest the pose does not depend on the stamp): a scan view that disagrees with the others (registration
+divergence), which registration corrects or drops.
 """
 
 from __future__ import annotations
@@ -37,7 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 KINDS = ("exec_abort", "shears_jam", "camera_drop", "estop", "shears_fault", "depth_holes", "joint_states_stale",
-         "plan_fail", "missed_detection", "false_detection")
+         "plan_fail", "missed_detection", "false_detection", "slow_camera", "pose_error")
 TRIGGERS = {
     "exec_abort": ("p", "n", "t", "cut", "at"),
     "shears_jam": ("p", "n", "t", "cut"),
@@ -49,7 +58,10 @@ TRIGGERS = {
     "plan_fail": ("p", "n", "t", "cut"),
     "missed_detection": ("p", "n", "t", "cut"),
     "false_detection": ("p", "n", "t", "cut"),
+    "slow_camera": ("p", "n", "t", "cut", "lag"),
+    "pose_error": ("p", "n", "t", "cut", "by"),
 }
+_PARAMS = {"for": "duration", "lag": "lag", "by": "by"}  # trigger keys that set a parameter, not a trigger
 
 
 class FaultSpecError(ValueError):
@@ -66,6 +78,8 @@ class FaultSpec:
     at: float = 0.5
     clear: float | None = None
     duration: float = 1.0  # ``for=``
+    lag: float = 0.3  # ``lag=`` (s)
+    by: float = 0.05  # ``by=`` (m)
     fired: int = 0
     text: str = ""
 
@@ -101,11 +115,14 @@ def parse_fault(text: str) -> FaultSpec:
         except ValueError:
             want = "a positive integer" if key in ("n", "cut") else "a non-negative number"
             raise FaultSpecError(f"fault {text!r}: {key} expects {want}, got {value!r}") from None
-        if key in ("clear", "for") and v <= 0:
-            raise FaultSpecError(f"fault {text!r}: {key} expects a positive number of seconds, got {value!r}")
+        if key in ("clear", "for", "lag", "by") and v <= 0:
+            unit = "metres" if key == "by" else "seconds"
+            raise FaultSpecError(f"fault {text!r}: {key} expects a positive number of {unit}, got {value!r}")
+        if key in ("lag", "by") and v > 10:
+            raise FaultSpecError(f"fault {text!r}: {key} must be at most 10, got {value}")
         if key in ("p", "at") and v > 1:
             raise FaultSpecError(f"fault {text!r}: {key} must be in [0, 1], got {value}")
-        setattr(spec, "duration" if key == "for" else key, v)
+        setattr(spec, _PARAMS.get(key, key), v)
     triggers = [k for k in ("p", "n", "t", "cut") if getattr(spec, k) is not None]
     if len(triggers) != 1:
         raise FaultSpecError(f"fault {text!r}: give exactly one of the triggers p, n, t, cut (got {triggers or 'none'})")

@@ -187,24 +187,30 @@ def create_cut_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
 
 
 def create_region_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
-    """One region, nearest first: scan and fuse, plant model and rules, the cuts in order, plan back."""
-    work = Sequence(name="Region", memory=True, children=[
+    """One region, nearest first: scan and fuse, plant model and rules (attempted up to ``max_region_attempts``
+    times, then the region is skipped), the cuts in order, plan back. Only the perception is attempted again: once
+    the cuts have started nothing of the region runs twice (a retried region would cut the stubs its cuts left). A
+    move back that fails after its re-plans leaves the arm where it stopped; the next plan (the next region's scan,
+    the fold) starts from there, backing out of the cut first while the shears are still on it (ENGAGED)."""
+    perceive = Sequence(name="RegionPerception", memory=True, children=[
         WaitWhilePaused("RegionPausePoint"),
         create_scan_subtree(config),
         ApplyRules("ApplyRules"),
         # the optional scans are in the tree only when configured: the rendered tree is the tree that runs
         *([create_second_look_subtree(config)] if config.second_look_scans else []),
         *([create_follow_up_subtree(config)] if config.follow_up_scans else []),
+    ])
+    work = Sequence(name="Region", memory=True, children=[
+        Retry("RegionAttempts", perceive, num_failures=config.max_region_attempts),
         ForEach("ForEachCut", create_cut_subtree(config), keys.CUTS, keys.CUT),
-        _move("BackToDetect", "detect"),
+        FailureIsSuccess("TolerateBackFailure", _move("BackToDetect", "detect")),
         RecordRegion("RegionDone", "done"),
     ])
     skip = Sequence(name="SkipRegion", memory=True, children=[
         FailureIsSuccess("TolerateOpenOnSkip", OpenShears("OpenOnSkip")),
         FailureIsSuccess("TolerateBackOnSkip", _move("BackOnSkip", "detect")),
         RecordRegion("RegionSkipped", "skipped")])
-    return Selector(name="RegionOrSkip", memory=True, children=[
-        Retry("RegionAttempts", work, num_failures=config.max_region_attempts), skip])
+    return Selector(name="RegionOrSkip", memory=True, children=[work, skip])
 
 
 def create_safe_stop_subtree() -> py_trees.behaviour.Behaviour:

@@ -25,7 +25,7 @@ def test_the_campaign_draws_valid_faults_of_every_kind_and_operator_actions() ->
     assert jobs == plan_campaign(300, seed=0)  # reproducible from the seed
     kinds = {parse_fault(f).kind for j in jobs for f in j["faults"]}
     assert kinds == {"exec_abort", "shears_jam", "shears_fault", "camera_drop", "depth_holes", "plan_fail",
-                     "missed_detection", "false_detection", "joint_states_stale", "estop"}
+                     "missed_detection", "false_detection", "joint_states_stale", "estop", "slow_camera", "pose_error"}
     assert any("stop_at_s" in j["operator"] for j in jobs) and any("pause_at_s" in j["operator"] for j in jobs)
 
 

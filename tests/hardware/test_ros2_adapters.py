@@ -18,7 +18,7 @@ from hardware.ros2.runtime import RosRuntime, qos  # noqa: E402
 from planning.timing import ptp_trajectory  # noqa: E402
 from tests.ros2_helpers import connected, ros_config, sim_nodes, wait_done, wait_until  # noqa: E402
 
-pytestmark = pytest.mark.timeout(90)
+pytestmark = [pytest.mark.timeout(90), pytest.mark.serial]  # real-time threads: alone, after the parallel part
 
 
 def _move(rr, robot, target: str):

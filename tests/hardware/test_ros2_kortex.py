@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("rclpy")
+pytestmark = pytest.mark.serial  # real-time threads: alone, after the parallel part
 
 from hardware.interfaces import HardwareError, MotionStatus  # noqa: E402
 from hardware.ros2.config import ArmRosConfig, KortexApiConfig  # noqa: E402

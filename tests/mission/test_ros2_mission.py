@@ -15,7 +15,7 @@ pytest.importorskip("rclpy")
 # A hang guard, not a performance bound: a lockstep mission over DDS costs 0.05-0.25 s of wall time a tick on a
 # 2-core machine, more on a loaded CI runner. The missions here are on a one-region vine (about 250 ticks, 12-15 s
 # of robot time), so that even at 1 s a tick they end well inside it; the longer missions are `vineprune bench ros`'s.
-pytestmark = pytest.mark.timeout(420)
+pytestmark = [pytest.mark.timeout(420), pytest.mark.serial]  # real time and DDS: alone, after the parallel part
 
 from hardware.ros2.runtime import RosRuntime, qos  # noqa: E402
 from mission.ros_mission import compare_missions, in_process_summary, run_mission_via_ros, run_ros_mission  # noqa: E402

@@ -22,6 +22,9 @@ from tests.simtools import Q_WORK, run_until_done, small_sim, tcp_world, vine_th
         ("exec_abort@n=1,t=3", "exactly one of the triggers"),
         ("estop@p=0.1", "estop takes triggers t"),
         ("camera_drop@", "exactly one of the triggers"),
+        ("slow_camera@p=1,lag=0", "lag expects a positive number of seconds"),
+        ("pose_error@n=1,by=20", "by must be at most 10"),
+        ("camera_drop@p=1,lag=0.2", "camera_drop takes triggers p, n, t, cut, not 'lag'"),
     ],
 )
 def test_bad_fault_strings_say_why(text: str, message: str) -> None:
@@ -35,6 +38,8 @@ def test_good_fault_strings_parse() -> None:
     assert parse_fault("camera_drop@p=0.1").p == 0.1
     assert parse_fault("estop@t=40").t == 40.0
     assert parse_fault("exec_abort@n=3,at=0.25").at == 0.25
+    assert parse_fault("slow_camera@p=0.5,lag=0.2").lag == 0.2
+    assert parse_fault("pose_error@n=2,by=0.03").by == 0.03
 
 
 def _go(sim, name: str):
@@ -113,6 +118,39 @@ def test_camera_drop() -> None:
         except CameraError:
             drops += 1
     assert 8 <= drops <= 35
+
+
+def test_a_slow_camera_frame_shows_and_is_posed_where_the_arm_was_and_a_stale_one_is_refused() -> None:
+    sim = small_sim(faults=["slow_camera@n=2,lag=0.3", "slow_camera@n=3,lag=0.8"])
+    m = sim.arm.execute(ptp_trajectory(sim.robot, sim.arm.q, sim.robot.named("detect")))
+    sim.clock.advance(0.9)
+    on_time = sim.camera.capture()  # first opportunity: on time
+    assert on_time.stamp == pytest.approx(0.9)
+    assert np.allclose(on_time.T_base_camera, sim.robot.fk(sim.arm.q, "camera_color_optical_frame"))
+    sim.clock.advance(0.1)
+    late = sim.camera.capture()
+    assert late.stamp == pytest.approx(0.7)
+    then = sim.arm.q_at(0.7)
+    assert np.abs(then - sim.arm.q).max() > 1e-3  # the arm moved on since: the frame is not from where it is now
+    assert np.allclose(late.extras["q"], then)
+    assert np.allclose(late.T_base_camera, sim.robot.fk(then, "camera_color_optical_frame"))
+    with pytest.raises(CameraError, match="stale frame"):  # 0.8 s > camera.max_age_s (0.5 s)
+        sim.camera.capture()
+    run_until_done(sim, m)
+
+
+def test_a_pose_error_misplaces_a_frame_taken_on_the_move_only() -> None:
+    sim = small_sim(faults=["pose_error@p=1.0,by=0.04"])
+    at_rest = sim.camera.capture()
+    assert np.allclose(at_rest.T_base_camera, sim.robot.fk(sim.arm.q, "camera_color_optical_frame"))
+    m = sim.arm.execute(ptp_trajectory(sim.robot, sim.arm.q, sim.robot.named("detect")))
+    sim.clock.advance(0.5)
+    moving = sim.camera.capture()
+    true = sim.robot.fk(moving.extras["q"], "camera_color_optical_frame")
+    assert np.linalg.norm(moving.T_base_camera[:3, 3] - true[:3, 3]) == pytest.approx(0.04)
+    assert np.allclose(moving.T_base_camera[:3, :3], true[:3, :3])
+    assert [f.kind for f in sim.faults.fired] == ["pose_error"]
+    run_until_done(sim, m)
 
 
 def test_estop_halts_the_arm_and_refuses_commands() -> None:

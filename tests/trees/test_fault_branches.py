@@ -58,3 +58,30 @@ def test_missed_and_false_detections() -> None:
     assert seeing.finished, seeing.reason
     assert sum(f.kind == "false_detection" for f in sim.faults.fired) >= 10
     _safe(seeing, sim)
+
+
+def test_scan_views_a_pose_error_misplaced_are_corrected_or_dropped_by_registration() -> None:
+    """Half the frames taken on the move are 3 cm off: registration drops the views it cannot bring back, and the
+    cuts are still made; with every one 10 cm off no region has enough views that agree, so each is rescanned wider,
+    then skipped, and nothing is cut where no view agreed."""
+    result, sim, _ = run_mission(faults=["pose_error@p=0.5,by=0.03"])
+    assert result.finished, result.reason
+    summary = build_summary(result, sim)
+    assert summary["cuts_executed"] >= 1 and all(c.outcome == "cut" for c in sim.world.cuts)
+    assert min(r["fusion"]["accepted_views"] for r in summary["regions"] if r.get("fusion")) < 12  # some dropped
+    _safe(result, sim)
+    diverged, sim, _ = run_mission(faults=["pose_error@p=1.0,by=0.1"])
+    assert diverged.outcome == "completed_with_misses", diverged.reason
+    assert diverged.record.regions and all(r.status == "skipped" for r in diverged.record.regions)
+    assert "rescan_wider" in diverged.record.recoveries and sim.world.cuts == []
+    _safe(diverged, sim)
+
+
+def test_a_slow_camera_within_the_frame_age_is_used_and_beyond_it_its_frames_are_refused() -> None:
+    late, sim, _ = run_mission(faults=["slow_camera@p=1.0,lag=0.3"])
+    assert late.outcome == "completed", late.reason
+    assert build_summary(late, sim)["cuts_executed"] >= 1
+    _safe(late, sim)
+    stale, sim, _ = run_mission(faults=["slow_camera@p=1.0,lag=1.0"])
+    assert stale.outcome == "completed_with_misses" and stale.reason == "no pruning region was found"
+    _safe(stale, sim)

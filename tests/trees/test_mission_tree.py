@@ -155,36 +155,41 @@ def test_region_is_skipped_after_bounded_failures() -> None:
     assert result.record.recoveries["rescan_wider"] <= 2 * len(result.record.regions)  # max_rescans x attempts
 
 
-def test_a_region_retried_with_the_shears_on_a_cut_backs_out_along_the_tool_axis_first(monkeypatch) -> None:
-    """The plan back from the region's last cut fails, and so do its two re-plans (as when its timed spline grazes the
-    vine), so the region is retried with the shears still on that cut: the rescan's plan retreats along the tool axis before
-    it turns to the scan, and the arm never sweeps the jaws sideways out of the canopy."""
+def test_a_failed_plan_back_after_a_cut_makes_no_cut_twice_and_the_next_plan_backs_out_first(monkeypatch) -> None:
+    """The plan back from the first region's last cut fails, and so do its two re-plans (as when its timed spline
+    grazes the vine): the region is not attempted again (a second pass would cut the stub its cut left), every close of
+    the shears is a cut recorded once, and the next plan, made with the shears still on that cut, retreats along the
+    tool axis before it turns away, so the arm never sweeps the jaws sideways out of the canopy."""
     from planning.tasks import MotionPlanner
 
     plan_back, plan_to_scan = MotionPlanner.plan_back, MotionPlanner.plan_to_scan
     failed: list[np.ndarray] = []
-    scans: list[tuple[bool, list[str]]] = []
+    engaged_plans: list[list[str]] = []
 
     def failing_back(self, q_start, named="detect", cut_point=None, goal=None):
         if cut_point is not None and (not failed or len(failed) < 3 and np.allclose(cut_point, failed[0])):
             failed.append(np.asarray(cut_point, float))
             return PlanResult(reason=FailureReason.COLLISION, message="validator: injected")
-        return plan_back(self, q_start, named, cut_point=cut_point, goal=goal)
+        res = plan_back(self, q_start, named, cut_point=cut_point, goal=goal)
+        if res.ok and cut_point is not None:
+            engaged_plans.append([s[0] for s in res.info["segments"]])
+        return res
 
     def recording_scan(self, q_start, target, *args, cut_point=None, **kw):
         res = plan_to_scan(self, q_start, target, *args, cut_point=cut_point, **kw)
-        if res.ok:
-            scans.append((cut_point is not None, [s[0] for s in res.info["segments"]]))
+        if res.ok and cut_point is not None:
+            engaged_plans.append([s[0] for s in res.info["segments"]])
         return res
 
     monkeypatch.setattr(MotionPlanner, "plan_back", failing_back)
     monkeypatch.setattr(MotionPlanner, "plan_to_scan", recording_scan)
     result, sim, _ = run_mission()
     assert result.outcome == "completed", result.reason
-    assert failed, "no plan back from a cut was made"
-    engaged = [segs for was_engaged, segs in scans if was_engaged]
-    assert len(engaged) == 1 and engaged[0][:2] == ["retreat", "transit"]
-    assert all(segs[0] == "transit" for was_engaged, segs in scans if not was_engaged)
+    assert len(failed) == 3, "the plan back from a cut and its two re-plans did not all fail"
+    executed = [c.designation for r in result.record.regions for c in r.cuts if c.status == "executed"]
+    assert len(executed) == len(set(executed)) == len(sim.world.cuts)  # one close per recorded cut, none repeated
+    assert all(c.outcome == "cut" for c in sim.world.cuts)
+    assert engaged_plans and engaged_plans[0][0] == "retreat"
     assert sim.world.collisions == [] and sim.arm.violations == []
     assert sim.shears.state() == ShearsState.OPEN
 

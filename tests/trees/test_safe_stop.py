@@ -10,6 +10,7 @@ import threading
 import time
 
 import numpy as np
+import pytest
 
 from hardware.interfaces import ShearsState
 from mission.report import read_events
@@ -24,6 +25,7 @@ def _safe(result, sim) -> None:
     assert sim.world.collisions == [] and sim.arm.violations == []
 
 
+@pytest.mark.serial  # signals this process and times the answer in wall time
 def test_sigint_during_a_close_opens_the_shears_and_leaves_the_arm_at_rest_out_of_the_canopy() -> None:
     sent: list[float] = []
 
@@ -46,6 +48,7 @@ def test_sigint_during_a_close_opens_the_shears_and_leaves_the_arm_at_rest_out_o
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handlers are given back
 
 
+@pytest.mark.serial  # signals this process and times the answer in wall time
 def test_a_signal_cuts_a_long_tick_short() -> None:
     """The rules take 30 s (a tick that blocks, as on a slow machine); SIGTERM 0.3 s into it stops the mission at
     once: the next tick is the safe stop's."""
@@ -134,6 +137,7 @@ def test_a_pause_of_a_minute_holds_without_running_the_timeout_or_flooding_the_l
     assert len(held) <= 2, len(held)  # the held ticks (about 1200) are not logged one by one
 
 
+@pytest.mark.serial  # signals this process and times the answer in wall time
 def test_a_stop_while_the_safe_stop_waits_for_the_estop_cuts_the_wait_short() -> None:
     sent: list[float] = []
 
