@@ -221,19 +221,39 @@ class PerceivedScene:
         cut point ``length_m`` onwards (along ``axis``); returns how many were dropped."""
         p = np.asarray(point, float)
         a = np.asarray(axis, float) / max(np.linalg.norm(axis), 1e-12)
-        dropped = 0
-        for name, (keys, cents) in self._layers.items():
-            if not len(keys):
-                continue
+
+        def gone(cents: np.ndarray) -> np.ndarray:
             c = cents - p
             along = c @ a
             off = np.linalg.norm(c - along[:, None] * a, axis=1)
-            gone = (along > 0.004) & (along < length_m) & (off < radius_m)
-            dropped += int(gone.sum())
-            self._layers[name] = (keys[~gone], cents[~gone])
-        if dropped:
-            self._world = None
-        return dropped
+            return (along > 0.004) & (along < length_m) & (off < radius_m)
+
+        return self._drop_voxels(gone)
+
+    def _drop_voxels(self, gone: Callable[[np.ndarray], np.ndarray]) -> int:
+        """Drop the voxels ``gone`` picks, judged by the centroid that stands for each in the scene (``_merged``: the
+        first layer's that fills it), from every layer at once: a voxel two layers fill leaves the scene whole, or
+        stays. Judging each layer's copy by its own centroid could drop one copy and keep the other, whose centroid
+        and padding would then stand for the voxel: a scanned voxel forgotten after a cut could leave its hidden twin,
+        a model sphere padded wider, across the retreat that was checked before the cut. Returns how many voxels were
+        dropped."""
+        filled = [n for n in LAYERS if len(self._layers[n][0])]
+        if not filled:
+            return 0
+        keys = np.vstack([self._layers[n][0] for n in filled])
+        cents = np.vstack([self._layers[n][1] for n in filled])
+        _, first, voxel = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+        drop = np.asarray(gone(cents[first]), bool)  # np.unique's first occurrence: the first layer's, as _merged
+        if not drop.any():
+            return 0
+        start = 0
+        for n in filled:
+            k, c = self._layers[n]
+            mine = drop[voxel.reshape(-1)[start:start + len(k)]]
+            self._layers[n] = (k[~mine], c[~mine])
+            start += len(k)
+        self._world = None
+        return int(drop.sum())
 
     def clear_near(self, points: np.ndarray, radius_m: float = 0.006, keeps: np.ndarray | None = None,
                    views: Sequence[DepthView] = (), depth_range_m: tuple[float, float] = (0.07, 0.5),
@@ -251,24 +271,20 @@ class PerceivedScene:
             raise ValueError(f"radius_m: expected a positive distance, got {radius_m!r}")
         tree = cKDTree(pts)
         kept = None if keeps is None or not len(keeps) else cKDTree(np.asarray(keeps, float).reshape(-1, 3))
-        dropped = 0
-        for name, (keys, cents) in self._layers.items():
-            if not len(keys):
-                continue
+
+        def gone(cents: np.ndarray) -> np.ndarray:
             d, _ = tree.query(cents, distance_upper_bound=radius_m)
-            gone = np.isfinite(d)
-            if kept is not None and np.any(gone):
-                dk, _ = kept.query(cents[gone])
-                gone[np.flatnonzero(gone)[dk < d[gone]]] = False
-            if len(views) and np.any(gone):
-                idx = np.flatnonzero(gone)
+            out = np.isfinite(d)
+            if kept is not None and np.any(out):
+                dk, _ = kept.query(cents[out])
+                out[np.flatnonzero(out)[dk < d[out]]] = False
+            if len(views) and np.any(out):
+                idx = np.flatnonzero(out)
                 past = seen_past(cents[idx], views, depth_range_m[0], depth_range_m[1], past_margin_m, observed=False)
-                gone[idx[past == 0]] = False
-            dropped += int(gone.sum())
-            self._layers[name] = (keys[~gone], cents[~gone])
-        if dropped:
-            self._world = None
-        return dropped
+                out[idx[past == 0]] = False
+            return out
+
+        return self._drop_voxels(gone)
 
     def forget_cut(self, point: np.ndarray, axis: np.ndarray, removes: np.ndarray | None = None,
                    keeps: np.ndarray | None = None, stump_radius_m: float = 0.03,

@@ -74,6 +74,23 @@ def test_what_a_cut_removed_leaves_every_layer_and_the_rest_stays(robot: RobotMo
         s.clear_near(gone, radius_m=0.0)
 
 
+def test_a_voxel_two_layers_fill_leaves_the_scene_whole_or_stays(robot: RobotModel) -> None:
+    """The scanned surface and the model's back of it fill one 6 mm voxel, 6 mm apart: the removed wood's model lies 2
+    mm from the scanned centroid (the one that stands for the voxel) and 7 mm from the model's. The voxel goes from both
+    layers, so the model's centroid and its wider padding do not come to stand for it."""
+    fused, hidden = np.array([[0.4025, 0.1025, 0.5045]] * 3), np.array([[0.4065, 0.1055, 0.5075]] * 3)
+    s = _scene(robot)
+    s.add_points(fused, "fused")
+    s.add_points(hidden, "hidden")
+    assert len(s.points) == 1 and np.allclose(s.points, fused[:1])
+    assert s.clear_near(np.array([[0.4005, 0.1025, 0.5045]]), radius_m=0.004) == 1
+    assert len(s.points) == 0 and len(s.layer_points("hidden")) == 0
+    s.add_points(fused, "fused")
+    s.add_points(hidden, "hidden")
+    assert s.clear_near(np.array([[0.4095, 0.1055, 0.5075]]), radius_m=0.005) == 0  # near the model's copy only: stays
+    assert len(s.layer_points("fused")) == len(s.layer_points("hidden")) == 1
+
+
 def test_forget_cut_keeps_the_stump_below_where_the_blades_closed(robot: RobotModel) -> None:
     # the rules put the cut at z 0.50 and modelled what it removes from 0.506 up; the plan slid it up to 0.52
     s = _scene(robot)
