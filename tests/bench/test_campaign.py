@@ -10,9 +10,9 @@ from sim_hw.faults import parse_fault
 
 
 def test_a_short_campaign_keeps_every_invariant() -> None:
-    """Seed 2's three missions: an e-stop cleared and backed out of, an operator's stop and pause, depth holes, stale
-    joint states. (Seeds 0 and 1 hold missions whose wrist meets a cane no view saw, on paths their faults lead to:
-    the campaign reports them under ``broken``; docs/benchmarks.md has the figures.)"""
+    """Seed 2's three missions: an e-stop cleared and backed out of, one held, an operator's pause, depth holes, stale
+    joint states, late and misplaced frames. (Seeds 0 and 1 hold missions whose arm meets wood on paths their faults
+    lead to: the campaign reports them under ``broken``; docs/benchmarks.md has the figures.)"""
     seen: list[dict] = []
     res = campaign(3, seed=2, workers=1, on_done=seen.append)
     assert res["kept_every_invariant"] == 3, res["broken"]
