@@ -61,7 +61,6 @@ TRIGGERS = {
     "slow_camera": ("p", "n", "t", "cut", "lag"),
     "pose_error": ("p", "n", "t", "cut", "by"),
 }
-_PARAMS = {"for": "duration", "lag": "lag", "by": "by"}  # trigger keys that set a parameter, not a trigger
 
 
 class FaultSpecError(ValueError):
@@ -122,7 +121,7 @@ def parse_fault(text: str) -> FaultSpec:
             raise FaultSpecError(f"fault {text!r}: {key} must be at most 10, got {value}")
         if key in ("p", "at") and v > 1:
             raise FaultSpecError(f"fault {text!r}: {key} must be in [0, 1], got {value}")
-        setattr(spec, _PARAMS.get(key, key), v)
+        setattr(spec, "duration" if key == "for" else key, v)
     triggers = [k for k in ("p", "n", "t", "cut") if getattr(spec, k) is not None]
     if len(triggers) != 1:
         raise FaultSpecError(f"fault {text!r}: give exactly one of the triggers p, n, t, cut (got {triggers or 'none'})")

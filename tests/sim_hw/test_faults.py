@@ -131,6 +131,7 @@ def test_a_slow_camera_frame_shows_and_is_posed_where_the_arm_was_and_a_stale_on
     late = sim.camera.capture()
     assert late.stamp == pytest.approx(0.7)
     then = sim.arm.q_at(0.7)
+    assert np.allclose(then, m.trajectory.sample(0.7)[0], atol=1e-4)  # the planned motion 0.2 s before the capture
     assert np.abs(then - sim.arm.q).max() > 1e-3  # the arm moved on since: the frame is not from where it is now
     assert np.allclose(late.extras["q"], then)
     assert np.allclose(late.T_base_camera, sim.robot.fk(then, "camera_color_optical_frame"))
