@@ -2,8 +2,9 @@
 
 It referees what the kinematic fake does: collisions of the arm with the vine, the trellis, the
 platform or the ground (python-fcl), the jaws' touches on wood by the shears' touch rule (``robot.shears.touch``,
-shears.md section 2: the overlap measured on the true organ's axis, the blade centre's distance to where the blades
-close, its speed), and what the shears cut when they close. It judges the executed motion: it knows nothing of plans.
+shears.md section 2: the overlap measured in the true organ's solid, ``OrganSolid``, the blade centre's distance to
+where the blades close, its speed), and what the shears cut when they close. It judges the executed motion: it knows
+nothing of plans.
 
 Collision observers (for diagnosis: ``bench.diagnostics.collisions``): ``SimWorld.add_collision_observer(observer)``
 registers, on one world, a callable that ``check_collisions`` calls whenever it records new contacts, as
@@ -36,6 +37,72 @@ from sim_hw.vine import Vine, VineError
 # Bodies allowed to touch a given obstacle class: the base sits on the platform.
 ALLOWED_CONTACTS = {("base_link_capsule", "platform"), ("shoulder_link_capsule", "platform")}
 AXIS_SPACING_M = 0.001  # how finely an organ's axis is sampled to measure how deep a jaw lies in it
+
+
+class OrganSolid:
+    """An organ's wood as the renderer's mesh draws it, to measure how deep a box (a jaw) lies in it: a tube along the
+    organ's polyline, its radius interpolated, with flat ends (a spur's tip, a cut's face).
+
+    Inside, spheres of the local radius centred on the axis sampled every ``AXIS_SPACING_M`` sweep the tube, bends
+    included; they stop where a sphere would reach past an end. From there to the end, a cylinder of the end's largest
+    radius (fcl's primitive) stands for the wood: a sphere at the end would reach one radius beyond the flat face into
+    air and count a jaw beside a spur's tip as pressed into its wood. The depth is the deepest of the spheres' (the
+    radius less the sample's signed distance to the box) and the end cylinders' (fcl's penetration depth)."""
+
+    def __init__(self, points: np.ndarray, radii: np.ndarray) -> None:
+        cum = arc_lengths(points)
+        length = float(cum[-1])
+        ss = np.arange(0.0, length + AXIS_SPACING_M, AXIS_SPACING_M).clip(max=length)
+        rr = np.interp(ss, cum, radii)
+        inner = (ss - rr >= 0.0) & (ss + rr <= length)  # spheres that stay between the end faces
+        if not inner.any():  # shorter than its diameter: the two end cylinders meet in the middle
+            inner[len(ss) // 2] = True
+        first, last = int(np.argmax(inner)), len(ss) - 1 - int(np.argmax(inner[::-1]))
+        self.axis = np.column_stack([np.interp(ss[inner], cum, points[:, k]) for k in range(3)])
+        self.radii = rr[inner]
+        self.tree = cKDTree(self.axis)
+        self.reach = float(self.radii.max())
+        # (the cylinder, its centre, the distance from the centre within which a box's centre must lie to reach it)
+        self.ends: list[tuple[fcl.CollisionObject, np.ndarray, float]] = []
+        for a, b in ((ss[first], 0.0), (ss[last], length)):
+            if abs(b - a) < 1e-6:
+                continue
+            pa, pb = (np.array([np.interp(v, cum, points[:, k]) for k in range(3)]) for v in (a, b))
+            r = float(np.interp(np.linspace(min(a, b), max(a, b), 5), cum, radii).max())
+            h = float(np.linalg.norm(pb - pa))
+            T = np.eye(4)
+            T[:3, :3] = _z_to(pb - pa)
+            T[:3, 3] = (pa + pb) / 2.0
+            self.ends.append((fcl.CollisionObject(fcl.Cylinder(r, h), _fcl_tf(T)), T[:3, 3], float(np.hypot(r, h / 2))))
+
+    def depth_in_box(self, T_world_box: np.ndarray, half: np.ndarray) -> float:
+        """How deep (m) the wood lies in the box of half-extents ``half`` at ``T_world_box``: 0 when apart."""
+        centre, R = T_world_box[:3, 3], T_world_box[:3, :3]
+        size = float(np.linalg.norm(half))
+        best = 0.0
+        idx = self.tree.query_ball_point(centre, size + self.reach)
+        if idx:
+            local = np.abs((self.axis[idx] - centre) @ R) - half
+            outside = np.linalg.norm(np.maximum(local, 0.0), axis=1)
+            signed = np.where(outside > 0.0, outside, np.max(local, axis=1))
+            best = max(best, float(np.max(self.radii[idx] - signed)))
+        near = [obj for obj, c, reach in self.ends if np.linalg.norm(c - centre) <= size + reach]
+        if near:
+            box = fcl.CollisionObject(fcl.Box(*(2.0 * half)), _fcl_tf(T_world_box))
+            for obj in near:
+                res = fcl.CollisionResult()
+                if fcl.collide(box, obj, fcl.CollisionRequest(enable_contact=True), res):
+                    best = max(best, max(float(c.penetration_depth) for c in res.contacts))
+        return best
+
+
+def _z_to(d: np.ndarray) -> np.ndarray:
+    """A rotation taking z onto the direction d (fcl's cylinder lies along its z)."""
+    z = d / np.linalg.norm(d)
+    ref = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(ref, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
 
 
 @dataclass
@@ -207,8 +274,8 @@ class SimWorld:
         self._arm_manager.registerObjects([o for _, o in self._arm_objs])
         self._arm_manager.setup()
         self._jaw_half = {b.name: np.asarray(b.dims, float) / 2.0 for b in robot.collision_bodies if is_jaw(b.name)}
-        # organ id: its axis sampled every AXIS_SPACING_M (a tree over the samples, the samples, their radii)
-        self._axes: dict[int, tuple[cKDTree, np.ndarray, np.ndarray]] = {}
+        # organ id: its solid, to measure how deep a jaw lies in it (built on first contact, dropped when the vine changes)
+        self._axes: dict[int, OrganSolid] = {}
         # ``observer(world, q, stamp, motion_id, events)`` whenever ``check_collisions`` records new contacts
         self._collision_observers: Observers[CollisionObserver] = Observers()
         self.add_collision_observer = self._collision_observers.add
@@ -326,24 +393,14 @@ class SimWorld:
         return sorted(hard + [pair for pair, depth in soft.items() if self.touch.strict or depth > self.touch.max_depth_m])
 
     def _jaw_depth(self, body: str, T_world_jaw: np.ndarray, organ_id: int) -> float:
-        """How deep (m) the organ's wood lies in the jaw box: over the organ's axis sampled every ``AXIS_SPACING_M``, the
-        largest radius less the sample's signed distance to the box (0 when the tube only grazes it: fcl's mesh is the
-        tube's polygon)."""
-        if organ_id not in self._axes:
-            o = self.vine.organs[organ_id]
-            cum = arc_lengths(o.points)
-            ss = np.arange(0.0, cum[-1] + AXIS_SPACING_M, AXIS_SPACING_M).clip(max=cum[-1])
-            axis = np.column_stack([np.interp(ss, cum, o.points[:, k]) for k in range(3)])
-            self._axes[organ_id] = (cKDTree(axis), axis, np.interp(ss, cum, o.radii))
-        tree, axis, radii = self._axes[organ_id]
-        half = self._jaw_half[body]
-        idx = tree.query_ball_point(T_world_jaw[:3, 3], float(np.linalg.norm(half) + radii.max()))
-        if not idx:
-            return 0.0
-        local = np.abs((axis[idx] - T_world_jaw[:3, 3]) @ T_world_jaw[:3, :3]) - half
-        outside = np.linalg.norm(np.maximum(local, 0.0), axis=1)
-        signed = np.where(outside > 0.0, outside, np.max(local, axis=1))
-        return max(0.0, float(np.max(radii[idx] - signed)))
+        """How deep (m) the organ's wood lies in the jaw box: the organ as the mesh draws it, a tube with flat ends
+        (``OrganSolid``), its penetration into the box (0 when the tube only grazes it: fcl's mesh is the tube's
+        polygon)."""
+        solid = self._axes.get(organ_id)
+        if solid is None:
+            solid = self._axes[organ_id] = OrganSolid(self.vine.organs[organ_id].points,
+                                                      self.vine.organs[organ_id].radii)
+        return solid.depth_in_box(T_world_jaw, self._jaw_half[body])
 
     def _tcp_speed(self, q: np.ndarray, qd: np.ndarray | None) -> float:
         if qd is None:

@@ -158,6 +158,44 @@ def test_the_referee_counts_a_light_slow_jaw_contact_near_the_close_as_a_touch()
     assert w.check_collisions(q, 4.0, 10, np.zeros(7)) == [] and len(w._pending) == 1
 
 
+def test_the_referee_measures_a_cane_end_pressed_on_a_blade_by_its_flat_face() -> None:
+    """A cane's end is flat, as the mesh draws it: 1 mm of its end face pressed into the blade's outer face is 1 mm of
+    overlap, a touch once the blades close, not the 4 mm a sphere round its last axis point would count."""
+    from planning.robot_model import RobotModel
+    from sim_hw.vine import Organ, Vine
+    from sim_hw.world import SimWorld
+
+    robot = RobotModel()
+    q = np.array([0.0, 0.5, 0.0, 1.5, 0.0, 1.0, 0.0])
+    probe = SimWorld(Vine("probe", {}), robot)
+    body, pose = next((b, p) for b, p in robot.body_poses(q) if b.name == "shears_blade_1")
+    T = probe.T_world_base @ pose
+    half = np.asarray(body.dims) / 2.0
+    pts = np.array([T[:3, 3] + x * T[:3, 0] for x in (half[0] - 0.001, half[0] + 0.02)])  # along the face's normal
+    w = SimWorld(Vine("v", {1: Organ(1, "cane", pts, np.array([0.003, 0.003]))}), robot)
+    assert w.check_collisions(q, 1.0, 7, np.zeros(7)) == []
+    w.close_shears(q, 1.5)
+    assert w.collisions == [] and [t.body for t in w.touches] == ["shears_blade_1"]
+    assert w.touches[0].depth_m == pytest.approx(0.001, abs=2e-4)
+
+
+def test_an_organs_solid_is_a_tube_with_flat_ends() -> None:
+    """OrganSolid: lateral overlap, end-face overlap and wood through the box, against a 3 mm x 20 mm x 20 mm box."""
+    from sim_hw.world import OrganSolid
+
+    half = np.array([0.0015, 0.01, 0.01])
+    box = np.eye(4)
+
+    def depth(a, b, r=0.003):
+        return OrganSolid(np.array([a, b], float), np.array([r, r])).depth_in_box(box, half)
+
+    assert depth([0.0035, 0.0, -0.02], [0.0035, 0.0, 0.02]) == pytest.approx(0.001, abs=2e-4)  # along the face
+    assert depth([0.0005, 0.0, 0.0], [0.03, 0.0, 0.0]) == pytest.approx(0.001, abs=2e-4)  # its end face on the face
+    assert depth([0.0025, 0.0, 0.0], [0.03, 0.0, 0.0]) == 0.0  # its end 1 mm off the face: apart
+    assert depth([0.0, 0.0, -0.02], [0.0, 0.0, 0.02]) > 0.003  # through the box: deeper than its radius
+    assert depth([0.0, 0.0, 0.0104], [0.0, 0.0, 0.03]) == 0.0  # its end beyond the box's edge, in line: apart
+
+
 def test_the_referee_counts_a_deep_fast_far_or_strict_jaw_contact_as_a_collision() -> None:
     from planning.config import TouchConfig
 
