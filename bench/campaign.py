@@ -1,11 +1,12 @@
 """``vineprune campaign``: many seeded missions on procedural vines, each with a random mix of faults and operator
 actions, and the invariants every mission must keep whatever happened to it.
 
-A campaign mission is small (424 x 240 frames, 2-3 regions per side of the trunk, the detect poses at one yaw: level,
-and tilted up at the canopy above the cordon, whose frames put wood no scan sees into the planning scene) so that
-hundreds run in minutes; the faults still reach every branch: the hardware's (motion aborts, jams, the
-shears' own faults, dropped, late and misplaced frames, depth holes, stale joint states, e-stops held or cleared), the
-planner's and the segmenter's (``sim_hw.fault_injection``), and the operator's (a stop, a pause) at random times."""
+A campaign mission is small (424 x 240 frames, 2-3 regions per side of the trunk) so that hundreds run in minutes;
+it keeps the mission's detect poses (three yaws along the row, each level and tilted up at the canopy): their frames
+put into the planning scene the wood no scan sees, which the arm meets on its way between regions without them. The
+faults still reach every branch: the hardware's (motion aborts, jams, the shears' own faults, dropped, late and
+misplaced frames, depth holes, stale joint states, e-stops held or cleared), the planner's and the segmenter's
+(``sim_hw.fault_injection``), and the operator's (a stop, a pause) at random times."""
 
 from __future__ import annotations
 
@@ -30,7 +31,6 @@ def campaign_config(base: Config | None = None) -> Config:
     cfg = base.model_copy(deep=True) if base is not None else Config()
     cfg.sim.camera.width, cfg.sim.camera.height = 424, 240
     cfg.sim.procedural.regions_per_side = (2, 3)
-    cfg.mission.detect_yaw_offsets_rad = (0.0,)  # detect_tilts_rad stays: the canopy view keeps the arm off unseen wood
     cfg.mission.segmentation_noise = "thesis"
     return cfg
 
