@@ -46,7 +46,8 @@ class OrganSolid:
     Inside, spheres of the local radius centred on the axis sampled every ``AXIS_SPACING_M`` sweep the tube, bends
     included; they stop where a sphere would reach past an end. From there to the end, a cylinder of the end's largest
     radius (fcl's primitive) stands for the wood: a sphere at the end would reach one radius beyond the flat face into
-    air and count a jaw beside a spur's tip as pressed into its wood. The depth is the deepest of the spheres' (the
+    air and count a jaw beside a spur's tip as pressed into its wood. An organ shorter than its diameter (a cut's stub)
+    is two cylinders, from either end to its middle. The depth is the deepest of the spheres' (the
     radius less the sample's signed distance to the box) and the end cylinders' (fcl's penetration depth)."""
 
     def __init__(self, points: np.ndarray, radii: np.ndarray) -> None:
@@ -55,16 +56,17 @@ class OrganSolid:
         ss = np.arange(0.0, length + AXIS_SPACING_M, AXIS_SPACING_M).clip(max=length)
         rr = np.interp(ss, cum, radii)
         inner = (ss - rr >= 0.0) & (ss + rr <= length)  # spheres that stay between the end faces
-        if not inner.any():  # shorter than its diameter: the two end cylinders meet in the middle
-            inner[len(ss) // 2] = True
-        first, last = int(np.argmax(inner)), len(ss) - 1 - int(np.argmax(inner[::-1]))
+        if inner.any():
+            a_end, b_end = float(ss[np.argmax(inner)]), float(ss[len(ss) - 1 - np.argmax(inner[::-1])])
+        else:  # shorter than its diameter (a stub): two cylinders, from either end to the middle, are all of it
+            a_end = b_end = length / 2.0
         self.axis = np.column_stack([np.interp(ss[inner], cum, points[:, k]) for k in range(3)])
         self.radii = rr[inner]
-        self.tree = cKDTree(self.axis)
-        self.reach = float(self.radii.max())
+        self.tree = cKDTree(self.axis) if inner.any() else None
+        self.reach = float(self.radii.max()) if inner.any() else 0.0
         # (the cylinder, its centre, the distance from the centre within which a box's centre must lie to reach it)
         self.ends: list[tuple[fcl.CollisionObject, np.ndarray, float]] = []
-        for a, b in ((ss[first], 0.0), (ss[last], length)):
+        for a, b in ((a_end, 0.0), (b_end, length)):
             if abs(b - a) < 1e-6:
                 continue
             pa, pb = (np.array([np.interp(v, cum, points[:, k]) for k in range(3)]) for v in (a, b))
@@ -80,7 +82,7 @@ class OrganSolid:
         centre, R = T_world_box[:3, 3], T_world_box[:3, :3]
         size = float(np.linalg.norm(half))
         best = 0.0
-        idx = self.tree.query_ball_point(centre, size + self.reach)
+        idx = self.tree.query_ball_point(centre, size + self.reach) if self.tree is not None else []
         if idx:
             local = np.abs((self.axis[idx] - centre) @ R) - half
             outside = np.linalg.norm(np.maximum(local, 0.0), axis=1)

@@ -180,7 +180,8 @@ def test_the_referee_measures_a_cane_end_pressed_on_a_blade_by_its_flat_face() -
 
 
 def test_an_organs_solid_is_a_tube_with_flat_ends() -> None:
-    """OrganSolid: lateral overlap, end-face overlap and wood through the box, against a 3 mm x 20 mm x 20 mm box."""
+    """OrganSolid: lateral overlap, end-face overlap, wood through the box and a stub shorter than its diameter,
+    against a 3 mm x 20 mm x 20 mm box."""
     from sim_hw.world import OrganSolid
 
     half = np.array([0.0015, 0.01, 0.01])
@@ -194,6 +195,8 @@ def test_an_organs_solid_is_a_tube_with_flat_ends() -> None:
     assert depth([0.0025, 0.0, 0.0], [0.03, 0.0, 0.0]) == 0.0  # its end 1 mm off the face: apart
     assert depth([0.0, 0.0, -0.02], [0.0, 0.0, 0.02]) > 0.003  # through the box: deeper than its radius
     assert depth([0.0, 0.0, 0.0104], [0.0, 0.0, 0.03]) == 0.0  # its end beyond the box's edge, in line: apart
+    # a cut's stub, 5 mm long and 6 mm in radius, its face 1 mm into the box: no sphere round its middle
+    assert depth([0.0005, 0.0, 0.0], [0.0055, 0.0, 0.0], r=0.006) == pytest.approx(0.001, abs=2e-4)
 
 
 def test_the_referee_counts_a_deep_fast_far_or_strict_jaw_contact_as_a_collision() -> None:
