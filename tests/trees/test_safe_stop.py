@@ -36,6 +36,7 @@ def test_sigint_during_a_close_opens_the_shears_and_leaves_the_arm_at_rest_out_o
 
     from mission.sim_mission import build_sim_mission
 
+    before = signal.getsignal(signal.SIGINT)  # ignored where the suite runs in a shell's background job
     runner, sim, log = build_sim_mission(small_config(), rules=simple_rules)
     with runner.signals_stop():
         result = runner.run(on_tick=operator)
@@ -45,7 +46,7 @@ def test_sigint_during_a_close_opens_the_shears_and_leaves_the_arm_at_rest_out_o
     _safe(result, sim)
     assert not result.final_state["in_canopy"]  # backed out along the tool axis
     assert [c.outcome for c in sim.world.cuts] == []  # the close was opened before it cut
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handlers are given back
+    assert signal.getsignal(signal.SIGINT) is before  # the handlers are given back
 
 
 @pytest.mark.serial  # signals this process and times the answer in wall time
