@@ -277,7 +277,7 @@ class SimWorld:
         self._arm_manager.setup()
         self._jaw_half = {b.name: np.asarray(b.dims, float) / 2.0 for b in robot.collision_bodies if is_jaw(b.name)}
         # organ id: its solid, to measure how deep a jaw lies in it (built on first contact, dropped when the vine changes)
-        self._axes: dict[int, OrganSolid] = {}
+        self._solids: dict[int, OrganSolid] = {}
         # ``observer(world, q, stamp, motion_id, events)`` whenever ``check_collisions`` records new contacts
         self._collision_observers: Observers[CollisionObserver] = Observers()
         self.add_collision_observer = self._collision_observers.add
@@ -292,7 +292,7 @@ class SimWorld:
     def _rebuild_obstacles(self) -> None:
         if self._vine_version == self.vine.version:
             return
-        self._axes = {}
+        self._solids = {}
         objs: list[fcl.CollisionObject] = []
         names: dict[int, str] = {}
         geoms: list[fcl.CollisionGeometry] = []
@@ -398,9 +398,9 @@ class SimWorld:
         """How deep (m) the organ's wood lies in the jaw box: the organ as the mesh draws it, a tube with flat ends
         (``OrganSolid``), its penetration into the box (0 when the tube only grazes it: fcl's mesh is the tube's
         polygon)."""
-        solid = self._axes.get(organ_id)
+        solid = self._solids.get(organ_id)
         if solid is None:
-            solid = self._axes[organ_id] = OrganSolid(self.vine.organs[organ_id].points,
+            solid = self._solids[organ_id] = OrganSolid(self.vine.organs[organ_id].points,
                                                       self.vine.organs[organ_id].radii)
         return solid.depth_in_box(T_world_jaw, self._jaw_half[body])
 
