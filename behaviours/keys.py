@@ -14,8 +14,8 @@ SCAN_INSTANCES = "/mission/scan_instances"  # list[list[Instance]]: the segmenta
 FUSION = "/mission/fusion"  # FusionResult of the current region
 FOLLOW_UP = "/mission/follow_up"  # np.ndarray (3,) | None: where a follow-up scan of the region should look (base_link)
 SECOND_LOOK = "/mission/second_look"  # float | None: the region wants a second look, its pattern this many times wider
-CUTS = "/mission/cuts"  # list[MissionCut] ordered for the current region
-CUT = "/mission/cut"  # MissionCut being executed
+CUTS = "/mission/cuts"  # list[CutRecord] ordered for the current region
+CUT = "/mission/cut"  # CutRecord of the cut being executed
 CUT_ATTEMPT = "/mission/cut_attempt"  # int: 0 best pose, 1 skip the first ranked pose, 2 sampling transits
 ENGAGED = "/mission/engaged"  # np.ndarray (k, 3) | None: the cut point the shears are on, then the points the jaws
 # were allowed to touch on the way in (a previous cut they came from), base_link: leaving retraces the way in

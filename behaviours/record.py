@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from perception.plant_types import Cut
+from core.cut import Cut
 from perception.types import RGBDFrame
 
 PROCESSED = ("done", "no_cut", "duplicate")  # region statuses that leave nothing undone
@@ -18,43 +18,39 @@ def _counts(counts: Counter) -> str:
 
 
 @dataclass
-class MissionCut:
-    """A cut to make: designation ``Plant.Region.Order``, kind, organ class, point and organ axis (base_link);
-    ``slide``: the signed offsets along the axis (m) the planner may move it by and still keep the same buds;
-    ``removes`` / ``keeps``: the plant model's surface of the wood the cut removes / leaves standing near it (not in
-    the JSON); ``closes_at``: once
-    planned, where the plan puts the blade centre (base_link: the point, or the point slid inside the window)."""
+class CutRecord:
+    """The mission's record of one cut: the cut itself (``core.cut.Cut``, as the rules stage made it; its window,
+    and once planned ``closes_at``, where the plan puts the blades) and what became of it: ``status`` planned /
+    executed / missed / deferred; ``planner`` that reached it; ``reason`` why it was missed; ``recoveries`` tried
+    on it; ``slid_m`` how far its plan slid it inside its window; ``deferred`` whether it was put after the
+    region's later cuts once (``DeferCut``)."""
 
-    designation: str
-    kind: str
-    organ_class: str
-    point: np.ndarray
-    axis: np.ndarray
-    status: str = "planned"  # planned / executed / missed
+    cut: Cut
+    status: str = "planned"  # planned / executed / missed / deferred
     planner: str = ""
     reason: str = ""
     recoveries: list[str] = field(default_factory=list)
-    extras: dict = field(default_factory=dict)
-    slide: tuple[float, float] = (0.0, 0.0)  # offsets along the axis the cut may move and keep its buds (m)
-    # the plant model's surface of what the cut removes (N, 3, base_link): it leaves the planning scene once cut
-    removes: np.ndarray | None = field(default=None, repr=False)
-    keeps: np.ndarray | None = field(default=None, repr=False)  # the wood it leaves standing near it
-    closes_at: np.ndarray | None = None
+    slid_m: float = 0.0
+    deferred: bool = False
 
-    @classmethod
-    def from_cut(cls, cut: Cut) -> MissionCut:
-        """The mission's record of a rules stage's cut (``perception.plant_types.Cut``): its window becomes the slide."""
-        return cls(cut.designation, cut.kind, cut.organ_class, cut.point, cut.axis,
-                   extras={"role": cut.role, "organ": cut.organ, "direction": [round(float(v), 4) for v in cut.direction]},
-                   slide=cut.window, removes=cut.removes, keeps=cut.keeps)
+    @property
+    def designation(self) -> str:
+        return self.cut.designation
 
     def to_json(self) -> dict:
-        return {"designation": self.designation, "kind": self.kind, "organ_class": self.organ_class,
-                "point_m": [round(float(v), 4) for v in self.point], "axis": [round(float(v), 4) for v in self.axis],
-                "slide_m": [float(v) for v in self.slide],
-                "closes_at_m": None if self.closes_at is None else [round(float(v), 4) for v in self.closes_at],
-                "status": self.status, "planner": self.planner,
-                "reason": self.reason, "recoveries": self.recoveries, **self.extras}
+        c = self.cut
+        out: dict[str, object] = {"designation": c.designation, "kind": c.kind, "organ_class": c.organ_class,
+               "point_m": [round(float(v), 4) for v in c.point], "axis": [round(float(v), 4) for v in c.axis],
+               "slide_m": [float(v) for v in c.window],
+               "closes_at_m": None if c.closes_at is None else [round(float(v), 4) for v in c.closes_at],
+               "status": self.status, "planner": self.planner, "reason": self.reason, "recoveries": self.recoveries,
+               "role": c.role, "organ": c.organ,
+               "direction": None if c.direction is None else [round(float(v), 4) for v in c.direction]}
+        if self.slid_m:
+            out["slid_m"] = round(self.slid_m, 4)
+        if self.deferred:
+            out["deferred"] = True
+        return out
 
 
 @dataclass
@@ -66,7 +62,7 @@ class RegionRecord:
     decision: str = ""
     reason: str = ""
     last_failure: str = ""  # "code: message" of the last step that failed in this region (why it was skipped)
-    cuts: list[MissionCut] = field(default_factory=list)
+    cuts: list[CutRecord] = field(default_factory=list)
     recoveries: list[str] = field(default_factory=list)
     fusion: dict = field(default_factory=dict)
     attempts: int = 0
@@ -143,7 +139,7 @@ class MissionRecord:
             parts.append(f"{sum(causes.values())} of {len(cuts)} cuts missed ({_counts(causes)})")
         return "; ".join(parts) or None
 
-    def note_recovery(self, region: RegionRecord | None, cut: MissionCut | None, name: str) -> None:
+    def note_recovery(self, region: RegionRecord | None, cut: CutRecord | None, name: str) -> None:
         self.recoveries[name] += 1
         if region is not None:
             region.recoveries.append(name)

@@ -179,6 +179,16 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
     rng = np.random.default_rng([seed, k, 0x5C])
     expected = expected_regions(vine, T_world_base, rcfg, plant=k + 1, basal_tie_m=basal_tie_m)
     tgraph = truth_graph(vine, T_world_base)
+
+    def rescan(frames: list, instances: list, at_world: np.ndarray, stream: int, index: int, scale: float):
+        """A further scan of the region centred on ``at_world`` (its own noise stream), after the views so far: both
+        scans' frames and instances, their fusion and its plant graph."""
+        f2, i2 = scan(vine, renderer, at_world, T_world_base, K, s, segmenter,
+                      np.random.default_rng([seed, k, stream, index]), distance_m, n_views, pose_error_mm,
+                      pose_error_deg, t0_s=len(frames) * s.camera.frame_period_s, scale=scale)
+        both = fuse_views(frames + f2, instances + i2, fcfg)
+        return frames + f2, instances + i2, both, build_plant_graph(both, rcfg.plant, frames[0].intrinsics, rcfg.vigour)
+
     out = []
     for exp in expected:
         t0 = time.perf_counter()
@@ -204,16 +214,12 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
                 # again from that cloud (decision included), as the mission does. Its depth noise comes from a
                 # stream of its own, so that the other regions' stay those of a run without second looks.
                 # A cloud the rules cannot read leaves the first plan, as in the mission.
-                f2, i2 = scan(vine, renderer, target_world, T_world_base, K, s, segmenter,
-                              np.random.default_rng([seed, k, 0x5E, truth.index]), distance_m, n_views, pose_error_mm,
-                              pose_error_deg, t0_s=len(frames) * s.camera.frame_period_s,
-                              scale=rcfg.placement.second_look_scale)
                 try:
-                    both = fuse_views(frames + f2, instances + i2, fcfg)
-                    g2 = build_plant_graph(both, rcfg.plant, frames[0].intrinsics, rcfg.vigour)
-                    plan = plan_region(both, target, rcfg, plant=k + 1, number=truth.index + 1, frames=frames + f2,
-                                       instances_per_frame=instances + i2, graph=g2)
-                    frames, instances, result, graph, looked = frames + f2, instances + i2, both, g2, True
+                    f2, i2, both, g2 = rescan(frames, instances, target_world, 0x5E, truth.index,
+                                              rcfg.placement.second_look_scale)
+                    plan = plan_region(both, target, rcfg, plant=k + 1, number=truth.index + 1, frames=f2,
+                                       instances_per_frame=i2, graph=g2)
+                    frames, instances, result, graph, looked = f2, i2, both, g2, True
                 except (PlantGraphError, RegionNotFoundError):
                     pass
             if plan.follow_up is not None:
@@ -223,11 +229,7 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
                 # without follow-ups; the segmenter is the vine's (the same organs missed throughout; its draws are
                 # keyed on each view's pose).
                 up_world = T_world_base[:3, :3] @ plan.follow_up + T_world_base[:3, 3]
-                f2, i2 = scan(vine, renderer, up_world, T_world_base, K, s, segmenter,
-                              np.random.default_rng([seed, k, 0xF0, truth.index]), distance_m, n_views, pose_error_mm,
-                              pose_error_deg, t0_s=len(frames) * s.camera.frame_period_s)
-                both = fuse_views(frames + f2, instances + i2, fcfg)
-                other = build_plant_graph(both, rcfg.plant, frames[0].intrinsics, rcfg.vigour)
+                _, _, _, other = rescan(frames, instances, up_world, 0xF0, truth.index, 1.0)
                 plan = replan_with_follow_up(graph, plan, other, rcfg, truth.index + 1)
                 followed = True
         except (PlantGraphError, RegionNotFoundError) as e:

@@ -10,9 +10,10 @@ from typing import Any, cast
 
 import numpy as np
 
+from core.cut import Cut
 from planning.config import PlanningConfig, RobotConfig
 from planning.robot_model import RobotModel
-from planning.tasks import CutTarget, MotionPlanner
+from planning.tasks import MotionPlanner
 from planning.timing import SlowZone, toppra_optimal_duration
 from planning.types import FailureReason
 from planning.validate import validate_trajectory
@@ -88,7 +89,7 @@ def bench_planning(cases: int = 200, seed: int = 0, execute: bool = True, robot_
             worlds = {key: (sim, planning_world(sim.world, robot, pcfg.collision))}
         sim, cw = worlds[key]
         Tb = np.linalg.inv(sim.world.T_world_base)
-        target = CutTarget(to_base(sim.world, t.world_point[None])[0], Tb[:3, :3] @ t.world_axis, f"{t.kind}:{t.organ}")
+        target = Cut(to_base(sim.world, t.world_point[None])[0], Tb[:3, :3] @ t.world_axis, f"{t.kind}:{t.organ}")
         planner = MotionPlanner(robot, cw, pcfg, rng=np.random.default_rng(len(rows)))
         # Does the target have a collision-free IK solution at all? (a wider search than the planner's)
         cw.set_allowed([target.point])

@@ -124,7 +124,8 @@ class Shears(ABC):
 
     @abstractmethod
     def open(self) -> ShearsAction:
-        """Start opening the blades (non-blocking); also clears a jam when it can."""
+        """Start opening the blades (non-blocking); also clears a jam when it can. Asked while an opening is under
+        way, it returns that opening's handle: a second open never restarts the blades' travel."""
 
     @abstractmethod
     def state(self) -> ShearsState: ...

@@ -56,9 +56,10 @@ def shears_closes(rec, sim, used: set[int]) -> dict[str, CutEvent | None]:
     T = sim.world.T_world_base
     out: dict[str, CutEvent | None] = {}
     for c in rec.cuts:
-        if c.status != "executed" or c.closes_at is None:
+        closed_at = c.cut.closes_at
+        if c.status != "executed" or closed_at is None:
             continue
-        at = (T @ np.append(np.asarray(c.closes_at, float), 1.0))[:3]
+        at = (T @ np.append(closed_at, 1.0))[:3]
         near = [k for k, ev in enumerate(sim.world.cuts)
                 if k not in used and float(np.linalg.norm(ev.tcp_world - at)) <= CLOSE_MATCH_M]
         out[c.designation] = sim.world.cuts[near[-1]] if near else None

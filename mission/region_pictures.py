@@ -278,8 +278,8 @@ def region_picture(end: RegionEnd, plant: int = 1) -> RegionPicture:
         lines.append(end.note)
     if frame is None:
         lines.append("no camera frame: the region was never scanned")
-    planned = [(c.designation, np.asarray(c.point, float)) for c in rec.cuts]
-    executed = [(c.designation, np.asarray(c.closes_at if c.closes_at is not None else c.point, float)) for c in done]
+    planned = [(c.designation, c.cut.point) for c in rec.cuts]
+    executed = [(c.designation, c.cut.closes_at if c.cut.closes_at is not None else c.cut.point) for c in done]
     return draw_region(frame, lines, planned, executed)
 
 

@@ -109,8 +109,8 @@ def tree_snapshot(tree: py_trees.trees.BehaviourTree, tick: int, stamp: float) -
 
 
 def _cut_markers(record) -> list[dict]:
-    return [{"designation": c.designation, "point": np.asarray(c.point, float), "axis": np.asarray(c.axis, float),
-             "status": c.status} for r in record.regions for c in r.cuts]
+    return [{"designation": c.designation, "point": c.cut.point, "axis": c.cut.axis, "status": c.status}
+            for r in record.regions for c in r.cuts]
 
 
 # ---------------------------------------------------------------------------------------------- the node

@@ -1,5 +1,5 @@
-"""Types of the plant model and of the pruning decision: ``Organ``, ``PlantGraph``, ``PruningRegion``, ``Cut``,
-``CutPlan``.
+"""Types of the plant model and of the pruning decision: ``Organ``, ``PlantGraph``, ``PruningRegion``, ``CutPlan``
+(its cuts are ``core.cut.Cut``, the one cut type every stage shares).
 
 Frames: every position is in ``base_link`` (m) when the graph comes from a fused cloud; a graph built by hand may
 use any right-handed frame with ``up`` as its vertical. Organ axes run from the organ's origin, *on its parent's
@@ -14,6 +14,7 @@ from typing import cast
 
 import numpy as np
 
+from core.cut import Cut
 from perception import polyline as pl
 from perception.types import ORGAN_CLASSES
 
@@ -326,47 +327,6 @@ class PruningRegion:
                 "vigour_read_m": None if self.vigour_read_m is None else [r(v) for v in self.vigour_read_m],
                 "vigour_in_band": self.vigour_in_band, "spacing_m": r(self.spacing_m), "too_close": self.too_close,
                 "vigour_point_m": None if self.vigour_point is None else [round(float(v), 4) for v in self.vigour_point]}
-
-
-@dataclass
-class Cut:
-    """One pruning point.
-
-    ``point``: where the blades close (on the organ's axis, m); ``axis``: unit direction of the organ there (from
-    its origin to its end); ``direction``: unit cut direction across the organ (eq. 4.6 in 3D: perpendicular to
-    the axis, facing the camera); ``kind``: the region's decision; ``role``: ``kept_cane`` (shortens the kept cane
-    to its count nodes), ``base_bud`` (keeps the base buds only), ``parent`` (the second cut, on the parent above
-    the kept cane) or ``clean`` (removes the region at the cordon); ``designation``: ``Plant.Region.Order``;
-    ``organ`` / ``organ_class``: the organ cut; ``s``: arc length of the point along it; ``between``: the arc
-    lengths of the two points it lies between (eq. 4.5's p1 and p2); ``moved_m``: how far the straight-line
-    point of eq. 4.5 was moved to lie on the organ; ``window``: the signed offsets along the axis (m) the cut may
-    move by and keep its buds (set by the mission's rules stage; (0, 0): the point only); ``removes``: the plant
-    model's surface of what the cut removes (N x 3, or None; it leaves the planning scene once cut); ``keeps``: the
-    model's surface of the wood it leaves standing near it (N x 3, or None; what lies nearer to it stays).
-    """
-
-    point: np.ndarray
-    axis: np.ndarray
-    direction: np.ndarray
-    kind: str
-    role: str
-    designation: str
-    organ: int
-    organ_class: str
-    s: float
-    between: tuple[float, float]
-    order: int
-    moved_m: float = 0.0
-    window: tuple[float, float] = (0.0, 0.0)
-    removes: np.ndarray | None = field(default=None, repr=False)
-    keeps: np.ndarray | None = field(default=None, repr=False)
-
-    def to_json(self) -> dict:
-        return {"designation": self.designation, "kind": self.kind, "role": self.role, "organ": self.organ,
-                "organ_class": self.organ_class, "point_m": [round(float(v), 5) for v in self.point],
-                "axis": [round(float(v), 4) for v in self.axis], "direction": [round(float(v), 4) for v in self.direction],
-                "s_m": round(self.s, 4), "between_m": [round(float(v), 4) for v in self.between],
-                "moved_mm": round(1000.0 * self.moved_m, 2)}
 
 
 @dataclass

@@ -70,6 +70,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from core.cut import Cut
 from core.observers import Observers
 from perception import polyline as pl
 from perception.fusion import FusionResult
@@ -87,7 +88,7 @@ from perception.measurements import (
     vigour_window,
 )
 from perception.plant_graph import build_plant_graph
-from perception.plant_types import Cut, CutPlan, Organ, PlantGraph, PlantGraphError, PruningRegion
+from perception.plant_types import CutPlan, Organ, PlantGraph, PlantGraphError, PruningRegion
 from perception.rules_config import Conditions, PlacementConfig, RulesConfig, VigourConfig
 from perception.types import CameraIntrinsics, Instance, RGBDFrame
 

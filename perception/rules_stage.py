@@ -9,10 +9,11 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from core.cut import Cut
 from perception.follow_up import replan_with_follow_up
 from perception.measurements import kept_surface_points, organ_surface_points, removed_surface_points
 from perception.plant_graph import build_plant_graph
-from perception.plant_types import Cut, CutPlan, PlantGraph, PlantGraphError
+from perception.plant_types import CutPlan, PlantGraph, PlantGraphError
 from perception.rules import RegionNotFoundError, plan_region
 
 DUPLICATE = "duplicate"

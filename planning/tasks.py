@@ -25,6 +25,7 @@ from typing import Any, TypeVar, cast
 
 import numpy as np
 
+from core.cut import Cut
 from core.frames import CAMERA_OPTICAL, SHEARS_TCP
 from core.observers import Observers
 from planning.collision import CollisionWorld
@@ -75,39 +76,6 @@ def _observed(task: _Task) -> _Task:
         return result
 
     return cast(_Task, run)
-
-
-@dataclass
-class CutTarget:
-    """A pruning point (base_link, m) and the organ axis there; ``name`` like ``P.R.C``. ``slide``: the signed
-    offsets (m) along the axis between which the cut keeps the same buds (the rules' window, less a margin);
-    when no pose at the point is collision-free, the planner tries points in that range (``tasks.cut_slide_m``).
-    """
-
-    point: np.ndarray
-    axis: np.ndarray
-    name: str = ""
-    slide: tuple[float, float] = (0.0, 0.0)
-
-    def __post_init__(self) -> None:
-        self.point = np.asarray(self.point, float)
-        self.axis = np.asarray(self.axis, float)
-        for n, v in (("point", self.point), ("axis", self.axis)):
-            if v.shape != (3,) or not np.all(np.isfinite(v)):
-                raise ValueError(f"cut target {self.name or ''} {n}: expected 3 finite numbers, got {v!r}")
-        if np.linalg.norm(self.axis) < 1e-9:
-            raise ValueError(f"cut target {self.name or ''} axis: must not be zero")
-        lo, hi = (float(v) for v in self.slide)
-        if not (np.isfinite(lo) and np.isfinite(hi) and lo <= 0.0 <= hi):
-            raise ValueError(f"cut target {self.name or ''} slide: expected (low <= 0, high >= 0) in m, got {self.slide!r}")
-        self.slide = (lo, hi)
-
-    def points(self, offsets: tuple[float, ...] | list[float] = ()) -> list[tuple[float, np.ndarray]]:
-        """(offset, point) to try: the pruning point, then each offset inside ``slide``, in the given order."""
-        a = self.axis / np.linalg.norm(self.axis)
-        out = [(0.0, self.point)]
-        out += [(float(d), self.point + float(d) * a) for d in offsets if d != 0.0 and self.slide[0] <= d <= self.slide[1]]
-        return out
 
 
 @dataclass
@@ -194,7 +162,7 @@ class MotionPlanner:
         centre pose ``T_tcp`` (base_link) lies within ``WRIST_REACH_M`` of the shoulder (``joint_2``'s axis)."""
         return self._reachable(T_tcp)
 
-    def iter_cut_poses(self, q_start: np.ndarray, target: CutTarget, max_candidates: int = 150,
+    def iter_cut_poses(self, q_start: np.ndarray, target: Cut, max_candidates: int = 150,
                        seeds: int = 3, stats: dict | None = None):
         """Collision-free, reachable cut poses with their IK solution, best first (a generator: the caller
         stops as soon as one leads to a plan): those at the pruning point, then at each slide offset in the
@@ -230,7 +198,7 @@ class MotionPlanner:
                     cand.slide_m = offset
                     yield cand
 
-    def cut_poses(self, q_start: np.ndarray, target: CutTarget, limit: int | None = None,
+    def cut_poses(self, q_start: np.ndarray, target: Cut, limit: int | None = None,
                   max_candidates: int = 150, seeds: int = 3) -> tuple[list[CutPose], FailureReason | None]:
         """Up to ``limit`` collision-free cut poses, best first; or the reason there is none. The world's jaw
         allowance is as the caller left it afterwards."""
@@ -328,7 +296,7 @@ class MotionPlanner:
                 return [_Segment("transit", move), _Segment("approach", engage)], None, pose
         return None, last, None
 
-    def _engage(self, q_from: np.ndarray, target: CutTarget, finish: Callable[[list[_Segment], CutPose, int], PlanResult],
+    def _engage(self, q_from: np.ndarray, target: Cut, finish: Callable[[list[_Segment], CutPose, int], PlanResult],
                 skip_poses: int = 0, sampling: bool = False) -> PlanResult:
         """Transit + approach to the best cut pose that leads to a plan: joint-interpolation transits for the
         ranked poses first (``sampling``: sampling transits from the start), then sampling for the two best;
@@ -367,15 +335,15 @@ class MotionPlanner:
         if not poses:
             reason = FailureReason.COLLISION if stats.get("ik") else FailureReason.IK
             what = "IK solution" if reason == FailureReason.IK else "collision-free pose"
-            return _fail(reason, f"no {what} for cut {target.name}")
+            return _fail(reason, f"no {what} for cut {target.designation}")
         if not sampling:
             done = attempt(poses[:2], True)
             if done is not None:
                 return done
         assert last is not None
-        if last.message.startswith(f"cut {target.name}"):
+        if last.message.startswith(f"cut {target.designation}"):
             return last
-        return _fail(last.reason, f"cut {target.name}: {last.message}", **{k: v for k, v in last.info.items()
+        return _fail(last.reason, f"cut {target.designation}: {last.message}", **{k: v for k, v in last.info.items()
                                                                            if k == "contacts"})
 
     def _finish_cut(self, q_start: np.ndarray, segs: list[_Segment], pose: CutPose, rank: int) -> PlanResult:
@@ -417,7 +385,7 @@ class MotionPlanner:
 
     # ------------------------------------------------------------------ tasks
     @_observed
-    def plan_to_cut(self, q_start: np.ndarray, target: CutTarget, allowed_extra: list[np.ndarray] | None = None,
+    def plan_to_cut(self, q_start: np.ndarray, target: Cut, allowed_extra: list[np.ndarray] | None = None,
                     skip_poses: int = 0, sampling: bool = False) -> PlanResult:
         """Aim at the pruning point and engage the shears on it: transit to an approach pose 5-15 cm back
         along the tool axis (joint interpolation, then sampling), then a Cartesian approach (joint
@@ -484,7 +452,7 @@ class MotionPlanner:
             self.world.exempt_start(None)
 
     @_observed
-    def plan_to_cut_sequential(self, q_start: np.ndarray, current_point: np.ndarray, target: CutTarget,
+    def plan_to_cut_sequential(self, q_start: np.ndarray, current_point: np.ndarray, target: Cut,
                                skip_poses: int = 0, sampling: bool = False) -> PlanResult:
         """From an engaged cut: disengage (retreat along the tool axis), re-aim and re-engage the next cut,
         without going back to the detect pose; ``current_point`` as ``cut_point`` for ``plan_back``."""

@@ -40,9 +40,10 @@ from typing import Any
 
 import numpy as np
 
+from core.cut import Cut
 from perception import polyline as pl
 from perception.plant_graph import graph_from_organs
-from perception.plant_types import DECISIONS, Cut, CutPlan, Organ, PlantGraph, PruningRegion
+from perception.plant_types import DECISIONS, CutPlan, Organ, PlantGraph, PruningRegion
 from perception.rules_config import RulesConfig
 from sim_hw.expert import chord_verticality, expert_cuts, neighbour_origins, optional_parent_cut, table_decision
 from sim_hw.vine import RegionTruth, TruthParams, Vine, VineError
@@ -194,8 +195,9 @@ def _stated_cuts(graph: PlantGraph, stated: list[dict], decision: str, plant: in
         t = o.tangent_at(s)
         role = c.get("role") or ("clean" if decision == "clean_cut" else "parent" if k > 0 else
                                  "base_bud" if decision == "base_bud_cut" else "kept_cane")
-        cuts.append(Cut(o.point_at(s), t, pl.across(t, graph.view), decision, role, f"{plant}.{number}.{k + 1}", o.id,
-                        o.class_name, s, (float(lo), float(hi)), k + 1))
+        cuts.append(Cut(o.point_at(s), t, designation=f"{plant}.{number}.{k + 1}", kind=decision, role=role,
+                        organ=o.id, organ_class=o.class_name, direction=pl.across(t, graph.view), s=s,
+                        between=(float(lo), float(hi)), order=k + 1))
     return cuts
 
 

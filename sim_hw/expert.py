@@ -43,8 +43,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from core.cut import Cut
 from perception import polyline as pl
-from perception.plant_types import Cut, Organ, PlantGraph, PruningRegion
+from perception.plant_types import Organ, PlantGraph, PruningRegion
 from perception.rules_config import Conditions, DecisionRow, PlacementConfig
 
 STEP_M = 0.001  # the resolution of the searches along an organ (m)
@@ -180,8 +181,9 @@ def clean_cut_s(graph: PlantGraph, root: Organ, p: PlacementConfig) -> tuple[flo
 def _cut(graph: PlantGraph, organ: Organ, s: float, window: tuple[float, float], decision: str, role: str,
          designation: str, order: int) -> Cut:
     t = organ.tangent_at(s)
-    return Cut(organ.point_at(s), t, pl.across(t, graph.view), decision, role, designation, organ.id,
-               organ.class_name, float(s), (float(window[0]), float(window[1])), order)
+    return Cut(organ.point_at(s), t, designation=designation, kind=decision, role=role, organ=organ.id,
+               organ_class=organ.class_name, direction=pl.across(t, graph.view), s=float(s),
+               between=(float(window[0]), float(window[1])), order=order)
 
 
 def expert_cuts(graph: PlantGraph, region: PruningRegion, decision: str, p: PlacementConfig, plant: int,

@@ -71,6 +71,8 @@ class FakeShears(Shears):
             a._status = MotionStatus.SUCCEEDED
             return a
         if self._action is not None and not self._action.status().done:
+            if self._action.kind == "open":  # already opening: that opening goes on
+                return self._action
             self._action._status = MotionStatus.CANCELLED
         self._state = ShearsState.OPENING
         self._action = FakeShearsAction("open", now + self.actuation_s)

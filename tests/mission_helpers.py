@@ -5,15 +5,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from perception.plant_types import Cut
+from core.cut import Cut
 from perception.rules_stage import RulesOutcome
 
 
 def rule_cut(designation: str, point, axis, kind: str = "spur", organ_class: str = "cane") -> Cut:
     """A rules stage's cut at ``point`` on an organ along ``axis`` (base_link), with no window and no organ id."""
     axis = np.asarray(axis, float)
-    return Cut(np.asarray(point, float), axis, np.cross(axis, [0.0, 1.0, 0.0]), kind, "kept_cane", designation, -1,
-               organ_class, 0.0, (0.0, 0.0), int(designation.rsplit(".", 1)[-1]))
+    return Cut(np.asarray(point, float), axis, designation=designation, kind=kind, role="kept_cane",
+               organ_class=organ_class, direction=np.cross(axis, [0.0, 1.0, 0.0]),
+               order=int(designation.rsplit(".", 1)[-1]))
 
 
 def no_cut(*args, **kwargs) -> RulesOutcome:

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from planning.tasks import CutTarget, MotionPlanner
+from core.cut import Cut
+from planning.tasks import MotionPlanner
 from sim_hw.geometry import point_at, tangent_at
 from sim_hw.planning_scene import planning_world, to_base
 from sim_hw.sim import SimRobot, build_sim
@@ -19,10 +20,10 @@ def example_sim() -> SimRobot:
     return build_sim(vine=load_vine_file(EXAMPLE))
 
 
-def target_on(sim: SimRobot, organ: int, s: float, name: str = "") -> CutTarget:
+def target_on(sim: SimRobot, organ: int, s: float, name: str = "") -> Cut:
     o = sim.vine.organs[organ]
     Tb = np.linalg.inv(sim.world.T_world_base)
-    return CutTarget(to_base(sim.world, point_at(o.points, s)[None])[0], Tb[:3, :3] @ tangent_at(o.points, s), name)
+    return Cut(to_base(sim.world, point_at(o.points, s)[None])[0], Tb[:3, :3] @ tangent_at(o.points, s), name)
 
 
 def planner_for(sim: SimRobot, **cfg) -> MotionPlanner:

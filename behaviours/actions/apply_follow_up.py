@@ -4,7 +4,7 @@ from py_trees.common import Status
 
 from behaviours import keys
 from behaviours.base import JobBehaviour
-from behaviours.record import MissionCut
+from behaviours.record import CutRecord
 from perception.rules_stage import RulesOutcome
 
 
@@ -28,7 +28,7 @@ class ApplyFollowUp(JobBehaviour):
         return lambda: self.services.rules.follow_up_of(fusion, region)
 
     def finish(self, result: RulesOutcome) -> Status:
-        decision, cuts, what = result.decision, [MissionCut.from_cut(c) for c in result.cuts], result.note
+        decision, cuts, what = result.decision, [CutRecord(c) for c in result.cuts], result.note
         rec = self.current_region()
         if rec is not None:
             rec.decision, rec.cuts, rec.follow_up = decision, list(cuts), what or "follow-up scan made"

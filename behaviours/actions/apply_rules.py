@@ -5,7 +5,7 @@ from py_trees.common import Status
 
 from behaviours import keys
 from behaviours.base import JobBehaviour
-from behaviours.record import MissionCut, RegionRecord
+from behaviours.record import CutRecord, RegionRecord
 from perception.regions import RegionTarget
 from perception.rules_stage import RulesOutcome
 
@@ -18,7 +18,7 @@ class ApplyRules(JobBehaviour):
     one the rules stage recognises as a region already planned, decision ``duplicate``);
     FAILURE ``no_valid_cut`` only when the rules stage itself fails on the cloud. RUNNING while the job runs.
     The rules stage (``services.rules``) returns a ``perception.rules_stage.RulesOutcome``; its cuts become the
-    mission's (``MissionCut.from_cut``); a region tried again keeps in its record the cuts its earlier attempt made
+    mission's records (``CutRecord``); a region tried again keeps in its record the cuts its earlier attempt made
     (they happened), the new plan's follow them. Regions of the scan's plant graph that no detection accounts for
     (``outcome.discovered``) are added to REGIONS: the region loop scans and prunes them after the others. The plant
     graph's arms, spurs and canes, all round (``outcome.volume_points``), join the planning scene's hidden layer
@@ -76,7 +76,7 @@ class ApplyRules(JobBehaviour):
         self.bb.set(keys.REGIONS, regions)
 
     def finish(self, result: RulesOutcome) -> Status:
-        decision, cuts = result.decision, [MissionCut.from_cut(c) for c in result.cuts]
+        decision, cuts = result.decision, [CutRecord(c) for c in result.cuts]
         rec = self.current_region()
         if rec is not None:
             if self.second_look:

@@ -24,14 +24,14 @@ class DeferCut(MissionBehaviour):
         cut, cuts = self.bb.get(keys.CUT), self.bb.get(keys.CUTS)
         if not self.services.mission.defer_blocked_cuts or cut is None or cuts is None:
             return Status.FAILURE
-        if cut.extras.get("deferred"):
+        if cut.deferred:
             self.feedback_message = "deferred once already"
             return Status.FAILURE
         later = [c for c in cuts if c is not cut and c.status == "planned"]
         if not later:
             self.feedback_message = "no later cut in this region"
             return Status.FAILURE
-        cut.extras["deferred"] = True
+        cut.deferred = True
         cut.status = "deferred"
         cuts.append(cut)
         self.bb.set(keys.CUTS, cuts)

@@ -1,10 +1,14 @@
 from __future__ import annotations
 
+import logging
+
 from py_trees.common import Status
 
 from behaviours import keys
 from behaviours.base import MissionBehaviour
 from hardware.interfaces import HardwareError, MotionStatus, ShearsAction, ShearsState
+
+log = logging.getLogger(__name__)
 
 
 class OperateShears(MissionBehaviour):
@@ -12,6 +16,8 @@ class OperateShears(MissionBehaviour):
 
     SUCCESS when the blades finished; FAILURE ``shears_jammed`` when a close jammed, ``shears_fault``
     otherwise. Opening already-open shears succeeds at once. RUNNING while the blades move.
+    Preempted while closing (RUNNING -> INVALID: a stop, a guard above it), it opens the blades: nothing that
+    interrupts a cut leaves them closing on the vine (the safe stop's own open then waits on that opening).
     """
 
     reads = (keys.CUT, keys.REGION)
@@ -44,6 +50,15 @@ class OperateShears(MissionBehaviour):
             return self.ok("closed" if self.close else "opened")
         err = self.action.error or "failed"
         return self.fail(keys.SHEARS_JAMMED if "jam" in err else keys.SHEARS_FAULT, err)
+
+    def terminate(self, new_status: Status) -> None:
+        action, self.action = self.action, None
+        if new_status != Status.INVALID or not self.close or action is None or action.status().done:
+            return
+        try:
+            self.hardware.shears.open()
+        except HardwareError as e:  # the safe stop opens them again and reports it
+            log.warning("%s: could not open the shears it was closing: %s", self.name, e)
 
 
 class CloseShears(OperateShears):

@@ -27,11 +27,12 @@ class RecordCut(MissionBehaviour):
         cut = self.bb.get(keys.CUT)
         cut.status = self.result
         if self.result == "executed":  # the part above the cut fell: the planning scene forgets it
-            a = np.asarray(cut.axis, float) / np.linalg.norm(cut.axis)
-            at = cut.closes_at if cut.closes_at is not None else np.asarray(cut.point, float)  # where the blades closed
+            made = cut.cut
+            at = made.closes_at if made.closes_at is not None else made.point  # where the blades closed
             view = self.bb.get(keys.CUT_VIEW)
             fusion = self.services.fusion.view
-            self.services.scene.forget_cut(at, a, cut.removes, cut.keeps, views=[view] if view is not None else (),
+            self.services.scene.forget_cut(at, made.unit_axis(), made.removes, made.keeps,
+                                           views=[view] if view is not None else (),
                                            depth_range_m=(fusion.min_depth_m, fusion.max_depth_m))
         self.bb.set(keys.CUT_VIEW, None)
         if self.result == "missed":  # why: the failure that ended its recoveries (a plan's with the planner's reason)

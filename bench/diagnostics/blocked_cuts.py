@@ -35,13 +35,15 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
+from core.cut import Cut
+from core.frames import SHEARS_TCP
 from mission.config import Config, load_config
 from mission.runner import MissionRunner
 from mission.sim_mission import build_sim_mission
 from planning.collision import CollisionWorld
 from planning.cut_poses import iter_cut_pose_candidates, translate_along_tool
 from planning.shears_model import is_jaw
-from planning.tasks import CutTarget, MotionPlanner, observing_tasks
+from planning.tasks import MotionPlanner, observing_tasks
 from planning.types import PlanResult
 from sim_hw.expected_cuts import nearest_organ
 from sim_hw.geometry import closest_on_polyline, tangent_at, value_at
@@ -62,7 +64,7 @@ def _surface_distance(sim: SimRobot, p_base: np.ndarray) -> float:
     return float(best)
 
 
-def _where(sim: SimRobot, target: CutTarget) -> str:
+def _where(sim: SimRobot, target: Cut) -> str:
     """Where the cut lies on the true vine: how far from the cordon's surface, and the angle between
     the cut's axis and the cordon's radial direction there (0: the organ leaves the cordon straight out)."""
     T = sim.world.T_world_base
@@ -147,7 +149,7 @@ def _jaw_clearance(planner: MotionPlanner, q: np.ndarray, points: np.ndarray, be
     """Signed clearance (m) of either jaw box to the points farther than ``beyond_m`` from the blade centre: the
     smallest distance, or, when some lie inside a jaw, minus how deep the deepest lies."""
     Ts = planner.robot.body_transforms(q)
-    tcp = planner.robot.fk(q, "shears_tcp")[:3, 3]
+    tcp = planner.robot.fk(q, SHEARS_TCP)[:3, 3]
     far = points[np.linalg.norm(points - tcp, axis=1) > beyond_m]
     best = np.inf
     for i, body in enumerate(planner.robot.collision_bodies):
@@ -199,11 +201,11 @@ def _count_solution(run: _Run, planner: MotionPlanner, q: np.ndarray, T: np.ndar
             t.local.append(Tinv[:3, :3] @ c + Tinv[:3, 3])
 
 
-def _tally(run: _Run, planner: MotionPlanner, q_start: np.ndarray, target: CutTarget, extra: list[np.ndarray]) -> _Tally:
+def _tally(run: _Run, planner: MotionPlanner, q_start: np.ndarray, target: Cut, extra: list[np.ndarray]) -> _Tally:
     """The cut's candidate poses (the first ``--candidates`` reachable ones at each point of its slide window, as the
     planner searches them) solved for IK again, at each ``--depths`` offset, every solution counted."""
     a = run.a
-    ik = planner.ctx.ik("shears_tcp")
+    ik = planner.ctx.ik(SHEARS_TCP)
     truth = to_base(run.sim.world, organ_surface_points(run.sim.vine, spacing=0.001)) if a.clearance else None
     alt = _model_near_cut(run, target.point) if a.near_cut else None
     t = _Tally()
@@ -234,10 +236,10 @@ def _tally(run: _Run, planner: MotionPlanner, q_start: np.ndarray, target: CutTa
     return t
 
 
-def _line(run: _Run, target: CutTarget, t: _Tally) -> str:
+def _line(run: _Run, target: Cut, t: _Tally) -> str:
     """The blocked cut's line (module docstring)."""
     a, sim = run.a, run.sim
-    line = f"{target.name}: {t.sols} IK solutions, {t.free} free on the true vine"
+    line = f"{target.designation}: {t.sols} IK solutions, {t.free} free on the true vine"
     if t.true_bodies:
         line += f" (the others blocked there by {dict(t.true_bodies.most_common(4))})"
     if a.clearance:
@@ -291,8 +293,8 @@ def main(argv: list[str] | None = None) -> None:
         if task not in ("plan_to_cut", "plan_to_cut_sequential"):
             return
         target = call["target"]
-        if not res.ok and "collision-free pose" in res.message and target.name not in done:
-            done.add(target.name)
+        if not res.ok and "collision-free pose" in res.message and target.designation not in done:
+            done.add(target.designation)
             points = [call["current_point"]] if task == "plan_to_cut_sequential" else list(call["allowed_extra"] or [])
             extra = [np.asarray(p, float).reshape(-1, 3) for p in points]
             print(_line(run, target, _tally(run, planner, np.asarray(call["q_start"], float), target, extra)), flush=True)

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from core.frames import SHEARS_TCP
 from mission.config import load_config
 from mission.runner import MissionRunner
 from mission.sim_mission import build_sim_mission
@@ -130,7 +131,7 @@ def _check(runner: MissionRunner, planner: MotionPlanner, world: SimWorld, ev: C
     w = planner.world
     print(f"   planner checks at q: valid {w.is_valid(q)}; contacts {w.contacts(q)[:6]}; "
           f"allowed points {len(w.allowed_points)}; anchors {sorted(w.anchors)}")
-    tcp_b = planner.robot.fk(q, "shears_tcp")[:3, 3]
+    tcp_b = planner.robot.fk(q, SHEARS_TCP)[:3, 3]
     if len(w.allowed_points):
         print(f"   blade centre {np.round(tcp_b, 4).tolist()} (base), "
               f"{1000 * np.min(np.linalg.norm(w.allowed_points - tcp_b, axis=1)):.1f} mm from the nearest allowed point")

@@ -18,9 +18,10 @@ import argparse
 
 import numpy as np
 
+from core.cut import Cut
 from mission.config import load_config
 from planning.robot_model import RobotModel
-from planning.tasks import CutTarget, MotionPlanner
+from planning.tasks import MotionPlanner
 from sim_hw.expected_cuts import expected_regions
 from sim_hw.planning_scene import planning_world
 from sim_hw.sim import build_sim
@@ -46,7 +47,7 @@ def main(argv: list[str] | None = None) -> None:
         for region in expected_regions(sim.vine, sim.world.T_world_base):
             for c in region.plans[0].cuts:
                 cuts += 1
-                target = CutTarget(c.point, c.axis, c.designation, slide=(-a.slide, a.slide))
+                target = Cut(c.point, c.axis, c.designation, window=(-a.slide, a.slide))
                 row = [f"vine {seed} {c.designation} {c.role}:"]
                 for k, cfg in enumerate(configs):
                     world = planning_world(sim.world, robot, cfg.planning.collision)

@@ -172,6 +172,8 @@ class RosShears(Shears):
                 a._status = MotionStatus.SUCCEEDED
                 return a
             if self._action is not None and not self._action._status.done:
+                if not self._action.close:  # already opening: that opening goes on
+                    return self._action
                 self._action._status = MotionStatus.CANCELLED
             self._state = ShearsState.OPENING
             self._action = self._command(False)

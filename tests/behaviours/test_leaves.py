@@ -5,7 +5,6 @@ from __future__ import annotations
 import threading
 
 import numpy as np
-import py_trees
 import pytest
 from py_trees.common import Status
 
@@ -17,53 +16,32 @@ from behaviours.conditions.is_error import IsError
 from behaviours.jobs import ThreadJobs
 from planning.tasks import MotionPlanner
 from planning.types import FailureReason, PlanResult
-from tests.mission_helpers import small_config
-
-
-def _fake(faults: list[str] | None = None):
-    from mission.sim_mission import build_sim_mission
-
-    return build_sim_mission(small_config(), faults=faults)
+from tests.behaviours import leaf_helpers as lh
 
 
 @pytest.fixture()
-def fake():
+def fake(make_fake):
     """The hardware and services of a small mission on the fake, with the mission's blackboard initialised."""
-    runner, sim, log = _fake()
-    yield runner
-    log.close()
-
-
-def _leaf(leaf: py_trees.behaviour.Behaviour, runner) -> py_trees.behaviour.Behaviour:
-    leaf.setup(hardware=runner.hardware, services=runner.services)
-    return leaf
-
-
-def _tick_until_done(leaf, limit: int = 100) -> Status:
-    for _ in range(limit):
-        leaf.tick_once()
-        if leaf.status != Status.RUNNING:
-            return leaf.status
-    return leaf.status
+    return make_fake()[0]
 
 
 def test_plan_move_succeeds_with_a_plan_to_the_named_pose(fake) -> None:
-    leaf = _leaf(PlanMove("PlanToDetect", "detect"), fake)
-    assert _tick_until_done(leaf) == Status.SUCCESS
+    leaf = lh.leaf(PlanMove("PlanToDetect", "detect"), fake)
+    assert lh.tick_until_done(leaf) == Status.SUCCESS
     assert fake.bb.get(keys.PLAN).ok and fake.bb.get(keys.ERROR) is None
 
 
 @pytest.mark.parametrize("reason", [FailureReason.IK, FailureReason.COLLISION, FailureReason.TIMEOUT])
 def test_plan_move_fails_with_the_planners_reason_in_its_error_code(fake, monkeypatch, reason) -> None:
     monkeypatch.setattr(MotionPlanner, "plan_back", lambda self, *a, **k: PlanResult(reason=reason, message="stub"))
-    leaf = _leaf(PlanMove("PlanToDetect", "detect"), fake)
-    assert _tick_until_done(leaf) == Status.FAILURE
+    leaf = lh.leaf(PlanMove("PlanToDetect", "detect"), fake)
+    assert lh.tick_until_done(leaf) == Status.FAILURE
     assert fake.bb.get(keys.ERROR) == f"plan_failed:{reason.value}"
 
 
 def test_is_error_gates_on_a_family_or_on_one_kind_of_it(fake) -> None:
-    family = _leaf(IsError("PlanFailed?", (keys.PLAN_FAILED,)), fake)
-    ik_only = _leaf(IsError("NoIK?", (keys.with_kind(keys.PLAN_FAILED, FailureReason.IK),)), fake)
+    family = lh.leaf(IsError("PlanFailed?", (keys.PLAN_FAILED,)), fake)
+    ik_only = lh.leaf(IsError("NoIK?", (keys.with_kind(keys.PLAN_FAILED, FailureReason.IK),)), fake)
     for error, fam, ik in [("plan_failed:ik", Status.SUCCESS, Status.SUCCESS),
                            ("plan_failed:collision", Status.SUCCESS, Status.FAILURE),
                            ("plan_failed", Status.SUCCESS, Status.FAILURE),
@@ -82,7 +60,7 @@ def test_a_job_leaf_preempted_while_its_job_waits_cancels_it(fake, monkeypatch) 
     release, ran = threading.Event(), []
     blocker = jobs.submit(release.wait)  # the worker is busy: the leaf's job waits in the queue
     monkeypatch.setattr(MotionPlanner, "plan_back", lambda self, *a, **k: ran.append(1) or PlanResult(reason=FailureReason.IK))
-    leaf = _leaf(PlanMove("PlanToDetect", "detect"), fake)
+    leaf = lh.leaf(PlanMove("PlanToDetect", "detect"), fake)
     leaf.tick_once()
     assert leaf.status == Status.RUNNING
     job = leaf._job
@@ -101,9 +79,9 @@ def test_a_leaf_ticked_before_setup_names_itself() -> None:
 
 def test_capture_detect_frame_succeeds_with_the_segmented_frame_and_its_depth_in_the_scene(fake) -> None:
     fake.bb.set(keys.DETECT_FRAMES, [])
-    leaf = _leaf(CaptureDetectFrame("CaptureDetect0"), fake)
+    leaf = lh.leaf(CaptureDetectFrame("CaptureDetect0"), fake)
     before = len(fake.services.scene.layer_points("detect"))
-    assert _tick_until_done(leaf) == Status.SUCCESS
+    assert lh.tick_until_done(leaf) == Status.SUCCESS
     ((frame, instances),) = fake.bb.get(keys.DETECT_FRAMES)
     assert frame.depth_m.shape == (240, 424) and instances
     assert len(fake.services.scene.layer_points("detect")) > before
@@ -111,41 +89,35 @@ def test_capture_detect_frame_succeeds_with_the_segmented_frame_and_its_depth_in
 
 def test_capture_detect_frame_for_the_scene_only_keeps_no_frame_for_the_regions(fake) -> None:
     fake.bb.set(keys.DETECT_FRAMES, [])
-    leaf = _leaf(CaptureDetectFrame("CaptureDetectUp", for_regions=False), fake)
-    assert _tick_until_done(leaf) == Status.SUCCESS
+    leaf = lh.leaf(CaptureDetectFrame("CaptureDetectUp", for_regions=False), fake)
+    assert lh.tick_until_done(leaf) == Status.SUCCESS
     assert fake.bb.get(keys.DETECT_FRAMES) == [] and len(fake.services.scene.layer_points("detect")) > 0
 
 
-def test_capture_detect_frame_retries_one_attempt_a_tick_then_fails_with_camera_failed() -> None:
-    runner, sim, log = _fake(["camera_drop@p=1.0"])
-    try:
-        leaf = _leaf(CaptureDetectFrame("CaptureDetect0", retries=3), runner)
-        statuses = []
-        for _ in range(3):
-            leaf.tick_once()
-            statuses.append(leaf.status)
-        assert statuses == [Status.RUNNING, Status.RUNNING, Status.FAILURE]
-        assert runner.bb.get(keys.ERROR) == keys.CAMERA_FAILED and leaf._tries == 3
-        assert runner.bb.get(keys.LAST_FAILURE)["step"] == "CaptureDetect0"
-    finally:
-        log.close()
+def test_capture_detect_frame_retries_one_attempt_a_tick_then_fails_with_camera_failed(make_fake) -> None:
+    runner, sim = make_fake(["camera_drop@p=1.0"])
+    leaf = lh.leaf(CaptureDetectFrame("CaptureDetect0", retries=3), runner)
+    statuses = []
+    for _ in range(3):
+        leaf.tick_once()
+        statuses.append(leaf.status)
+    assert statuses == [Status.RUNNING, Status.RUNNING, Status.FAILURE]
+    assert runner.bb.get(keys.ERROR) == keys.CAMERA_FAILED and leaf._tries == 3
+    assert runner.bb.get(keys.LAST_FAILURE)["step"] == "CaptureDetect0"
 
 
 def test_look_at_cut_keeps_the_depth_from_where_the_shears_are(fake) -> None:
-    leaf = _leaf(LookAtCut("LookAtCut"), fake)
-    assert _tick_until_done(leaf) == Status.SUCCESS
+    leaf = lh.leaf(LookAtCut("LookAtCut"), fake)
+    assert lh.tick_until_done(leaf) == Status.SUCCESS
     view = fake.bb.get(keys.CUT_VIEW)
     assert view is not None and view.depth_m.shape == (240, 424)
     T = fake.services.robot.fk(fake.hardware.arm.joint_state().q, "camera_color_optical_frame")
     assert np.allclose(view.T_base_camera, T, atol=1e-6)
 
 
-def test_look_at_cut_without_a_frame_fails_with_camera_failed_and_leaves_no_view() -> None:
-    runner, sim, log = _fake(["camera_drop@p=1.0"])
-    try:
-        runner.bb.set(keys.CUT_VIEW, "stale")
-        leaf = _leaf(LookAtCut("LookAtCut"), runner)
-        assert _tick_until_done(leaf) == Status.FAILURE
-        assert runner.bb.get(keys.ERROR) == keys.CAMERA_FAILED and runner.bb.get(keys.CUT_VIEW) is None
-    finally:
-        log.close()
+def test_look_at_cut_without_a_frame_fails_with_camera_failed_and_leaves_no_view(make_fake) -> None:
+    runner, sim = make_fake(["camera_drop@p=1.0"])
+    runner.bb.set(keys.CUT_VIEW, "stale")
+    leaf = lh.leaf(LookAtCut("LookAtCut"), runner)
+    assert lh.tick_until_done(leaf) == Status.FAILURE
+    assert runner.bb.get(keys.ERROR) == keys.CAMERA_FAILED and runner.bb.get(keys.CUT_VIEW) is None

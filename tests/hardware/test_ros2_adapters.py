@@ -119,7 +119,9 @@ def test_shears_service_close_open_and_jam(robot) -> None:
         assert wait_done(a) == MotionStatus.SUCCEEDED and rr.shears.state() == ShearsState.CLOSED
         with pytest.raises(HardwareError, match="can only close from open"):
             rr.shears.close()
-        assert wait_done(rr.shears.open()) == MotionStatus.SUCCEEDED and rr.shears.state() == ShearsState.OPEN
+        opening, sent = rr.shears.open(), rr.shears.sent_count
+        assert rr.shears.open() is opening and rr.shears.sent_count == sent  # asked again: the same opening
+        assert wait_done(opening) == MotionStatus.SUCCEEDED and rr.shears.state() == ShearsState.OPEN
         a = rr.shears.close()  # the second close jams
         assert wait_done(a) == MotionStatus.ABORTED and "jam" in a.error
         assert rr.shears.fault() == "jammed" and rr.shears.state() == ShearsState.FAULT

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import yaml
 
-from behaviours.record import MissionCut, MissionRecord, RegionRecord
+from behaviours.record import CutRecord, MissionRecord, RegionRecord
+from core.cut import Cut
 from mission.config import Config
 from mission.evaluation import evaluate_mission, incomplete_cause, shears_closes
 from sim_hw.sim import build_sim
@@ -20,15 +21,14 @@ from sim_hw.world import CutEvent
 TWO_REGIONS = Path(__file__).resolve().parents[2] / "examples" / "vines" / "two_regions.yaml"
 
 
-def _region(*cuts: MissionCut, status: str = "done") -> RegionRecord:
+def _region(*cuts: CutRecord, status: str = "done") -> RegionRecord:
     return RegionRecord(1, "spur", np.zeros(3), status=status, decision="spur_cut", cuts=list(cuts))
 
 
-def _cut(designation: str, at, status: str = "executed", reason: str = "") -> MissionCut:
-    c = MissionCut(designation, "spur_cut", "cane", np.asarray(at, float), np.array([0.0, 0.0, 1.0]), status=status,
-                   reason=reason)
-    c.closes_at = np.asarray(at, float)
-    return c
+def _cut(designation: str, at, status: str = "executed", reason: str = "") -> CutRecord:
+    cut = Cut(np.asarray(at, float), np.array([0.0, 0.0, 1.0]), designation, kind="spur_cut", organ_class="cane",
+              closes_at=np.asarray(at, float))
+    return CutRecord(cut, status=status, reason=reason)
 
 
 def _sim(*closes: tuple[str, tuple[float, float, float]]):

@@ -9,7 +9,8 @@ import numpy as np
 from PIL import Image
 from scipy.spatial.transform import Rotation
 
-from behaviours.record import MissionCut, RegionEnd, RegionRecord
+from behaviours.record import CutRecord, RegionEnd, RegionRecord
+from core.cut import Cut
 from mission.region_pictures import (
     EXECUTED,
     MIN_WIDTH_PX,
@@ -119,17 +120,17 @@ def test_a_missed_cut_is_a_ring_and_its_cause_is_in_the_caption() -> None:
     frame = RGBDFrame(np.full((120, 212, 3), GREY, np.uint8), np.zeros((120, 212), np.float32), K, np.eye(4), 0.0)
     far = RGBDFrame(frame.rgb, frame.depth_m, K, np.eye(4), 1.0)
     far.T_base_camera[:3, :3] = Rotation.from_euler("y", 0.4).as_matrix()  # looks away from the target
-    done = MissionCut("1.5.1", "spur", "cane", np.array([0.0, 0.0, 0.5]), np.array([0.0, 1.0, 0.0]), status="executed",
-                      closes_at=np.array([0.01, 0.0, 0.5]))
-    missed = MissionCut("1.5.2", "spur", "arm", np.array([0.05, 0.05, 0.5]), np.array([0.0, 1.0, 0.0]), status="missed",
-                        reason="plan_failed:collision: no collision-free pose for cut 1.5.2")
+    done = CutRecord(Cut(np.array([0.0, 0.0, 0.5]), np.array([0.0, 1.0, 0.0]), "1.5.1", kind="spur", organ_class="cane",
+                         closes_at=np.array([0.01, 0.0, 0.5])), status="executed")
+    missed = CutRecord(Cut(np.array([0.05, 0.05, 0.5]), np.array([0.0, 1.0, 0.0]), "1.5.2", kind="spur", organ_class="arm"),
+                       status="missed", reason="plan_failed:collision: no collision-free pose for cut 1.5.2")
     rec = RegionRecord(5, "arm", np.zeros(3), status="done", decision="replacement cut", cuts=[done, missed])
     pic = region_picture(RegionEnd(rec, np.array([0.0, 0.0, 0.5]), (far, frame)))
     assert central_frame((far, frame), np.array([0.0, 0.0, 0.5])) is frame
     assert "incomplete: 1.5.2 missed: plan_failed:collision: no collision-free pose for cut 1.5.2" in pic.caption
     assert set(pic.marks) == {"planned 1.5.1", "planned 1.5.2", "executed 1.5.1"}
-    assert _ring_at(pic.image, _pixel(frame, missed.point, pic.scale)) == 4
-    assert _is(pic.image, _pixel(frame, done.closes_at, pic.scale), EXECUTED)  # where the blades closed
+    assert _ring_at(pic.image, _pixel(frame, missed.cut.point, pic.scale)) == 4
+    assert _is(pic.image, _pixel(frame, done.cut.closes_at, pic.scale), EXECUTED)  # where the blades closed
 
 
 def _mission(tmp_path: Path, faults: list[str] | None = None):

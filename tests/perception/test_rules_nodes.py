@@ -9,6 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from core.cut import Cut
 from perception import polyline as pl
 from perception.junction import fit_cylinder_axis, junction_emergence
 from perception.measurements import MaskViews, verticality_chord, vigour_mask_width, vigour_mask_width_read
@@ -26,7 +27,7 @@ from perception.plant_graph import (
     set_base,
     visible_emergence,
 )
-from perception.plant_types import Cut, Organ
+from perception.plant_types import Organ
 from perception.rules import assess_regions, plan_cuts
 from perception.rules_config import PlantGraphConfig, VigourConfig
 from perception.types import Instance
@@ -296,7 +297,8 @@ def test_a_cut_inside_the_expected_canes_wood_is_on_it_where_a_thicker_neighbour
     vine = Vine("overlap", {o.id: o for o in (cordon, spur, thin, thick)})
     p = pl.point_at(thin.points, 0.02)  # on the thin cane's axis, inside the thick one's wood
     t = np.array([0.0, -0.2, 1.0]) / np.linalg.norm([0.0, -0.2, 1.0])
-    cut = Cut(p, t, np.array([1.0, 0.0, 0.0]), "base_bud_cut", "base_bud", "1.1.1", 3, "cane", 0.02, (0.01, 0.03), 1)
+    cut = Cut(p, t, designation="1.1.1", kind="base_bud_cut", role="base_bud", organ=3, organ_class="cane",
+              direction=np.array([1.0, 0.0, 0.0]), s=0.02, between=(0.01, 0.03), order=1)
     check = check_cut(vine, np.eye(4), cut, cut)
     assert check.organ == 3 and check.placed_right
 

@@ -3,8 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from core.cut import Cut
 from hardware.interfaces import MotionStatus
-from planning.tasks import CutTarget
 from planning.types import FailureReason, PlanResult
 from tests.planning_fixtures import example_sim, planner_for, target_on
 from tests.simtools import run_until_done
@@ -94,7 +94,7 @@ def test_plan_to_scan_runs_the_square_pattern_around_the_target() -> None:
     assert sim.world.collisions == [] and sim.arm.violations == []
 
 
-def _engaged_on_the_basal_cane(sim, mp) -> tuple[CutTarget, PlanResult]:
+def _engaged_on_the_basal_cane(sim, mp) -> tuple[Cut, PlanResult]:
     """A plan from the detect pose that engages the shears on the basal cane, 12 cm up (the arm left at detect)."""
     sim.arm.q = sim.robot.named("detect")
     cut = target_on(sim, 3, 0.12, "1.1.1")
@@ -150,7 +150,6 @@ def test_a_blocked_cut_slides_along_its_organ_inside_its_window() -> None:
     """A plate under the pruning point, its top 1 mm above it, reaching 2 cm round the organ (short of the shears'
     head, 2.5 cm behind the blade centre), blocks every pose there (the hook is 6 mm thick along the organ); the
     planner slides the cut up the organ inside the window it was given, and not at all without one."""
-    from planning.tasks import CutTarget
 
     sim = example_sim()
     mp = planner_for(sim)
@@ -165,7 +164,7 @@ def test_a_blocked_cut_slides_along_its_organ_inside_its_window() -> None:
     mp.world.add_box("plate", T_box, (0.04, 0.04, 0.02))
     stuck = mp.plan_to_cut(q0, t)
     assert not stuck.ok and stuck.reason == FailureReason.COLLISION
-    res = mp.plan_to_cut(q0, CutTarget(t.point, t.axis, t.name, slide=(-0.01, 0.01)))
+    res = mp.plan_to_cut(q0, Cut(t.point, t.axis, t.designation, window=(-0.01, 0.01)))
     assert res.ok, res.message
     assert res.info["cut_slide_m"] == 0.006  # +3 mm still touches the plate; the slides go +3, -3, +6, -6 mm
     T = sim.robot.fk(res.trajectory.q[-1], "shears_tcp")
@@ -173,14 +172,17 @@ def test_a_blocked_cut_slides_along_its_organ_inside_its_window() -> None:
     assert np.allclose(res.info["cut_point"], t.point + 0.006 * a, atol=1e-9)
 
 
-def test_cut_target_slide_is_checked_and_bounds_the_offsets() -> None:
-    from planning.tasks import CutTarget
+def test_a_cuts_window_is_checked_and_bounds_the_offsets() -> None:
 
-    t = CutTarget(np.zeros(3), np.array([0.0, 0.0, 2.0]), "1.1.1", slide=(-0.004, 0.01))
+    t = Cut(np.zeros(3), np.array([0.0, 0.0, 2.0]), "1.1.1", window=(-0.004, 0.01))
     assert [round(o, 4) for o, _ in t.points((0.003, -0.003, 0.006, -0.006))] == [0.0, 0.003, -0.003, 0.006]
     assert np.allclose(t.points((0.006,))[1][1], [0.0, 0.0, 0.006])
-    with pytest.raises(ValueError, match="slide"):
-        CutTarget(np.zeros(3), np.array([0.0, 0.0, 1.0]), "1.1.2", slide=(0.002, 0.01))
+    with pytest.raises(ValueError, match="cut 1.1.2 window"):
+        Cut(np.zeros(3), np.array([0.0, 0.0, 1.0]), "1.1.2", window=(0.002, 0.01))
+    with pytest.raises(ValueError, match="cut 1.1.3 axis: must not be zero"):
+        Cut(np.zeros(3), np.zeros(3), "1.1.3")
+    with pytest.raises(ValueError, match="cut 1.1.4 point"):
+        Cut(np.array([0.0, np.nan, 0.0]), np.array([0.0, 0.0, 1.0]), "1.1.4")
 
 
 def test_a_scan_edge_that_swings_the_camera_off_the_pattern_is_caught() -> None:

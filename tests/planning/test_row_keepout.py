@@ -6,11 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from core.cut import Cut
 from planning.collision import CollisionWorld
 from planning.config import CollisionConfig
 from planning.ik import IKSolver
 from planning.scene import DepthView, PerceivedScene
-from planning.tasks import CutTarget, MotionPlanner
+from planning.tasks import MotionPlanner
 from sim_hw.config import SimConfig
 from sim_hw.geometry import point_at, tangent_at
 from sim_hw.planning_scene import organ_surface_points, planning_world, to_base
@@ -96,7 +97,7 @@ def test_a_ventral_clean_cut_next_to_the_cordon_plans_with_the_keepout() -> None
     spur = next(o for o in sim.vine.organs.values() if o.kind == "spur" and o.points[-1][2] < o.points[0][2] - 0.05)
     Tb = np.linalg.inv(sim.world.T_world_base)
     s = sim.vine.organs[1].radii.max() + 0.012  # a clean cut at the spur's base, just off the cordon
-    target = CutTarget(to_base(sim.world, point_at(spur.points, s)[None])[0], Tb[:3, :3] @ tangent_at(spur.points, s), "1.1.1")
+    target = Cut(to_base(sim.world, point_at(spur.points, s)[None])[0], Tb[:3, :3] @ tangent_at(spur.points, s), "1.1.1")
     w = planning_world(sim.world, sim.robot, CollisionConfig(), keepout=True)
     assert len(w.keepout_centers)
     res = MotionPlanner(sim.robot, w, rng=np.random.default_rng(0)).plan_to_cut(sim.robot.named("detect"), target)

@@ -8,10 +8,10 @@ import numpy as np
 import py_trees
 import pytest
 
+from core.cut import Cut
 from hardware.interfaces import ShearsState
 from mission.report import read_events
 from mission.summary import build_summary
-from perception.plant_types import Cut
 from perception.rules_stage import RulesOutcome
 from planning.types import FailureReason, PlanResult
 from sim_hw.faults import parse_fault
@@ -113,7 +113,7 @@ def test_a_blocked_cut_is_tried_again_after_the_regions_later_cuts_and_they_clea
         assert order.index((good.designation, good.status)) < order.index((far.designation, "missed"))
     # every executed cut with something to remove cleared it: nothing within 6 mm of it stayed an obstacle (the part
     # above the cut, cleared first along the organ's axis, may already have taken all of it: then none is left here)
-    executed_removing = sum(1 for r in done if r.cuts[1].removes is not None and len(r.cuts[1].removes))
+    executed_removing = sum(1 for r in done if r.cuts[1].cut.removes is not None and len(r.cuts[1].cut.removes))
     assert len(cleared) == executed_removing and all(gap > 0.006 for _, gap in cleared)
     assert sum(n for n, _ in cleared) > 0
     assert sim.world.collisions == [] and sim.shears.state() == ShearsState.OPEN
@@ -358,10 +358,12 @@ def test_a_mission_with_the_real_rules_is_reproducible() -> None:
     executed = [c for r in r1.record.regions for c in r.cuts if c.status == "executed"]
     assert executed
     for c in executed:
-        a = c.axis / np.linalg.norm(c.axis)
-        off = float((c.closes_at - c.point) @ a)
-        assert np.allclose(c.closes_at, c.point + off * a, atol=1e-9) and c.slide[0] - 1e-9 <= off <= c.slide[1] + 1e-9
-        assert off == pytest.approx(c.extras.get("slid_m", 0.0), abs=1e-9)
+        cut = c.cut
+        a = cut.unit_axis()
+        off = float((cut.closes_at - cut.point) @ a)
+        assert np.allclose(cut.closes_at, cut.point + off * a, atol=1e-9)
+        assert cut.window[0] - 1e-9 <= off <= cut.window[1] + 1e-9
+        assert off == pytest.approx(c.slid_m, abs=1e-9)
 
 
 def test_a_detect_pose_looking_up_puts_the_canopy_above_the_cordon_in_the_planning_scene() -> None:
@@ -499,7 +501,7 @@ def test_a_follow_up_scan_the_rules_ask_for_is_made_and_its_cuts_are_the_ones_ex
     views = small_config().planning.tasks.scan_views
     assert rules.fused_views and all(n == 2 * views for n in rules.fused_views), rules.fused_views  # both scans
     assert all(r.fusion["follow_up"]["accepted_views"] > r.fusion["accepted_views"] for r in asked)
-    executed = [c.point for r in asked for c in r.cuts if c.status == "executed"]
+    executed = [c.cut.point for r in asked for c in r.cuts if c.status == "executed"]
     moved = [c.point + 0.01 * c.axis for r in asked for c in rules.cuts[r.id]]
     assert executed and all(any(np.allclose(p, m) for m in moved) for p in executed)
     assert {e["kind"] for e in read_events(tmp_path)} >= {"follow_up"}
@@ -512,7 +514,7 @@ def test_a_follow_up_that_cannot_be_planned_keeps_the_first_plan_and_the_mission
     assert result.outcome == "completed", result.reason
     assert not rules.fused_views and all(r.follow_up == "" for r in result.record.regions)
     first = [c.point for cuts in rules.cuts.values() for c in cuts]
-    executed = [c.point for r in result.record.regions for c in r.cuts if c.status == "executed"]
+    executed = [c.cut.point for r in result.record.regions for c in r.cuts if c.status == "executed"]
     assert executed and all(any(np.allclose(p, f) for f in first) for p in executed)
 
 
@@ -565,7 +567,7 @@ def test_a_second_look_the_rules_ask_for_scans_wider_and_its_plan_is_the_one_exe
         spread = [float(np.ptp(p, axis=0).sum()) for p in (both[:views], both[views:])]  # the cameras' box
         assert spread[1] > 1.3 * spread[0], spread  # the second pattern is wider (1.6 times its angles)
         assert r.second_look.startswith("second look made") and r.fusion["second_look"]["accepted_views"] > views
-    executed = [c.point for r in looked for c in r.cuts if c.status == "executed"]
+    executed = [c.cut.point for r in looked for c in r.cuts if c.status == "executed"]
     after = [c.point for cuts in rules.after.values() for c in cuts]
     assert executed and all(any(np.allclose(p, m) for m in after) for p in executed)
     assert any(e["kind"] == "decision" and e.get("second_look") for e in read_events(tmp_path))
@@ -579,7 +581,7 @@ def test_a_second_look_the_rules_cannot_read_keeps_the_first_plan_and_the_missio
     assert rules.cuts and all(len(rules.calls[rid]) == 2 for rid in rules.cuts)
     assert all(r.second_look == "" for r in result.record.regions)
     first = [c.point for cuts in rules.cuts.values() for c in cuts]
-    executed = [c.point for r in result.record.regions for c in r.cuts if c.status == "executed"]
+    executed = [c.cut.point for r in result.record.regions for c in r.cuts if c.status == "executed"]
     assert executed and all(any(np.allclose(p, f) for f in first) for p in executed)
     assert sim.report()["collisions"] == [] and sim.shears.state() == ShearsState.OPEN
 
