@@ -22,7 +22,8 @@ every pruning region of a vine it:
 3. scores the plan against the expected cuts (``sim_hw.expected_cuts.score_region``: a cut is placed right on the
    right organ, between the right nodes, within ``tolerance_m`` of the expected point).
 
-The JSON: ``regions``, ``correct_rate`` (correct cuts over regions), ``counts`` per category, ``thickness_mae_mm``
+The JSON: ``regions``, ``correct_rate`` (correct cuts over regions) and ``correct_rate_ci95`` (its 95 % Wilson
+interval: a region is 0.4 % of 244), ``counts`` per category, ``thickness_mae_mm``
 (the configured vigour estimator, default the silhouette one) and ``thickness_mae_mm_baseline`` (the thesis' 20
 segments), both over the regions whose basal cane was found (the perceived basal cane is one of the expected
 basal canes), against the true mean diameter over the vigour window; plus the run's context: the median absolute
@@ -33,6 +34,10 @@ how many regions could not be planned (``errors``: no cordon, no region at the t
 size and wall time.
 
 Vines are independent, so they are spread over ``workers`` processes (default: the machine's cores).
+
+``eval_rules_seeds`` runs several seeds side by side: seeds 0 and 1 are the development seeds (every rules change
+is judged on them), seeds 2-6 the validation seeds (reported with every rules change, never tuned on); each seed's
+summary, and for each set the mean, the worst seed and the pooled rate against ``TARGETS``.
 """
 
 from __future__ import annotations
@@ -258,6 +263,70 @@ def _worker(args: tuple) -> list[dict]:
     return [r.to_json() for r in evaluate_vine(k, **kwargs)]
 
 
+DEVELOPMENT_SEEDS = (0, 1)  # every rules change is judged on these
+VALIDATION_SEEDS = (2, 3, 4, 5, 6)  # reported with every rules change, never tuned on
+SEED_SETS = {"development": DEVELOPMENT_SEEDS, "validation": VALIDATION_SEEDS,
+             "all": DEVELOPMENT_SEEDS + VALIDATION_SEEDS}
+# issue 36's targets for the validation seeds: every seed at least ``worst``, their mean at least ``mean``, and for
+# thesis noise the mean thickness error at most ``mae_mm``
+TARGETS = {"perfect": {"worst": 0.98, "mean": 0.985}, "thesis": {"worst": 0.85, "mean": 0.90, "mae_mm": 0.5}}
+
+
+def parse_seeds(text: str) -> list[int]:
+    """Seeds from ``2-6``, ``0,1,4``, ``0-1,5`` or a named set (``development`` 0-1, ``validation`` 2-6, ``all``),
+    in the order given, each once. ValueError names what is wrong."""
+    if text.strip() in SEED_SETS:
+        return list(SEED_SETS[text.strip()])
+    seeds: list[int] = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        lo, dash, hi = part.partition("-")
+        try:
+            a, b = int(lo), int(hi) if dash else int(lo)
+        except ValueError:
+            raise ValueError(f"seeds: {part!r} is not a seed, a range A-B or one of {', '.join(SEED_SETS)}") from None
+        if a < 0 or b < a:
+            raise ValueError(f"seeds: {part!r} is not a range of seeds from low to high, at least 0")
+        seeds += [x for x in range(a, b + 1) if x not in seeds]
+    if not seeds:
+        raise ValueError(f"seeds: expected seeds such as 2-6, got {text!r}")
+    return seeds
+
+
+def wilson_ci95(k: int, n: int) -> list[float] | None:
+    """The 95 % Wilson score interval of a rate of ``k`` in ``n`` (scipy's ``binomtest``), or None when n is 0."""
+    if n == 0:
+        return None
+    from scipy.stats import binomtest
+
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    return [round(float(ci.low), 4), round(float(ci.high), 4)]
+
+
+def seed_set_of(seed: int) -> str:
+    return next((name for name in ("development", "validation") if seed in SEED_SETS[name]), "other")
+
+
+def summarise_set(per_seed: list[dict], noise: str) -> dict:
+    """The rates of a set of seeds' summaries: their mean and the worst seed, the regions pooled (with the 95 %
+    interval), the mean thickness MAE, and for the validation set whether issue 36's targets are met."""
+    rates = [r["correct_rate"] for r in per_seed if r["correct_rate"] is not None]
+    regions = sum(r["regions"] for r in per_seed)
+    correct = sum(r["counts"]["correct_cut"] for r in per_seed)
+    maes = [r["thickness_mae_mm"] for r in per_seed if r["thickness_mae_mm"] is not None]
+    worst = min(per_seed, key=lambda r: (r["correct_rate"] is None, r["correct_rate"] or 0.0))
+    out = {"seeds": [r["seed"] for r in per_seed], "regions": regions,
+           "mean_correct_rate": round(float(np.mean(rates)), 4) if rates else None,
+           "worst_correct_rate": worst["correct_rate"], "worst_seed": worst["seed"],
+           "pooled_correct_rate": round(correct / regions, 4) if regions else None,
+           "pooled_correct_rate_ci95": wilson_ci95(correct, regions),
+           "mean_thickness_mae_mm": round(float(np.mean(maes)), 3) if maes else None}
+    t = TARGETS[noise]
+    out["targets"] = t
+    out["targets_met"] = bool(rates) and len(rates) == len(per_seed) and min(rates) >= t["worst"] and \
+        float(np.mean(rates)) >= t["mean"] and ("mae_mm" not in t or (bool(maes) and float(np.mean(maes)) <= t["mae_mm"]))
+    return out
+
+
 def summarise(records: list[dict], vines: int, seed: int, noise: str, sim: SimConfig, wall_s: float) -> dict:
     """The evaluation's JSON from the per-region records."""
     counts = Counter(r["category"] for r in records)
@@ -274,6 +343,7 @@ def summarise(records: list[dict], vines: int, seed: int, noise: str, sim: SimCo
         "eval": "rules",
         "regions": n,
         "correct_rate": round(counts["correct_cut"] / n, 4) if n else None,
+        "correct_rate_ci95": wilson_ci95(counts["correct_cut"], n),
         "counts": {c: counts.get(c, 0) for c in CATEGORIES},
         "thickness_mae_mm": round(float(np.mean(err)), 3) if err else None,
         "thickness_mae_mm_baseline": round(float(np.mean(err_b)), 3) if err_b else None,
@@ -295,24 +365,53 @@ def summarise(records: list[dict], vines: int, seed: int, noise: str, sim: SimCo
 
 def eval_rules(vines: int = 40, seed: int = 0, noise: str = "thesis", sim: SimConfig | None = None,
                fusion: FusionConfig | None = None, rules: RulesConfig | None = None, workers: int | None = None,
-               distance_m: float = 0.30, n_views: int = 12, pose_error_mm: float = 0.0, pose_error_deg: float = 0.0,
-               tolerance_m: float = 0.01, basal_tie_m: float = 0.005, target_above_m: float = 0.10,
-               records: list | None = None) -> dict:
+               records: list | None = None, on_done=None, **options) -> dict:
     """Evaluate the rules on ``vines`` procedural vines (module docstring) and return the JSON-ready summary.
 
-    ``records``, when given, receives the per-region records (dicts). Deterministic in its arguments except for
-    the timings; ``workers`` > 1 spreads the vines over processes.
+    ``records``, when given, receives the per-region records (dicts); ``on_done`` is called after each vine (a
+    progress bar); ``options`` go to ``evaluate_vine`` (``distance_m``, ``n_views``, ``pose_error_mm``, ...).
+    Deterministic in its arguments except for the timings; ``workers`` > 1 spreads the vines over processes.
     """
     if vines < 1:
         raise ValueError(f"vines: expected at least 1, got {vines}")
     s = sim_for(noise, sim)
-    kwargs = {"seed": seed, "noise": noise, "sim": s, "fusion": fusion, "rules": rules, "distance_m": distance_m,
-              "n_views": n_views, "pose_error_mm": pose_error_mm, "pose_error_deg": pose_error_deg,
-              "tolerance_m": tolerance_m, "basal_tie_m": basal_tie_m, "target_above_m": target_above_m}
+    kwargs = {"seed": seed, "noise": noise, "sim": s, "fusion": fusion, "rules": rules, **options}
     workers = min(vines, workers or os.cpu_count() or 1)
     t0 = time.perf_counter()
-    per_vine = map_jobs(_worker, [(k, kwargs) for k in range(vines)], workers)
+    per_vine = map_jobs(_worker, [(k, kwargs) for k in range(vines)], workers, on_done=on_done)
     recs = [r for v in per_vine for r in v]
     if records is not None:
         records.extend(recs)
     return summarise(recs, vines, seed, noise, s, time.perf_counter() - t0)
+
+
+def eval_rules_seeds(seeds: list[int], vines: int = 40, noise: str = "thesis", sim: SimConfig | None = None,
+                     fusion: FusionConfig | None = None, rules: RulesConfig | None = None, workers: int | None = None,
+                     records: list | None = None, on_done=None, **options) -> dict:
+    """``eval_rules`` on each of ``seeds``, their vines spread over ``workers`` processes together: each seed's
+    summary (``per_seed``, with its set: development, validation or other; ``compute_s`` the seconds its regions
+    took) and each set's mean, worst and pooled rates (``sets``, ``summarise_set``). ``records`` receives every
+    region's record with its ``seed``; ``on_done`` is called after each vine."""
+    if vines < 1:
+        raise ValueError(f"vines: expected at least 1, got {vines}")
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds: expected distinct seeds, got {seeds}")
+    s = sim_for(noise, sim)
+    jobs = [(k, {"seed": seed, "noise": noise, "sim": s, "fusion": fusion, "rules": rules, **options})
+            for seed in seeds for k in range(vines)]
+    workers = min(len(jobs), workers or os.cpu_count() or 1)
+    t0 = time.perf_counter()
+    per_vine = map_jobs(_worker, jobs, workers, on_done=on_done)
+    wall = time.perf_counter() - t0
+    per_seed = []
+    for i, seed in enumerate(seeds):
+        recs = [dict(r, seed=seed) for v in per_vine[i * vines:(i + 1) * vines] for r in v]
+        if records is not None:
+            records.extend(recs)
+        summary = summarise(recs, vines, seed, noise, s, 0.0)
+        del summary["wall_s"]
+        per_seed.append({**summary, "set": seed_set_of(seed), "compute_s": round(sum(r["seconds"] for r in recs), 1)})
+    sets = {name: summarise_set([r for r in per_seed if r["set"] == name], noise)
+            for name in ("development", "validation", "other") if any(r["set"] == name for r in per_seed)}
+    return {"eval": "rules", "noise": noise, "vines": vines, "seeds": list(seeds), "per_seed": per_seed, "sets": sets,
+            "wall_s": round(wall, 1)}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import sys
@@ -399,8 +400,10 @@ def bench_fusion_cmd(
 
 @eval_app.command("rules")
 def eval_rules_cmd(
-    vines: Annotated[int, typer.Option("--vines", help="Procedural vines (seeds SEED * 1000 + k).")] = 40,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the vines.")] = 0,
+    vines: Annotated[int, typer.Option("--vines", help="Procedural vines a seed (vine seeds SEED * 1000 + k).")] = 40,
+    seed: Annotated[int | None, typer.Option("--seed", help="Seed of the vines (default 0).")] = None,
+    seeds: Annotated[str | None, typer.Option("--seeds", help="Several seeds instead of --seed, side by side: 2-6, "
+                                              "0,1,4, or development (0-1), validation (2-6), all (0-6).")] = None,
     noise: Annotated[str, typer.Option("--noise", help="perfect (true masks and depth) or thesis (Tables 4.4 / 4.7, "
                                        "D405 depth noise).")] = "thesis",
     workers: Annotated[int | None, typer.Option("--workers", help="Processes (default: the machine's cores).")] = None,
@@ -410,8 +413,11 @@ def eval_rules_cmd(
     config: ConfigOpt = None,
 ) -> None:
     """Scan, fuse and plan every pruning region of procedural vines and score the cuts in the thesis'
-    categories (Table 5.1). Targets: correct >= 0.98 (perfect), >= 0.85 and thickness MAE <= 1 mm (thesis)."""
-    from bench.eval_rules import eval_rules
+    categories (Table 5.1). Targets: correct >= 0.98 (perfect), >= 0.85 and thickness MAE <= 1 mm (thesis).
+    With --seeds: each seed's rates with their 95 % interval, and the development and validation seeds' mean,
+    worst and pooled rates against the validation targets (perfect: every seed >= 0.98, mean >= 0.985; thesis:
+    every seed >= 0.85, mean >= 0.90, thickness MAE <= 0.5 mm)."""
+    from bench.eval_rules import eval_rules, eval_rules_seeds, parse_seeds
 
     cfg = _load(config)
     if noise not in ("perfect", "thesis"):
@@ -422,12 +428,71 @@ def eval_rules_cmd(
         raise _fail(f"--workers: expected at least 1, got {workers}")
     if records is not None and not records.parent.is_dir():
         raise _fail(f"--records: no such directory {str(records.parent)!r}")
+    if seed is not None and seeds is not None:
+        raise _fail("--seed and --seeds: give one of them, not both")
+    try:
+        seed_list = None if seeds is None else parse_seeds(seeds)
+    except ValueError as e:
+        raise _fail(f"--{e}") from None
     recs: list[dict] = []
-    res = eval_rules(vines=vines, seed=seed, noise=noise, sim=cfg.sim, fusion=cfg.perception.fusion, rules=cfg.rules,
-                     workers=workers, records=recs)
+    kwargs = {"vines": vines, "noise": noise, "sim": cfg.sim, "fusion": cfg.perception.fusion, "rules": cfg.rules,
+              "workers": workers, "records": recs}
+    total = vines * (1 if seed_list is None else len(seed_list))
+    with _vine_progress("eval rules", total) as done:
+        if seed_list is None:
+            res = eval_rules(seed=seed or 0, on_done=done, **kwargs)
+        else:
+            res = eval_rules_seeds(seed_list, on_done=done, **kwargs)
     if records is not None:
         records.write_text("".join(json.dumps(r) + "\n" for r in recs))
-    typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
+    if json_out:
+        typer.echo(json.dumps(res))
+    elif seed_list is None:
+        typer.echo("\n".join(f"{k}: {v}" for k, v in res.items()))
+    else:
+        typer.echo(_seeds_table(res))
+
+
+@contextlib.contextmanager
+def _vine_progress(what: str, total: int):
+    """A progress bar on stderr (a terminal only) over ``total`` vines; yields the callback that advances it."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(TextColumn(what), BarColumn(), MofNCompleteColumn(), TextColumn("vines"), TimeElapsedColumn(),
+                  console=err_console, transient=True, disable=not err_console.is_terminal) as bar:
+        task = bar.add_task(what, total=total)
+        yield lambda _result: bar.update(task, advance=1)
+
+
+def _seeds_table(res: dict) -> str:
+    """``eval rules --seeds``' text: one row a seed, then one line a set of seeds."""
+    def ci(v: list | None) -> str:
+        return "" if v is None else f"[{v[0]:.3f}, {v[1]:.3f}]"
+
+    def rate(v: float | None) -> str:
+        return "-" if v is None else f"{v:.4f}"
+
+    head = ("seed", "set", "regions", "correct", "95% CI", "length", "cane", "case", "incomplete", "MAE mm")
+    rows = [head]
+    for r in res["per_seed"]:
+        c = r["counts"]
+        rows.append((str(r["seed"]), r["set"], str(r["regions"]), rate(r["correct_rate"]), ci(r["correct_rate_ci95"]),
+                     str(c["incorrect_length"]), str(c["incorrect_cane"]), str(c["incorrect_case"]),
+                     str(c["incomplete_pruning"]),
+                     "-" if r["thickness_mae_mm"] is None else f"{r['thickness_mae_mm']:.3f}"))
+    widths = [max(len(row[i]) for row in rows) for i in range(len(head))]
+    lines = ["  ".join(v.ljust(w) for v, w in zip(row, widths, strict=True)).rstrip() for row in rows]
+    lines.append("")
+    for name, st in res["sets"].items():
+        t = st["targets"]
+        target = f"every seed >= {t['worst']}, mean >= {t['mean']}" + (f", MAE <= {t['mae_mm']} mm" if "mae_mm" in t else "")
+        met = ("met" if st["targets_met"] else "not met") if name == "validation" else "for reference"
+        lines.append(f"{name} ({', '.join(map(str, st['seeds']))}): mean {rate(st['mean_correct_rate'])}, worst "
+                     f"{rate(st['worst_correct_rate'])} (seed {st['worst_seed']}), pooled "
+                     f"{rate(st['pooled_correct_rate'])} {ci(st['pooled_correct_rate_ci95'])} of {st['regions']} regions,"
+                     f" MAE {st['mean_thickness_mae_mm']} mm; targets ({target}): {met}")
+    lines.append(f"noise {res['noise']}, {res['vines']} vines a seed, {res['wall_s']} s")
+    return "\n".join(lines)
 
 
 @bench_app.command("ros")

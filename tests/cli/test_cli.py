@@ -101,7 +101,8 @@ def test_eval_rules_prints_the_categories_and_checks_its_options(tmp_path: Path)
     assert set(res["counts"]) == {"correct_cut", "incorrect_length", "incorrect_cane", "incorrect_case", "incomplete_pruning"}
     assert 0.0 <= res["correct_rate"] <= 1.0 and res["thickness_mae_mm"] is not None and res["noise"] == "perfect"
     for bad, name in ((["--noise", "blurry"], "--noise"), (["--vines", "0"], "--vines"), (["--workers", "0"], "--workers"),
-                      (["--records", str(tmp_path / "no" / "r.jsonl")], "--records")):
+                      (["--records", str(tmp_path / "no" / "r.jsonl")], "--records"), (["--seeds", "6-2"], "--seeds"),
+                      (["--seeds", "two"], "--seeds"), (["--seed", "1", "--seeds", "2-6"], "--seed and --seeds")):
         r = runner.invoke(app, ["eval", "rules", *bad])
         assert r.exit_code == 2 and name in r.output
 

@@ -10,7 +10,17 @@ import numpy as np
 import pytest
 import yaml
 
-from bench.eval_rules import eval_rules, evaluate_vine, scan, sim_for, summarise
+from bench.eval_rules import (
+    eval_rules,
+    eval_rules_seeds,
+    evaluate_vine,
+    parse_seeds,
+    scan,
+    sim_for,
+    summarise,
+    summarise_set,
+    wilson_ci95,
+)
 from perception.config import FusionConfig
 from perception.fusion import fuse_views
 from perception.rules import RegionNotFoundError, plan_region
@@ -234,3 +244,45 @@ def test_eval_rules_json():
     assert plan is None or graph is not None and plan.region.root in graph.organs
     with pytest.raises(ValueError, match="noise"):
         eval_rules(vines=1, noise="fog")
+    # Several seeds side by side: each seed's summary is its own run's, its records carry it, the sets sum them.
+    both: list = []
+    many = eval_rules_seeds([2, 9], vines=1, noise="perfect", sim=sim, workers=1, records=both)
+    two = many["per_seed"][0]
+    assert (two["seed"], two["set"], many["per_seed"][1]["set"]) == (2, "validation", "other")
+    assert {k: two[k] for k in ("regions", "counts", "correct_rate", "thickness_mae_mm")} == \
+        {k: res[k] for k in ("regions", "counts", "correct_rate", "thickness_mae_mm")}
+    assert [{k: v for k, v in r.items() if k not in ("seconds", "seed")} for r in both if r["seed"] == 2] == \
+        [{k: v for k, v in r.items() if k != "seconds"} for r in records]
+    assert set(many["sets"]) == {"validation", "other"} and many["sets"]["validation"]["regions"] == res["regions"]
+
+
+def test_seeds_parse_from_ranges_lists_and_named_sets() -> None:
+    assert parse_seeds("2-6") == [2, 3, 4, 5, 6] and parse_seeds("0,1,4") == [0, 1, 4]
+    assert parse_seeds("0-1, 5, 1") == [0, 1, 5] and parse_seeds("validation") == [2, 3, 4, 5, 6]
+    assert parse_seeds("development") == [0, 1] and parse_seeds("all") == list(range(7))
+    for bad in ("6-2", "two", "", "-1", "1-x"):
+        with pytest.raises(ValueError, match="seeds"):
+            parse_seeds(bad)
+
+
+def test_a_rate_comes_with_its_wilson_interval() -> None:
+    assert wilson_ci95(8, 10) == pytest.approx([0.4902, 0.9433], abs=1e-4)
+    assert wilson_ci95(0, 0) is None and wilson_ci95(10, 10)[1] == 1.0
+
+
+def _seed_summary(seed: int, correct: int, regions: int, mae: float) -> dict:
+    return {"seed": seed, "regions": regions, "correct_rate": round(correct / regions, 4), "thickness_mae_mm": mae,
+            "counts": {"correct_cut": correct}}
+
+
+def test_a_set_of_seeds_meets_its_targets_only_when_every_seed_and_the_mean_do() -> None:
+    good = [_seed_summary(2, 99, 100, 0.3), _seed_summary(3, 98, 100, 0.3)]
+    st = summarise_set(good, "perfect")
+    assert st["mean_correct_rate"] == 0.985 and (st["worst_correct_rate"], st["worst_seed"]) == (0.98, 3)
+    assert st["pooled_correct_rate"] == 0.985 and st["targets_met"]
+    one_low = good + [_seed_summary(4, 97, 100, 0.3)]
+    assert not summarise_set(one_low, "perfect")["targets_met"]  # the mean 0.98 and seed 4 below 0.98
+    thesis = [_seed_summary(2, 92, 100, 0.45), _seed_summary(3, 90, 100, 0.4)]
+    assert summarise_set(thesis, "thesis")["targets_met"]  # every seed >= 0.85, mean 0.91, MAE 0.425 mm
+    thick = [_seed_summary(2, 92, 100, 0.7), _seed_summary(3, 90, 100, 0.4)]
+    assert not summarise_set(thick, "thesis")["targets_met"]  # MAE 0.55 mm
