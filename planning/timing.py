@@ -191,28 +191,53 @@ def toppra_optimal_duration(robot: RobotModel, path: np.ndarray, slow: SlowZone 
     return toppra_trajectory(robot, path, dt=0.01, margin=1.0, check_samples=False, slow=slow).duration
 
 
-def smooth_stop(robot: RobotModel, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None = None,
-                dt: float = 0.01) -> JointTrajectory:
-    """A jerk-limited stop from any state (ruckig, velocity interface), sampled every dt."""
+STOP_JERK_CAP = 100.0  # a stop's jerk at most this many times ``RobotModel.jmax`` (see ``stop_jerk``)
+
+
+def stop_jerk(robot: RobotModel, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    """The jerk (rad/s^3 per joint) a stop from velocity ``qd`` and acceleration ``qdd`` ramps the acceleration down
+    with: ``robot.jmax``, but where a joint still accelerates towards its velocity limit, enough that its velocity
+    stays within ``vmax`` while the acceleration goes to zero (it rises by qdd^2 / 2j meanwhile), up to
+    ``STOP_JERK_CAP`` times ``jmax``. The arm's published limits are velocity and acceleration; the jerk limit is
+    the project's own (``../shared/reference/gen3.md``), so it gives way. Without this, a stop from full
+    acceleration near full speed peaks at 1.5 times the velocity limit."""
+    qd, qdd = np.asarray(qd, float), np.asarray(qdd, float)
+    headroom = np.maximum(robot.vmax - np.abs(qd), 1e-9)
+    rising = qd * qdd > 0.0
+    need = np.where(rising, qdd * qdd / (2.0 * headroom), 0.0)
+    return np.minimum(np.maximum(robot.jmax, need), STOP_JERK_CAP * robot.jmax)
+
+
+def ruckig_stop(robot: RobotModel, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None = None) -> Trajectory:
+    """Ruckig's time-optimal stop from (q, qd, qdd) to rest (velocity interface, the joints synchronised):
+    acceleration within ``amax`` (``qdd`` is clipped to it), jerk ``stop_jerk``; the velocity stays within ``vmax``
+    from any state within the limits but the few no jerk up to the cap can save (a joint at its velocity limit
+    still accelerating hard). RuntimeError if ruckig finds none."""
     from ruckig import ControlInterface
 
-    q = robot.check_q(q, "q")
     qd = np.asarray(qd, float)
     qdd = np.zeros(7) if qdd is None else np.clip(np.asarray(qdd, float), -robot.amax, robot.amax)
     inp = InputParameter(7)
     inp.control_interface = ControlInterface.Velocity
-    inp.current_position = q.tolist()
+    inp.current_position = np.asarray(q, float).tolist()
     inp.current_velocity = qd.tolist()
     inp.current_acceleration = qdd.tolist()
     inp.target_velocity = [0.0] * 7
     inp.target_acceleration = [0.0] * 7
     inp.max_velocity = (np.maximum(robot.vmax, np.abs(qd))).tolist()
     inp.max_acceleration = robot.amax.tolist()
-    inp.max_jerk = robot.jmax.tolist()
+    inp.max_jerk = stop_jerk(robot, qd, qdd).tolist()
     traj = Trajectory(7)
     result = Ruckig(7).calculate(inp, traj)
     if result not in (Result.Working, Result.Finished):
         raise RuntimeError(f"ruckig could not compute a stop: {result}")
+    return traj
+
+
+def smooth_stop(robot: RobotModel, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None = None,
+                dt: float = 0.01) -> JointTrajectory:
+    """``ruckig_stop`` from any state, sampled every dt."""
+    traj = ruckig_stop(robot, robot.check_q(q, "q"), qd, qdd)
     duration = max(float(traj.duration), dt)
     n = max(2, int(np.ceil(duration / dt)) + 1)
     ts = np.linspace(0.0, duration, n)

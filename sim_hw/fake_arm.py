@@ -4,7 +4,7 @@ It records, never silently accepts, every position, velocity or acceleration lim
 collision of the arm with the vine, the trellis, the platform or the ground. A motion cancelled or aborted part-way
 slows down to rest on its own path (``PathStop``: the trajectory time-scaled to a stop within the acceleration limits),
 so the arm goes nowhere the validated plan did not; an arm still moving with no motion under way stops with ruckig
-(within the velocity, acceleration and jerk limits). The e-stop halts at once.
+(``planning.timing.ruckig_stop``: within the velocity and acceleration limits). The e-stop halts at once.
 """
 
 from __future__ import annotations
@@ -15,10 +15,11 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
+from ruckig import Trajectory
 
 from hardware.interfaces import Arm, ArmHealth, HardwareError, JointState, Motion, MotionStatus
 from planning.robot_model import JOINT_NAMES, RobotModel
+from planning.timing import ruckig_stop
 from planning.types import JointTrajectory
 from sim_hw.clock import SimClock
 from sim_hw.config import FakeArmConfig
@@ -202,24 +203,15 @@ class FakeArm(Arm):
 
     # ------------------------------------------------------------------ simulation
     def _begin_stop(self, now: float) -> None:
-        inp = InputParameter(7)
-        inp.control_interface = ControlInterface.Velocity
-        inp.current_position = self.q.tolist()
-        inp.current_velocity = self.qd.tolist()
-        inp.current_acceleration = np.clip(self.qdd, -self.robot.amax, self.robot.amax).tolist()
-        inp.target_velocity = [0.0] * 7
-        inp.target_acceleration = [0.0] * 7
-        inp.max_velocity = (self.robot.vmax * 1.5).tolist()
-        inp.max_acceleration = self.robot.amax.tolist()
-        inp.max_jerk = self.robot.jmax.tolist()
-        traj = Trajectory(7)
-        result = Ruckig(7).calculate(inp, traj)
-        if result not in (Result.Working, Result.Finished):  # pragma: no cover - ruckig always finds a stop
-            log.error("ruckig could not compute a stop (%s); halting", result)
+        """The controller's stop from the state now (``planning.timing.ruckig_stop``: within the velocity and
+        acceleration limits)."""
+        try:
+            self._stop_traj = ruckig_stop(self.robot, self.q, self.qd, self.qdd)
+        except RuntimeError as e:  # pragma: no cover - ruckig always finds a stop
+            log.error("%s; halting", e)
             self.qd[:] = 0.0
             self._stop_traj = None
             return
-        self._stop_traj = traj
         self._stop_t0 = now
 
     def _record_limits(self, stamp: float, motion: int, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> None:
@@ -291,6 +283,7 @@ class FakeArm(Arm):
             tau = now - self._stop_t0
             pos, vel, acc = self._stop_traj.at_time(min(tau, self._stop_traj.duration))
             self.q, self.qd, self.qdd = np.array(pos), np.array(vel), np.array(acc)
+            self._record_limits(now, motion_id, self.q, self.qd, self.qdd)  # the referee judges the stop too
             if tau >= self._stop_traj.duration:
                 self.qd[:] = 0.0
                 self.qdd[:] = 0.0
