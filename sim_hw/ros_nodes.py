@@ -11,9 +11,11 @@
 - ``vineprune_sim``: the e-stop state (``std_msgs/Bool``, latched), ``~/report`` (std_srvs/Trigger: the referee's
   JSON), ``~/estop`` (SetBool: true trips the e-stop, false clears it).
 
-The controller follows ros2_controllers' rules where the fake can: a trajectory stamped in the past loses
-the part already past, a new trajectory replaces the running one, an empty one stops (smoothly), and one
-whose first point is far from where the arm is is refused (the real arm would fault on its following error).
+The controller follows Jazzy's joint_trajectory_controller where the fake can: a trajectory stamped in the past
+loses the part already past, one stamped ahead starts at its stamp, a new trajectory replaces the running one, an
+empty one is refused (the arm goes on), a continuous joint's positions are taken on the turn nearest the arm (the
+published state, wrapped to [-pi, pi], can be echoed back), and a trajectory whose first point is far from where the
+arm is is refused (the real arm would fault on its following error).
 Injected faults (``sim_hw.faults``) work as in process; ``camera_drop`` counts streamed frames. Test hooks:
 ``pause_joint_states``, ``corrupt_frames``, ``trip_estop``.
 
@@ -369,11 +371,19 @@ class SimRobotNodes:
         if (m is not None and m.status() == MotionStatus.STOPPING) or arm._stop_traj is not None:
             return  # the fake is stopping on its own (an injected abort): take the command once at rest
         stamp, t, q, qd, qdd = self._pending
-        self._pending = None
         now = self.sim.clock.now()
-        if len(t) == 0:  # an empty trajectory: stop where the arm is
-            arm.stop()
+        if len(t) == 0:  # Jazzy's controller refuses an empty trajectory ("Empty trajectory received.")
+            self._pending = None
+            log.warning("joint_trajectory_controller: empty trajectory received: ignored")
+            self.stats["rejected"] += 1
+            self.events.append({"stamp": round(now, 4), "event": "trajectory_refused", "reason": "empty"})
             return
+        if stamp > 0 and self.t0_ros + now < stamp - 1e-9:
+            return  # stamped ahead: it starts at its stamp (the running one, if any, goes on until then)
+        self._pending = None
+        if self.node_cfg.wrap_continuous:  # continuous joints: the turn of the trajectory nearest the arm
+            turns = np.round((arm.q - q[0]) / (2.0 * np.pi)) * self.wrap_mask
+            q = q + 2.0 * np.pi * turns
         tau0 = max(0.0, self.t0_ros + now - stamp) if stamp > 0 else 0.0
         try:
             traj = trim_trajectory(t, q, qd, qdd, tau0, q_now=arm.q)
