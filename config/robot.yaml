@@ -59,9 +59,10 @@ ros2:
     settle_s: 0.0  # 0 when the service answers once the blades finished; else their travel time (s)
 
   camera:
-    color_topic: /camera/camera/color/image_raw  # rgb8 (or bgr8)
+    color_topic: /camera/camera/color/image_rect_raw  # rgb8 (or bgr8); the D405 with librealsense >= 2.57: color/image_raw
     depth_topic: /camera/camera/aligned_depth_to_color/image_raw  # 16UC1 (mm) or 32FC1 (m)
-    info_topic: /camera/camera/color/camera_info
+    info_topic: /camera/camera/color/camera_info  # its plumb_bob distortion is taken out of the frames
+    depth_info_topic: /camera/camera/aligned_depth_to_color/camera_info  # published by the simulator; not read
     truth_class_topic: null  # simulator only
     truth_instance_topic: null  # simulator only
     reliability: reliable  # realsense2_camera's default image_qos (SYSTEM_DEFAULT) is reliable

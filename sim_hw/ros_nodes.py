@@ -148,6 +148,8 @@ class SimRobotNodes:
         self.color_pub = cam.create_publisher(Image, rc.camera.color_topic, img_qos)
         self.depth_pub = cam.create_publisher(Image, rc.camera.depth_topic, img_qos)
         self.info_pub = cam.create_publisher(CameraInfo, rc.camera.info_topic, qos(depth=2))
+        self.depth_info_pub = (cam.create_publisher(CameraInfo, rc.camera.depth_info_topic, qos(depth=2))
+                               if rc.camera.depth_info_topic else None)
         self.truth_pubs = {}
         if self.node_cfg.publish_truth:
             for key, topic in (("class_ids", rc.camera.truth_class_topic), ("instance_ids", rc.camera.truth_instance_topic)):
@@ -189,8 +191,7 @@ class SimRobotNodes:
         # the camera info streams (the images come on request): the rules need the intrinsics before a frame
         assert self.runtime is not None  # start() set it (to rt)
         self.runtime.nodes[4].create_timer(
-            0.5, lambda: self.info_pub.publish(encode_camera_info(self.intrinsics, self.t0_ros + self.sim.clock.now(),
-                                                                  CAMERA_FRAME)))
+            0.5, lambda: self._publish_info(self.intrinsics, self.t0_ros + self.sim.clock.now()))
 
     def _publish_state(self) -> None:
         with self.lock:
@@ -239,7 +240,7 @@ class SimRobotNodes:
                 self.rendered_pub.publish(self._string(data=json.dumps({"n": req["n"], "ok": False, "reason": str(e)})))
                 return
         stamp = self.t0_ros + frame.stamp
-        self.info_pub.publish(encode_camera_info(frame.intrinsics, stamp, CAMERA_FRAME))
+        self._publish_info(frame.intrinsics, stamp)
         images = [(pub, frame.extras[key], "mono8" if frame.extras[key].dtype == np.uint8 else "mono16")
                   for key, pub in self.truth_pubs.items()]
         images += [(self.depth_pub, frame.depth_m.astype(np.float32), "32FC1"), (self.color_pub, frame.rgb, "rgb8")]
@@ -495,6 +496,13 @@ class SimRobotNodes:
                 del self.stats["render_ms"][:500]
             self._publish_frame(self.t0_ros + t, res, depth, bad, rc)
 
+    def _publish_info(self, intrinsics, stamp: float) -> None:
+        """The colour camera info and, as realsense2_camera publishes it with align_depth, the aligned depth's."""
+        msg = encode_camera_info(intrinsics, stamp, CAMERA_FRAME)
+        self.info_pub.publish(msg)
+        if self.depth_info_pub is not None:
+            self.depth_info_pub.publish(msg)
+
     def _publish_frame(self, stamp: float, res, depth: np.ndarray, bad: str | None, rc) -> None:
         rgb = res.rgb if self.node_cfg.color_encoding == "rgb8" else res.rgb[..., ::-1]
         if self.node_cfg.depth_encoding == "16UC1":
@@ -515,7 +523,7 @@ class SimRobotNodes:
             stamp -= 5.0
             color_msg = encode_image(rgb, self.node_cfg.color_encoding, stamp, CAMERA_FRAME)
             depth_msg = encode_image(depth_img, self.node_cfg.depth_encoding, stamp, CAMERA_FRAME)
-        self.info_pub.publish(encode_camera_info(self.intrinsics, stamp, CAMERA_FRAME))
+        self._publish_info(self.intrinsics, stamp)
         msgs = []
         for key, pub in self.truth_pubs.items():
             arr = res.class_ids if key == "class_ids" else res.instance_ids

@@ -2,6 +2,10 @@
 stamp; each frame gets the arm pose at its stamp (joint states interpolated) and the hand-eye transform of the
 robot model, so ``T_base_camera`` is ``camera_color_optical_frame`` in ``base_link`` when the frame was taken.
 
+The lens distortion of the camera info (``plumb_bob`` or ``rational_polynomial``: realsense2_camera publishes the
+D405's unrectified) is taken out of the frames ``capture()`` returns (``hardware.ros2.undistort``), so perception
+gets the pinhole images it assumes.
+
 Checks on the way in (a failing message is dropped, logged and counted by reason, see ``drops``):
 encodings (colour ``rgb8``/``bgr8``, depth ``16UC1`` in ``depth_unit_m`` or ``32FC1`` in m), sizes (data
 length, step, colour and depth and camera info agreeing), NaN / infinite / negative depth, stale or
@@ -26,6 +30,7 @@ from hardware.ros2.clock import LockstepClock, RosClock
 from hardware.ros2.config import CameraRosConfig
 from hardware.ros2.convert import BadMessage, decode_camera_info, decode_color, decode_depth, decode_labels, stamp_to_s
 from hardware.ros2.runtime import RosRuntime, qos
+from hardware.ros2.undistort import Undistortion
 from hardware.ros2.validation import DropCounter
 from perception.types import CameraIntrinsics, RGBDFrame
 from planning.robot_model import RobotModel
@@ -43,6 +48,7 @@ class _Frame:
     depth: np.ndarray
     intrinsics: CameraIntrinsics
     extras: dict = field(default_factory=dict)
+    undistortion: Undistortion | None = None  # the lens model to take out at capture (None: pinhole already)
 
 
 class RosCamera(Camera):
@@ -60,6 +66,8 @@ class RosCamera(Camera):
         self.drops = DropCounter("camera", log)
         self.cond = threading.Condition()
         self._info: CameraIntrinsics | None = None
+        self._undistortion: Undistortion | None = None
+        self._undistortion_of: tuple | None = None  # (model, coefficients) it was built for
         self._pending: dict[str, dict[int, object]] = {"color": {}, "depth": {}}
         if self.cfg.truth_class_topic:
             self._pending["class_ids"] = {}
@@ -117,11 +125,18 @@ class RosCamera(Camera):
     def _on_info(self, msg) -> None:
         try:
             K = decode_camera_info(msg)
+            with self.cond:
+                same = self._info == K and self._undistortion_of == (msg.distortion_model, tuple(msg.d))
+            und = self._undistortion if same else Undistortion.of(K, msg.distortion_model, msg.d)
         except BadMessage as e:
             self.drops.drop(e.reason, f"camera info: {e.detail}")
             return
+        except ValueError as e:
+            self.drops.drop("bad_camera_info", f"camera info: {e}")
+            return
         with self.cond:
-            self._info = K
+            self._info, self._undistortion = K, und
+            self._undistortion_of = (msg.distortion_model, tuple(msg.d))
 
     def _on_image(self, key: str, msg) -> None:
         stamp_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
@@ -146,8 +161,8 @@ class RosCamera(Camera):
                 return
             for k, (s, _) in msgs.items():
                 del self._pending[k][s]
-            info = self._info
-        self._assemble(msgs, info)
+            info, und = self._info, self._undistortion
+        self._assemble(msgs, info, und)
 
     def _match(self, stamp_ns: int) -> dict[str, tuple[int, object]] | None:
         """One message of every stream within the pair tolerance of ``stamp_ns``, as (stamp ns, message)
@@ -161,7 +176,7 @@ class RosCamera(Camera):
             found[k] = (best, p[best])
         return found
 
-    def _assemble(self, msgs: dict, info: CameraIntrinsics | None) -> None:
+    def _assemble(self, msgs: dict, info: CameraIntrinsics | None, und: Undistortion | None = None) -> None:
         color = msgs["color"][1]
         stamp = self.clock.from_ros(stamp_to_s(color.header.stamp))  # as the joint states' stamps are read
         try:
@@ -194,7 +209,7 @@ class RosCamera(Camera):
             self._seq += 1
             self.received += 1
             self._last_stamp = stamp
-            self._latest = _Frame(self._seq, stamp, rgb, depth, info, extras)
+            self._latest = _Frame(self._seq, stamp, rgb, depth, info, extras, und)
             self.cond.notify_all()
 
     # ------------------------------------------------------------------ Camera
@@ -238,8 +253,12 @@ class RosCamera(Camera):
         T_base_camera = self.robot.fk(q, CAMERA_FRAME)
         self.captured += 1
         extras = dict(f.extras)
+        rgb, depth = f.rgb, f.depth
+        if f.undistortion is not None:  # here, not on arrival: only the frames used pay for it
+            rgb, depth = f.undistortion.color(rgb), f.undistortion.nearest(depth)
+            extras = {k: f.undistortion.nearest(v) for k, v in extras.items()}
         extras["q"] = q
-        return RGBDFrame(f.rgb, f.depth, f.intrinsics, T_base_camera, f.stamp, extras=extras)
+        return RGBDFrame(rgb, depth, f.intrinsics, T_base_camera, f.stamp, extras=extras)
 
     def _pose_at(self, stamp: float) -> np.ndarray | None:
         deadline = time.monotonic() + self.cfg.pose_timeout_s

@@ -107,10 +107,17 @@ class ShearsRosConfig(Strict):
 class CameraRosConfig(Strict):
     """The D405 through realsense2_camera (align_depth.enable:=true)."""
 
-    color_topic: str = Field("/camera/camera/color/image_raw", description="sensor_msgs/Image colour, rgb8 or bgr8")
+    color_topic: str = Field(
+        "/camera/camera/color/image_rect_raw", description="sensor_msgs/Image colour, rgb8 or bgr8 (realsense-ros 4.55 "
+        "names the D405's colour image_rect_raw: it comes from the depth module; librealsense 2.57 and later: "
+        "/camera/camera/color/image_raw)")
     depth_topic: str = Field(
         "/camera/camera/aligned_depth_to_color/image_raw", description="sensor_msgs/Image depth aligned to colour")
-    info_topic: str = Field("/camera/camera/color/camera_info", description="sensor_msgs/CameraInfo of the colour image")
+    info_topic: str = Field("/camera/camera/color/camera_info", description="sensor_msgs/CameraInfo of the colour image "
+                            "(its plumb_bob distortion is taken out of the frames)")
+    depth_info_topic: str | None = Field(
+        "/camera/camera/aligned_depth_to_color/camera_info", description="sensor_msgs/CameraInfo of the aligned depth "
+        "(the simulator publishes it as realsense2_camera does; the adapter reads the colour one, which it equals)")
     truth_class_topic: str | None = Field(
         None, description="simulator only: per-pixel true class ids (mono8), for the oracle segmenter")
     truth_instance_topic: str | None = Field(
