@@ -104,8 +104,8 @@ def mission(
     Exit code 0 when the vine was pruned (completed); 3 when the mission ran to its end with misses (a line names
     them); 1 when it stopped before its end (stop, e-stop, fault, timeout, error); 2 for bad input, before anything
     moves. SIGINT or SIGTERM stops safely at once (the arm stops smoothly, the shears open, the arm backs out of the
-    canopy, the summary is written); a second one cuts the safe stop short. SIGUSR1 pauses or resumes at the next safe
-    point (the mission timeout does not run while paused).
+    canopy, the summary is written); a second one cuts the safe stop short. SIGUSR1 pauses (a motion under way stops
+    smoothly where it is) or resumes (planned again from there); the mission timeout does not run while paused.
     """
     import signal
 

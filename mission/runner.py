@@ -30,6 +30,7 @@ from behaviours.record import MissionRecord, RegionEnd
 from core.frames import BASE, END_EFFECTOR, SHEARS_TCP
 from hardware.interfaces import Hardware, HardwareError, ShearsState
 from mission.outcome import FINISHED
+from trees.composites import PauseHold
 from trees.mission_tree import create_mission_tree, initialise_blackboard
 
 logger = logging.getLogger(__name__)
@@ -206,8 +207,10 @@ class MissionRunner:
             self.services.region_ends.notify(end)
 
     def _held(self) -> bool:
-        """Whether the tree stands at a pause point, held by the operator."""
+        """Whether the operator's pause holds the tree: at a pause point, or a motion stopped (``PauseHold``)."""
         tip = self.tree.tip()
+        if isinstance(tip, PauseHold):
+            return tip.holding and tip.status == Status.RUNNING
         return isinstance(tip, WaitWhilePaused) and tip.status == Status.RUNNING
 
     def _tick(self) -> None:

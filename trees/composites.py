@@ -1,11 +1,16 @@
-"""Control-flow nodes the mission needs beyond py_trees': a Nav2-style RecoveryNode and a ForEach loop."""
+"""Control-flow nodes the mission needs beyond py_trees': a Nav2-style RecoveryNode, a ForEach loop and the pause hold."""
 
 from __future__ import annotations
 
 from collections.abc import Iterator
 
+import numpy as np
 import py_trees
 from py_trees.common import Access, Status
+
+from behaviours import keys
+from behaviours.base import MissionServices
+from hardware.interfaces import Hardware
 
 
 class RecoveryNode(py_trees.composites.Composite):
@@ -110,3 +115,58 @@ class ForEach(py_trees.composites.Composite):
         self.bb.set(self.item_key, None)
         self.stop(Status.SUCCESS)
         yield self
+
+
+class PauseHold(py_trees.decorators.Decorator):
+    """A motion the operator's pause stops within one tick. While PAUSED is set the child (a plan and the motion it
+    makes) is stopped (RUNNING -> INVALID: a motion under way slows to rest on its own path, a planning job is
+    cancelled) and this node stays RUNNING, holding, until PAUSED is cleared and the arm is at rest; then the child
+    starts again from its beginning, so its plan is made from where the arm stopped. Not paused: the child's status.
+    Reads PAUSED; needs ``hardware`` (the arm) and ``services`` (the event log) at setup."""
+
+    def __init__(self, name: str, child: py_trees.behaviour.Behaviour, paused_key: str = keys.PAUSED) -> None:
+        super().__init__(name=name, child=child)
+        self.paused_key = paused_key
+        self.bb = self.attach_blackboard_client(name=name)
+        self.bb.register_key(key=paused_key, access=Access.READ)
+        self.hardware: Hardware | None = None
+        self.services: MissionServices | None = None
+        self.holding = False
+
+    def setup(self, **kwargs) -> None:
+        self.hardware, self.services = kwargs.get("hardware"), kwargs.get("services")
+        if self.hardware is None or self.services is None:
+            raise RuntimeError(f"{self.name}: setup needs hardware= and services=")
+
+    def _arm_moving(self) -> bool:
+        assert self.hardware is not None  # setup
+        arm = self.hardware.arm
+        return bool(np.max(np.abs(arm.joint_state().qd)) > 1e-6) and not arm.health().estop
+
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        if self.status != Status.RUNNING:
+            self.holding = False
+        paused = bool(self.bb.get(self.paused_key))
+        if paused or self.holding:
+            if self.hardware is None or self.services is None:
+                raise RuntimeError(f"{self.name}: ticked before setup")
+            now = self.hardware.clock.now()
+            if not self.holding:
+                self.holding = True
+                interrupted = self.decorated.status == Status.RUNNING
+                if interrupted:
+                    self.decorated.stop(Status.INVALID)
+                self.services.log.emit("pause_hold", now, node=self.name, interrupted=interrupted)
+            if paused or self._arm_moving():
+                self.feedback_message = "paused: holding" if paused else "resuming: the arm comes to rest"
+                self.status = Status.RUNNING
+                yield self
+                return
+            self.holding = False
+            self.services.log.emit("pause_resume", now, node=self.name)
+            if self.decorated.status != Status.INVALID:
+                self.decorated.stop(Status.INVALID)  # afresh: planned again from where the arm is
+        yield from super().tick()
+
+    def update(self) -> Status:
+        return self.decorated.status

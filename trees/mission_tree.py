@@ -47,7 +47,7 @@ from behaviours.conditions.is_engaged import IsEngaged
 from behaviours.conditions.is_error import IsError
 from behaviours.conditions.is_set import IsSet
 from behaviours.config import MissionConfig
-from trees.composites import ForEach, RecoveryNode
+from trees.composites import ForEach, PauseHold, RecoveryNode
 
 HARDWARE_OK = "/hardware/ok"
 
@@ -72,8 +72,8 @@ def _move(name: str, target: str = "detect", joint_1_offset: float = 0.0, replan
           joint_6_offset: float = 0.0) -> py_trees.behaviour.Behaviour:
     """Plan and execute a move to a named configuration; an aborted motion stops and is re-planned, a plan that failed
     is made again (from where the arm is)."""
-    move = Sequence(name=name, memory=True, children=[
-        PlanMove(f"Plan{name}", target, joint_1_offset, joint_6_offset), ExecuteTrajectory(f"Execute{name}")])
+    move = PauseHold(f"{name}PauseHold", Sequence(name=name, memory=True, children=[
+        PlanMove(f"Plan{name}", target, joint_1_offset, joint_6_offset), ExecuteTrajectory(f"Execute{name}")]))
     replan = Selector(name=f"Replan{name}", memory=True, children=[
         Sequence(name=f"Stop{name}AndReplan", memory=True, children=[
             IsError(f"{name}Aborted?", (keys.EXEC_ABORTED,)), NoteRecovery(f"Note{name}Replan", "replan_after_abort"),
@@ -112,14 +112,16 @@ def create_deploy_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour
 def scan_and_fuse(name: str, what: str, plan: PlanScan, capture: CaptureScanFrames, fuse: FuseScan,
                   then: list[py_trees.behaviour.Behaviour] | None = None, when: IsSet | None = None) -> Sequence:
     """The one "scan again" shape every scan of the mission has: (``when`` the blackboard asks for it,) plan the scan,
-    execute it while capturing frames (``{what}WhileCapturing``, ``Execute{what}``), fuse them, ``then`` whatever
-    uses the fused cloud."""
-    return Sequence(name=name, memory=True, children=[
-        *([when] if when is not None else []),
+    execute it while capturing frames (``{what}WhileCapturing``, ``Execute{what}``; a pause stops both and plans the
+    scan again from where the arm stopped, ``PauseHold``), fuse them, ``then`` whatever uses the fused cloud."""
+    motion = Sequence(name=f"{what}Motion", memory=True, children=[
         plan,
         Parallel(name=f"{what.removesuffix('Scan') or 'Scan'}WhileCapturing",
                  policy=py_trees.common.ParallelPolicy.SuccessOnAll(synchronise=True),
-                 children=[ExecuteTrajectory(f"Execute{what}"), capture]),
+                 children=[ExecuteTrajectory(f"Execute{what}"), capture])])
+    return Sequence(name=name, memory=True, children=[
+        *([when] if when is not None else []),
+        PauseHold(f"{what}PauseHold", motion),
         fuse,
         *(then or []),
     ])
@@ -174,7 +176,8 @@ def create_cut_subtree(config: MissionConfig) -> py_trees.behaviour.Behaviour:
         ExecuteTrajectory("ExecuteJamRetreat"), PlanCut("ReplanAfterJam"), ExecuteTrajectory("ReengageAfterJam")]),
         max_retries=config.max_jam_retries)
     look = [FailureIsSuccess("TolerateNoCutView", LookAtCut("LookAtCut"))] if config.look_after_cut else []
-    steps: list[py_trees.behaviour.Behaviour] = [WaitWhilePaused("PausePoint"), plan, execute, close,
+    approach = PauseHold("ApproachPauseHold", Sequence(name="ApproachCut", memory=True, children=[plan, execute]))
+    steps: list[py_trees.behaviour.Behaviour] = [WaitWhilePaused("PausePoint"), approach, close,
                                                  OpenShears("OpenAfterCut"), *look, RecordCut("CutDone", "executed")]
     if not config.sequential_cuts:  # the thesis' way: back to the detect pose after every cut
         steps.append(_move("BackAfterCut", "detect"))

@@ -248,6 +248,46 @@ def test_pause_holds_the_mission_at_a_safe_point_and_resume_finishes_it() -> Non
     assert state["q"] is not None
 
 
+def test_a_pause_stops_the_arm_within_a_tick_and_resume_plans_again_from_where_it_stopped(tmp_path) -> None:
+    """Paused in the middle of the first scan: the next tick cancels the motion (the arm slows to rest on its own
+    path), the arm stays there while paused, and after the resume the scan is planned again from there."""
+    from behaviours.actions.execute_trajectory import ExecuteTrajectory
+    from hardware.interfaces import MotionStatus
+
+    state: dict = {}
+
+    def operator(runner) -> None:
+        arm, now = runner.hardware.arm, runner.hardware.clock.now()
+        if "motion" not in state:
+            scan = next((n for n in runner.tree.root.iterate() if isinstance(n, ExecuteTrajectory)
+                         and n.name == "ExecuteScan" and n.status == py_trees.common.Status.RUNNING), None)
+            if scan is not None and float(np.max(np.abs(arm.joint_state().qd))) > 0.05:
+                runner.pause()
+                state["motion"], state["paused_at"] = scan.motion, now
+        elif "cancelled" not in state:
+            state["ticks"] = state.get("ticks", 0) + 1
+            if state["ticks"] == 2:  # the tick after the pause cancelled it; the arm's next step begins the stop
+                state["cancelled"] = state["motion"].status()
+        elif "held_q" not in state and now - state["paused_at"] > 1.0:
+            state["held_q"] = arm.joint_state().q
+        elif "resumed" not in state and now - state["paused_at"] > 2.0:
+            state["still_q"] = arm.joint_state().q
+            state["resumed"] = now
+            runner.resume()
+
+    result, sim, runner = run_mission(report_dir=tmp_path / "r", on_tick=operator)
+    assert result.outcome == "completed" and sim.world.collisions == []
+    assert state["cancelled"] in (MotionStatus.STOPPING, MotionStatus.CANCELLED)  # within a tick of the pause
+    assert np.allclose(state["held_q"], state["still_q"])  # at rest where it stopped while paused
+    events = read_events(tmp_path / "r")
+    hold = [e for e in events if e["kind"] == "pause_hold"]
+    assert hold and hold[0]["node"] == "ScanPauseHold" and hold[0]["interrupted"]
+    assert any(e["kind"] == "pause_resume" and e["node"] == "ScanPauseHold" for e in events)
+    scans = [e for e in events if e["kind"] == "plan" and e.get("what") == "scan"]
+    assert len(scans) >= 2 and any(e["robot_time"] >= state["resumed"] for e in scans)  # planned again after it
+    assert 1.5 < result.paused_s <= 3.0
+
+
 def test_every_tree_factory_builds_without_io_and_renders() -> None:
     from behaviours.config import MissionConfig
     from trees import mission_tree as mt
