@@ -71,7 +71,9 @@ ros2:
     max_depth_m: 1.5  # farther depth is dropped (m)
     pair_tolerance_s: 0.005  # colour and depth this close in stamp form one frame (s)
     max_age_s: 0.5  # older frames are stale (s)
-    capture_wait_s: 0.3  # capture() waits this long for a new frame (s)
+    capture_wait_s: 0.3  # capture() waits at least this long for a new frame (s)
+    capture_wait_periods: 2.5  # ... and at least this many measured frame periods (frames slower than 30 Hz)
+    capture_wait_max_s: 3.0  # ... but never longer (s)
     fresh_frames: true  # capture() returns a frame taken after the call
     pose_timeout_s: 0.1  # wait for joint states to cover a frame's stamp (s)
     pose_max_gap_s: 0.05  # joint states around a frame stamp may be this far apart (s)

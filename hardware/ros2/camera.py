@@ -18,6 +18,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import cast
@@ -74,6 +75,7 @@ class RosCamera(Camera):
         if self.cfg.truth_instance_topic:
             self._pending["instance_ids"] = {}
         self._latest: _Frame | None = None
+        self._arrivals: deque[float] = deque(maxlen=11)  # when the last valid frames came (monotonic s)
         self._last_stamp = -np.inf
         self._returned = -1
         self._seq = 0
@@ -210,6 +212,7 @@ class RosCamera(Camera):
             self.received += 1
             self._last_stamp = stamp
             self._latest = _Frame(self._seq, stamp, rgb, depth, info, extras, und)
+            self._arrivals.append(time.monotonic())
             self.cond.notify_all()
 
     # ------------------------------------------------------------------ Camera
@@ -223,7 +226,7 @@ class RosCamera(Camera):
             if not ok:
                 self.drops.drop("dropped", reason)
                 raise CameraError(reason)
-        deadline = time.monotonic() + self.cfg.capture_wait_s
+        deadline = time.monotonic() + self.capture_wait()
 
         def ready() -> bool:
             f = self._latest
@@ -235,8 +238,9 @@ class RosCamera(Camera):
                 left = deadline - time.monotonic()
                 if left <= 0:
                     what = "no frame yet" if self._latest is None else "no new frame"
-                    self.drops.drop("timeout", f"{what} within {self.cfg.capture_wait_s:.2f} s of the capture")
-                    raise CameraError(f"{what} within {self.cfg.capture_wait_s:.2f} s")
+                    waited = self.capture_wait()
+                    self.drops.drop("timeout", f"{what} within {waited:.2f} s of the capture")
+                    raise CameraError(f"{what} within {waited:.2f} s")
                 self.cond.wait(left)
             f = self._latest
             assert f is not None  # ready()
@@ -259,6 +263,15 @@ class RosCamera(Camera):
             extras = {k: f.undistortion.nearest(v) for k, v in extras.items()}
         extras["q"] = q
         return RGBDFrame(rgb, depth, f.intrinsics, T_base_camera, f.stamp, extras=extras)
+
+    def capture_wait(self) -> float:
+        """How long ``capture()`` waits for a frame: ``capture_wait_s``, or ``capture_wait_periods`` of the measured
+        frame period when that is longer (frames come slower than a camera's 30 Hz: a simulator rendering under
+        load), never beyond ``capture_wait_max_s``."""
+        with self.cond:
+            gaps = np.diff(self._arrivals) if len(self._arrivals) > 2 else np.zeros(0)
+        period = float(np.median(gaps)) if len(gaps) else 0.0
+        return min(max(self.cfg.capture_wait_s, self.cfg.capture_wait_periods * period), self.cfg.capture_wait_max_s)
 
     def _pose_at(self, stamp: float) -> np.ndarray | None:
         deadline = time.monotonic() + self.cfg.pose_timeout_s

@@ -131,7 +131,12 @@ class CameraRosConfig(Strict):
         0.005, ge=0.0, le=0.1, description="colour and depth stamps this close form one frame (s)")
     max_age_s: float = Field(0.5, gt=0.0, le=10.0, description="frames older than this are stale (s)")
     capture_wait_s: float = Field(
-        0.3, ge=0.0, le=5.0, description="capture() waits this long for a frame newer than the last one (s)")
+        0.3, ge=0.0, le=5.0, description="capture() waits at least this long for a frame newer than the last one (s)")
+    capture_wait_periods: float = Field(
+        2.5, ge=0.0, le=20.0, description="... and at least this many of the camera's frame periods, as measured (the "
+        "median interval of the last 10 frames: a simulator rendering slowly under load, a camera at a low rate)")
+    capture_wait_max_s: float = Field(
+        3.0, gt=0.0, le=30.0, description="capture() never waits longer than this for a frame (s)")
     fresh_frames: bool = Field(
         True, description="capture() returns a frame taken after the call (waits up to a frame period and the latency)")
     pose_timeout_s: float = Field(
@@ -146,7 +151,8 @@ class MissionNodeConfig(Strict):
     node_name: str = Field("vineprune", description="node name")
     frame_id: str = Field(BASE, description="frame of the published markers and cloud")
     start_service: str = Field("/vineprune/start", description="std_srvs/Trigger: start the mission")
-    pause_service: str = Field("/vineprune/pause", description="std_srvs/Trigger: pause at the next safe point")
+    pause_service: str = Field("/vineprune/pause", description="std_srvs/Trigger: pause (a motion under way stops "
+                               "where it is)")
     resume_service: str = Field("/vineprune/resume", description="std_srvs/Trigger: resume")
     stop_service: str = Field("/vineprune/stop", description="std_srvs/Trigger: stop (the arm stops smoothly)")
     markers_topic: str = Field(

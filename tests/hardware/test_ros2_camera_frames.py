@@ -1,5 +1,6 @@
-"""The lens distortion of realsense2_camera's camera info is taken out of the frames: a point seen where the lens
-put it is found, after undistortion, where the pinhole camera of the same K would have put it."""
+"""The ROS 2 camera adapter's frames without DDS (messages straight into its callbacks): the lens distortion of
+realsense2_camera's camera info is taken out (a point seen where the lens put it is found where the pinhole camera of
+the same K would have put it), and capture() waits as long as the frames' measured period asks."""
 
 from __future__ import annotations
 
@@ -105,3 +106,20 @@ def test_the_camera_adapter_returns_frames_with_the_camera_infos_distortion_take
     bright = np.nonzero(frame.rgb[..., 0] > 127)
     assert np.hypot(bright[0].mean() - rows.mean(), bright[1].mean() - cols.mean()) < 0.6
     assert frame.intrinsics == K and cam.frames_dropped == 0
+
+
+def test_the_capture_wait_follows_the_measured_frame_period(robot) -> None:
+    """Frames 0.4 s apart (a simulator rendering under load): capture() waits 2.5 periods, not the 0.3 s a 30 Hz
+    camera needs; at 30 Hz the configured minimum; never beyond the cap."""
+    from hardware.ros2.camera import RosCamera
+    from hardware.ros2.clock import LockstepClock
+    from hardware.ros2.config import CameraRosConfig
+
+    cam = RosCamera(_Runtime(), CameraRosConfig(), robot, _Poses(robot.named("detect")), LockstepClock())
+    assert cam.capture_wait() == pytest.approx(0.3)  # no frame yet
+    cam._arrivals.extend(100.0 + 0.4 * np.arange(8))
+    assert cam.capture_wait() == pytest.approx(1.0)
+    cam._arrivals.extend(200.0 + np.arange(11) / 30.0)
+    assert cam.capture_wait() == pytest.approx(0.3)
+    cam._arrivals.extend(300.0 + 5.0 * np.arange(11))
+    assert cam.capture_wait() == pytest.approx(3.0)
