@@ -56,6 +56,13 @@ class MissionResult:
     rules: object = None  # the rules stage (its per-region plans feed the evaluation)
     paused_s: float = 0.0  # robot time the operator held the mission paused (not counted by the timeout)
     final_state: dict = field(default_factory=dict)  # the arm and the shears as the mission left them
+    compute_blocking_s: float = 0.0  # the compute the arm stood still for (ticks that began with it at rest)
+
+    @property
+    def cycle_time_s(self) -> float:
+        """What the operator waits for, pauses left out: the robot time, plus the compute the arm stood still for
+        (on the fake that compute runs with the clock stopped; on the robot the arm would wait for it)."""
+        return self.robot_time_s - self.paused_s + self.compute_blocking_s
 
     @property
     def ok(self) -> bool:
@@ -213,6 +220,9 @@ class MissionRunner:
             return tip.holding and tip.status == Status.RUNNING
         return isinstance(tip, WaitWhilePaused) and tip.status == Status.RUNNING
 
+    def _arm_moving(self) -> bool:
+        return bool(np.max(np.abs(self.hardware.arm.joint_state().qd)) > 1e-6)
+
     def _tick(self) -> None:
         """One tick. A signal's ``_StopNow`` cuts it short and leaves the tree interrupted with the stop latched: the
         next tick runs the safe stop. An error inside it is logged with its traceback and stops the mission safely the
@@ -274,9 +284,14 @@ class MissionRunner:
         sim0 = self.sim_time()
         ticks = 0
         stopping_since: float | None = None
+        blocking = 0.0  # compute of ticks that began with the arm at rest (and not paused): the arm waited for it
         try:
             while True:
+                at_rest = not self._arm_moving() and not self._held()
+                w0, s0 = time.perf_counter(), self.sim_time()
                 self._tick()
+                if at_rest:
+                    blocking += max(0.0, time.perf_counter() - w0 - (self.sim_time() - s0))
                 ticks += 1
                 status = self.tree.root.status
                 if on_tick is not None:
@@ -318,6 +333,6 @@ class MissionRunner:
         self.services.log.emit("final_state", self.hardware.clock.now(), **final)
         self._end_open_regions(rec.outcome)
         result = MissionResult(rec.outcome, rec.reason, self.hardware.clock.now(), compute, rec, ticks,
-                               paused_s=self._held_s, final_state=final)
+                               paused_s=self._held_s, final_state=final, compute_blocking_s=blocking)
         result.rules = self.services.rules
         return result

@@ -19,6 +19,8 @@ def build_summary(result: MissionResult, sim=None, extra: dict | None = None) ->
         "reason": result.reason,
         "robot_time_s": round(result.robot_time_s, 3),
         "compute_time_s": round(result.compute_time_s, 3),
+        "compute_blocking_s": round(result.compute_blocking_s, 3),
+        "cycle_time_s": round(result.cycle_time_s, 3),
         "paused_s": round(result.paused_s, 3),
         "ticks": result.ticks,
         "regions_detected": rec.detections,
@@ -65,7 +67,10 @@ def _recoveries(names: list[str]) -> str:
 
 
 def print_summary(console: Console, summary: dict) -> None:
-    table = Table(title=f"mission {summary['outcome']}: robot time {summary['robot_time_s']:.1f} s, "
+    cycle = summary.get("cycle_time_s")
+    waited = "" if cycle is None else (f"cycle time {cycle:.1f} s (the arm waited {summary['compute_blocking_s']:.1f} s "
+                                       "on compute), ")
+    table = Table(title=f"mission {summary['outcome']}: {waited}robot time {summary['robot_time_s']:.1f} s, "
                         f"compute {summary['compute_time_s']:.1f} s")
     for col in ("region", "class", "status", "decision", "planned", "executed", "missed", "recoveries"):
         if col == "recoveries":  # on one line, cut short on a narrow terminal (summary.json has them all)

@@ -9,8 +9,7 @@ import py_trees
 from py_trees.common import Access, Status
 
 from behaviours import keys
-from behaviours.base import MissionServices
-from hardware.interfaces import Hardware
+from behaviours.base import Hardware, MissionServices  # the hardware's type, as the leaves know it
 
 
 class RecoveryNode(py_trees.composites.Composite):

@@ -286,6 +286,9 @@ def test_a_pause_stops_the_arm_within_a_tick_and_resume_plans_again_from_where_i
     scans = [e for e in events if e["kind"] == "plan" and e.get("what") == "scan"]
     assert len(scans) >= 2 and any(e["robot_time"] >= state["resumed"] for e in scans)  # planned again after it
     assert 1.5 < result.paused_s <= 3.0
+    # what the operator waits for: the pause left out, the compute the arm stood still for added
+    assert 0.0 < result.compute_blocking_s <= result.compute_time_s
+    assert result.cycle_time_s <= result.robot_time_s + result.compute_blocking_s - 1.5
 
 
 def test_every_tree_factory_builds_without_io_and_renders() -> None:
