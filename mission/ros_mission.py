@@ -118,9 +118,12 @@ class MissionNode:
     """Ties the runner to the node's services and publishers (operator commands are queued by the executor
     thread and applied between ticks on the runner's thread)."""
 
-    def __init__(self, io, runner: MissionRunner | None = None) -> None:
+    def __init__(self, io, runner: MissionRunner | None = None, hardware=None) -> None:
         self.io = io
         self.runner = runner
+        self.hardware = hardware  # the robot's (for the diagnostics; None: the mission's only)
+        self._state: dict[str, Any] = {"state": "waiting_for_start"}
+        io.status_source = self.status
         self.started = threading.Event()
         self.cancelled = False
         self.commands: queue.Queue[str] = queue.Queue()
@@ -137,7 +140,44 @@ class MissionNode:
         if self.started.is_set():
             return False, "the mission is already running"
         self.started.set()
+        self._state = {"state": "running"}
         return True, "mission started"
+
+    def status(self) -> tuple[dict, list[tuple[str, str, str, dict]]]:
+        """The status message (the mission's state, step, region, cuts, robot time) and the diagnostics of the arm,
+        the camera, the shears and the mission (``MissionInterface.status_source``; called on the executor's
+        thread: it reads what ``on_tick`` last wrote and the hardware's own thread-safe state)."""
+        st = dict(self._state)
+        diags: list[tuple[str, str, str, dict]] = []
+        hw = self.hardware
+        if hw is not None:
+            h = hw.arm.health()
+            diags.append(("vineprune: arm", "error" if not h.ok else "ok",
+                          "e-stop" if h.estop else (f"fault: {h.fault}" if h.fault else "ok"),
+                          {"estop": h.estop, "fault": h.fault or ""}))
+            cam = hw.camera
+            received, dropped = getattr(cam, "received", None), getattr(cam, "frames_dropped", None)
+            diags.append(("vineprune: camera", "warn" if not received else "ok",
+                          "no frame yet" if not received else "streaming",
+                          {"frames": received, "dropped": dropped, "captured": getattr(cam, "captured", None)}))
+            try:
+                shears = hw.shears.state().value
+                level = "error" if shears == "fault" else "ok"
+            except Exception as e:  # noqa: BLE001 - a diagnostic must never take the node down
+                shears, level = f"unknown ({e})", "warn"
+            diags.append(("vineprune: shears", level, shears, {"state": shears}))
+            st["stamp_s"] = float(hw.clock.ros_now()) if hasattr(hw.clock, "ros_now") else 0.0
+        outcome = st.get("outcome", "")
+        level = "error" if outcome in ("aborted", "failed", "timeout") else "warn" if st["state"] == "stopping" else "ok"
+        diags.append(("vineprune: mission", level, st["state"] + (f": {outcome}" if outcome else ""),
+                      {k: v for k, v in st.items() if k not in ("state", "stamp_s")}))
+        return st, diags
+
+    def finish(self, result: MissionResult) -> None:
+        """The mission ended: the status says how, at once."""
+        self._state = {"state": "ended", "outcome": result.outcome, "reason": result.reason,
+                       "robot_time_s": round(result.robot_time_s, 3), "cycle_time_s": round(result.cycle_time_s, 3)}
+        self.io.publish_status(force=True)
 
     def _stop(self) -> tuple[bool, str]:
         if not self.started.is_set():
@@ -152,6 +192,22 @@ class MissionNode:
             return False, "the mission has not started"
         self.commands.put(cmd)
         return True, f"{cmd} requested"
+
+    def _note_state(self, runner: MissionRunner, now: float) -> None:
+        """What the status says during the mission (published at once when the state changes)."""
+        rec = runner.record
+        region = runner.bb.get(keys.REGION)
+        tip = runner.tree.tip()
+        state = ("stopping" if runner.bb.get(keys.STOP) is not None else "paused" if runner.bb.get(keys.PAUSED)
+                 else "running")
+        cuts = [c for r in rec.regions for c in r.cuts]
+        changed = state != self._state.get("state")
+        self._state = {"state": state, "step": "" if tip is None else tip.name,
+                       "region": None if region is None else int(region.id), "regions": len(rec.regions),
+                       "cuts_planned": len(cuts), "cuts_executed": sum(c.status == "executed" for c in cuts),
+                       "robot_time_s": round(float(now), 3)}
+        if changed:
+            self.io.publish_status(force=True)
 
     def wait_for_start(self, poll=None) -> bool:
         while not self.started.wait(0.1):
@@ -179,6 +235,7 @@ class MissionNode:
             {"pause": runner.pause, "resume": runner.resume, "stop": runner.request_stop}[cmd]()
         self._ticks += 1
         now = runner.hardware.clock.now()
+        self._note_state(runner, now)
         if self._ticks % self.io.cfg.snapshot_every_ticks == 0 and self.io.wants_snapshot():
             self.io.publish_snapshot(tree_snapshot(runner.tree, self._ticks, now))
         rec = runner.record
@@ -291,7 +348,7 @@ def run_ros_mission(config: Config, ros_cfg: Ros2Config | None = None, report_di
         rr.wait_ready(ready_timeout_s or ros_cfg.arm.ready_timeout_s)
         rules = rules or _default_rules(config, rr.camera.intrinsics)
         io = MissionInterface(rr.runtime, ros_cfg.node)
-        node = MissionNode(io)
+        node = MissionNode(io, hardware=rr.hardware)
         if on_ready is not None:
             on_ready(rr)
         if not autostart:
@@ -307,6 +364,7 @@ def run_ros_mission(config: Config, ros_cfg: Ros2Config | None = None, report_di
         node.started.set()
         with runner.signals_stop():
             result = runner.run(on_tick=node.on_tick)
+        node.finish(result)
         stats = rr.stats()
         if driver is not None:
             stats["lockstep_wait_s"] = {k: round(v, 2) for k, v in driver.wait_s.items()}

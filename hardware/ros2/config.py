@@ -162,6 +162,13 @@ class MissionNodeConfig(Strict):
     snapshot_topic: str = Field(
         "/vineprune/tree_snapshot", description="std_msgs/String, JSON snapshot of the tree at each tick")
     events_topic: str = Field("/vineprune/events", description="std_msgs/String, one JSON mission event a message")
+    status_topic: str = Field(
+        "/vineprune/status", description="std_msgs/String (latched), JSON: the mission's state (waiting_for_start, "
+        "running, paused, stopping, ended), its step, region and cuts; at status_hz from the node's start, on every change")
+    diagnostics_topic: str = Field(
+        "/diagnostics", description="diagnostic_msgs/DiagnosticArray at status_hz: the arm, the camera, the shears and "
+        "the mission, as diagnostic_aggregator and rqt_robot_monitor read them")
+    status_hz: float = Field(1.0, gt=0.0, le=50.0, description="rate of the status and diagnostics messages (Hz)")
     snapshot_every_ticks: int = Field(1, ge=1, le=1000, description="publish a tree snapshot every n ticks")
     autostart: bool = Field(False, description="start at once instead of waiting for the start service")
 

@@ -1,7 +1,9 @@
 """What the vineprune node offers on ROS 2: operator services (std_srvs/Trigger start, pause, resume, stop)
 and what it publishes: pruning points (visualization_msgs/MarkerArray, labelled ``Plant.Region.Order``), the
 fused cloud (sensor_msgs/PointCloud2 with ``class_id`` and ``instance`` fields), a JSON snapshot of the tree
-per tick and the mission events (std_msgs/String). Plain data in; the tree lives in ``mission.ros_mission``."""
+per tick and the mission events (std_msgs/String), and from the node's start, at ``status_hz``, the mission's status
+(std_msgs/String JSON, latched) and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray: arm, camera, shears, mission).
+Plain data in; the tree lives in ``mission.ros_mission``."""
 
 from __future__ import annotations
 
@@ -106,6 +108,24 @@ def marker_array(cuts: list[dict], frame_id: str = BASE, stamp_s: float = 0.0):
     return out
 
 
+LEVELS = ("ok", "warn", "error", "stale")  # diagnostic_msgs/DiagnosticStatus levels 0..3
+
+
+def diagnostic_array(entries: list[tuple[str, str, str, dict]], stamp_s: float = 0.0):
+    """A DiagnosticArray of (name, level ``LEVELS``, message, {key: value}) entries, hardware id ``vineprune``."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    out = DiagnosticArray()
+    out.header.stamp = s_to_stamp(stamp_s)
+    for name, level, message, values in entries:
+        st = DiagnosticStatus()
+        st.level = bytes([LEVELS.index(level)])
+        st.name, st.message, st.hardware_id = name, message, "vineprune"
+        st.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
+        out.status.append(st)
+    return out
+
+
 class MissionInterface:
     """The node's services and publishers. Set ``on_start`` etc. to callables returning (success, message)."""
 
@@ -130,7 +150,15 @@ class MissionInterface:
         self.cloud = self.node.create_publisher(PointCloud2, self.cfg.cloud_topic, qos(depth=1, latched=True))
         self.snapshot = self.node.create_publisher(String, self.cfg.snapshot_topic, qos(depth=10))
         self.events = self.node.create_publisher(String, self.cfg.events_topic, qos(depth=200, latched=True))
-        self.published = {"markers": 0, "cloud": 0, "snapshot": 0, "events": 0}
+        self.status = self.node.create_publisher(String, self.cfg.status_topic, qos(depth=1, latched=True))
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.diagnostics = self.node.create_publisher(DiagnosticArray, self.cfg.diagnostics_topic, qos(depth=10))
+        self.published = {"markers": 0, "cloud": 0, "snapshot": 0, "events": 0, "status": 0, "diagnostics": 0}
+        # what the status timer publishes: () -> (status dict, [(name, level, message, {key: value})])
+        self.status_source: Callable[[], tuple[dict, list[tuple[str, str, str, dict]]]] | None = None
+        self._last_status: str | None = None
+        self.node.create_timer(1.0 / self.cfg.status_hz, self.publish_status)
 
     def _call(self, attr: str, response):
         try:
@@ -139,6 +167,21 @@ class MissionInterface:
             ok, message = False, f"error: {e}"
         response.success, response.message = bool(ok), str(message)
         return response
+
+    def publish_status(self, force: bool = False) -> None:
+        """The status (latched: a late subscriber gets the last one) and the diagnostics, from ``status_source``
+        (the status timer calls this at ``status_hz``; the mission calls it with ``force`` when its state changes)."""
+        if self.status_source is None:
+            return
+        status, diagnostics = self.status_source()
+        text = json.dumps(status, sort_keys=True)
+        if force and text == self._last_status:
+            return
+        self._last_status = text
+        self.status.publish(self._string(data=text))
+        self.published["status"] += 1
+        self.diagnostics.publish(diagnostic_array(diagnostics, status.get("stamp_s", 0.0)))
+        self.published["diagnostics"] += 1
 
     def wants_snapshot(self) -> bool:
         return self.snapshot.get_subscription_count() > 0

@@ -173,9 +173,22 @@ def test_node_services_start_pause_resume_stop(robot) -> None:
 
     sim_cfg = cfg.sim.model_copy(deep=True)
     with sim_nodes(ros, sim_cfg=sim_cfg) as sim, RosRuntime(ros.network, name="operator") as op:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from std_msgs.msg import String
+
+        states: list[dict] = []
+        diagnostics: list = []
+        op.node.create_subscription(String, ros.node.status_topic, lambda m: states.append(json.loads(m.data)),
+                                    qos(depth=50, latched=True))
+        op.node.create_subscription(DiagnosticArray, ros.node.diagnostics_topic, diagnostics.append, qos(depth=50))
         th = threading.Thread(target=run, daemon=True)
         th.start()
         assert wait_until(lambda: bool(runners), 30.0)
+        # idle, waiting for the start: the status and the diagnostics come all the same
+        assert wait_until(lambda: any(s["state"] == "waiting_for_start" for s in states) and bool(diagnostics), 10.0)
+        names = {st.name: st for st in diagnostics[-1].status}
+        assert set(names) == {"vineprune: arm", "vineprune: camera", "vineprune: shears", "vineprune: mission"}
+        assert names["vineprune: arm"].level == b"\x00" and names["vineprune: shears"].message == "open"
         assert not _call(op, ros.node.pause_service).success  # nothing to pause before the start
         time.sleep(0.5)
         assert np.allclose(sim.arm.q, local.robot.named("fold"))  # waits for the start service
@@ -192,7 +205,11 @@ def test_node_services_start_pause_resume_stop(robot) -> None:
         assert _call(op, ros.node.stop_service).success
         th.join(30.0)
         assert not th.is_alive()
+        assert wait_until(lambda: states[-1]["state"] == "ended", 5.0)
     assert out["outcome"] == "stopped" and "operator" in out["reason"]
+    seen = [s["state"] for s in states]
+    assert {"waiting_for_start", "running", "paused", "stopping", "ended"} <= set(seen), seen
+    assert states[-1]["outcome"] == "stopped" and seen.index("paused") < seen.index("stopping")
 
 
 @pytest.mark.slow
