@@ -598,27 +598,63 @@ def bench_planning_cmd(
     typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
 
 
-@ros_app.command("run")
+@ros_app.command("run", context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
 def ros_run(
+    ctx: typer.Context,
     config: Annotated[Path, typer.Option("--config", "-c", help="Robot config with a ros2 section (config/robot.yaml).")],
     report: Annotated[Path | None, typer.Option("--report", help="Directory for the event log and summary.")] = None,
 ) -> None:
-    """Run the mission tree on the real Gen3, shears and D405 through ROS 2 (start/pause/resume/stop services)."""
+    """Run the mission tree on the real Gen3, shears and D405 through ROS 2 (start/pause/resume/stop services).
+
+    ROS arguments go after --ros-args as for any ROS 2 node: parameters (-p arm.trajectory_topic:=/x, --params-file
+    FILE: the ros2 config keys, over the robot YAML's), remappings and the namespace (-r __ns:=/robot1),
+    use_sim_time. `vineprune ros params` lists the parameters."""
+    from hardware.ros2.parameters import parameter_overrides
     from mission.config import ConfigError
     from mission.report import ReportDirError
     from mission.ros_mission import load_robot_config, run_ros_mission
 
+    ros_args = _ros_args(ctx.args)
     try:
         cfg, ros_cfg = load_robot_config(config)
-    except ConfigError as e:
+        overrides = parameter_overrides(ros_args, ros_cfg)
+        if overrides:
+            cfg, ros_cfg = load_robot_config(config, overrides)
+    except (ConfigError, ValueError) as e:
         raise _fail(str(e)) from None
     if report is not None:
         _prepare_report(report)
     try:
-        summary = run_ros_mission(cfg, ros_cfg, report_dir=report)
+        summary = run_ros_mission(cfg, ros_cfg, report_dir=report, ros_args=ros_args)
     except (ConfigError, ReportDirError) as e:  # found before the arm moves (the segmenter, the report)
         raise _fail(str(e)) from None
     _exit_with(summary.get("outcome", "failed"), summary.get("reason", ""))
+
+
+def _ros_args(extra: list[str]) -> list[str]:
+    """The command line's ROS arguments (from ``--ros-args`` on); anything else left over is bad input."""
+    if not extra:
+        return []
+    if extra[0] != "--ros-args":
+        raise _fail(f"unexpected argument {extra[0]!r} (ROS arguments go after --ros-args)")
+    return list(extra)
+
+
+@ros_app.command("params")
+def ros_params(
+    config: Annotated[Path | None, typer.Option("--config", "-c", help="Robot config with a ros2 section.")] = None,
+) -> None:
+    """List the node's ROS parameters (the ros2 config keys) with the values a config gives them."""
+    from hardware.ros2.parameters import leaves
+    from mission.config import ConfigError
+    from mission.ros_mission import load_robot_config
+
+    try:
+        _, ros_cfg = load_robot_config(config)
+    except ConfigError as e:
+        raise _fail(str(e)) from None
+    for name, value in leaves(ros_cfg).items():
+        typer.echo(f"{name}: {json.dumps(value)}")
 
 
 # ---------------------------------------------------------------------------------------------- config / robot

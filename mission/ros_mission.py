@@ -317,14 +317,17 @@ def _default_rules(config: Config, intrinsics):
 def run_ros_mission(config: Config, ros_cfg: Ros2Config | None = None, report_dir: str | Path | None = None,
                     rules=None, segmenter=None, static_world=None, ground_z: float | None = None,
                     autostart: bool | None = None, jobs: str = "inline", ready_timeout_s: float | None = None,
-                    vine_name: str = "robot", on_ready=None, lockstep: bool = False) -> dict:
+                    vine_name: str = "robot", on_ready=None, lockstep: bool = False,
+                    ros_args: list[str] | None = None) -> dict:
     """Run the mission tree on the robot over ROS 2 (the real one, or the simulated nodes) and return the
     summary. Waits for joint states, the controller, the shears service and a camera frame, then for the
     start service unless ``autostart`` (default ``ros2.node.autostart``). SIGINT and SIGTERM stop safely.
 
     ``static_world``: a callable giving the CollisionWorld of what is known before perception (default: the
     ``ros2.scene`` site); ``segmenter``: a perception Segmenter (default: the oracle when the camera has the
-    simulator's truth topics); ``rules``: the rules stage (default: ``perception.rules_stage.RulesStage``)."""
+    simulator's truth topics); ``rules``: the rules stage (default: ``perception.rules_stage.RulesStage``);
+    ``ros_args``: ``--ros-args ...`` (remappings, the namespace, use_sim_time; its parameters must already be in
+    ``ros_cfg``: ``hardware.ros2.parameters.parameter_overrides``)."""
     from hardware.ros2.mission_io import MissionInterface
     from hardware.ros2.robot import connect
 
@@ -337,7 +340,7 @@ def run_ros_mission(config: Config, ros_cfg: Ros2Config | None = None, report_di
 
         ground_z = ros_cfg.scene.ground_z_m
     segmenter = segmenter or _default_segmenter(config, ros_cfg)
-    rr = connect(ros_cfg, robot, name="vineprune_hw", lockstep=lockstep)
+    rr = connect(ros_cfg, robot, name="vineprune_hw", lockstep=lockstep, ros_args=ros_args)
     try:
         driver = None
         if lockstep:
@@ -347,7 +350,7 @@ def run_ros_mission(config: Config, ros_cfg: Ros2Config | None = None, report_di
             driver.wait_ready(ready_timeout_s or ros_cfg.arm.ready_timeout_s)
         rr.wait_ready(ready_timeout_s or ros_cfg.arm.ready_timeout_s)
         rules = rules or _default_rules(config, rr.camera.intrinsics)
-        io = MissionInterface(rr.runtime, ros_cfg.node)
+        io = MissionInterface(rr.runtime, ros_cfg.node, ros_cfg)
         node = MissionNode(io, hardware=rr.hardware)
         if on_ready is not None:
             on_ready(rr)

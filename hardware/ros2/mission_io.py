@@ -127,16 +127,21 @@ def diagnostic_array(entries: list[tuple[str, str, str, dict]], stamp_s: float =
 
 
 class MissionInterface:
-    """The node's services and publishers. Set ``on_start`` etc. to callables returning (success, message)."""
+    """The node's services and publishers. Set ``on_start`` etc. to callables returning (success, message).
+    With ``ros_cfg`` (a ``Ros2Config``) the node declares its parameters (``hardware.ros2.parameters``)."""
 
-    def __init__(self, runtime: RosRuntime, cfg: MissionNodeConfig | None = None) -> None:
+    def __init__(self, runtime: RosRuntime, cfg: MissionNodeConfig | None = None, ros_cfg=None) -> None:
         from sensor_msgs.msg import PointCloud2
         from std_msgs.msg import String
         from std_srvs.srv import Trigger
         from visualization_msgs.msg import MarkerArray
 
         self.cfg = cfg or MissionNodeConfig()
-        self.node = runtime.add_node(self.cfg.node_name)
+        self.node = runtime.add_node(self.cfg.node_name, parameter_services=ros_cfg is not None)
+        if ros_cfg is not None:  # ``ros2 param list / get /vineprune`` show what the mission runs with
+            from hardware.ros2.parameters import declare_read_only
+
+            declare_read_only(self.node, ros_cfg)
         self.on_start: Callable[[], tuple[bool, str]] = lambda: (False, "no mission")
         self.on_pause: Callable[[], tuple[bool, str]] = lambda: (False, "no mission")
         self.on_resume: Callable[[], tuple[bool, str]] = lambda: (False, "no mission")

@@ -60,14 +60,14 @@ class RosRobot:
 
 
 def connect(cfg: Ros2Config | None = None, robot: RobotModel | None = None, runtime: RosRuntime | None = None,
-            name: str = "vineprune_hw", lockstep: bool = False) -> RosRobot:
+            name: str = "vineprune_hw", lockstep: bool = False, ros_args: list[str] | None = None) -> RosRobot:
     """Create the adapters (nothing waits here; call ``wait_ready``). ``robot``: the model whose hand-eye and
     limits the camera pose and the stops use. ``lockstep``: robot time is a simulator's, moved by a
-    ``LockstepDriver`` (see ``hardware.ros2.lockstep``)."""
+    ``LockstepDriver`` (see ``hardware.ros2.lockstep``). ``ros_args``: the command line's ``--ros-args ...``."""
     cfg = cfg or Ros2Config()
     robot = robot or RobotModel()
     owns = runtime is None
-    runtime = runtime or RosRuntime(cfg.network, name=name)
+    runtime = runtime or RosRuntime(cfg.network, name=name, ros_args=ros_args)
     clock = LockstepClock() if lockstep else RosClock(runtime.node)
     arm: RosArm | KortexArm
     if cfg.arm.backend == "kortex_api":

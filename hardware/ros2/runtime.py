@@ -65,12 +65,14 @@ def qos(depth: int = 10, reliable: bool = True, latched: bool = False) -> QoSPro
 class RosRuntime:
     """A context, its nodes and a spinning executor. ``close()`` (or the context manager) shuts it down."""
 
-    def __init__(self, net: NetworkConfig | None = None, name: str = "vineprune_hw", threads: int = 1) -> None:
+    def __init__(self, net: NetworkConfig | None = None, name: str = "vineprune_hw", threads: int = 1,
+                 ros_args: list[str] | None = None) -> None:
         self.net = net or NetworkConfig()
         with _env_lock:
             apply_network_env(self.net)
             self.context = Context()
-            self.context.init(domain_id=self.net.domain_id)
+            # ``ros_args`` (``--ros-args ...``): remappings, the namespace, parameters, use_sim_time for every node
+            self.context.init(args=["vineprune", *ros_args] if ros_args else None, domain_id=self.net.domain_id)
         self.domain_id = self.context.get_domain_id()
         self.executor = (SingleThreadedExecutor(context=self.context) if threads <= 1
                          else MultiThreadedExecutor(num_threads=threads, context=self.context))
@@ -80,8 +82,8 @@ class RosRuntime:
         self._thread = threading.Thread(target=self._spin, name=f"{name}-executor", daemon=True)
         self._thread.start()
 
-    def add_node(self, name: str, namespace: str | None = None) -> Node:
-        node = Node(name, context=self.context, namespace=namespace, start_parameter_services=False)
+    def add_node(self, name: str, namespace: str | None = None, parameter_services: bool = False) -> Node:
+        node = Node(name, context=self.context, namespace=namespace, start_parameter_services=parameter_services)
         self.nodes.append(node)
         self.executor.add_node(node)
         return node

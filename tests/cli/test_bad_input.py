@@ -363,3 +363,14 @@ def test_a_vine_through_the_robot_is_refused_before_anything_moves(tmp_path: Pat
     r = runner.invoke(app, ["mission", "--no-live", "--vine", str(path), "--report", str(tmp_path / "rep")])
     assert_refused(r, str(path), "organ 11 (cane).points", what)
     assert nothing_moves["motions"] == 0 and os.listdir(tmp_path / "rep") == []
+
+
+@pytest.mark.parametrize(("extra", "names"), [
+    (["--ros-args", "-p", "arm.nonsense:=3"], ("'arm.nonsense'",)),
+    (["--ros-args", "-p", "camera.max_age_s:=-1"], ("ros2.camera.max_age_s",)),
+    (["--ros-args", "-p", "node.status_hz:=fast"], ("ros2.node.status_hz",)),
+    (["stray"], ("'stray'", "--ros-args")),
+])
+def test_ros_run_refuses_bad_ros_arguments_before_it_connects(monkeypatch, extra, names) -> None:
+    monkeypatch.setattr(mission.ros_mission, "run_ros_mission", lambda *a, **k: pytest.fail("connected"))
+    assert_refused(runner.invoke(app, ["ros", "run", "--config", str(ROBOT_YAML), *extra]), *names)
