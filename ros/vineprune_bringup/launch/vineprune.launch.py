@@ -30,7 +30,7 @@ def generate_launch_description() -> LaunchDescription:
                           "depth_module.color_profile": "848x480x30"}.items())
     node = ExecuteProcess(
         cmd=["vineprune", "ros", "run", "--config", config, "--report", report, "--ros-args", "--params-file", params],
-        output="screen", sigterm_timeout="30")  # SIGTERM stops the mission safely: give it the time to back out
+        output="screen", sigterm_timeout="30")  # the SIGINT of a shutdown stops it safely: 30 s to back out
     return LaunchDescription([
         DeclareLaunchArgument("robot_ip", description="the Gen3's IP address"),
         DeclareLaunchArgument("config", description="the robot config (config/robot.yaml of vineprune, measured)"),
