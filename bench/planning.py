@@ -22,7 +22,7 @@ from sim_hw.geometry import point_at, tangent_at
 from sim_hw.planning_scene import planning_world, to_base
 from sim_hw.procedural import generate_vine
 from sim_hw.sim import build_sim, truth_params
-from sim_hw.vine import Vine
+from sim_hw.vine import Vine, VineError
 
 
 @dataclass
@@ -66,12 +66,18 @@ def bench_planning(cases: int = 200, seed: int = 0, execute: bool = True, robot_
     pcfg = planning_cfg or PlanningConfig()
     per_kind = {"cane": cases - cases // 2, "spur_arm": cases // 2}
     picked: list[tuple[int, float, BenchTarget]] = []
+    refused: list[int] = []  # vines the fake refuses at their base (wood through or against the folded arm)
     vine_seed = seed * 1000
     while any(v > 0 for v in per_kind.values()):
         vine_seed += 1
         sim_cfg = SimConfig(seed=vine_seed)
         vine = generate_vine(sim_cfg.procedural, vine_seed)
         base_d = float(rng.uniform(0.35, 0.5))
+        try:
+            build_sim(SimConfig(seed=vine_seed, base=BaseConfig(xyz_m=(0.0, -base_d, 0.5))), vine=vine, robot=robot)
+        except VineError:
+            refused.append(vine_seed)
+            continue
         for t in truth_targets(vine, sim_cfg):
             if per_kind[t.kind] > 0:
                 per_kind[t.kind] -= 1
@@ -148,6 +154,7 @@ def bench_planning(cases: int = 200, seed: int = 0, execute: bool = True, robot_
         "fine_check_resolution_rad": fine_res,
         "fake_collisions": sum(r.get("fake_collisions", 0) for r in rows),
         "fake_limit_violations": sum(r.get("fake_violations", 0) for r in rows),
+        "vines_refused": refused,
         "seed": seed,
         "targets": {"success_rate": 0.95, "spur_arm_success_rate": 0.90, "plan_ms_median": 150, "plan_ms_p95": 1000,
                     "duration_over_optimal_median": 1.10, "collisions": 0},
