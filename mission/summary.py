@@ -68,10 +68,13 @@ def _recoveries(names: list[str]) -> str:
 
 def print_summary(console: Console, summary: dict) -> None:
     cycle = summary.get("cycle_time_s")
-    waited = "" if cycle is None else (f"cycle time {cycle:.1f} s (the arm waited {summary['compute_blocking_s']:.1f} s "
-                                       "on compute), ")
-    table = Table(title=f"mission {summary['outcome']}: {waited}robot time {summary['robot_time_s']:.1f} s, "
-                        f"compute {summary['compute_time_s']:.1f} s")
+    if cycle is None:
+        times = f"robot time {summary['robot_time_s']:.1f} s, compute {summary['compute_time_s']:.1f} s"
+    else:  # what the operator waits for: the robot's time and the compute the arm stood still for
+        paused = summary.get("paused_s") or 0.0
+        times = (f"cycle {cycle:.1f} s (robot {summary['robot_time_s']:.1f}" + (f" - paused {paused:.1f}" if paused else "")
+                 + f" + compute {summary['compute_blocking_s']:.1f} s)")
+    table = Table(title=f"mission {summary['outcome']}: {times}")
     for col in ("region", "class", "status", "decision", "planned", "executed", "missed", "recoveries"):
         if col == "recoveries":  # on one line, cut short on a narrow terminal (summary.json has them all)
             table.add_column(col, no_wrap=True, overflow="ellipsis", max_width=12)
