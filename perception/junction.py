@@ -75,12 +75,16 @@ def _median_radius(o: Organ, upto_m: float | None = None) -> float | None:
 
 def junction_emergence(child: Organ, parent: Organ, parent_points: np.ndarray, around_s: float, child_window_m: float,
                        parent_window_m: float, min_points: int, max_misfit_m: float = np.inf,
-                       fit_parent_radius: bool = False, fit_child_radius: bool = False) -> Junction | None:
+                       fit_parent_radius: bool = False, fit_child_radius: bool = False,
+                       min_angle_deg: float = 0.0) -> Junction | None:
     """Where along ``parent`` (arc length, m) the axis of ``child`` leaves the parent's wood, and the point where it
     does, by the junction model (module docstring); None when either organ has fewer than ``min_points`` points
     in its window, a radius is unknown, the child's axis line does not pass within the parent's radius of the
-    parent's axis, or either cylinder misfits its points by more than ``max_misfit_m`` (their median distance
-    from its surface: depth noise and mixed pixels the size of the radius leave the fit free to slide).
+    parent's axis, either cylinder misfits its points by more than ``max_misfit_m`` (their median distance
+    from its surface: depth noise and mixed pixels the size of the radius leave the fit free to slide), or the two
+    axes cross at less than ``min_angle_deg`` (nearly parallel, the exit point is ill-conditioned: a tenth of a
+    millimetre sideways moves it by centimetres along the child, and whether the line leaves the parent's
+    cylinder at all flips with it).
 
     The child's cylinder: its points within ``child_window_m`` (along its axis) of its lowest seen point, of its
     median radius over its first 6 cm. The parent's: ``parent_points`` (its cloud points; ``parent`` may be an
@@ -120,6 +124,8 @@ def junction_emergence(child: Organ, parent: Organ, parent_points: np.ndarray, a
     c_par, t_par, misfit, r_parent = fit_cylinder_axis(near, parent.point_at(0.5 * (a + b)),
                                                        parent.point_at(b) - parent.point_at(a), r_parent, fit_parent_radius)
     if misfit > max_misfit_m or not 0.5 * r_median <= r_parent <= 2.0 * r_median:
+        return None
+    if abs(float(t_child @ t_par)) > np.cos(np.radians(min_angle_deg)):
         return None
     # Along the child's line, from 10 cm behind the fitted stretch to 5 cm past it: the closest approach to the
     # parent's axis, then the first point from there on at the parent's radius.

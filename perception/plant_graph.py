@@ -339,7 +339,8 @@ def set_base(child: Organ, parent: Organ, cfg: PlantGraphConfig | None = None) -
     if cfg.junction_window_m > 0.0 and child.class_name == "cane" and parent.class_name in ("spur", "arm"):
         model = junction_emergence(child, reach, parent.points, child.emerge_s, cfg.junction_window_m,
                                    cfg.junction_parent_window_m, cfg.junction_min_points, cfg.junction_max_misfit_m,
-                                   cfg.junction_fit_parent_radius, cfg.junction_fit_child_radius)
+                                   cfg.junction_fit_parent_radius, cfg.junction_fit_child_radius,
+                                   cfg.junction_min_angle_deg)
         if model is not None:
             child.emerge_s = float(np.clip(model.emerge_s, 0.0, reach.length))
             child.base_point = np.asarray(model.exit, float).copy()

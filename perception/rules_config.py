@@ -121,6 +121,12 @@ class PlantGraphConfig(Strict):
         "distance of the points from the surface): with depth noise of a millimetre or more (the thesis' D405) the "
         "fit slides along the junction and the cues' mean is the better (m)",
     )
+    junction_min_angle_deg: float = Field(
+        10.0, ge=0.0, le=60.0,
+        description="the junction model is used only when the two fitted axes cross at least at this angle: a "
+        "lateral error e of the cylinders moves where the cane's axis leaves the parent's by about e / sin(angle), "
+        "and a cane continuing its parent's axis (growing from its tip) has no side exit to find (deg)",
+    )
     junction_fit_parent_radius: bool = Field(
         True,
         description="the junction model fits the parent cylinder's radius too (from the parent's median one, kept "

@@ -173,7 +173,7 @@ def main(argv: list[str] | None = None) -> None:
         if res.ok:
             target = call["target"] if task in ("plan_to_cut", "plan_to_cut_sequential") else None
             allowed = res.info.get("engaged_points", res.info.get("cut_point", call.get("cut_point")))
-            last.update(task=task, planner=planner, result=res, target=getattr(target, "name", None), allowed=allowed)
+            last.update(task=task, planner=planner, result=res, target=getattr(target, "designation", None), allowed=allowed)
 
     Tb = np.linalg.inv(sim.world.T_world_base)
 

@@ -6,7 +6,8 @@ measures, in the true parent's arc length, where the cane emerges by each cue of
 extrapolated back to the parent's surface (``axis``), their weighted means with the seen base
 (``visible_emergence``) over several windows (``wW winNmm``; ``w1.00``: the seen base alone), the configured mean
 (``mean``), the junction model (``junction``: the two fitted cylinders, where both fit their points within
-``junction_max_misfit_m``; ``junction ungated``: wherever the fit runs; ``junction, parent r ...``: with the
+``junction_max_misfit_m`` and their axes cross at ``junction_min_angle_deg`` or more; ``junction ungated``:
+wherever the fit runs; ``junction, parent r ...``: with the
 other choice of ``junction_fit_parent_radius``; ``junction, cane r ...``: of ``junction_fit_child_radius``;
 ``junction|mean ...``: the model where it passes, else the mean)
 and what the graph uses (``used``). Each region's scan has its own graph: a true cane seen in several
@@ -101,10 +102,12 @@ def _cues(o: Organ, parent: Organ, tp: Organ, pc: PlantGraphConfig) -> dict[str,
         fit_r, fit_c, gated = pc.junction_fit_parent_radius, pc.junction_fit_child_radius, pc.junction_max_misfit_m
         other = "junction, parent r " + ("median" if fit_r else "fitted")
         other_c = "junction, cane r " + ("median" if fit_c else "fitted")
+        angle = pc.junction_min_angle_deg
         for gate, fr, fc, name in ((gated, fit_r, fit_c, "junction"), (np.inf, fit_r, fit_c, "junction ungated"),
                                    (gated, not fit_r, fit_c, other), (gated, fit_r, not fit_c, other_c)):
             j = junction_emergence(o, reach, parent.points, mean, pc.junction_window_m,
-                                   pc.junction_parent_window_m, pc.junction_min_points, gate, fr, fc)
+                                   pc.junction_parent_window_m, pc.junction_min_points, gate, fr, fc,
+                                   angle if gate == gated else 0.0)
             if j is not None:
                 cues[name] = _in_truth(tp, parent, float(np.clip(j.emerge_s, 0.0, reach.length)))
             if gate == gated:

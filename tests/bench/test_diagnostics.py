@@ -129,11 +129,14 @@ def test_scan_filter(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None
             f"{total[4]} -> {total[5]} (every point -> without the dropped ones -> the scene's, tsdf)" in out), out
 
 
-def test_collisions(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    # Collision checks 0.5 rad apart on the planner's paths: the arm passes through the vine, and the referee says so.
-    config = _config(tmp_path, collision={"touch_margin_m": 0.0, "vine_padding_m": 0.0}, scan_surface={"padding_m": 0.0},
-                     planners={"joint_resolution_rad": 0.5, "validate_resolution_rad": 0.2})
-    out = _run(capsys, "collisions", ["--seed", "2", "--config", config])
+def test_collisions(capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # The planner's jaws blind to the vine: on seed 2 a cut has other wood within a jaw's reach, the jaws go into it
+    # on the way to the cut, and the referee says so. (Coarse collision checks collide or not by chance, and the
+    # chance moves with the machine's floating point.)
+    from planning.collision import CollisionWorld
+
+    monkeypatch.setattr(CollisionWorld, "_jaw_contacts", lambda *args, **kwargs: False)
+    out = _run(capsys, "collisions", ["--seed", "2", "--config", _config(tmp_path)])
     n = len(re.findall(r"^== collision at \d+\.\d\d s: \w+ on \S+ \(motion \d+\)$", out, re.M))
     assert n >= 1 and re.search(rf"^mission \w+; collisions {n}$", out, re.M), out
     assert re.search(r"^   last plan: plan_to_cut(_sequential)? \(.*; target 1\.1\.\d\); its trajectory has \d+ waypoints; q lies "

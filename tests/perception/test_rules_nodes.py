@@ -364,6 +364,27 @@ def test_the_junction_model_finds_where_a_thick_cane_leaves_a_thin_spur_at_a_sha
     assert junction_emergence(cane, perceived_spur, seen_spur, cues_noisy, 0.02, 0.03, 20) is not None  # ungated
 
 
+def test_the_junction_model_is_not_used_where_the_cane_continues_its_spurs_axis():
+    """A cane 5 deg off its spur's axis (growing on from near its tip): the two cylinders fit, but their axes
+    nearly parallel leave no side exit to find (the exit moves by e / sin(angle) with a lateral error e, and whether
+    the cane's line leaves the spur's cylinder at all flips with it). Ungated, the model puts the exit at the spur's
+    end; gated, the cues' mean stands. A 25 deg junction is modelled, and a gate raised past its angle refuses it."""
+    def model_used(angle_deg: float, cfg: PlantGraphConfig) -> bool:
+        spur, axis, pts, _ = cane_leaving_a_spur(angle_deg, 0.006, 0.004, 0.04)
+        spur = Organ(2, "spur", spur.axis, spur.diameters, 1, 0.3, points=spur_points_seen(spur, axis, 0.004))
+        cane = Organ(3, "cane", axis, np.full(len(axis), 0.008), 2, 0.04, points=pts)
+        set_base(cane, spur, PlantGraphConfig(junction_window_m=0.0))
+        cues = cane.emerge_s
+        set_base(cane, spur, cfg)
+        assert (cane.base_point is None) == (cane.emerge_s == pytest.approx(cues, abs=1e-9)), (angle_deg, cfg)
+        return cane.base_point is not None
+
+    assert model_used(25.0, PlantGraphConfig())
+    assert not model_used(25.0, PlantGraphConfig(junction_min_angle_deg=30.0))
+    assert model_used(5.0, PlantGraphConfig(junction_min_angle_deg=0.0))
+    assert not model_used(5.0, PlantGraphConfig())
+
+
 def test_a_cylinder_axis_is_found_from_the_half_of_its_surface_the_cameras_see():
     rng = np.random.default_rng(2)
     c, t, r = np.array([0.4, 0.1, 0.5]), pl.unit(np.array([0.0, 0.3, 1.0])), 0.005
