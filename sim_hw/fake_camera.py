@@ -71,6 +71,9 @@ class FakeCamera(Camera):
         depth = apply_depth_noise(res.depth_m, res.cos_incidence, res.radius_m, self.intrinsics.fx, self.noise, rng)
         if self.faults.opportunity("depth_holes", now) is not None:
             depth = depth_with_holes(depth, rng)
+        # Like the D405 (and the ROS camera adapter reading one), a measurement outside the range is no depth: the
+        # noise may push a return near the far end past it.
+        depth[(depth < self.cfg.min_range_m) | (depth > self.cfg.max_range_m)] = 0.0
         moving = bool(np.any(np.abs(self.arm.qd) > 1e-9))  # at rest the pose does not depend on when it was read
         if moving and (off := self.faults.opportunity("pose_error", now)) is not None:
             direction = self.faults.rng.normal(size=3)

@@ -80,3 +80,23 @@ def test_camera_frame_carries_pose_stamp_and_truth() -> None:
     assert np.allclose(f.T_base_camera, sim.robot.fk(sim.arm.q, "camera_color_optical_frame"))
     assert f.depth_m.dtype == np.float32 and f.extras["class_ids"].shape == (64, 96)
     assert f.intrinsics.width == 96
+
+
+def test_camera_depth_outside_its_range_is_no_depth_noise_included() -> None:
+    # The D405 (and the ROS camera adapter reading one) reports no depth outside its range; the fake's noise must
+    # not push a return past the far end (the same mission in process and over ROS sees the same pixels).
+    from sim_hw.config import CameraConfig, DepthNoiseConfig, SimConfig
+    from sim_hw.sim import build_sim
+
+    def depths(max_range_m: float, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+        cfg = SimConfig(seed=0, camera=CameraConfig(width=96, height=64, max_range_m=max_range_m),
+                        depth_noise=DepthNoiseConfig(sigma_at_half_m=sigma))
+        f = build_sim(cfg).camera.capture()
+        return f.depth_m, f.extras["depth_true_m"]
+
+    wide, true = depths(10.0, 0.05)
+    far = float(np.percentile(true[true > 0], 50))  # half of the returns lie beyond this
+    d, t = depths(far, 0.05)
+    assert np.any((wide > far) & (true > 0) & (true <= far))  # the noise pushes returns within the range past it
+    assert not np.any((d > far) | ((d > 0) & (d < 0.07)))
+    assert np.count_nonzero(d) > 0.2 * np.count_nonzero(true)
