@@ -600,7 +600,11 @@ class SecondLookRules:
 def test_a_second_look_the_rules_ask_for_scans_wider_and_its_plan_is_the_one_executed(tmp_path: Path) -> None:
     rules = SecondLookRules()
     result, sim, _ = run_mission(rules=rules, report_dir=tmp_path)
-    assert result.outcome == "completed", result.reason
+    # Every cut is the rules' synthetic one (8 cm up the cane, then 1 cm further): the shears may not fit at one,
+    # and a cut the planner refuses is missed, the mission going on; what matters here is which plan is used.
+    missed = [c for r in result.record.regions for c in r.cuts if c.status != "executed"]
+    assert result.outcome in ("completed", "completed_with_misses"), result.reason
+    assert all(c.status == "missed" and c.reason.startswith("plan_failed") for c in missed), missed
     views = small_config().planning.tasks.scan_views
     looked = [r for r in result.record.regions if r.id in rules.cuts]
     assert looked and all(len(rules.calls[r.id]) == 2 for r in looked)  # once each, though every plan asks again
@@ -610,9 +614,10 @@ def test_a_second_look_the_rules_ask_for_scans_wider_and_its_plan_is_the_one_exe
         spread = [float(np.ptp(p, axis=0).sum()) for p in (both[:views], both[views:])]  # the cameras' box
         assert spread[1] > 1.3 * spread[0], spread  # the second pattern is wider (1.6 times its angles)
         assert r.second_look.startswith("second look made") and r.fusion["second_look"]["accepted_views"] > views
+    planned = [c.cut.point for r in looked for c in r.cuts]  # executed or refused by the planner
     executed = [c.cut.point for r in looked for c in r.cuts if c.status == "executed"]
     after = [c.point for cuts in rules.after.values() for c in cuts]
-    assert executed and all(any(np.allclose(p, m) for m in after) for p in executed)
+    assert executed and all(any(np.allclose(p, m) for m in after) for p in planned)
     assert any(e["kind"] == "decision" and e.get("second_look") for e in read_events(tmp_path))
     assert sim.report()["collisions"] == []
 
