@@ -82,9 +82,10 @@ def junction_emergence(child: Organ, parent: Organ, parent_points: np.ndarray, a
     in its window, a radius is unknown, the child's axis line does not pass within the parent's radius of the
     parent's axis, either cylinder misfits its points by more than ``max_misfit_m`` (their median distance
     from its surface: depth noise and mixed pixels the size of the radius leave the fit free to slide), or the two
-    axes cross at less than ``min_angle_deg`` (nearly parallel, the exit point is ill-conditioned: a tenth of a
-    millimetre sideways moves it by centimetres along the child, and whether the line leaves the parent's
-    cylinder at all flips with it).
+    axes cross at less than ``min_angle_deg`` (nearly parallel, the exit point is ill-conditioned: an error e
+    sideways moves it by e / sin(angle) along the child, 11 e at 5 deg, and where the child's line grazes the
+    parent's cylinder whether it leaves it at all, and so an exit centimetres up the child or none, flips with
+    far less).
 
     The child's cylinder: its points within ``child_window_m`` (along its axis) of its lowest seen point, of its
     median radius over its first 6 cm. The parent's: ``parent_points`` (its cloud points; ``parent`` may be an
