@@ -88,15 +88,15 @@ def test_camera_depth_outside_its_range_is_no_depth_noise_included() -> None:
     from sim_hw.config import CameraConfig, DepthNoiseConfig, SimConfig
     from sim_hw.sim import build_sim
 
-    def depths(max_range_m: float, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    def depths(max_range_m: float) -> tuple[np.ndarray, np.ndarray]:
         cfg = SimConfig(seed=0, camera=CameraConfig(width=96, height=64, max_range_m=max_range_m),
-                        depth_noise=DepthNoiseConfig(sigma_at_half_m=sigma))
+                        depth_noise=DepthNoiseConfig(sigma_at_half_m=0.05))  # 10 % at 0.5 m: many cross the end
         f = build_sim(cfg).camera.capture()
         return f.depth_m, f.extras["depth_true_m"]
 
-    wide, true = depths(10.0, 0.05)
+    wide, true = depths(10.0)
     far = float(np.percentile(true[true > 0], 50))  # half of the returns lie beyond this
-    d, t = depths(far, 0.05)
+    d, _ = depths(far)
     assert np.any((wide > far) & (true > 0) & (true <= far))  # the noise pushes returns within the range past it
-    assert not np.any((d > far) | ((d > 0) & (d < 0.07)))
+    assert not np.any((d > far) | ((d > 0) & (d < CameraConfig().min_range_m)))
     assert np.count_nonzero(d) > 0.2 * np.count_nonzero(true)
