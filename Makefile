@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-stamp
 REPORT ?= reports/latest
 SEED ?= 0
 
-.PHONY: mission test bench lint system-deps clean
+.PHONY: mission test bench model lint system-deps clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "vineprune needs Python >= 3.11 (set PYTHON=...)")'
@@ -36,10 +36,24 @@ test: system-deps $(STAMP)
 
 bench: system-deps $(STAMP)
 	$(VENV)/bin/vineprune bench render --json
+	$(VENV)/bin/vineprune bench seg --json $$(test -f $(MODEL) && echo --model $(MODEL))
 	$(VENV)/bin/vineprune bench planning --cases 200 --seed 0 --json
 	$(VENV)/bin/vineprune bench fusion --regions 20 --seed 0 --json
 	$(VENV)/bin/vineprune bench mission --vines 10 --seed 0 --json
 	$(VENV)/bin/vineprune bench recorder --runs 3 --json
+
+# The organ network's CPU configuration, trained from scratch on renders of seeds 0 (train) and 1 (held out), seeded:
+# the same machine and thread count give the same file. Not part of `make test` (the tests train tiny ones).
+MODEL ?= models/organs-cpu.pt
+MODEL_STEPS ?= 1300
+model: system-deps $(STAMP) $(MODEL)
+$(MODEL):
+	mkdir -p $(dir $(MODEL))
+	$(VENV)/bin/vineprune dataset synth --out build/seg/train --n 400 --seed 0
+	$(VENV)/bin/vineprune dataset synth --out build/seg/val --n 60 --seed 1
+	$(VENV)/bin/vineprune seg train --data build/seg/train --val build/seg/val --out $(MODEL).partial --steps $(MODEL_STEPS) \
+		--seed 0 --threads 2 --device cpu $$(test -f $(MODEL).partial && echo --resume)
+	mv $(MODEL).partial $(MODEL)
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

@@ -8,7 +8,8 @@ every pruning region of a vine it:
    target ``target_above_m`` = 0.10 m above the region's origin, so that the count nodes N and N + 1 of the basal
    cane are in view) at 848x480 (``SimConfig.camera``), with the D405 depth noise on for ``thesis`` and off for
    ``perfect``, and segments each view with the oracle segmenter at the same preset (``perfect``: the true masks;
-   ``thesis``: thesis Tables 4.4 / 4.7); the arm's poses are exact unless ``pose_error_mm`` / ``pose_error_deg``;
+   ``thesis``: thesis Tables 4.4 / 4.7), or with the organ network (``segmenter``: ``model:FILE``); the arm's
+   poses are exact unless ``pose_error_mm`` / ``pose_error_deg``;
 2. fuses the views (``perception.fusion.fuse_views``, default ``FusionConfig``), builds the plant graph and plans
    the region (``perception.rules.plan_region``: the region is the one at the scan's target); when the plan asks
    for a follow-up (``CutPlan.follow_up``: the kept cane's node N + 1 not seen, its seen end close above node N),
@@ -51,14 +52,16 @@ import numpy as np
 
 from bench.fusion import pose_perturbation
 from bench.parallel import map_jobs
+from mission.segmenters import choose_segmenter
 from perception import polyline as pl
-from perception.config import FusionConfig
+from perception.config import FusionConfig, SegmenterConfig
 from perception.follow_up import replan_with_follow_up
 from perception.fusion import fuse_views
 from perception.plant_graph import build_plant_graph
 from perception.plant_types import CutPlan, PlantGraph, PlantGraphError
 from perception.rules import RegionNotFoundError, plan_region
 from perception.rules_config import RulesConfig
+from perception.segmenter import Segmenter
 from perception.types import CameraIntrinsics, Instance, RGBDFrame
 from sim_hw.config import SimConfig
 from sim_hw.depth_noise import apply_depth_noise
@@ -109,7 +112,7 @@ class RegionResult:
 
 
 def scan(vine: Vine, renderer: VineRenderer, target_world: np.ndarray, T_world_base: np.ndarray, K: CameraIntrinsics,
-         sim: SimConfig, segmenter: OracleSegmenter, rng: np.random.Generator, distance_m: float = 0.30,
+         sim: SimConfig, segmenter: Segmenter, rng: np.random.Generator, distance_m: float = 0.30,
          n_views: int = 12, pose_error_mm: float = 0.0, pose_error_deg: float = 0.0,
          t0_s: float = 0.0, scale: float = 1.0) -> tuple[list[RGBDFrame], list[list[Instance]]]:
     """The square scan of a target (world): rendered, noisy, segmented frames with poses in base_link (the true
@@ -167,10 +170,11 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
                   rules: RulesConfig | None = None, distance_m: float = 0.30, n_views: int = 12,
                   pose_error_mm: float = 0.0, pose_error_deg: float = 0.0, tolerance_m: float = 0.01,
                   basal_tie_m: float = 0.005, target_above_m: float = 0.10, regions: set[int] | None = None,
-                  keep: list | None = None) -> list[RegionResult]:
+                  keep: list | None = None, segmenter: SegmenterConfig | None = None) -> list[RegionResult]:
     """Scan, plan and score every region of vine ``k`` (seed ``seed * 1000 + k``); only the region indices in
     ``regions`` when given. ``keep``, when given, receives ``(expected, plan, plant graph)`` per region (for
-    diagnosis scripts; ``plan`` and the graph are None where they could not be made)."""
+    diagnosis scripts; ``plan`` and the graph are None where they could not be made). ``segmenter``: the network
+    of ``model:FILE`` instead of the oracle at ``noise`` (which then sets the depth noise alone)."""
     s = sim_for(noise, sim)
     fcfg = fusion or FusionConfig()
     rcfg = rules or RulesConfig()
@@ -180,7 +184,7 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
     T_base_world = np.linalg.inv(T_world_base)
     K = intrinsics_from_config(s.camera)
     renderer = VineRenderer(vine, s.camera.min_range_m, s.camera.max_range_m)
-    segmenter = OracleSegmenter(noise, seed=vine_seed)
+    seg = choose_segmenter(segmenter or SegmenterConfig(), lambda: OracleSegmenter(noise, seed=vine_seed))
     rng = np.random.default_rng([seed, k, 0x5C])
     expected = expected_regions(vine, T_world_base, rcfg, plant=k + 1, basal_tie_m=basal_tie_m)
     tgraph = truth_graph(vine, T_world_base)
@@ -188,7 +192,7 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
     def rescan(frames: list, instances: list, at_world: np.ndarray, stream: int, index: int, scale: float):
         """A further scan of the region centred on ``at_world`` (its own noise stream), after the views so far: both
         scans' frames and instances, their fusion and its plant graph."""
-        f2, i2 = scan(vine, renderer, at_world, T_world_base, K, s, segmenter,
+        f2, i2 = scan(vine, renderer, at_world, T_world_base, K, s, seg,
                       np.random.default_rng([seed, k, stream, index]), distance_m, n_views, pose_error_mm,
                       pose_error_deg, t0_s=len(frames) * s.camera.frame_period_s, scale=scale)
         both = fuse_views(frames + f2, instances + i2, fcfg)
@@ -199,7 +203,7 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
         t0 = time.perf_counter()
         truth = exp.truth
         target_world = truth.origin + np.array([0.0, 0.0, target_above_m])
-        frames, instances = scan(vine, renderer, target_world, T_world_base, K, s, segmenter, rng, distance_m, n_views,
+        frames, instances = scan(vine, renderer, target_world, T_world_base, K, s, seg, rng, distance_m, n_views,
                                  pose_error_mm, pose_error_deg)
         if regions is not None and truth.index not in regions:
             continue  # scanned all the same: the noise's random streams stay those of a whole run
@@ -382,7 +386,13 @@ def eval_rules(vines: int = 40, seed: int = 0, noise: str = "thesis", sim: SimCo
     recs = [r for v in per_vine for r in v]
     if records is not None:
         records.extend(recs)
-    return summarise(recs, vines, seed, noise, s, time.perf_counter() - t0)
+    return {**summarise(recs, vines, seed, noise, s, time.perf_counter() - t0), "segmenter": _source(options)}
+
+
+def _source(options: dict) -> str:
+    """What segmented the views: ``oracle`` or the network's ``model:FILE``."""
+    cfg = options.get("segmenter")
+    return "oracle" if cfg is None else str(cfg.source)
 
 
 def eval_rules_seeds(seeds: list[int], vines: int = 40, noise: str = "thesis", sim: SimConfig | None = None,
@@ -414,4 +424,4 @@ def eval_rules_seeds(seeds: list[int], vines: int = 40, noise: str = "thesis", s
     sets = {name: summarise_set([r for r in per_seed if r["set"] == name], noise)
             for name in ("development", "validation", "other") if any(r["set"] == name for r in per_seed)}
     return {"eval": "rules", "noise": noise, "vines": vines, "seeds": list(seeds), "per_seed": per_seed, "sets": sets,
-            "wall_s": round(wall, 1)}
+            "segmenter": _source(options), "wall_s": round(wall, 1)}

@@ -56,9 +56,11 @@ from typing import cast
 
 import numpy as np
 
-from perception.config import FusionConfig
+from mission.segmenters import choose_segmenter
+from perception.config import FusionConfig, SegmenterConfig
 from perception.fusion import FusionResult, fuse_views, prepare_scan
 from perception.registration import RegistrationReport, register_views, rigid_fit
+from perception.segmenter import Segmenter
 from perception.types import CameraIntrinsics, Instance, RGBDFrame
 from sim_hw.config import SimConfig
 from sim_hw.config_oracle import SegmentationNoiseConfig
@@ -102,7 +104,7 @@ def pose_perturbation(rng: np.random.Generator, mm: float, deg: float) -> np.nda
 
 
 def scan_region(vine: Vine, renderer: VineRenderer, region: RegionTruth, T_world_base: np.ndarray,
-                K: CameraIntrinsics, sim: SimConfig, segmenter: OracleSegmenter, rng: np.random.Generator,
+                K: CameraIntrinsics, sim: SimConfig, segmenter: Segmenter, rng: np.random.Generator,
                 distance_m: float = 0.30, n_views: int = 12, pose_error_mm: float = 5.0,
                 pose_error_deg: float = 1.0) -> RegionScan:
     """Render, segment and pose-perturb the square scan of one region (see the module docstring)."""
@@ -314,12 +316,14 @@ def _ratio(num: float, den: float) -> float | None:
 def bench_fusion(regions: int = 20, seed: int = 0, sim: SimConfig | None = None, fusion: FusionConfig | None = None,
                  noise: SegmentationNoiseConfig | str = "thesis", distance_m: float = 0.30, n_views: int = 12,
                  pose_error_mm: float = 5.0, pose_error_deg: float = 1.0, pairwise: bool = True,
-                 node_match_m: float = 0.02, min_scored_points: int = 10, min_visible_px: int = 20) -> dict:
+                 node_match_m: float = 0.02, min_scored_points: int = 10, min_visible_px: int = 20,
+                 segmenter: SegmenterConfig | None = None) -> dict:
     """Scan ``regions`` pruning regions and return the figures of the module docstring as one JSON-ready dict.
 
     ``sim`` gives the camera (848x480 by default), depth noise and procedural vine parameters; ``fusion`` the
     fusion parameters (defaults: ``FusionConfig()``); ``noise`` the oracle's noise model or a preset name
-    (``perfect``, ``thesis``, ``light_pruning``). Deterministic in its arguments except for the timings.
+    (``perfect``, ``thesis``, ``light_pruning``); ``segmenter`` the organ network (``model:FILE``) instead of the
+    oracle. Deterministic in its arguments except for the timings.
     """
     if regions < 1:
         raise ValueError(f"regions: expected at least 1, got {regions}")
@@ -344,11 +348,13 @@ def bench_fusion(regions: int = 20, seed: int = 0, sim: SimConfig | None = None,
         vine = generate_vine(sim.procedural, seed * 1000 + vine_k)
         vine_k += 1
         renderer = VineRenderer(vine, sim.camera.min_range_m, sim.camera.max_range_m)
-        segmenter = OracleSegmenter(noise_cfg, seed=seed * 1000 + vine_k)  # one per vine: its draws are per organ
+        vine_seed = seed * 1000 + vine_k
+        seg = choose_segmenter(segmenter or SegmenterConfig(),  # an oracle per vine: its draws are per organ
+                               lambda: OracleSegmenter(noise_cfg, seed=vine_seed))  # noqa: B023 (called at once)
         for region in vine.region_truth(truth_params(sim)):
             if len(scores) >= regions:
                 break
-            scan = scan_region(vine, renderer, region, T_world_base, K, sim, segmenter, rng, distance_m, n_views,
+            scan = scan_region(vine, renderer, region, T_world_base, K, sim, seg, rng, distance_m, n_views,
                                pose_error_mm, pose_error_deg)
             result = fuse_views(scan.frames, scan.instances, cfg)
             single = [fuse_views([f], [i], single_cfg) for f, i in zip(scan.frames, scan.instances, strict=True)]
@@ -371,6 +377,7 @@ def bench_fusion(regions: int = 20, seed: int = 0, sim: SimConfig | None = None,
     before = [e for s in scores for e in s.pose_before]
     return {
         "bench": "fusion",
+        "segmenter": (segmenter or SegmenterConfig()).source,
         "regions": len(scores),
         "vines": vine_k,
         "seed": seed,

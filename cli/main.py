@@ -13,6 +13,7 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
+from cli.seg import seg_app
 from hardware.interfaces import HardwareError
 
 __version__ = "0.1.0"
@@ -38,6 +39,7 @@ app.add_typer(config_app, name="config")
 app.add_typer(robot_app, name="robot")
 app.add_typer(ros_app, name="ros")
 app.add_typer(eval_app, name="eval")
+app.add_typer(seg_app, name="seg")
 
 console = Console(stderr=False, emoji=False)  # a reason such as "plan_failed:collision: ..." is text, not an emoji code
 err_console = Console(stderr=True, emoji=False)
@@ -45,6 +47,9 @@ err_console = Console(stderr=True, emoji=False)
 ConfigOpt = Annotated[Path | None, typer.Option("--config", "-c", help="YAML config file (default: built-in defaults).")]
 VineOpt = Annotated[str | None, typer.Option("--vine", help="YAML vine file, or procedural:SEED.")]
 SeedOpt = Annotated[int | None, typer.Option("--seed", help="Seed of the procedural vine (and of all randomness).")]
+SegmenterOpt = Annotated[str | None, typer.Option("--segmenter", help="oracle (the simulator's labels at thesis noise) or "
+                                                  "model:FILE (an organ network of vineprune seg train); default: "
+                                                  "perception.segmenter.source.")]
 
 
 def _fail(msg: str, code: int = 2) -> typer.Exit:
@@ -53,8 +58,12 @@ def _fail(msg: str, code: int = 2) -> typer.Exit:
     return typer.Exit(code)
 
 
-def _load(config: Path | None, seed: int | None = None, vine: str | None = None, faults: list[str] | None = None):
+def _load(config: Path | None, seed: int | None = None, vine: str | None = None, faults: list[str] | None = None,
+          segmenter: str | None = None):
+    """The configuration with the command's options over it; a network segmenter is loaded here, so that a
+    checkpoint that cannot be used is a bad input, found before anything moves."""
     from mission.config import ConfigError, load_config
+    from mission.segmenters import network_segmenter
     from sim_hw.faults import FaultSpecError, parse_fault
 
     overrides: dict = {}
@@ -62,12 +71,15 @@ def _load(config: Path | None, seed: int | None = None, vine: str | None = None,
         overrides["sim.seed"] = seed
     if vine is not None:
         overrides["sim.vine"] = vine
+    if segmenter is not None:
+        overrides["perception.segmenter.source"] = segmenter
     try:
         cfg = load_config(config, overrides)
         for f in faults or []:
             parse_fault(f)
+        network_segmenter(cfg.perception.segmenter)
     except (ConfigError, FaultSpecError) as e:
-        raise _fail(str(e)) from None
+        raise _fail(str(e).replace("perception.segmenter.source", "--segmenter") if segmenter is not None else str(e)) from None
     return cfg
 
 
@@ -98,6 +110,7 @@ def mission(
     rerun: Annotated[str | None, typer.Option("--rerun", help="Record in rerun: save:FILE.rrd, spawn or connect:URL.")] = None,
     report_media: Annotated[bool, typer.Option("--report-media", help="Keep frames and clouds in the report (replay).")] = False,
     via_ros: Annotated[bool, typer.Option("--via-ros", help="Serve the fake as ROS 2 nodes and run through the adapters.")] = False,
+    segmenter: SegmenterOpt = None,
 ) -> None:
     """Run a whole-vine mission on the kinematic fake (the default hardware).
 
@@ -114,7 +127,7 @@ def mission(
     from mission.summary import print_summary, write_summary
     from sim_hw.vine import VineError
 
-    cfg = _load(config, seed, vine, fault)
+    cfg = _load(config, seed, vine, fault, segmenter)
     if realtime:
         cfg.sim.realtime = True
     report_dir = report or (Path(cfg.report_dir) if cfg.report_dir else None)
@@ -352,16 +365,21 @@ def sim_vine(vine: VineOpt = None, seed: SeedOpt = None, config: ConfigOpt = Non
 def dataset_synth(
     out: Annotated[Path, typer.Option("--out", help="Output directory.")],
     n: Annotated[int, typer.Option("--n", help="Number of images.")] = 100,
-    seed: Annotated[int, typer.Option("--seed", help="Seed.")] = 0,
+    seed: Annotated[int, typer.Option("--seed", help="Seed (vines seed * 1000 + k: sets of other seeds share no vine).")] = 0,
+    randomise: Annotated[bool, typer.Option("--randomise/--no-randomise", help="Domain randomisation: backgrounds, "
+                                            "exposure, white balance, blur, sensor noise, depth holes.")] = True,
     config: ConfigOpt = None,
 ) -> None:
-    """Write a COCO instance-segmentation dataset (5 organ classes, RLE masks, depth PNGs)."""
+    """Write a COCO instance-segmentation dataset (5 organ classes, RLE masks, depth PNGs) of rendered views."""
     from sim_hw.dataset import synth_dataset
 
     cfg = _load(config)
     if n < 1:
         raise _fail(f"--n: expected at least 1 image, got {n}")
-    summary = synth_dataset(out, n, seed, cfg.sim)
+    if out.exists() and not out.is_dir():
+        raise _fail(f"--out: {out} exists and is not a directory")
+    with _vine_progress("dataset synth", n, "images") as done:
+        summary = synth_dataset(out, n, seed, cfg.sim, randomise=randomise, progress=done)
     console.print(summary)
 
 
@@ -381,20 +399,50 @@ def bench_render_cmd(
     typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
 
 
+@bench_app.command("seg")
+def bench_seg_cmd(
+    model: Annotated[Path | None, typer.Option("--model", help="A checkpoint (default: the CPU configuration untrained, "
+                                               "for its time alone).")] = None,
+    frames: Annotated[int, typer.Option("--frames", help="Frames to time.")] = 10,
+    seed: Annotated[int, typer.Option("--seed", help="Vine seed.")] = 0,
+    reference: Annotated[bool, typer.Option("--reference/--no-reference", help="Also time the thesis' ResNet-50 FPN.")] = True,
+    threads: Annotated[int | None, typer.Option("--threads", help="Torch threads (default: torch's).")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="One JSON line.")] = False,
+    config: ConfigOpt = None,
+) -> None:
+    """Time the organ network on 848x480 rendered frames (target: median <= 1.0 s on this CPU), beside the thesis'
+    ResNet-50 FPN."""
+    from bench.seg import bench_seg
+    from perception.network.checkpoint import CheckpointError
+
+    cfg = _load(config)
+    if frames < 1:
+        raise _fail(f"--frames: expected at least 1, got {frames}")
+    try:
+        res = bench_seg(model, cfg.sim, frames=frames, seed=seed, reference=reference, threads=threads,
+                        score_threshold=cfg.perception.segmenter.score_threshold)
+    except CheckpointError as e:
+        raise _fail(f"--model: {e}") from None
+    typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
+
+
 @bench_app.command("fusion")
 def bench_fusion_cmd(
     regions: Annotated[int, typer.Option("--regions", help="Pruning regions to scan and fuse.")] = 20,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the vines.")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="One JSON line.")] = False,
+    segmenter: SegmenterOpt = None,
     config: ConfigOpt = None,
 ) -> None:
-    """Scan and fuse pruning regions (oracle segmenter at thesis noise, depth noise, injected pose errors)."""
+    """Scan and fuse pruning regions (oracle segmenter at thesis noise or the organ network, depth noise, injected
+    pose errors)."""
     from bench.fusion import bench_fusion
 
-    cfg = _load(config)
+    cfg = _load(config, segmenter=segmenter)
     if regions < 1:
         raise _fail(f"--regions: expected at least 1, got {regions}")
-    res = bench_fusion(regions=regions, seed=seed, sim=cfg.sim, fusion=cfg.perception.fusion)
+    res = bench_fusion(regions=regions, seed=seed, sim=cfg.sim, fusion=cfg.perception.fusion,
+                       segmenter=cfg.perception.segmenter)
     typer.echo(json.dumps(res) if json_out else "\n".join(f"{k}: {v}" for k, v in res.items()))
 
 
@@ -410,6 +458,7 @@ def eval_rules_cmd(
     json_out: Annotated[bool, typer.Option("--json", help="One JSON line.")] = False,
     records: Annotated[Path | None, typer.Option("--records", help="Also write one JSON line per region (vine, region, "
                                                  "expected and planned decision, category, details) to this file.")] = None,
+    segmenter: SegmenterOpt = None,
     config: ConfigOpt = None,
 ) -> None:
     """Scan, fuse and plan every pruning region of procedural vines and score the cuts in the thesis'
@@ -419,7 +468,7 @@ def eval_rules_cmd(
     every seed >= 0.85, mean >= 0.90, thickness MAE <= 0.5 mm)."""
     from bench.eval_rules import eval_rules, eval_rules_seeds, parse_seeds
 
-    cfg = _load(config)
+    cfg = _load(config, segmenter=segmenter)
     if noise not in ("perfect", "thesis"):
         raise _fail(f"--noise: expected perfect or thesis, got {noise!r}")
     if vines < 1:
@@ -436,7 +485,8 @@ def eval_rules_cmd(
         raise _fail(f"--{e}") from None
     recs: list[dict] = []
     kwargs = {"vines": vines, "noise": noise, "sim": cfg.sim, "fusion": cfg.perception.fusion, "rules": cfg.rules,
-              "workers": workers, "records": recs}
+              "workers": workers, "records": recs,
+              **({"segmenter": cfg.perception.segmenter} if cfg.perception.segmenter.model_path else {})}
     total = vines * (1 if seed_list is None else len(seed_list))
     with _vine_progress("eval rules", total) as done:
         if seed_list is None:
@@ -454,11 +504,11 @@ def eval_rules_cmd(
 
 
 @contextlib.contextmanager
-def _vine_progress(what: str, total: int):
+def _vine_progress(what: str, total: int, unit: str = "vines"):
     """A progress bar on stderr (a terminal only) over ``total`` vines; yields the callback that advances it."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    with Progress(TextColumn(what), BarColumn(), MofNCompleteColumn(), TextColumn("vines"), TimeElapsedColumn(),
+    with Progress(TextColumn(what), BarColumn(), MofNCompleteColumn(), TextColumn(unit), TimeElapsedColumn(),
                   console=err_console, transient=True, disable=not err_console.is_terminal) as bar:
         task = bar.add_task(what, total=total)
         yield lambda _result: bar.update(task, advance=1)
@@ -533,12 +583,13 @@ def bench_mission_cmd(
     workers: Annotated[int, typer.Option("--workers", help="Missions side by side (compute times then include "
                                          "the contention).")] = 1,
     json_out: Annotated[bool, typer.Option("--json", help="One JSON line.")] = False,
+    segmenter: SegmenterOpt = None,
     config: ConfigOpt = None,
 ) -> None:
     """Whole-vine missions with thesis-level perception noise, against the thesis' way (back to detect)."""
     from bench.mission import bench_mission
 
-    cfg = _load(config)
+    cfg = _load(config, segmenter=segmenter)
     if vines < 1 or workers < 1:
         raise _fail(f"--vines and --workers: expected at least 1, got {vines} and {workers}")
     res = bench_mission(vines=vines, seed=seed, config=cfg, baseline=baseline, workers=workers)
@@ -603,6 +654,9 @@ def ros_run(
     ctx: typer.Context,
     config: Annotated[Path, typer.Option("--config", "-c", help="Robot config with a ros2 section (config/robot.yaml).")],
     report: Annotated[Path | None, typer.Option("--report", help="Directory for the event log and summary.")] = None,
+    segmenter: Annotated[str | None, typer.Option("--segmenter", help="model:FILE (an organ network of vineprune seg "
+                                                  "train); oracle only on the simulated robot. Default: the config's "
+                                                  "perception.segmenter.source.")] = None,
 ) -> None:
     """Run the mission tree on the real Gen3, shears and D405 through ROS 2 (start/pause/resume/stop services).
 
@@ -615,11 +669,15 @@ def ros_run(
     from mission.ros_mission import load_robot_config, run_ros_mission
 
     ros_args = _ros_args(ctx.args)
+    if segmenter is not None and not (segmenter == "oracle" or (segmenter.startswith("model:") and len(segmenter) > 6)):
+        raise _fail(f"--segmenter: expected oracle or model:FILE, got {segmenter!r}")
     try:
         cfg, ros_cfg = load_robot_config(config)
         overrides = parameter_overrides(ros_args, ros_cfg)
         if overrides:
             cfg, ros_cfg = load_robot_config(config, overrides)
+        if segmenter is not None:
+            cfg.perception.segmenter = cfg.perception.segmenter.model_copy(update={"source": segmenter})
     except (ConfigError, ValueError) as e:
         raise _fail(str(e)) from None
     if report is not None:

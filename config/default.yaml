@@ -99,6 +99,11 @@ planning:  # Motion planning for the Gen3 and the shears.
     engage_speed_fraction: 0.9  # the tasks move the blade centre within robot.shears.touch.engage_radius_m of a cut at this fraction of robot.shears.touch.engage_speed_m_s
   cost: path_length  # cost of alternatives(): path_length (of the shears), duration or clearance
 perception:  # Perception: segmentation, fusion, plant graph.
+  segmenter:  # Which segmenter turns frames into organ instances (``perception.segmenter``).
+    source: oracle  # oracle: the simulator's true labels degraded to thesis-level noise (``mission.segmentation_noise``; the simulated robot only); model:FILE: the organ network of a checkpoint written by ``vineprune seg train``, which sees only the colour image, as on a real vine
+    score_threshold: 0.7  # a network's detections below this confidence are dropped (the thesis: 0.7)
+    device: cpu  # where the network runs (auto: cuda when torch sees a GPU)
+    threads: null  # torch threads for the network (null: torch's default)
   fusion:  # Multi-view fusion of segmented RGB-D views of a pruning region into one instance-labelled cloud.
     voxel_size_m: 0.0025  # the one scale: merged cloud keeps one point per voxel; every distance below is a multiple (m)
     view:  # Per-view processing of the segmenter's masks and the depth image (thesis 5.1.2).

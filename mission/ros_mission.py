@@ -300,12 +300,19 @@ def _finish(result: MissionResult, events: EventLog, extra: dict | None = None) 
 
 
 def _default_segmenter(config: Config, ros_cfg: Ros2Config):
+    """The network of ``perception.segmenter.source: model:FILE``; the oracle only when asked for by name and the
+    simulated robot publishes the true labels (``ros2.camera.truth_*`` topics)."""
+    from mission.segmenters import network_segmenter
+
+    network = network_segmenter(config.perception.segmenter)
+    if network is not None:
+        return network
     if ros_cfg.camera.truth_class_topic and ros_cfg.camera.truth_instance_topic:
         from sim_hw.oracle_segmenter import OracleSegmenter
 
         return OracleSegmenter(config.mission.segmentation_noise, seed=config.sim.seed)
-    raise ConfigError("no segmenter for real images yet: pass segmenter= (the Mask R-CNN segmenter comes with its "
-                      "own issue), or set ros2.camera.truth_* topics on the simulated robot")
+    raise ConfigError("perception.segmenter.source: oracle needs the simulated robot's true labels (ros2.camera.truth_* "
+                      "topics); on a real robot give the organ network: --segmenter model:FILE (vineprune seg train)")
 
 
 def _default_rules(config: Config, intrinsics):

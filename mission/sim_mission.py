@@ -14,6 +14,7 @@ from mission.config import Config
 from mission.region_pictures import RegionPictures
 from mission.report import EventLog
 from mission.runner import MissionRunner
+from mission.segmenters import choose_segmenter
 from perception.rules_stage import RulesStage
 from planning.scene import PerceivedScene
 from sim_hw.expected_cuts import expected_regions, stated_regions
@@ -67,6 +68,8 @@ def build_sim_mission(config: Config, vine: Vine | None = None, faults: list[str
     """The runner, the simulated robot and the report of a mission on the fake. ``rules`` replaces the rules
     stage (tests). With ``report_dir``, every region's picture goes to ``report_dir/regions`` as its work ends."""
     sim = build_sim(config.sim, config.robot, vine=vine, faults=faults)
+    segmenter = choose_segmenter(config.perception.segmenter,  # a checkpoint that cannot be used stops us here
+                                 lambda: OracleSegmenter(config.mission.segmentation_noise, seed=config.sim.seed))
     if vine is None:
         stated_regions(config.sim.vine, sim.vine)  # a vine file's statements are checked before the arm moves
     log = EventLog(report_dir, media=media)
@@ -80,8 +83,7 @@ def build_sim_mission(config: Config, vine: Vine | None = None, faults: list[str
     scene = PerceivedScene.from_config(static_world, config.planning, ground_z)
     services = MissionServices(
         robot=sim.robot, planning=config.planning, scene=scene,
-        segmenter=FaultySegmenter(OracleSegmenter(config.mission.segmentation_noise, seed=config.sim.seed), sim.faults,
-                                  sim.clock),
+        segmenter=FaultySegmenter(segmenter, sim.faults, sim.clock),
         fusion=config.perception.fusion, rules=rules or RulesStage(config, sim.camera.intrinsics), log=log,
         mission=config.mission, planner_wrap=lambda planner: FaultyPlanner(planner, sim.faults, sim.clock))
     if report_dir is not None:

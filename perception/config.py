@@ -141,7 +141,27 @@ class FusionConfig(Strict):
         return float(voxels) * self.voxel_size_m
 
 
+class SegmenterConfig(Strict):
+    """Which segmenter turns frames into organ instances (``perception.segmenter``)."""
+
+    source: str = Field(
+        "oracle", pattern=r"^(oracle|model:.+)$",
+        description="oracle: the simulator's true labels degraded to thesis-level noise (``mission.segmentation_noise``; "
+        "the simulated robot only); model:FILE: the organ network of a checkpoint written by ``vineprune seg train``, "
+        "which sees only the colour image, as on a real vine")
+    score_threshold: float = Field(0.7, ge=0.0, le=1.0,
+                                   description="a network's detections below this confidence are dropped (the thesis: 0.7)")
+    device: Literal["auto", "cpu", "cuda"] = Field("cpu", description="where the network runs (auto: cuda when torch sees a GPU)")
+    threads: int | None = Field(None, ge=1, le=256, description="torch threads for the network (null: torch's default)")
+
+    @property
+    def model_path(self) -> str | None:
+        """The checkpoint of ``model:FILE``; None for the oracle."""
+        return self.source[len("model:"):] if self.source.startswith("model:") else None
+
+
 class PerceptionConfig(Strict):
     """Perception: segmentation, fusion, plant graph."""
 
+    segmenter: SegmenterConfig = SegmenterConfig()
     fusion: FusionConfig = FusionConfig()

@@ -12,13 +12,17 @@ from sim_hw.vine import Organ, Structures, Vine
 # Material of a triangle: vine organs carry their class; the rest is background with a material id.
 MAT_VINE, MAT_GROUND, MAT_POST, MAT_WIRE = 0, 1, 2, 3
 
-CLASS_COLOURS = {  # mean albedo (0-1) per organ class: dormant wood tones
-    "cordon": (0.36, 0.30, 0.26),
-    "arm": (0.42, 0.33, 0.25),
-    "spur": (0.50, 0.38, 0.27),
-    "cane": (0.62, 0.45, 0.30),
-    "node": (0.47, 0.30, 0.22),
+# Bark colours (albedo, 0-1). Dormant wood of every organ is brown-grey bark: old wood (cordon, arm) greyer, the
+# year's canes warmer, but the ranges overlap so that a colour never names a class (a network trained on these
+# renders must learn shape, as it must on a photo). Each organ draws its colour between the two ends of its class'
+# range; a node is a swelling of its cane's bark, a little darker.
+BARK_RANGES = {
+    "cordon": ((0.30, 0.27, 0.24), (0.52, 0.44, 0.36)),
+    "arm": ((0.32, 0.28, 0.24), (0.56, 0.45, 0.35)),
+    "spur": ((0.34, 0.29, 0.24), (0.60, 0.47, 0.35)),
+    "cane": ((0.38, 0.30, 0.23), (0.64, 0.49, 0.36)),
 }
+NODE_DARKER = 0.88
 MATERIAL_COLOURS = {MAT_GROUND: (0.42, 0.36, 0.29), MAT_POST: (0.55, 0.52, 0.47), MAT_WIRE: (0.70, 0.71, 0.73)}
 
 
@@ -91,6 +95,16 @@ def organ_sides(o: Organ) -> int:
     return 16 if o.kind == "cordon" else 10 if o.kind in ("arm", "spur") else 8
 
 
+def organ_colour(o: Organ, colours: dict[int, np.ndarray], seed: int) -> np.ndarray:
+    """An organ's bark albedo: drawn in its class' range (``BARK_RANGES``) by a generator of its id and the vine's
+    seed (the same vine renders alike in every process); a node takes its cane's, ``NODE_DARKER`` times."""
+    if o.kind == "node" and o.parent in colours:
+        return np.clip(colours[o.parent] * NODE_DARKER, 0.0, 1.0)
+    rng = np.random.default_rng(o.id * 7919 + seed)
+    lo, hi = (np.array(c) for c in BARK_RANGES.get(o.kind, BARK_RANGES["cane"]))
+    return np.clip(lo + rng.uniform() * (hi - lo) + rng.normal(0.0, 0.015, 3), 0.0, 1.0)
+
+
 def build_scene_mesh(vine: Vine, ground_half_size: float = 4.0) -> SceneMesh:
     verts: list[np.ndarray] = []
     tris: list[np.ndarray] = []
@@ -112,11 +126,11 @@ def build_scene_mesh(vine: Vine, ground_half_size: float = 4.0) -> SceneMesh:
         alb.append(np.tile(colour, (len(t), 1)))
         rad.append(r)
 
-    for o in sorted(vine.organs.values(), key=lambda o: o.id):
+    colours: dict[int, np.ndarray] = {}
+    for o in sorted(vine.organs.values(), key=lambda o: (o.kind == "node", o.id)):  # a node after its cane
         v, t, r = tube(o.points, o.radii, organ_sides(o))
-        rng = np.random.default_rng(o.id * 7919 + (vine.seed or 0))
-        colour = np.clip(np.array(CLASS_COLOURS[o.kind]) * rng.uniform(0.85, 1.15) + rng.normal(0, 0.02, 3), 0, 1)
-        add(v, t, o.id, CLASS_IDS[o.kind], MAT_VINE, colour, r)
+        colours[o.id] = organ_colour(o, colours, vine.seed or 0)
+        add(v, t, o.id, CLASS_IDS[o.kind], MAT_VINE, colours[o.id], r)
     s: Structures = vine.structures
     wire_pts = np.array([[s.wire_x[0], 0.0, s.wire_height], [s.wire_x[1], 0.0, s.wire_height]])
     v, t, _ = tube(wire_pts, np.full(2, s.wire_radius), 6)
