@@ -55,7 +55,8 @@ def seg_train(
     val: Annotated[Path | None, typer.Option("--val", help="COCO folder to evaluate the network on at the end.")] = None,
     arch: Annotated[str, typer.Option("--arch", help="mobilenet_v3_fpn (the CPU configuration) or resnet50_fpn "
                                       "(the thesis' network).")] = "mobilenet_v3_fpn",
-    steps: Annotated[int, typer.Option("--steps", help="Optimiser steps.")] = 3000,
+    steps: Annotated[int | None, typer.Option("--steps", help="Optimiser steps (default 3000; with --resume, the "
+                                              "checkpoint's: more continues it further).")] = None,
     batch: Annotated[int, typer.Option("--batch", help="Images a step.")] = 2,
     lr: Annotated[float, typer.Option("--lr", help="Peak learning rate (AdamW).")] = 1e-3,
     min_size: Annotated[int, typer.Option("--min-size", help="Input's shorter side (px).")] = 288,
@@ -69,21 +70,34 @@ def seg_train(
     """Train the network from scratch (no pretrained weights) on a COCO folder; Ctrl-C saves a checkpoint that
     --resume continues."""
     from perception.network.checkpoint import CheckpointError
-    from perception.network.coco import CocoError
+    from perception.network.coco import CocoError, read_coco
     from perception.network.evaluation import evaluate
     from perception.network.model import ModelSpec
-    from perception.network.training import TrainOptions, train
+    from perception.network.training import TrainOptions, saved_steps, train
 
     dev = _device(device)
     if out.exists() and not resume:
         raise _fail(f"--out: {out} exists (--resume continues it; or give another file)")
+    if resume and not out.exists():
+        raise _fail(f"--out: no checkpoint {out} to resume")
     if not out.parent.is_dir():
         raise _fail(f"--out: no such directory {str(out.parent)!r}")
+    options_of = {"arch": "--arch", "min_size, max_size": "--min-size, --max-size", "steps": "--steps",
+                  "batch_size": "--batch", "lr": "--lr", "threads": "--threads"}
     try:
         spec = ModelSpec(arch=arch, min_size=min_size, max_size=max_size)
+        if steps is None:
+            steps = saved_steps(out) if resume else 3000
         options = TrainOptions(steps=steps, batch_size=batch, lr=lr, seed=seed, threads=threads, device=dev)
+        if val is not None:
+            read_coco(val, spec.classes)  # found now, not after the training
+    except CheckpointError as e:
+        raise _fail(f"--out: {e}") from None
+    except CocoError as e:
+        raise _fail(f"--val: {e}") from None
     except ValueError as e:
-        raise _fail(f"--{str(e).replace('_', '-')}") from None
+        field, _, why = str(e).partition(":")
+        raise _fail(f"{options_of.get(field, field)}:{why}") from None
     with _bar("seg train") as bar:
         task = bar.add_task("train", total=steps, info="")
 

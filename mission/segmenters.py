@@ -22,8 +22,12 @@ def _network(path: str, score_threshold: float, device: str, threads: int | None
     from perception.network.training import resolve_device
 
     try:
-        return NetworkSegmenter(path, score_threshold, resolve_device(device), threads)
-    except (CheckpointError, ValueError) as e:
+        resolved = resolve_device(device)
+    except ValueError as e:
+        raise ConfigError(f"perception.segmenter.{e}") from None
+    try:
+        return NetworkSegmenter(path, score_threshold, resolved, threads)
+    except CheckpointError as e:
         raise ConfigError(f"perception.segmenter.source: {e}") from None
 
 

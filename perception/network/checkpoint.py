@@ -44,8 +44,14 @@ def save_checkpoint(path: str | Path, model: torch.nn.Module, spec: ModelSpec, *
     path.parent.mkdir(parents=True, exist_ok=True)
     payload = {"format": FORMAT, "spec": spec.to_json(), "model": model.state_dict(), **state}
     tmp = path.with_name(path.name + ".tmp")
-    torch.save(payload, tmp)
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            torch.save(payload, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:

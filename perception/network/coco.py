@@ -26,23 +26,70 @@ class CocoError(ValueError):
 
 @dataclass
 class CocoSet:
-    """The parsed annotations of one folder: images in file order, their annotations, and the label (1-based index in
-    ``classes``) of each category id."""
+    """The parsed annotations of one folder: images in file order, their annotations (each checked, its mask
+    decodable at its image's size, with ``id``, ``iscrowd``, ``area`` and ``bbox`` filled in where the file left
+    them out),
+    and the label (1-based index in ``classes``) of each category id."""
 
     root: Path
     classes: tuple[str, ...]
     images: list[dict[str, Any]]
     annotations: dict[int, list[dict[str, Any]]] = field(default_factory=dict)
     label_of: dict[int, int] = field(default_factory=dict)
+    categories: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def category_of(self) -> dict[int, int]:
         """The dataset's category id of each label."""
         return {label: cat for cat, label in self.label_of.items()}
 
+    def to_coco(self) -> dict[str, Any]:
+        """The checked annotations as a COCO dict (what pycocotools' ``COCO`` indexes)."""
+        return {"images": self.images, "categories": self.categories,
+                "annotations": [a for anns in self.annotations.values() for a in anns]}
+
+
+def _int(value: Any, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | float) or int(value) != value:
+        raise CocoError(f"{where}: expected an integer, got {value!r}")
+    return int(value)
+
+
+def _categories(coco: dict, path: Path, classes: tuple[str, ...]) -> dict[int, int]:
+    label_of: dict[int, int] = {}
+    names: set[str] = set()
+    for k, cat in enumerate(coco["categories"]):
+        name = cat.get("name") if isinstance(cat, dict) else None
+        if name not in classes:
+            raise CocoError(f"{path}: categories[{k}].name: {name!r} is not one of the network's classes {list(classes)}")
+        if name in names:
+            raise CocoError(f"{path}: categories[{k}].name: {name!r} names a second category")
+        names.add(name)
+        label_of[_int(cat.get("id"), f"{path}: categories[{k}].id")] = classes.index(name) + 1
+    return label_of
+
+
+def _annotation(a: Any, k: int, path: Path, sizes: dict[int, tuple[int, int]], label_of: dict[int, int]) -> dict:
+    """Annotation ``k`` checked, its mask decoded once (the area, and that it fits its image)."""
+    where = f"{path}: annotations[{k}]"
+    if not isinstance(a, dict) or not {"image_id", "category_id", "segmentation"} <= a.keys():
+        raise CocoError(f"{where}: expected image_id, category_id and segmentation")
+    image_id = _int(a["image_id"], f"{where}.image_id")
+    if image_id not in sizes:
+        raise CocoError(f"{where}.image_id: {image_id} is no image of the file")
+    if _int(a["category_id"], f"{where}.category_id") not in label_of:
+        raise CocoError(f"{where}.category_id: {a['category_id']} is no category of the file")
+    h, w = sizes[image_id]
+    mask = decode_mask(a["segmentation"], h, w, f"{where}.segmentation")
+    filled = {"id": _int(a.get("id", k + 1), f"{where}.id"), "iscrowd": _int(a.get("iscrowd", 0), f"{where}.iscrowd"),
+              "area": float(a.get("area", mask.sum()))}
+    if "bbox" not in a:
+        filled["bbox"] = [float(v) for v in mask_utils.toBbox(mask_utils.encode(np.asfortranarray(mask.astype(np.uint8))))]
+    return {**a, **filled}
+
 
 def read_coco(root: str | Path, classes: tuple[str, ...]) -> CocoSet:
-    """Parse ``root/annotations.json`` against the network's ``classes``."""
+    """Parse and check ``root/annotations.json`` against the network's ``classes`` (``CocoError`` naming the field)."""
     root = Path(root)
     path = root / "annotations.json"
     if not path.is_file():
@@ -56,42 +103,51 @@ def read_coco(root: str | Path, classes: tuple[str, ...]) -> CocoSet:
     for key in ("images", "annotations", "categories"):
         if not isinstance(coco.get(key), list):
             raise CocoError(f"{path}: {key}: expected a list")
-    label_of: dict[int, int] = {}
-    for k, cat in enumerate(coco["categories"]):
-        name = cat.get("name") if isinstance(cat, dict) else None
-        if name not in classes:
-            raise CocoError(f"{path}: categories[{k}].name: {name!r} is not one of the network's classes {list(classes)}")
-        label_of[int(cat["id"])] = classes.index(name) + 1
+    label_of = _categories(coco, path, classes)
     images = []
+    sizes: dict[int, tuple[int, int]] = {}
     for k, im in enumerate(coco["images"]):
         if not isinstance(im, dict) or not {"id", "file_name", "width", "height"} <= im.keys():
             raise CocoError(f"{path}: images[{k}]: expected id, file_name, width and height")
-        images.append(im)
-    known = {int(im["id"]) for im in images}
-    anns: dict[int, list[dict[str, Any]]] = {int(im["id"]): [] for im in images}
+        image_id = _int(im["id"], f"{path}: images[{k}].id")
+        h, w = _int(im["height"], f"{path}: images[{k}].height"), _int(im["width"], f"{path}: images[{k}].width")
+        if image_id in sizes:
+            raise CocoError(f"{path}: images[{k}].id: {image_id} is the id of an earlier image")
+        if h < 1 or w < 1:
+            raise CocoError(f"{path}: images[{k}]: width and height must be positive, got {w}x{h}")
+        sizes[image_id] = (h, w)
+        images.append({**im, "id": image_id, "height": h, "width": w})
+    anns: dict[int, list[dict[str, Any]]] = {i: [] for i in sizes}
     for k, a in enumerate(coco["annotations"]):
-        if not isinstance(a, dict) or not {"image_id", "category_id", "segmentation"} <= a.keys():
-            raise CocoError(f"{path}: annotations[{k}]: expected image_id, category_id and segmentation")
-        if int(a["image_id"]) not in known:
-            raise CocoError(f"{path}: annotations[{k}].image_id: {a['image_id']} is no image of the file")
-        if int(a["category_id"]) not in label_of:
-            raise CocoError(f"{path}: annotations[{k}].category_id: {a['category_id']} is no category of the file")
-        anns[int(a["image_id"])].append(a)
-    return CocoSet(root, tuple(classes), images, anns, label_of)
+        ann = _annotation(a, k, path, sizes, label_of)
+        anns[int(ann["image_id"])].append(ann)
+    categories = list(coco["categories"])
+    return CocoSet(root, tuple(classes), images, anns, label_of, categories)
 
 
-def decode_mask(segmentation: Any, height: int, width: int) -> np.ndarray:
-    """A boolean (height, width) mask of a COCO segmentation (RLE, uncompressed RLE or polygons)."""
-    if isinstance(segmentation, list):  # polygons
-        rles = mask_utils.frPyObjects(segmentation, height, width)
-        rle = mask_utils.merge(rles)
-    elif isinstance(segmentation, dict) and isinstance(segmentation.get("counts"), list):
-        rle = mask_utils.frPyObjects(segmentation, height, width)
-    else:
-        rle = dict(segmentation)
-        if isinstance(rle.get("counts"), str):
-            rle["counts"] = rle["counts"].encode("ascii")
-    return mask_utils.decode(rle).astype(bool)
+def decode_mask(segmentation: Any, height: int, width: int, where: str = "segmentation") -> np.ndarray:
+    """A boolean (height, width) mask of a COCO segmentation (RLE, uncompressed RLE or polygons); ``CocoError``
+    naming ``where`` when it is none of them or has another size."""
+    try:
+        if isinstance(segmentation, list):  # polygons
+            rle = mask_utils.merge(mask_utils.frPyObjects(segmentation, height, width))
+        elif isinstance(segmentation, dict) and isinstance(segmentation.get("counts"), list):
+            rle = mask_utils.frPyObjects(segmentation, height, width)
+        elif isinstance(segmentation, dict) and isinstance(segmentation.get("counts"), str | bytes):
+            rle = dict(segmentation)
+            if isinstance(rle["counts"], str):
+                rle["counts"] = rle["counts"].encode("ascii")
+        else:
+            raise CocoError(f"{where}: expected polygons or an RLE")
+        size = [int(v) for v in rle.get("size", (height, width))]
+        if size != [height, width]:
+            raise CocoError(f"{where}: an RLE of {size[1]}x{size[0]} px on an image of {width}x{height}")
+        mask = mask_utils.decode(rle)
+    except CocoError:
+        raise
+    except Exception as e:  # pycocotools raises TypeError, ValueError or its own for malformed input
+        raise CocoError(f"{where}: not a readable mask ({type(e).__name__}: {str(e)[:80]})") from None
+    return mask.astype(bool)
 
 
 def load_image(path: Path) -> np.ndarray:
@@ -137,7 +193,7 @@ class CocoOrgans(torch.utils.data.Dataset):
         for a in self.data.annotations[int(im["id"])]:
             if a.get("iscrowd", 0):
                 continue
-            m = decode_mask(a["segmentation"], h, w)
+            m = decode_mask(a["segmentation"], h, w, f"{self.data.root / 'annotations.json'}: annotation {a['id']}")
             if m.sum() < self.min_area_px:
                 continue
             masks.append(m)

@@ -78,16 +78,18 @@ def evaluate(checkpoint: Checkpoint, data_dir: str | Path, score_threshold: floa
         rgb = load_image(data.root / im["file_name"])
         h, w = rgb.shape[:2]
         t = time.perf_counter()
-        det = predict(checkpoint.model, rgb, device)
+        det = predict(checkpoint.model, rgb, device, min_score=min(0.05, score_threshold))
         seconds.append(time.perf_counter() - t)
         masks = det["masks"] > 0.5
         for k in range(len(det["scores"])):
+            if int(det["labels"][k]) not in cat_of:  # a class the set has no category for: false in the organ figures
+                continue
             x0, y0, x1, y1 = (float(v) for v in det["boxes"][k])
             results.append({"image_id": im["id"], "category_id": cat_of[int(det["labels"][k])], "score": float(det["scores"][k]),
                             "segmentation": _rle(masks[k]), "bbox": [x0, y0, x1 - x0, y1 - y0]})
         keep = [k for k in range(len(det["scores"])) if det["scores"][k] >= score_threshold and masks[k].any()]
         gts = [a for a in data.annotations[int(im["id"])] if not a.get("iscrowd", 0)]
-        gt_masks = [decode_mask(a["segmentation"], h, w) for a in gts]
+        gt_masks = [decode_mask(a["segmentation"], h, w, f"annotation {a['id']}") for a in gts]
         gt_labels = [data.label_of[int(a["category_id"])] for a in gts]
         hit, found = match_organs([masks[k] for k in keep], [int(det["labels"][k]) for k in keep],
                                   [float(det["scores"][k]) for k in keep], gt_masks, gt_labels, iou)
@@ -98,8 +100,7 @@ def evaluate(checkpoint: Checkpoint, data_dir: str | Path, score_threshold: floa
                 counts[spec.classes[label - 1]][2] += 1
         if progress is not None:
             progress(n, len(images))
-    coco_figures = _coco_figures(data.root / "annotations.json", results, [int(im["id"]) for im in images], spec.classes,
-                                 cat_of)
+    coco_figures = _coco_figures(data.to_coco(), results, [int(im["id"]) for im in images], spec.classes, cat_of)
     total = np.sum([v for v in counts.values()], axis=0)
     return {
         "images": len(images), "score_threshold": score_threshold, "iou": iou, **coco_figures,
@@ -110,14 +111,18 @@ def evaluate(checkpoint: Checkpoint, data_dir: str | Path, score_threshold: floa
     }
 
 
-def _coco_figures(annotations: Path, results: list[dict], image_ids: list[int], classes: tuple[str, ...],
+def _coco_figures(annotations: dict[str, Any], results: list[dict], image_ids: list[int], classes: tuple[str, ...],
                   cat_of: dict[int, int]) -> dict[str, Any]:
-    """Mask and box AP, AP50 and per-class mask AP by pycocotools (0 where the network found nothing)."""
+    """Mask and box AP, AP50 and per-class mask AP by pycocotools (0 where the network found nothing; a class the
+    set has no organ of: None)."""
     with contextlib.redirect_stdout(io.StringIO()):  # pycocotools prints its progress and tables
-        gt = COCO(str(annotations))
+        gt = COCO()
+        gt.dataset = annotations
+        gt.createIndex()
         if not results:
+            present = {classes[label - 1] for label, cat in cat_of.items() if gt.getAnnIds(catIds=[cat], imgIds=image_ids)}
             return {"mask_ap": 0.0, "mask_ap50": 0.0, "box_ap": 0.0, "box_ap50": 0.0,
-                    "mask_ap_per_class": dict.fromkeys(classes, 0.0)}
+                    "mask_ap_per_class": {c: (0.0 if c in present else None) for c in classes}}
         dt = gt.loadRes(results)
         out: dict[str, Any] = {}
         for kind in ("segm", "bbox"):
@@ -131,10 +136,10 @@ def _coco_figures(annotations: Path, results: list[dict], image_ids: list[int], 
             out[f"{name}_ap50"] = round(max(float(ev.stats[1]), 0.0), 4)
             if kind == "segm":
                 prec = ev.eval["precision"]  # T, R, K, A, M
-                per = {}
+                per: dict[str, float | None] = dict.fromkeys(classes)
+                label_of = {c: lb for lb, c in cat_of.items()}
                 for k, cat in enumerate(ev.params.catIds):
                     p = prec[:, :, k, 0, -1]
-                    label = next(lb for lb, c in cat_of.items() if c == cat)
-                    per[classes[label - 1]] = round(float(p[p > -1].mean()), 4) if (p > -1).any() else None
+                    per[classes[label_of[cat] - 1]] = round(float(p[p > -1].mean()), 4) if (p > -1).any() else None
                 out["mask_ap_per_class"] = per
     return out

@@ -18,9 +18,11 @@ from perception.segmenter import Segmenter
 from perception.types import Instance, RGBDFrame
 
 
-def predict(model: torch.nn.Module, rgb: np.ndarray, device: str = "cpu") -> dict[str, np.ndarray]:
-    """The network's detections in an (H, W, 3) uint8 image: ``boxes`` (N, 4), ``labels`` (N,), ``scores`` (N,),
-    ``masks`` (N, H, W) soft masks in [0, 1], highest score first."""
+def predict(model: torch.nn.Module, rgb: np.ndarray, device: str = "cpu", min_score: float = 0.05) -> dict[str, np.ndarray]:
+    """The network's detections in an (H, W, 3) uint8 image scoring over ``min_score`` (torchvision's box score
+    threshold; COCO's evaluations keep 0.05 and up): ``boxes`` (N, 4), ``labels`` (N,), ``scores`` (N,), ``masks``
+    (N, H, W) soft masks in [0, 1], highest score first."""
+    model.roi_heads.score_thresh = min_score  # type: ignore[union-attr]
     with torch.inference_mode():
         out = model([to_tensor(rgb).to(device)])[0]
     return {"boxes": out["boxes"].cpu().numpy(), "labels": out["labels"].cpu().numpy(),
@@ -35,6 +37,8 @@ class NetworkSegmenter(Segmenter):
                  threads: int | None = None) -> None:
         if not 0.0 <= score_threshold <= 1.0:
             raise ValueError(f"score_threshold: expected a confidence in [0, 1], got {score_threshold}")
+        if threads is not None and threads < 1:
+            raise ValueError(f"threads: expected at least 1, got {threads}")
         if threads:
             torch.set_num_threads(threads)
         self.checkpoint = load_checkpoint(path, device=device)
@@ -43,7 +47,7 @@ class NetworkSegmenter(Segmenter):
         self.device = device
 
     def segment(self, frame: RGBDFrame) -> list[Instance]:
-        det = predict(self.checkpoint.model, frame.rgb, self.device)
+        det = predict(self.checkpoint.model, frame.rgb, self.device, min_score=min(0.05, self.score_threshold))
         instances: list[Instance] = []
         for label, score, soft in zip(det["labels"], det["scores"], det["masks"], strict=True):
             if score < self.score_threshold:

@@ -1,19 +1,21 @@
 """Training the organ network from scratch on a COCO folder (``vineprune seg train``).
 
-AdamW with a linear warm-up and a cosine decay over ``steps``, gradients clipped, batches drawn in a seeded order
-(a permutation of the images per epoch), augmentation decided by the seed, the epoch and the index
-(``coco.CocoOrgans``): the same command on the same data and seed trains the same network on one thread count.
-Every ``save_every`` steps, at the end and on Ctrl-C the checkpoint is written whole (``checkpoint``), with the
-optimiser, the schedule, the step, torch's random state and the loss history, so ``resume`` continues where it
-stopped.
+AdamW with a linear warm-up and a cosine decay over ``steps`` to 5 % of the peak rate, gradients clipped to a norm
+of 10, batches drawn in a seeded order (a permutation of the images per epoch), augmentation decided by the seed,
+the epoch and the index (``coco.CocoOrgans``): the same command on the same data and seed trains the same network
+on one thread count. Every ``save_every`` steps, at the end and on Ctrl-C (at the end of the step under way) the
+checkpoint is written whole (``checkpoint``), with the options, the optimiser, the schedule, the step, torch's
+random state and the loss history, so ``resume`` continues where it stopped, as if never stopped.
 """
 
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +47,8 @@ class TrainOptions:
         for name in ("steps", "batch_size", "save_every"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name}: expected at least 1, got {getattr(self, name)}")
+        if self.threads is not None and self.threads < 1:
+            raise ValueError(f"threads: expected at least 1, got {self.threads}")
         if not self.lr > 0.0:
             raise ValueError(f"lr: expected a positive learning rate, got {self.lr}")
         if self.warmup_steps < 0:
@@ -82,23 +86,62 @@ def _batches(n: int, batch: int, seed: int, start_step: int):
         step += 1
 
 
+def _restore(out: Path, options: TrainOptions) -> tuple[dict[str, Any], ModelSpec, TrainOptions]:
+    """The training state, spec and options of the checkpoint ``out``, with ``options``' steps, threads and device."""
+    state = read_checkpoint(out)
+    missing = [k for k in ("options", "optimizer", "scheduler", "step", "torch_rng") if k not in state]
+    if missing:
+        raise CheckpointError(f"{out}: holds no training state to resume ({', '.join(missing)} missing)")
+    try:
+        saved = TrainOptions(**state["options"])
+    except (TypeError, ValueError) as e:
+        raise CheckpointError(f"{out}: options: {e}") from None
+    spec = ModelSpec.from_json(state["spec"])
+    return state, spec, replace(saved, steps=options.steps, threads=options.threads, device=options.device)
+
+
+def _step(model: torch.nn.Module, batch: list, device: str, optimiser: torch.optim.Optimizer,
+          scheduler: torch.optim.lr_scheduler.LRScheduler, params: list, step: int) -> dict[str, float]:
+    """One optimiser step on ``batch`` ((image, target) pairs); the losses."""
+    images = [im.to(device) for im, _ in batch]
+    targets = [{k: v.to(device) for k, v in t.items()} for _, t in batch]
+    loss_dict = model(images, targets)
+    loss = torch.stack(list(loss_dict.values())).sum()
+    if not torch.isfinite(loss):
+        raise FloatingPointError(f"step {step}: the loss is {float(loss)} (lower --lr)")
+    optimiser.zero_grad(set_to_none=True)
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(params, 10.0)
+    optimiser.step()
+    scheduler.step()
+    return {k: float(v.detach()) for k, v in loss_dict.items()} | {"loss": float(loss.detach())}
+
+
+def saved_steps(path: str | Path) -> int:
+    """The steps the training checkpoint at ``path`` was asked to reach."""
+    options = read_checkpoint(path).get("options")
+    if not isinstance(options, dict) or "steps" not in options:
+        raise CheckpointError(f"{path}: holds no training state to resume (options missing)")
+    return int(options["steps"])
+
+
 def train(data_dir: str | Path, out: str | Path, spec: ModelSpec, options: TrainOptions, resume: bool = False,
           progress: Callable[[int, int, dict[str, float]], None] | None = None) -> dict[str, Any]:
     """Train ``spec`` on the COCO folder ``data_dir`` and write the checkpoint ``out``; return a summary (steps,
-    the last losses, seconds). ``resume``: continue the checkpoint at ``out`` (its spec and seed win over ``spec``
-    and ``options.seed``).
-    ``progress(step, steps, losses)`` is called after every step."""
+    the last losses, seconds). ``resume``: continue the checkpoint at ``out`` with its own spec and options, but for
+    ``options.steps`` (``saved_steps`` gives the checkpoint's; more stretches the schedule from where it is),
+    ``threads`` and ``device``; a checkpoint already at its steps returns at once. ``progress(step, steps, losses)`` is called after
+    every step."""
     out = Path(out)
+    state: dict[str, Any] = {}
+    if resume:
+        state, spec, options = _restore(out, options)
     device = resolve_device(options.device)
     if options.threads:
         torch.set_num_threads(options.threads)
-    state: dict[str, Any] = {}
-    if resume:
-        state = read_checkpoint(out)
-        spec = ModelSpec.from_json(state["spec"])
-        options = replace(options, seed=int(state.get("seed", options.seed)))
-        if int(state.get("step", 0)) >= options.steps:
-            raise CheckpointError(f"{out}: already trained {state.get('step')} steps, --steps asks for {options.steps}")
+    if state and int(state["step"]) >= options.steps:
+        return {"steps": int(state["step"]), "loss": None, "history_last": (state.get("history") or [None])[-1],
+                "seconds": 0.0, "out": str(out), "spec": spec.to_json(), "device": device}
     data = CocoOrgans(read_coco(data_dir, spec.classes), augment=True, augment_seed=options.seed)
     if len(data) == 0:
         raise ValueError(f"{data_dir}: the dataset has no images")
@@ -118,9 +161,13 @@ def train(data_dir: str | Path, out: str | Path, spec: ModelSpec, options: Train
         torch.set_rng_state(state["torch_rng"])
 
     def save() -> None:
-        save_checkpoint(out, model, spec, optimizer=optimiser.state_dict(), scheduler=scheduler.state_dict(), step=step,
-                        total_steps=options.steps, seed=options.seed, history=history, torch_rng=torch.get_rng_state())
+        save_checkpoint(out, model, spec, options=asdict(options), optimizer=optimiser.state_dict(),
+                        scheduler=scheduler.state_dict(), step=step, history=history, torch_rng=torch.get_rng_state())
 
+    interrupted = threading.Event()  # Ctrl-C ends the step under way first: the checkpoint is at a step boundary
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGINT, lambda *_: interrupted.set())
     model.train()
     t0 = time.perf_counter()
     losses: dict[str, float] = {}
@@ -130,20 +177,8 @@ def train(data_dir: str | Path, out: str | Path, spec: ModelSpec, options: Train
         while step < options.steps:
             epoch, idx = next(batches)
             data.epoch = epoch
-            items = [data[i] for i in idx]
-            images = [im.to(device) for im, _ in items]
-            targets = [{k: v.to(device) for k, v in t.items()} for _, t in items]
-            loss_dict = model(images, targets)
-            loss = torch.stack(list(loss_dict.values())).sum()
-            if not torch.isfinite(loss):
-                raise FloatingPointError(f"step {step}: the loss is {float(loss)} (lower --lr)")
-            optimiser.zero_grad(set_to_none=True)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(params, 10.0)
-            optimiser.step()
-            scheduler.step()
+            losses = _step(model, [data[i] for i in idx], device, optimiser, scheduler, params, step)
             step += 1
-            losses = {k: float(v.detach()) for k, v in loss_dict.items()} | {"loss": float(loss.detach())}
             window.append(losses)
             if step % 20 == 0 or step == options.steps:
                 history.append({"step": step, **{k: float(np.mean([w[k] for w in window])) for k in losses}})
@@ -152,9 +187,14 @@ def train(data_dir: str | Path, out: str | Path, spec: ModelSpec, options: Train
                 progress(step, options.steps, losses)
             if step % options.save_every == 0:
                 save()
+            if interrupted.is_set():
+                raise KeyboardInterrupt
     except KeyboardInterrupt:
         save()
         raise
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     save()
     return {"steps": step, "loss": losses.get("loss"), "history_last": history[-1] if history else None,
             "seconds": round(time.perf_counter() - t0, 1), "out": str(out), "spec": spec.to_json(), "device": device}

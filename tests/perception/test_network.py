@@ -52,16 +52,35 @@ def test_a_few_training_steps_lower_the_loss(trained):
     assert np.mean(losses[-3:]) < 0.8 * np.mean(losses[:3]), losses
 
 
-def test_a_checkpoint_resumes_where_it_stopped(tiny_set, trained, tmp_path):
+def test_an_interrupted_training_resumed_trains_the_same_network(tiny_set, trained, tmp_path):
+    """Ctrl-C at step 6 saves; --resume to step 12 gives the weights of the 12 steps run straight (``trained``)."""
     path, _ = trained
-    copy = tmp_path / "resume.pt"
-    copy.write_bytes(path.read_bytes())
+
+    def stop_at_6(step: int, total: int, loss: dict) -> None:
+        if step == 6:
+            raise KeyboardInterrupt
+
+    part = tmp_path / "part.pt"
+    options = TrainOptions(steps=12, batch_size=2, lr=5e-4, warmup_steps=0, save_every=6, seed=0)
+    with pytest.raises(KeyboardInterrupt):
+        train(tiny_set, part, TINY, options, progress=stop_at_6)
+    assert load_checkpoint(part).state["step"] == 6
     steps: list[int] = []
-    train(tiny_set, copy, ModelSpec(), TrainOptions(steps=14, batch_size=2, lr=5e-4, warmup_steps=0, seed=0), resume=True,
-          progress=lambda step, total, loss: steps.append(step))
-    assert steps == [13, 14]
-    ck = load_checkpoint(copy)
-    assert ck.state["step"] == 14 and ck.spec == TINY  # the checkpoint's spec, not the one passed
+    other = TrainOptions(steps=12, batch_size=8, lr=1.0, seed=5)  # a resume keeps the checkpoint's own options
+    train(tiny_set, part, ModelSpec(), other, resume=True, progress=lambda step, total, loss: steps.append(step))
+    assert steps == list(range(7, 13))
+    resumed, straight = load_checkpoint(part), load_checkpoint(path)
+    assert resumed.spec == TINY and resumed.state["options"]["lr"] == 5e-4
+    for name, w in straight.model.state_dict().items():
+        assert torch.allclose(resumed.model.state_dict()[name], w, atol=1e-6), name
+    assert train(tiny_set, part, TINY, options, resume=True)["seconds"] == 0.0  # already at its steps
+
+
+def test_a_checkpoint_without_training_state_cannot_be_resumed(tiny_set, tmp_path):
+    path = tmp_path / "weights.pt"
+    save_checkpoint(path, build_model(TINY), TINY)
+    with pytest.raises(CheckpointError, match="no training state"):
+        train(tiny_set, path, TINY, TrainOptions(steps=2), resume=True)
 
 
 def test_a_saved_checkpoint_loads_and_segments_a_frame_of_its_shape(trained):
@@ -134,20 +153,35 @@ def test_organs_are_matched_by_mask_iou_within_their_class():
     b[0:3, 6:10] = True
     shifted = np.roll(a, 1, axis=0)  # IoU 5/7
     hit, found = match_organs([shifted, b, a], [4, 4, 3], [0.9, 0.8, 0.95], [a, b], [4, 3], 0.5)
-    assert hit == [True, False, False]  # b's detection is a cane, the organ a cordon; a's detection a spur
+    assert hit == [True, False, False]  # b's detection is a cane, the organ a spur; a's detection a spur, the organ a cane
     assert found == [True, False]
 
 
-def test_evaluation_reports_coco_and_organ_figures(trained, tiny_set):
+def test_evaluation_reports_coco_and_organ_figures_whatever_the_category_ids(trained, tiny_set, tmp_path):
     path, _ = trained
     res = evaluate(load_checkpoint(path), tiny_set, score_threshold=0.0, limit=2)
     assert res["images"] == 2 and 0.0 <= res["mask_ap"] <= 1.0 and 0.0 <= res["box_ap50"] <= 1.0
     organs = res["organs"]
     assert organs["organs"] == sum(v["organs"] for v in res["organs_per_class"].values()) > 0
     assert organs["detections"] > 0 and 0.0 <= organs["precision"] <= 1.0
+    # The same set with other category ids (an annotation tool's), without nodes and without ids or areas: the
+    # figures of the other classes are the same; the network's node detections count as false.
+    coco = json.loads((tiny_set / "annotations.json").read_text())
+    new_id = {c["id"]: 10 + 7 * c["id"] for c in coco["categories"] if c["name"] != "node"}
+    coco["categories"] = [{"id": new_id[c["id"]], "name": c["name"]} for c in coco["categories"] if c["id"] in new_id]
+    coco["annotations"] = [{"image_id": a["image_id"], "category_id": new_id[a["category_id"]],
+                            "segmentation": a["segmentation"]} for a in coco["annotations"] if a["category_id"] in new_id]
+    other = tmp_path / "renumbered"
+    other.mkdir()
+    (other / "images").symlink_to(tiny_set / "images")
+    (other / "annotations.json").write_text(json.dumps(coco))
+    res2 = evaluate(load_checkpoint(path), other, score_threshold=0.0, limit=2)
+    for c in ("cordon", "arm", "spur", "cane"):
+        assert res2["organs_per_class"][c] == res["organs_per_class"][c], c
+    assert res2["organs_per_class"]["node"]["organs"] == 0 and res2["mask_ap_per_class"]["node"] is None
 
 
-def test_a_mission_segmented_by_the_network_runs_to_its_end(trained):
+def test_a_mission_segmented_by_the_network_runs_to_its_end(trained, monkeypatch):
     from mission.sim_mission import build_sim_mission
     from perception.network.segmenter import NetworkSegmenter as Network
     from tests.mission_helpers import no_cut, small_config
@@ -161,7 +195,7 @@ def test_a_mission_segmented_by_the_network_runs_to_its_end(trained):
     network = runner.services.segmenter._segmenter  # inside the fault injector
     assert isinstance(network, Network)
     segment = network.segment
-    network.segment = lambda frame: seen.append(frame) or segment(frame)  # type: ignore[method-assign]
+    monkeypatch.setattr(network, "segment", lambda frame: seen.append(frame) or segment(frame))
     result = runner.run()
     log.close()
     assert seen, "the network segmented the mission's frames"
@@ -209,4 +243,8 @@ def test_infer_writes_an_overlay_and_the_instances(tmp_path, tiny_set, trained):
 
     assert Image.open(out / "overlay.png").size == (212, 120)
     index = np.asarray(Image.open(out / "instances.png"))
-    assert index.shape == (120, 212) and int(index.max()) <= len(listed["instances"])
+    assert listed["instances"] and index.shape == (120, 212) and int(index.max()) <= len(listed["instances"])
+    for row in listed["instances"]:
+        ys, xs = np.nonzero(index == row["index"])
+        x0, y0, x1, y1 = row["bbox"]
+        assert ((xs >= x0) & (xs < x1) & (ys >= y0) & (ys < y1)).all(), row

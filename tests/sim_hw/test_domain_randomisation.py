@@ -45,6 +45,8 @@ def test_a_randomised_frame_keeps_the_organs_where_they_are_and_changes_the_rest
     rgb, depth = a
     assert rgb.shape == res.rgb.shape and rgb.dtype == np.uint8
     assert np.abs(rgb[sky].astype(int) - res.rgb[sky].astype(int)).mean() > 5.0  # another background
+    organs = res.instance_ids > 0  # repainted only by the global changes: the wood stays where it was, as it was
+    assert np.corrcoef(rgb[organs].mean(axis=1), res.rgb[organs].mean(axis=1))[0, 1] > 0.8
     holes = (depth == 0.0) & (res.depth_m > 0.0)
     assert 0.001 < holes.mean() < 0.1
     assert np.array_equal(depth[~holes], res.depth_m[~holes])  # depth otherwise untouched
