@@ -81,8 +81,9 @@ def _annotation(a: Any, k: int, path: Path, sizes: dict[int, tuple[int, int]], l
         raise CocoError(f"{where}.category_id: {a['category_id']} is no category of the file")
     h, w = sizes[image_id]
     mask = decode_mask(a["segmentation"], h, w, f"{where}.segmentation")
-    filled = {"id": _int(a.get("id", k + 1), f"{where}.id"), "iscrowd": _int(a.get("iscrowd", 0), f"{where}.iscrowd"),
-              "area": float(a.get("area", mask.sum()))}
+    filled: dict[str, Any] = {"id": _int(a.get("id", k + 1), f"{where}.id"),
+                              "iscrowd": _int(a.get("iscrowd", 0), f"{where}.iscrowd"),
+                              "area": float(a.get("area", mask.sum()))}
     if "bbox" not in a:
         filled["bbox"] = [float(v) for v in mask_utils.toBbox(mask_utils.encode(np.asfortranarray(mask.astype(np.uint8))))]
     return {**a, **filled}
