@@ -25,13 +25,14 @@ mission: system-deps $(STAMP)
 
 PACKAGES := core cli bench mission trees behaviours perception planning hardware sim_hw
 
-# The suite on every core (pytest-xdist), then the tests marked serial alone: they time real-time threads, DDS and
-# signals in wall time, which a busy neighbour would make flaky. `pytest` alone runs everything in one process.
+# The suite on every core (pytest-xdist; the tests of one xdist_group share a worker and its fixtures), then the
+# tests marked serial alone: they time real-time threads, DDS and signals in wall time, which a busy neighbour would
+# make flaky. `pytest` alone runs everything in one process.
 TEST_WORKERS ?= auto
 test: system-deps $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m mypy $(PACKAGES)
-	$(PY) -m pytest -n $(TEST_WORKERS) -m "not serial"
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup -m "not serial"
 	$(PY) -m pytest -m serial
 
 bench: system-deps $(STAMP)

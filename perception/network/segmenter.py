@@ -47,7 +47,8 @@ class NetworkSegmenter(Segmenter):
         self.device = device
 
     def segment(self, frame: RGBDFrame) -> list[Instance]:
-        det = predict(self.checkpoint.model, frame.rgb, self.device, min_score=min(0.05, self.score_threshold))
+        # torchvision drops boxes under the threshold before its mask head: no mask is made and pasted for nothing
+        det = predict(self.checkpoint.model, frame.rgb, self.device, min_score=self.score_threshold)
         instances: list[Instance] = []
         for label, score, soft in zip(det["labels"], det["scores"], det["masks"], strict=True):
             if score < self.score_threshold:

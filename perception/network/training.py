@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -106,7 +106,7 @@ def _step(model: torch.nn.Module, batch: list, device: str, optimiser: torch.opt
     images = [im.to(device) for im, _ in batch]
     targets = [{k: v.to(device) for k, v in t.items()} for _, t in batch]
     loss_dict = model(images, targets)
-    loss = torch.stack(list(loss_dict.values())).sum()
+    loss = cast(torch.Tensor, sum(loss_dict.values()))  # summed in the dict's order: the same rounding every run
     if not torch.isfinite(loss):
         raise FloatingPointError(f"step {step}: the loss is {float(loss)} (lower --lr)")
     optimiser.zero_grad(set_to_none=True)

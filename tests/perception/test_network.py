@@ -4,6 +4,7 @@ name, the COCO reader and the organ-level scoring, and a mission segmented by th
 from __future__ import annotations
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -35,36 +36,51 @@ def tiny_set(tmp_path_factory):
     return out
 
 
+pytestmark = pytest.mark.xdist_group("network")  # one worker trains the tiny network once for the module
+
+
 @pytest.fixture(scope="module")
 def trained(tiny_set, tmp_path_factory):
-    """A checkpoint of a few steps on the tiny set, and the loss of every step."""
+    """A checkpoint of 12 steps on the tiny set, the loss of every step, and a copy of the checkpoint of step 6."""
     torch.set_num_threads(1)
     out = tmp_path_factory.mktemp("model") / "tiny.pt"
+    at_6 = out.with_name("tiny-6.pt")
     losses: list[float] = []
+
+    def progress(step: int, total: int, loss: dict) -> None:
+        losses.append(loss["loss"])
+        if step == 7:  # the checkpoint on disk is step 6's
+            shutil.copyfile(out, at_6)
+
     train(tiny_set, out, TINY, TrainOptions(steps=12, batch_size=2, lr=5e-4, warmup_steps=0, save_every=6, seed=0),
-          progress=lambda step, total, loss: losses.append(loss["loss"]))
-    return out, losses
+          progress=progress)
+    return out, losses, at_6
 
 
 def test_a_few_training_steps_lower_the_loss(trained):
-    _, losses = trained
+    losses = trained[1]
     assert len(losses) == 12
     assert np.mean(losses[-3:]) < 0.8 * np.mean(losses[:3]), losses
 
 
-def test_an_interrupted_training_resumed_trains_the_same_network(tiny_set, trained, tmp_path):
-    """Ctrl-C at step 6 saves; --resume to step 12 gives the weights of the 12 steps run straight (``trained``)."""
-    path, _ = trained
-
-    def stop_at_6(step: int, total: int, loss: dict) -> None:
-        if step == 6:
-            raise KeyboardInterrupt
+def test_an_interrupted_training_saves_its_step(tiny_set, tmp_path):
+    def ctrl_c(step: int, total: int, loss: dict) -> None:
+        raise KeyboardInterrupt
 
     part = tmp_path / "part.pt"
-    options = TrainOptions(steps=12, batch_size=2, lr=5e-4, warmup_steps=0, save_every=6, seed=0)
     with pytest.raises(KeyboardInterrupt):
-        train(tiny_set, part, TINY, options, progress=stop_at_6)
+        train(tiny_set, part, TINY, TrainOptions(steps=12, batch_size=1, save_every=6), progress=ctrl_c)
+    state = load_checkpoint(part).state
+    assert state["step"] == 1 and state["options"]["steps"] == 12 and "optimizer" in state
+
+
+def test_a_resumed_training_trains_the_same_network(tiny_set, trained, tmp_path):
+    """The checkpoint of step 6 resumed to step 12 has the weights of the 12 steps run straight (``trained``)."""
+    path, _, at_6 = trained
+    part = tmp_path / "part.pt"
+    shutil.copyfile(at_6, part)
     assert load_checkpoint(part).state["step"] == 6
+    options = TrainOptions(steps=12, batch_size=2, lr=5e-4, warmup_steps=0, save_every=6, seed=0)
     steps: list[int] = []
     other = TrainOptions(steps=12, batch_size=8, lr=1.0, seed=5)  # a resume keeps the checkpoint's own options
     train(tiny_set, part, ModelSpec(), other, resume=True, progress=lambda step, total, loss: steps.append(step))
@@ -84,7 +100,7 @@ def test_a_checkpoint_without_training_state_cannot_be_resumed(tiny_set, tmp_pat
 
 
 def test_a_saved_checkpoint_loads_and_segments_a_frame_of_its_shape(trained):
-    path, _ = trained
+    path = trained[0]
     seg = NetworkSegmenter(path, score_threshold=0.0)
     K = CameraIntrinsics.from_hfov(212, 120, 87.0)
     rgb = np.random.default_rng(0).integers(0, 255, (120, 212, 3), dtype=np.uint8)
@@ -158,7 +174,7 @@ def test_organs_are_matched_by_mask_iou_within_their_class():
 
 
 def test_evaluation_reports_coco_and_organ_figures_whatever_the_category_ids(trained, tiny_set, tmp_path):
-    path, _ = trained
+    path = trained[0]
     res = evaluate(load_checkpoint(path), tiny_set, score_threshold=0.0, limit=2)
     assert res["images"] == 2 and 0.0 <= res["mask_ap"] <= 1.0 and 0.0 <= res["box_ap50"] <= 1.0
     organs = res["organs"]
@@ -186,7 +202,7 @@ def test_a_mission_segmented_by_the_network_runs_to_its_end(trained, monkeypatch
     from perception.network.segmenter import NetworkSegmenter as Network
     from tests.mission_helpers import no_cut, small_config
 
-    path, _ = trained
+    path = trained[0]
     cfg = small_config()
     cfg.perception.segmenter.source = f"model:{path}"
     cfg.perception.segmenter.score_threshold = 0.3
@@ -204,7 +220,7 @@ def test_a_mission_segmented_by_the_network_runs_to_its_end(trained, monkeypatch
 
 
 def test_seg_commands_refuse_bad_input_in_one_line(tmp_path, tiny_set, trained):
-    path, _ = trained
+    path = trained[0]
     r = CliRunner()
 
     def refused(args: list[str], *words: str) -> None:
@@ -231,7 +247,7 @@ def test_seg_commands_refuse_bad_input_in_one_line(tmp_path, tiny_set, trained):
 
 
 def test_infer_writes_an_overlay_and_the_instances(tmp_path, tiny_set, trained):
-    path, _ = trained
+    path = trained[0]
     coco = json.loads((tiny_set / "annotations.json").read_text())
     image = tiny_set / coco["images"][0]["file_name"]
     out = tmp_path / "infer"
