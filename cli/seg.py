@@ -14,10 +14,10 @@ seg_app = typer.Typer(help="The organ segmentation network (Mask R-CNN): train, 
 DeviceOpt = Annotated[str, typer.Option("--device", help="auto (cuda when torch sees a GPU), cpu or cuda.")]
 
 
-def _fail(msg: str) -> typer.Exit:
+def _fail(msg: str, code: int = 2) -> typer.Exit:
     from cli.main import _fail as fail
 
-    return fail(msg)
+    return fail(msg, code)
 
 
 def _device(device: str) -> str:
@@ -109,7 +109,7 @@ def seg_train(
         except (CocoError, CheckpointError, FloatingPointError, ValueError) as e:
             raise _fail(str(e)) from None
         except KeyboardInterrupt:
-            raise _fail(f"interrupted: the checkpoint {out} is saved; --resume continues it") from None
+            raise _fail(f"interrupted: the checkpoint {out} is saved; --resume continues it", 130) from None
     if val is not None:
         try:
             result["val"] = evaluate(_checkpoint(out, dev), val, device=dev)
