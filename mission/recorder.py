@@ -29,11 +29,9 @@ import numpy as np
 import rerun as rr
 
 from mission.report import EventLog, EventLogError, load_event_log
-from perception.types import CLASS_IDS, ORGAN_CLASSES
+from perception.types import CLASS_COLOURS, CLASS_IDS, ORGAN_CLASSES
 
 STATUS_COLOURS = {"SUCCESS": (60, 180, 75), "FAILURE": (230, 25, 75), "RUNNING": (255, 200, 0), "INVALID": (160, 160, 160)}
-CLASS_COLOURS = {"cordon": (120, 80, 170), "arm": (60, 170, 60), "spur": (220, 40, 40), "cane": (255, 150, 30),
-                 "node": (80, 200, 230)}
 ANNOTATION = [(0, "background", (0, 0, 0))] + [(CLASS_IDS[c], c, CLASS_COLOURS[c]) for c in ORGAN_CLASSES]
 
 

@@ -9,6 +9,9 @@ import numpy as np
 # Organ classes, in the order of the class ids used in masks (0 is background).
 ORGAN_CLASSES: tuple[str, ...] = ("cordon", "arm", "spur", "cane", "node")
 CLASS_IDS: dict[str, int] = {name: i + 1 for i, name in enumerate(ORGAN_CLASSES)}
+# The colour (RGB, 0-255) each class is drawn in wherever masks are shown to a person (the recorder, seg infer).
+CLASS_COLOURS: dict[str, tuple[int, int, int]] = {"cordon": (120, 80, 170), "arm": (60, 170, 60), "spur": (220, 40, 40),
+                                                  "cane": (255, 150, 30), "node": (80, 200, 230)}
 
 
 @dataclass(frozen=True)

@@ -10,10 +10,7 @@ import numpy as np
 from PIL import Image
 from scipy.ndimage import binary_erosion
 
-from perception.types import ORGAN_CLASSES, Instance
-
-CLASS_TINTS = {"cordon": (120, 80, 170), "arm": (60, 170, 60), "spur": (220, 40, 40), "cane": (255, 150, 30),
-               "node": (40, 200, 230)}
+from perception.types import CLASS_COLOURS, ORGAN_CLASSES, Instance
 
 
 def overlay(rgb: np.ndarray, instances: list[Instance], alpha: float = 0.45) -> np.ndarray:
@@ -21,7 +18,7 @@ def overlay(rgb: np.ndarray, instances: list[Instance], alpha: float = 0.45) -> 
     first (the best mask on top)."""
     img = rgb.astype(np.float32).copy()
     for inst in sorted(instances, key=lambda i: i.score):
-        tint = np.array(CLASS_TINTS.get(inst.class_name, (255, 255, 255)), np.float32)
+        tint = np.array(CLASS_COLOURS.get(inst.class_name, (255, 255, 255)), np.float32)
         img[inst.mask] = (1.0 - alpha) * img[inst.mask] + alpha * tint
         edge = inst.mask & ~binary_erosion(inst.mask, iterations=1)
         img[edge] = tint
