@@ -39,6 +39,8 @@ The graph is validated before it is returned; with no cordon instance at all ``P
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -97,11 +99,67 @@ def main_components(points: np.ndarray, link_m: float, fraction: float) -> np.nd
     n = len(p)
     if n < 3:
         return np.ones(n, bool)
-    pairs = cKDTree(p).query_pairs(link_m, output_type="ndarray")
-    adj = csr_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) else csr_matrix((n, n))
-    _, labels = connected_components(adj, directed=False)
+    labels = _linked_pieces(p, link_m)
     sizes = np.bincount(labels)
     return sizes[labels] >= fraction * sizes.max()
+
+
+_CELL_OFFSETS = sorted((d for d in itertools.product(range(-2, 3), repeat=3) if d > (0, 0, 0)),
+                       key=lambda d: (sum(v * v for v in d), d))  # a cell's neighbours within the link, half of them
+
+
+def _linked_pieces(p: np.ndarray, link_m: float) -> np.ndarray:
+    """Labels of the connected pieces of the points, two points linked when no farther apart than ``link_m``.
+
+    The points of a cube of side link / sqrt(3) are all linked (its diagonal is the link), so a dense cloud is
+    solved on its occupied cubes: two cubes at most two apart along each axis join when any pair of their points
+    is linked (a nearest-neighbour query), asked only of cubes not yet joined, nearest offsets first. A sparse
+    cloud, a few points a cube, is solved on its linked pairs directly. Both give the same pieces."""
+    n = len(p)
+    side = link_m / math.sqrt(3.0)
+    keys = np.floor((p - p.min(axis=0)) / side).astype(np.int64) + 2  # >= 2: an offset of -2 stays >= 0
+    cells, inv = np.unique(keys, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    m = len(cells)
+    if m * 8 > n:
+        pairs = cKDTree(p).query_pairs(link_m, output_type="ndarray")
+        adj = csr_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) else csr_matrix((n, n))
+        return connected_components(adj, directed=False)[1]
+    base = int(cells.max()) + 3
+    codes = (cells[:, 0] * base + cells[:, 1]) * base + cells[:, 2]  # increasing: the rows are sorted
+    order = np.argsort(inv, kind="stable")
+    bounds = np.searchsorted(inv[order], np.arange(m + 1))
+    trees: dict[int, cKDTree] = {}
+    linked_a: list[int] = []
+    linked_b: list[int] = []
+    labels = np.arange(m)
+    for dx, dy, dz in _CELL_OFFSETS:
+        want = codes + (dx * base + dy) * base + dz
+        j = np.minimum(np.searchsorted(codes, want), m - 1)
+        a = np.flatnonzero((codes[j] == want) & (labels != labels[j]))
+        if not len(a):
+            continue
+        parent: dict[int, int] = {}
+
+        def root(x: int, parent: dict[int, int] = parent) -> int:
+            while x in parent:
+                x = parent[x]
+            return x
+
+        for ai, bi in zip(a.tolist(), j[a].tolist(), strict=True):
+            ra, rb = root(int(labels[ai])), root(int(labels[bi]))
+            if ra == rb:
+                continue
+            if ai not in trees:
+                trees[ai] = cKDTree(p[order[bounds[ai]:bounds[ai + 1]]])
+            dist, _ = trees[ai].query(p[order[bounds[bi]:bounds[bi + 1]]], k=1, distance_upper_bound=link_m)
+            if np.isfinite(dist).any():
+                parent[rb] = ra
+                linked_a.append(ai)
+                linked_b.append(bi)
+        adj = csr_matrix((np.ones(len(linked_a)), (linked_a, linked_b)), shape=(m, m))
+        labels = connected_components(adj, directed=False)[1]
+    return labels[inv]
 
 
 def thickness_hint(points: np.ndarray, samples: int = 40, radius: float = 0.03) -> float:

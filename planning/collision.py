@@ -12,15 +12,17 @@ their centres at least ``touch_margin_m`` outside it: the padding, not the wood.
 from __future__ import annotations
 
 import contextlib
+import functools
 from collections.abc import Iterator
 from dataclasses import dataclass
 
 import fcl
 import numpy as np
+from scipy.spatial import cKDTree
 
 from core.frames import BASE, SHEARS_TCP
 from planning.config import CollisionConfig
-from planning.robot_model import ARM_LINKS, RobotModel, fcl_geometry
+from planning.robot_model import ARM_LINKS, CollisionBody, RobotModel, fcl_geometry
 from planning.shears_model import is_jaw
 
 _CHAIN = {name: i for i, name in enumerate(ARM_LINKS)}
@@ -92,6 +94,7 @@ class CollisionWorld:
         self._keepout_across = 1
         self._keepout_boxes: list[tuple[fcl.CollisionGeometry, fcl.CollisionObject, Obstacle]] = []
         self._vine_centers = np.zeros((0, 3))
+        self._vine_tree: cKDTree | None = None  # over the vine spheres' centres, built when first asked
         self._vine_radii = np.zeros(0)  # one per sphere
         self._vine_geoms: list[fcl.CollisionGeometry] = []
         self._vine_objs: list[fcl.CollisionObject] = []
@@ -118,6 +121,7 @@ class CollisionWorld:
         self._touch_depth = (0.0 if touch.strict else touch.max_depth_m) - self.cfg.touch_margin_m
         self._touch_radius = touch.engage_radius_m - self.cfg.touch_radius_margin_m
         self.checks = 0
+        self._shrunk_geoms: dict[tuple[int, float], fcl.CollisionGeometry | None] = {}  # tool_surely_collides' bodies
 
     # ------------------------------------------------------------------ building the world
     def _compute_allowed_self_pairs(self) -> set[tuple[int, int]]:
@@ -290,6 +294,7 @@ class CollisionWorld:
         self._vine_geoms = [fcl.Sphere(float(r)) for r in radii]
         self._vine_objs = [fcl.CollisionObject(g, fcl.Transform(c)) for g, c in zip(self._vine_geoms, centers, strict=True)]
         self._vine_centers = centers
+        self._vine_tree = None
         self._vine_index = {id(g): i for i, g in enumerate(self._vine_geoms)}
         self._dirty = True
         return len(centers)
@@ -499,6 +504,72 @@ class CollisionWorld:
                 out |= touched
         return out
 
+    # ------------------------------------------------------------------ the tool alone, before IK
+    @functools.cached_property
+    def _tool_layout(self) -> list[tuple[int, np.ndarray, float]]:
+        """The bodies rigid with the blade centre (the shears and the camera): each one's index, its pose in the blade
+        centre's frame (T_tcp_body) and the largest distance (m) of its points from the blade centre."""
+        q0 = np.zeros(7)
+        Ts = self.robot.body_transforms(q0)
+        T_tcp_inv = np.linalg.inv(self.robot.fk(q0, SHEARS_TCP))
+        out = []
+        for i, b in enumerate(self._bodies):
+            if _chain_index(b.frame) < len(ARM_LINKS):
+                continue
+            T = T_tcp_inv @ Ts[i]
+            out.append((i, T, float(np.linalg.norm(T[:3, 3])) + b.bounding_radius))
+        return out
+
+    def tool_surely_collides(self, T_tcp: np.ndarray, position_slack_m: float, angle_slack_rad: float) -> bool:
+        """Whether every configuration whose blade centre lies within ``position_slack_m`` and ``angle_slack_rad`` of
+        the pose ``T_tcp`` (base_link) is in collision because of the tool alone, as ``is_valid`` would count it: the
+        cut-pose search asks it before IK (an IK solution reaches its target within those tolerances), so a
+        candidate whose shears are in the wood is dropped without solving for the arm. Conservative by
+        construction: a body moved by at most s (its points' displacement bound: the position slack plus the angle
+        slack times its reach from the blade centre) still holds the same body shrunk by s where it was, so the
+        shrunk shears, the motor body and the camera colliding at ``T_tcp`` collide at any such configuration; a jaw
+        collides for certain where a vine sphere's centre lies deeper in it than the touch depth plus s (and
+        inside it). Contacts of a kind the start exemption may forgive (``exempt_start``) are not counted. False is
+        no promise that the tool is free."""
+        T_tcp = np.asarray(T_tcp, float)
+        self._rebuild()
+        near_tcp: np.ndarray | None = None  # the vine spheres a jaw can reach
+        for i, T_local, reach in self._tool_layout:
+            body = self._bodies[i]
+            slack = position_slack_m + angle_slack_rad * reach + 1e-5
+            T = T_tcp @ T_local
+            if is_jaw(body.name):
+                if (body.name, "vine") in self._start_pairs or not len(self._vine_centers):
+                    continue
+                half = np.asarray(body.dims, float) / 2.0
+                if near_tcp is None:
+                    if self._vine_tree is None:
+                        self._vine_tree = cKDTree(self._vine_centers)
+                    jaw_reach = max(r for j, _, r in self._tool_layout if is_jaw(self._bodies[j].name))
+                    near_tcp = self._vine_centers[self._vine_tree.query_ball_point(T_tcp[:3, 3], jaw_reach)]
+                if not len(near_tcp):
+                    continue
+                local = np.abs((near_tcp - T[:3, 3]) @ T[:3, :3]) - half
+                depth = -np.max(local, axis=1)  # a centre's depth inside the box (negative: outside)
+                if float(np.max(depth)) >= max(self._touch_depth, 0.0) + slack:
+                    return True
+                continue
+            key = (i, round(slack, 7))
+            if key not in self._shrunk_geoms:
+                self._shrunk_geoms[key] = _shrunk(body, slack)
+            geom = self._shrunk_geoms[key]
+            if geom is None:
+                continue
+            obj = fcl.CollisionObject(geom, _tf(T))
+            data = fcl.CollisionData(request=fcl.CollisionRequest(num_max_contacts=50 if self._start_pairs else 1))
+            self._manager.collide(obj, data, fcl.defaultCollisionCallback)
+            for c in data.result.contacts:
+                gid = id(c.o2) if id(c.o1) == id(geom) else id(c.o1)
+                name = self._name(gid)
+                if name and _category((body.name, name)) not in self._start_pairs:
+                    return True
+        return False
+
     def in_collision(self, q: np.ndarray) -> bool:
         if self._start_pairs and np.max(np.abs(np.asarray(q, float) - self._start_q)) <= self._start_radius:
             return bool({_category(p) for p in self.contacts(q)} - self._start_pairs)
@@ -575,6 +646,19 @@ def box_signed_distance(p: np.ndarray, T_box: np.ndarray, half: np.ndarray) -> f
     local = np.abs((np.asarray(p, float) - T_box[:3, 3]) @ T_box[:3, :3]) - half
     outside = float(np.linalg.norm(np.maximum(local, 0.0)))
     return outside if outside > 0.0 else float(np.max(local))
+
+
+def _shrunk(body: CollisionBody, slack: float) -> fcl.CollisionGeometry | None:
+    """The body's primitive shrunk by ``slack`` (m) on every side, or None when nothing would be left of it: the
+    shrunk body grown by ``slack`` in every direction fits inside the body."""
+    d = body.dims
+    if body.shape == "capsule":
+        return fcl.Capsule(d[0] - slack, d[1]) if d[0] > slack else None
+    if body.shape == "cylinder":
+        return fcl.Cylinder(d[0] - slack, d[1] - 2 * slack) if d[0] > slack and d[1] > 2 * slack else None
+    if min(d) <= 2 * slack:
+        return None
+    return fcl.Box(*(v - 2 * slack for v in d))
 
 
 def _category(pair: tuple[str, str]) -> tuple[str, str]:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar, cast
@@ -166,13 +167,16 @@ class MotionPlanner:
                        seeds: int = 3, stats: dict | None = None):
         """Collision-free, reachable cut poses with their IK solution, best first (a generator: the caller
         stops as soon as one leads to a plan): those at the pruning point, then at each slide offset in the
-        target's window (``CutPose.slide_m``), ``max_candidates`` reachable candidates each. ``stats`` counts
-        candidates with any IK solution."""
+        target's window (``CutPose.slide_m``), ``max_candidates`` reachable candidates each. A candidate whose tool
+        alone is in collision (``CollisionWorld.tool_surely_collides``, within the IK's tolerances) is dropped before
+        IK. ``stats`` counts candidates with any IK solution (``ik``) and those dropped so (``blocked``)."""
         q_start = self.robot.check_q(q_start, "q_start")
         ik = self.ctx.ik(SHEARS_TCP)
         near: np.ndarray | None = None  # the last IK solution, valid or not: neighbouring candidates are close
         stats = stats if stats is not None else {}
         stats.setdefault("ik", 0)
+        stats.setdefault("blocked", 0)
+        slack_p, slack_o = ik.cfg.position_tolerance_m, math.radians(ik.cfg.orientation_tolerance_deg)
         for offset, point in target.points(self.cfg.tasks.cut_slide_m):
             self._allow(point)
             tried = 0
@@ -182,6 +186,9 @@ class MotionPlanner:
                 if not self._reachable(cand.T):
                     continue
                 tried += 1
+                if self.world.tool_surely_collides(cand.T, slack_p, slack_o):
+                    stats["blocked"] += 1  # the shears in the wood at this pose, whatever the arm does
+                    continue
                 hit: list[np.ndarray] = []
 
                 def accept(q: np.ndarray, hit: list[np.ndarray] = hit) -> bool:
@@ -215,7 +222,7 @@ class MotionPlanner:
             self.world.set_allowed(before if len(before) else None)
         if found:
             return found, None
-        return [], FailureReason.COLLISION if stats.get("ik") else FailureReason.IK
+        return [], FailureReason.COLLISION if stats.get("ik") or stats.get("blocked") else FailureReason.IK
 
     def _retreats(self, q_start: np.ndarray):
         """Back-offs from where the arm stands, Cartesian first, joint interpolation as fallback: along the tool axis,
@@ -333,7 +340,7 @@ class MotionPlanner:
             if len(poses) >= self.cfg.tasks.max_cut_poses:
                 break
         if not poses:
-            reason = FailureReason.COLLISION if stats.get("ik") else FailureReason.IK
+            reason = FailureReason.COLLISION if stats.get("ik") or stats.get("blocked") else FailureReason.IK
             what = "IK solution" if reason == FailureReason.IK else "collision-free pose"
             return _fail(reason, f"no {what} for cut {target.designation}")
         if not sampling:

@@ -115,6 +115,34 @@ def test_flying_pixels_are_left_out_of_an_instance():
     assert main_components(body[:2], 0.015, 0.1).all()
 
 
+def test_the_pieces_are_those_of_the_graph_of_every_linked_pair_on_dense_and_sparse_clouds():
+    """Dense clouds are solved on cubes of the link's size, sparse ones on their pairs: both give the pieces of the
+    graph linking every pair within the link, a pair just inside the link joined and one just outside it not."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    def by_pairs(p: np.ndarray, link: float, fraction: float) -> np.ndarray:
+        pairs = cKDTree(p).query_pairs(link, output_type="ndarray")
+        adj = csr_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(p), len(p)))
+        labels = connected_components(adj, directed=False)[1]
+        sizes = np.bincount(labels)
+        return sizes[labels] >= fraction * sizes.max()
+
+    rng = np.random.default_rng(1)
+    for n, link in ((6000, 0.015), (6000, 0.002), (400, 0.015)):
+        t, a = rng.uniform(0.0, 0.3, n), rng.uniform(0.0, 2 * np.pi, n)
+        cane = np.column_stack([0.006 * np.cos(a), 0.006 * np.sin(a), t])
+        stray = rng.uniform(-0.08, 0.08, (200, 3)) + [0.05, 0.0, 0.1]
+        p = np.vstack([cane, stray])
+        for fraction in (0.0, 0.02, 0.3):
+            assert (main_components(p, link, fraction) == by_pairs(p, link, fraction)).all(), (n, link, fraction)
+    big = np.column_stack([np.zeros(3000), np.zeros(3000), np.linspace(0.0, 0.3, 3000)])  # dense: solved on cubes
+    for gap, joined in ((0.0149, True), (0.0151, False)):
+        p = np.vstack([big, big[-1] + [0.0, 0.0, gap] + np.linspace(0.0, 0.1, 1000)[:, None] * [0.0, 0.0, 1.0]])
+        assert main_components(p, 0.015, 0.5).all() == joined
+
+
 def test_an_organ_whose_base_is_hidden_reaches_its_parent_along_its_axis():
     spur = Organ(2, "spur", straight([0.4, 0.0, 0.45], [0, 0, 1], 0.06), np.full(41, 0.016), 1, 0.3)
     cane = Organ(3, "cane", straight([0.4, 0.0, 0.55], [0, 0, 1], 0.2), np.full(41, 0.01))  # starts 4 cm above it

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from planning.collision import CollisionWorld
@@ -363,3 +364,41 @@ def test_a_jaw_sliding_off_a_cut_may_brush_the_padding_of_wood_it_lay_against_no
         assert [b for b, _ in w.contacts(r.q)] == ["shears_blade_2"]
         w.exempt_start(Q_A)
         assert (w.contacts(r.q) == []) == brushed, off_m
+
+
+def test_a_tool_the_pre_check_finds_in_collision_is_in_collision_at_every_ik_solution(robot: RobotModel) -> None:
+    """``tool_surely_collides`` is what lets the cut-pose search drop a candidate before IK, so it must never drop one
+    the search would have kept: around a cane (spheres through the shears at some poses, clear of them at others),
+    no IK solution from any seed of a pose it calls blocked is valid; it calls some blocked and some not; a motor
+    body in a box is blocked, and not once the start exemption forgives that box."""
+    import math
+
+    from core.frames import SHEARS_TCP
+
+    rng = np.random.default_rng(3)
+    ik = IKSolver(robot)
+    slack_p, slack_o = ik.cfg.position_tolerance_m, math.radians(ik.cfg.orientation_tolerance_deg)
+    T0 = robot.fk(Q_A, SHEARS_TCP)
+    w = CollisionWorld(robot)
+    w.set_vine_points(T0[:3, 3] + np.linspace(-0.08, 0.08, 120)[:, None] * T0[:3, 1] + rng.normal(0, 0.003, (120, 3)))
+    w.set_allowed([T0[:3, 3]])
+    verdicts, solutions = [], 0
+    for _ in range(30):
+        v = rng.normal(size=3)
+        T = np.eye(4)  # a pose near the cane: the jaws round it, or the shears turned into it
+        T[:3, :3] = pin.exp3(v / np.linalg.norm(v) * rng.uniform(0, 0.6)) @ T0[:3, :3]
+        T[:3, 3] = T0[:3, 3] + rng.normal(0, 0.01, 3)
+        blocked = w.tool_surely_collides(T, slack_p, slack_o)
+        verdicts.append(blocked)
+        if blocked:
+            sols = ik.solve(T, Q_A, rng=rng, seeds=8, all_solutions=True)
+            solutions += len(sols)
+            assert not any(w.is_valid(q) for q in sols), "a pose the pre-check dropped has a valid IK solution"
+    assert any(verdicts) and not all(verdicts) and solutions > 0
+
+    boxed = CollisionWorld(robot)
+    head = next(T for b, T in robot.body_poses(Q_A) if b.name == "shears_head")
+    boxed.add_box("crate", head, (0.03, 0.02, 0.03))
+    assert boxed.tool_surely_collides(T0, slack_p, slack_o)
+    boxed.exempt_start(Q_A)
+    assert not boxed.tool_surely_collides(T0, slack_p, slack_o)
