@@ -10,6 +10,8 @@ from rich.table import Table
 from mission.report import EventLog
 from mission.runner import MissionResult
 
+PIPED_WIDTH = 120  # columns of the summary table when the output is no terminal (the widest decision and status fit)
+
 
 def build_summary(result: MissionResult, sim=None, extra: dict | None = None) -> dict:
     rec = result.record
@@ -67,6 +69,10 @@ def _recoveries(names: list[str]) -> str:
 
 
 def print_summary(console: Console, summary: dict) -> None:
+    """The summary table and the lines after it. Piped or redirected, a console is 80 columns wide and would cut the
+    decisions short: there the table is laid out at ``PIPED_WIDTH`` columns."""
+    if not console.is_terminal and console.width < PIPED_WIDTH:
+        console = Console(file=console.file, width=PIPED_WIDTH, emoji=False)
     cycle = summary.get("cycle_time_s")
     if cycle is None:
         times = f"robot time {summary['robot_time_s']:.1f} s, compute {summary['compute_time_s']:.1f} s"
@@ -76,8 +82,8 @@ def print_summary(console: Console, summary: dict) -> None:
                  + f" + compute {summary['compute_blocking_s']:.1f} s)")
     table = Table(title=f"mission {summary['outcome']}: {times}")
     for col in ("region", "class", "status", "decision", "planned", "executed", "missed", "recoveries"):
-        if col == "recoveries":  # on one line, cut short on a narrow terminal (summary.json has them all)
-            table.add_column(col, no_wrap=True, overflow="ellipsis", max_width=12)
+        if col == "recoveries":  # on one line, cut short on a terminal (summary.json has them all)
+            table.add_column(col, no_wrap=True, overflow="ellipsis", max_width=12 if console.is_terminal else 48)
         else:
             table.add_column(col)
     for r in summary["regions"]:

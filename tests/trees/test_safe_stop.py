@@ -112,30 +112,33 @@ def test_an_estop_holds_the_arm_until_it_is_cleared_then_backs_out() -> None:
     assert held.final_state["shears"] == "open" and held.final_state["arm_at_rest"]
 
 
-def test_a_pause_of_a_minute_holds_without_running_the_timeout_or_flooding_the_log(tmp_path) -> None:
+def test_a_long_pause_holds_without_running_the_timeout_or_flooding_the_log(tmp_path) -> None:
+    """A pause paces the fake to wall time: held 15 s, beyond the mission's
+    timeout were it counted, the mission ends as unpaused, its robot time less the pause the same, the held ticks
+    (about 300) not logged one by one."""
     plain, _, _ = run_mission()
     cfg = small_config()
-    cfg.mission.timeout_s = plain.robot_time_s + 10.0  # a minute paused would be beyond it, were it counted
+    cfg.mission.timeout_s = plain.robot_time_s + 10.0  # 15 s paused would be beyond it, were it counted
     state: dict[str, float] = {}
 
     def operator(runner) -> None:
         if "paused" not in state and runner.record.detections:
             runner.pause()
             state["paused"] = time.monotonic()
-        elif "paused" in state and "resumed" not in state and time.monotonic() - state["paused"] >= 60.0:
+        elif "paused" in state and "resumed" not in state and time.monotonic() - state["paused"] >= 15.0:
             runner.resume()
             state["resumed"] = time.monotonic()
 
     result, sim, _ = run_mission(cfg, report_dir=tmp_path / "rep", on_tick=operator)
     assert result.outcome == plain.outcome and result.finished, result.reason
-    assert 50.0 < result.paused_s <= 60.5
+    assert 12.5 < result.paused_s <= 15.5
     assert abs(result.robot_time_s - result.paused_s - plain.robot_time_s) < 0.2
     events = read_events(tmp_path / "rep")
     ops = [i for i, e in enumerate(events) if e["kind"] == "operator"]
     assert [events[i]["action"] for i in ops] == ["pause", "resume"]
     resumed_at = events[ops[1]]["robot_time"]
     held = [e for e in events if e["kind"] == "tick" and resumed_at - result.paused_s + 0.1 < e["robot_time"] < resumed_at]
-    assert len(held) <= 2, len(held)  # the held ticks (about 1200) are not logged one by one
+    assert len(held) <= 2, len(held)  # the held ticks are not logged one by one
 
 
 @pytest.mark.serial  # signals this process and times the answer in wall time
