@@ -24,7 +24,9 @@ every pruning region of a vine it:
    right organ, between the right nodes, within ``tolerance_m`` of the expected point).
 
 The JSON: ``regions``, ``correct_rate`` (correct cuts over regions) and ``correct_rate_ci95`` (its 95 % Wilson
-interval: a region is 0.4 % of 244), ``counts`` per category, ``thickness_mae_mm``
+interval: a region is 0.4 % of 244), ``counts`` per category, ``correct_rate_strict`` (the same plans scored without
+the expert's tolerance, ``sim.expert``: only the table's own side of every threshold; each record has its
+``category_strict``), ``thickness_mae_mm``
 (the configured vigour estimator, default the silhouette one) and ``thickness_mae_mm_baseline`` (the thesis' 20
 segments), both over the regions whose basal cane was found (the perceived basal cane is one of the expected
 basal canes), against the true mean diameter over the vigour window; plus the run's context: the median absolute
@@ -94,6 +96,7 @@ class RegionResult:
     expected: str
     decision: str | None
     category: str
+    category_strict: str  # without the expert's tolerance (``score_region(strict=True)``)
     vigour_true_mm: float | None
     vigour_mm: float | None
     vigour_baseline_mm: float | None
@@ -106,7 +109,8 @@ class RegionResult:
             return None if v is None else round(float(v), 3)
 
         return {"vine": self.vine, "region": self.region, "expected": self.expected, "decision": self.decision,
-                "category": self.category, "vigour_true_mm": r(self.vigour_true_mm), "vigour_mm": r(self.vigour_mm),
+                "category": self.category, "category_strict": self.category_strict,
+                "vigour_true_mm": r(self.vigour_true_mm), "vigour_mm": r(self.vigour_mm),
                 "vigour_baseline_mm": r(self.vigour_baseline_mm), "error": self.error, "details": self.details,
                 "seconds": round(self.seconds, 3)}
 
@@ -186,7 +190,7 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
     renderer = VineRenderer(vine, s.camera.min_range_m, s.camera.max_range_m)
     seg = choose_segmenter(segmenter or SegmenterConfig(), lambda: OracleSegmenter(noise, seed=vine_seed))
     rng = np.random.default_rng([seed, k, 0x5C])
-    expected = expected_regions(vine, T_world_base, rcfg, plant=k + 1, basal_tie_m=basal_tie_m)
+    expected = expected_regions(vine, T_world_base, rcfg, plant=k + 1, basal_tie_m=basal_tie_m, expert=s.expert)
     tgraph = truth_graph(vine, T_world_base)
 
     def rescan(frames: list, instances: list, at_world: np.ndarray, stream: int, index: int, scale: float):
@@ -246,6 +250,7 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
         if keep is not None:
             keep.append((exp, plan, graph))
         category, details = score_region(exp, plan, vine, T_world_base, tolerance_m)
+        category_strict = score_region(exp, plan, vine, T_world_base, tolerance_m, strict=True)[0]
         details["warnings"] = [] if plan is None else list(plan.warnings)
         details["follow_up"] = followed
         details["second_look"] = looked
@@ -258,7 +263,7 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
             if v_true is not None:
                 v_est, v_base = plan.region.vigour_mm, plan.region.vigour_mm_baseline
         out.append(RegionResult(k, truth.index, exp.decision, None if plan is None else plan.decision, category,
-                                v_true, v_est, v_base, error, details, time.perf_counter() - t0))
+                                category_strict, v_true, v_est, v_base, error, details, time.perf_counter() - t0))
     return out
 
 
@@ -314,12 +319,14 @@ def summarise_set(per_seed: list[dict], noise: str) -> dict:
     """The rates of a set of seeds' summaries: their mean and the worst seed, the regions pooled (with the 95 %
     interval), the mean thickness MAE, and for the validation set whether issue 36's targets are met."""
     rates = [r["correct_rate"] for r in per_seed if r["correct_rate"] is not None]
+    strict = [r["correct_rate_strict"] for r in per_seed if r.get("correct_rate_strict") is not None]
     regions = sum(r["regions"] for r in per_seed)
     correct = sum(r["counts"]["correct_cut"] for r in per_seed)
     maes = [r["thickness_mae_mm"] for r in per_seed if r["thickness_mae_mm"] is not None]
     worst = min(per_seed, key=lambda r: (r["correct_rate"] is None, r["correct_rate"] or 0.0))
     out = {"seeds": [r["seed"] for r in per_seed], "regions": regions,
            "mean_correct_rate": round(float(np.mean(rates)), 4) if rates else None,
+           "mean_correct_rate_strict": round(float(np.mean(strict)), 4) if strict else None,
            "worst_correct_rate": worst["correct_rate"], "worst_seed": worst["seed"],
            "pooled_correct_rate": round(correct / regions, 4) if regions else None,
            "pooled_correct_rate_ci95": wilson_ci95(correct, regions),
@@ -334,6 +341,7 @@ def summarise_set(per_seed: list[dict], noise: str) -> dict:
 def summarise(records: list[dict], vines: int, seed: int, noise: str, sim: SimConfig, wall_s: float) -> dict:
     """The evaluation's JSON from the per-region records."""
     counts = Counter(r["category"] for r in records)
+    strict = sum(1 for r in records if r.get("category_strict", r["category"]) == "correct_cut")
     n = len(records)
     err = [abs(r["vigour_mm"] - r["vigour_true_mm"]) for r in records
            if r["vigour_true_mm"] is not None and r["vigour_mm"] is not None]
@@ -349,6 +357,7 @@ def summarise(records: list[dict], vines: int, seed: int, noise: str, sim: SimCo
         "correct_rate": round(counts["correct_cut"] / n, 4) if n else None,
         "correct_rate_ci95": wilson_ci95(counts["correct_cut"], n),
         "counts": {c: counts.get(c, 0) for c in CATEGORIES},
+        "correct_rate_strict": round(strict / n, 4) if n else None,
         "thickness_mae_mm": round(float(np.mean(err)), 3) if err else None,
         "thickness_mae_mm_baseline": round(float(np.mean(err_b)), 3) if err_b else None,
         "thickness_median_error_mm": round(float(np.median(err)), 3) if err else None,

@@ -63,6 +63,7 @@ def bench_mission(vines: int = 10, seed: int = 0, config: Config | None = None, 
     rate_rows = [r for r in ours if r.get("correct_rate") is not None]
     scored = sum(r["scored_regions"] for r in rate_rows)
     correct = sum(r["correct_regions"] for r in rate_rows)
+    strict = sum(r.get("correct_regions_strict", r["correct_regions"]) for r in rate_rows)
     out: dict[str, Any] = {
         "bench": "mission",
         "vines": vines,
@@ -73,6 +74,8 @@ def bench_mission(vines: int = 10, seed: int = 0, config: Config | None = None, 
         "compute_time_per_vine_s_median": med(ours, "compute_time_s"),
         "cycle_time_per_vine_s_median": med(ours, "cycle_time_s"),
         "correct_rate": round(correct / scored, 4) if scored else None,
+        # without the expert's tolerance (sim.expert): only the table's own side of every threshold
+        "correct_rate_strict": round(strict / scored, 4) if scored else None,
         "scored_regions": scored,
         "categories": dict(categories),
         "cuts_per_vine_median": med([{"n": r["cuts_executed"]} for r in ours], "n"),

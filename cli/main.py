@@ -522,11 +522,12 @@ def _seeds_table(res: dict) -> str:
     def rate(v: float | None) -> str:
         return "-" if v is None else f"{v:.4f}"
 
-    head = ("seed", "set", "regions", "correct", "95% CI", "length", "cane", "case", "incomplete", "MAE mm")
+    head = ("seed", "set", "regions", "correct", "95% CI", "strict", "length", "cane", "case", "incomplete", "MAE mm")
     rows = [head]
     for r in res["per_seed"]:
         c = r["counts"]
         rows.append((str(r["seed"]), r["set"], str(r["regions"]), rate(r["correct_rate"]), ci(r["correct_rate_ci95"]),
+                     rate(r.get("correct_rate_strict")),
                      str(c["incorrect_length"]), str(c["incorrect_cane"]), str(c["incorrect_case"]),
                      str(c["incomplete_pruning"]),
                      "-" if r["thickness_mae_mm"] is None else f"{r['thickness_mae_mm']:.3f}"))
@@ -540,8 +541,10 @@ def _seeds_table(res: dict) -> str:
         lines.append(f"{name} ({', '.join(map(str, st['seeds']))}): mean {rate(st['mean_correct_rate'])}, worst "
                      f"{rate(st['worst_correct_rate'])} (seed {st['worst_seed']}), pooled "
                      f"{rate(st['pooled_correct_rate'])} {ci(st['pooled_correct_rate_ci95'])} of {st['regions']} regions,"
-                     f" MAE {st['mean_thickness_mae_mm']} mm; targets ({target}): {met}")
-    lines.append(f"noise {res['noise']}, {res['vines']} vines a seed, {res['wall_s']} s")
+                     f" MAE {st['mean_thickness_mae_mm']} mm; strict mean {rate(st.get('mean_correct_rate_strict'))};"
+                     f" targets ({target}): {met}")
+    lines.append(f"noise {res['noise']}, {res['vines']} vines a seed, {res['wall_s']} s; correct: against the expert "
+                 "within the tolerance of sim.expert, strict: the table's own side of every threshold")
     return "\n".join(lines)
 
 

@@ -333,6 +333,11 @@ sim:  # The simulated vineyard and the kinematic fake.
     alpha_cross_deg: 30.0  # max lean across the row for vertical
     vigour_from_m: 0.01  # vigour is the mean diameter from here (m)
     vigour_to_m: 0.06  # ... to here along the basal cane (m)
+  expert:  # How finely the simulated expert tells a region's true measurements from the decision table's thresholds.
+    vigour_tolerance_mm: 0.25  # a basal cane's vigour this close to an edge of the vigour band (mm)
+    angle_tolerance_deg: 1.0  # a verticality angle (eq. 4.2, lateral or cross) this close to its alpha (deg)
+    spacing_tolerance_m: 0.003  # a new region's spacing this close to spacing_threshold_m (m)
+    span_tolerance_m: 0.002  # a parent spanning less than min_parent_span_m plus this above the kept cane: the second cut may be made or not (m)
   camera:  # The simulated D405 (colour-aligned depth).
     width: 848  # image width (px)
     height: 480  # image height (px)

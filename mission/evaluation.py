@@ -107,13 +107,14 @@ def evaluate_mission(result, sim, cfg, match_m: float = 0.06) -> dict:
     pruned vine with the expected pruned vine."""
     original = sim.vine if getattr(sim, "original_vine", None) is None else sim.original_vine
     rules = cfg.rules
-    expected = expected_regions(original, sim.world.T_world_base, rules, overrides=stated_regions(cfg.sim.vine, original))
+    expected = expected_regions(original, sim.world.T_world_base, rules, overrides=stated_regions(cfg.sim.vine, original),
+                                expert=cfg.sim.expert)
     plans = getattr(getattr(result, "rules", None), "plans", None) or getattr(sim, "rules_plans", {})
     records = {r.id: r for r in result.record.regions}
     Tb = np.linalg.inv(sim.world.T_world_base)
     counts: Counter = Counter()
     per_region = []
-    scored = 0
+    scored = strict_ok = 0
     used: set[int] = set()
     for exp in expected:
         origin = (Tb @ np.append(exp.truth.origin, 1.0))[:3]
@@ -123,11 +124,13 @@ def evaluate_mission(result, sim, cfg, match_m: float = 0.06) -> dict:
         rec = match_record(records, plans, origin, match_m)
         plan = plans.get(rec.id) if rec is not None else None
         closes = shears_closes(rec, sim, used) if rec is not None else {}
-        category, details = score_region(exp, _as_closed(plan, closes, sim.world.T_world_base), original,
-                                         sim.world.T_world_base)
+        closed = _as_closed(plan, closes, sim.world.T_world_base)
+        category, details = score_region(exp, closed, original, sim.world.T_world_base)
         cause = incomplete_cause(rec, plan, closes)
         if category == "correct_cut" and cause is not None:
             category = "incomplete_pruning"
+        strict_ok += category == "correct_cut" and score_region(exp, closed, original, sim.world.T_world_base,
+                                                                strict=True)[0] == "correct_cut"
         row = {"expected_region": exp.index, "expected_decision": exp.decision,
                "detected_region": None if rec is None else rec.id,
                "decision": None if plan is None else plan.decision, "category": category}
@@ -140,6 +143,7 @@ def evaluate_mission(result, sim, cfg, match_m: float = 0.06) -> dict:
         "scored_regions": scored,
         "correct_regions": counts["correct_cut"],
         "correct_rate": round(counts["correct_cut"] / scored, 4) if scored else None,
+        "correct_regions_strict": strict_ok,
         "categories": {c: counts[c] for c in CATEGORIES},
         "expected_vs_mission": per_region,
         "incomplete_causes": [f"{r['expected_region']}: {r['cause']}" for r in per_region if "cause" in r],

@@ -338,8 +338,9 @@ class CutPlan:
     frame, m) a further scan should look at because placement missed a node there (the kept cane's node N + 1,
     or a base-bud cut's first node, where the cane's seen end is close above the last node seen: the cane may
     run on out of the scan's views), or None; ``second_look``: the second cut was dropped because the parent's
-    surface came closer than ``kept_clearance_m`` to the kept cane everywhere it may go, and the region should be
-    scanned again with a wider pattern (``placement.second_look_scale``) and planned from both scans.
+    surface came closer than ``kept_clearance_m`` to the kept cane everywhere it may go, or because its span, long
+    enough counted to the next organ, is short counted to the parent's seen end (the parent's top unresolved), and
+    the region should be scanned again with a wider pattern (``placement.second_look_scale``) and planned from both scans.
     """
 
     plant: int

@@ -29,7 +29,8 @@ first matching row wins). The default table:
 - **parent** (the second cut of spur, replacement and base-bud cuts, not when the parent is the cordon): on the
   parent, at the midpoint between where the kept cane and the next organ up the parent emerge (the parent's end
   when there is none), when that span is at least ``min_parent_span_m`` (less ``span_uncertainty_m`` for a
-  measured span: a second cut on a short parent is optional, a missing one leaves old wood) and the parent's
+  measured span: a second cut on a short parent is optional, a missing one leaves old wood; measured no further
+  than the parent's seen end, past which a next organ emerges from a tip no view saw) and the parent's
   surface there stays ``kept_clearance_m`` clear of the kept cane; where it does not, the cut moves up to the
   first point in the upper half of the span that clears it, at least ``next_organ_margin_m`` below where the next
   organ emerges when there is one (a measured emergence is a few mm off: above that the cut may pass over the
@@ -48,7 +49,9 @@ kept-cane or base-bud cut is placed above was not seen and the cane's seen end l
 (``placement.follow_up_within_m``), the plan's ``follow_up`` names that end: the caller scans again centred there,
 fuses both scans' views together and places the cuts again on the kept cane extended from that cloud (once;
 ``perception.follow_up``, called by ``bench.eval_rules`` and the mission's region subtree). When a second cut was
-dropped because no point of its span clears the kept cane (``kept_clearance_m``), the plan's ``second_look`` is
+dropped because no point of its span clears the kept cane (``kept_clearance_m``), or because the span reaches
+``min_parent_span_m`` (less ``span_uncertainty_m``) counted to a next organ past the parent's seen end but not
+counted to that end (the parent's top unresolved), the plan's ``second_look`` is
 set (``placement.second_look_scale`` > 0): the caller scans the region again, centred on the same target, with the
 square pattern ``second_look_scale`` times wider, fuses both scans' views and plans the region again from that
 cloud, decision included (once; before a follow-up, which the new plan may then ask for). A kept cane that seems
@@ -400,10 +403,16 @@ def place_cuts_blocked(graph: PlantGraph, region: PruningRegion, decision: str, 
             parent = graph.organs[cane.parent]  # type: ignore[index]
             if parent.class_name != "cordon":
                 a, b = parent_span(graph, cane)
-                if b - a < p.min_parent_span_m - p.span_uncertainty_m:
-                    warnings.append(f"{parent.class_name} {parent.id}: extends {b - a:.3f} m above the kept cane, less than "
-                                    f"min_parent_span_m ({p.min_parent_span_m} m) less span_uncertainty_m "
+                # A next organ measured to emerge past the parent's seen end grows from its hidden tip, which lies
+                # somewhere between the two: the span is measured only as far as the parent is seen.
+                seen = min(b, parent.length)
+                if seen - a < p.min_parent_span_m - p.span_uncertainty_m:
+                    past = "" if b <= parent.length else f" as far as it is seen (the next organ {b - a:.3f} m above)"
+                    warnings.append(f"{parent.class_name} {parent.id}: extends {seen - a:.3f} m above the kept cane{past}, "
+                                    f"less than min_parent_span_m ({p.min_parent_span_m} m) less span_uncertainty_m "
                                     f"({p.span_uncertainty_m} m); no second cut")
+                    # Counted to the next organ it would be made: the views did not resolve the parent's top.
+                    blocked |= b - a >= p.min_parent_span_m - p.span_uncertainty_m
                 else:
                     # The kept cane's radius there: its vigour (the diameter measured 1-6 cm above its base).
                     radius = None if region.vigour_mm is None else region.vigour_mm / 2000.0

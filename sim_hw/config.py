@@ -72,6 +72,31 @@ class TruthConfig(Strict):
     vigour_to_m: float = Field(0.06, gt=0.0, le=0.3, description="... to here along the basal cane (m)")
 
 
+class ExpertConfig(Strict):
+    """How finely the simulated expert tells a region's true measurements from the decision table's thresholds.
+
+    The table is sharp (a basal cane of 6.9 mm gets a base-bud cut, one of 7.0 mm a spur cut) but the expert who
+    applies it measures by hand: a caliper on a barked, elliptic cane, an eye on a cane's lean, a tape along the
+    cordon. Where a true measurement lies within this of its threshold, the expert could take the decision
+    either side of it, and a plan matching either is correct (the strict score keeps only the table's own side).
+    0 makes the expert exact."""
+
+    vigour_tolerance_mm: float = Field(
+        0.25, ge=0.0, le=2.0, description="a basal cane's vigour this close to an edge of the vigour band (mm)"
+    )
+    angle_tolerance_deg: float = Field(
+        1.0, ge=0.0, le=10.0, description="a verticality angle (eq. 4.2, lateral or cross) this close to its alpha (deg)"
+    )
+    spacing_tolerance_m: float = Field(
+        0.003, ge=0.0, le=0.02, description="a new region's spacing this close to spacing_threshold_m (m)"
+    )
+    span_tolerance_m: float = Field(
+        0.002, ge=0.0, le=0.01,
+        description="a parent spanning less than min_parent_span_m plus this above the kept cane: the second cut "
+        "may be made or not (m)",
+    )
+
+
 class CameraConfig(Strict):
     """The simulated D405 (colour-aligned depth)."""
 
@@ -129,6 +154,7 @@ class SimConfig(Strict):
     vine: str | None = Field(None, description="path of a YAML vine; null for a procedural vine")
     procedural: ProceduralVineConfig = ProceduralVineConfig()
     truth: TruthConfig = TruthConfig()
+    expert: ExpertConfig = ExpertConfig()
     camera: CameraConfig = CameraConfig()
     depth_noise: DepthNoiseConfig = DepthNoiseConfig()
     arm: FakeArmConfig = FakeArmConfig()

@@ -11,6 +11,13 @@ decision table it meets decides, and ``sim_hw.expert.expert_cuts`` places the cu
 ``basal_tie_m`` (along the plant) of the closest one are equally basal to an expert: each gives an alternative
 expected plan, and a perceived plan may match any of them.
 
+**The expert's tolerance** (``sim.expert``, ``ExpertConfig``): the table's thresholds are sharp, the expert's hand
+measurements are not. Where a true measurement lies within the tolerance of its threshold (a vigour within 0.25 mm
+of the band's edge, a verticality angle within 1 deg of its alpha, a new region's spacing within 3 mm of the
+threshold), the decision the other side of it is an alternative plan too, and where a second cut's span lies
+within 2 mm above ``min_parent_span_m`` the same cuts without that second cut are (it becomes optional). Each such
+plan says why (``ExpectedRegion.within``); ``score_region(..., strict=True)`` leaves them out.
+
 **YAML vines may state the expert's decision** (``regions:``, documented in ``examples/vines/README.md``); a
 stated decision, basal cane or list of cuts overrides the derived one for that region.
 
@@ -34,6 +41,7 @@ above where it emerges when it has none), and it is within ``tolerance_m`` (10 m
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,7 +53,15 @@ from perception import polyline as pl
 from perception.plant_graph import graph_from_organs
 from perception.plant_types import DECISIONS, CutPlan, Organ, PlantGraph, PruningRegion
 from perception.rules_config import RulesConfig
-from sim_hw.expert import chord_verticality, expert_cuts, neighbour_origins, optional_parent_cut, table_decision
+from sim_hw.config import ExpertConfig
+from sim_hw.expert import (
+    chord_verticality,
+    expert_cuts,
+    neighbour_origins,
+    optional_parent_cut,
+    readings_within,
+    table_decision,
+)
 from sim_hw.vine import RegionTruth, TruthParams, Vine, VineError
 from sim_hw.vine_yaml import read_vine_data
 
@@ -101,18 +117,33 @@ class ExpectedRegion:
     root: int
     truth: RegionTruth
     plans: list[CutPlan]
-    optional: list[Cut] = field(default_factory=list)
+    optionals: list[list[Cut]] = field(default_factory=list)  # per plan: the cuts it may make or not
+    within: list[list[str]] = field(default_factory=list)  # per plan: why the expert's tolerance allows it (strict: [])
     source: str = "table"  # table / yaml
+
+    def __post_init__(self) -> None:
+        self.optionals += [[] for _ in range(len(self.plans) - len(self.optionals))]
+        self.within += [[] for _ in range(len(self.plans) - len(self.within))]
 
     @property
     def decision(self) -> str:
         return self.plans[0].decision
 
+    @property
+    def optional(self) -> list[Cut]:
+        """The primary plan's optional cuts."""
+        return self.optionals[0] if self.optionals else []
+
+    def strict(self) -> list[int]:
+        """Indices of the plans the table's own side of every threshold gives (no tolerance used)."""
+        return [k for k, w in enumerate(self.within) if not w]
+
     def to_json(self) -> dict:
         return {"index": self.index, "root": self.root, "source": self.source, "decision": self.decision,
                 "alternatives": [{"basal_cane": p.region.basal_cane, "decision": p.decision,
-                                  "cuts": [c.to_json() for c in p.cuts]} for p in self.plans],
-                "optional": [c.to_json() for c in self.optional]}
+                                  "cuts": [c.to_json() for c in p.cuts], "optional": [c.to_json() for c in o],
+                                  "within_tolerance": w}
+                                 for p, o, w in zip(self.plans, self.optionals, self.within, strict=True)]}
 
 
 def true_vigour_mm(vine: Vine, graph: PlantGraph, cane: int, cfg: RulesConfig) -> float:
@@ -146,12 +177,15 @@ def _true_region(vine: Vine, graph: PlantGraph, truth: RegionTruth, basal: int |
 
 
 def expected_regions(vine: Vine, T_world_base: np.ndarray, config: RulesConfig | None = None, plant: int = 1,
-                     basal_tie_m: float = 0.005, overrides: dict[int, dict] | None = None) -> list[ExpectedRegion]:
+                     basal_tie_m: float = 0.005, overrides: dict[int, dict] | None = None,
+                     expert: ExpertConfig | None = None) -> list[ExpectedRegion]:
     """The expected decision and cuts of every region of ``vine`` (module docstring); positions in base_link.
 
-    ``overrides``: per region root id, the expert's statement read from a YAML vine (``read_regions``).
+    ``overrides``: per region root id, the expert's statement read from a YAML vine (``read_regions``); a stated
+    region has no tolerance plans. ``expert``: the expert's tolerance (default ``ExpertConfig()``).
     """
     cfg = config or RulesConfig()
+    tol = expert or ExpertConfig()
     graph = truth_graph(vine, T_world_base)
     truths = vine.region_truth(truth_params_for(cfg))
     out = []
@@ -169,7 +203,7 @@ def expected_regions(vine: Vine, T_world_base: np.ndarray, config: RulesConfig |
             cands.sort(key=lambda c: (dist[c], c))
         else:
             cands = [None]
-        plans = []
+        exp = ExpectedRegion(t.index, t.root, t, [], source="yaml" if ov else "table")
         for basal in cands:
             region = _true_region(vine, graph, t, basal, neighbours, cfg)
             decision, row, reason = table_decision(region, cfg.decision_table)
@@ -178,12 +212,49 @@ def expected_regions(vine: Vine, T_world_base: np.ndarray, config: RulesConfig |
             cuts = expert_cuts(graph, region, decision, cfg.placement, plant, number)
             if "cuts" in ov:
                 cuts = _stated_cuts(graph, ov["cuts"], decision, plant, number)
-            plans.append(CutPlan(plant, region, decision, row, reason, cuts))
-        first = plans[0]
-        optional = [] if "cuts" in ov else optional_parent_cut(graph, first.region, first.decision, first.cuts, plant,
-                                                                number)
-        out.append(ExpectedRegion(t.index, t.root, t, plans, optional, "yaml" if ov else "table"))
+            optional = [] if "cuts" in ov else optional_parent_cut(graph, region, decision, cuts, plant, number)
+            _add_plan(exp, CutPlan(plant, region, decision, row, reason, cuts), optional, [])
+        if not ov:
+            _add_tolerance_plans(exp, graph, cfg, tol, plant, number)
+        out.append(exp)
     return out
+
+
+def _add_plan(exp: ExpectedRegion, plan: CutPlan, optional: list[Cut], within: list[str]) -> None:
+    exp.plans.append(plan)
+    exp.optionals.append(optional)
+    exp.within.append(within)
+
+
+def _add_tolerance_plans(exp: ExpectedRegion, graph: PlantGraph, cfg: RulesConfig, tol: ExpertConfig, plant: int,
+                         number: int) -> None:
+    """The plans an expert measuring by hand could also make (``ExpertConfig``): another decision where a
+    measurement lies within the tolerance of its threshold (``readings_within``), and, where a second cut's span
+    lies within ``span_tolerance_m`` above ``min_parent_span_m``, the same cuts with that second cut optional."""
+    seen = {(p.region.basal_cane, p.decision) for p in exp.plans}
+    for k in exp.strict():
+        base = exp.plans[k]
+        for region, reasons in readings_within(base.region, cfg.assessment, tol):
+            decision, row, reason = table_decision(region, cfg.decision_table)
+            if (region.basal_cane, decision) in seen:
+                continue
+            seen.add((region.basal_cane, decision))
+            cuts = expert_cuts(graph, region, decision, cfg.placement, plant, number)
+            _add_plan(exp, CutPlan(plant, region, decision, row, reason, cuts),
+                      optional_parent_cut(graph, region, decision, cuts, plant, number), reasons)
+    for k in range(len(exp.plans)):
+        plan = exp.plans[k]
+        parent = next((c for c in plan.cuts if c.role == "parent"), None)
+        if parent is None:
+            continue
+        span = max(parent.between) - min(parent.between)
+        if span - cfg.placement.min_parent_span_m >= tol.span_tolerance_m:
+            continue
+        kept = [c for c in plan.cuts if c is not parent]
+        why = (f"the second cut's span {1000 * span:.1f} mm within {1000 * tol.span_tolerance_m:.1f} mm of "
+               f"min_parent_span_m: the second cut may be made or not")
+        _add_plan(exp, dataclasses.replace(plan, cuts=kept), [dataclasses.replace(parent, order=len(kept) + 1)],
+                  [*exp.within[k], why])
 
 
 def _stated_cuts(graph: PlantGraph, stated: list[dict], decision: str, plant: int, number: int) -> list[Cut]:
@@ -394,23 +465,31 @@ def _score_against(plan: CutPlan, exp: CutPlan, optional: list[Cut], vine: Vine,
 
 
 def score_region(expected: ExpectedRegion, plan: CutPlan | None, vine: Vine, T_world_base: np.ndarray,
-                 tolerance_m: float = 0.01) -> tuple[str, dict]:
-    """The Table 5.1 category of a perceived plan (None: no plan) and the details of the judgement."""
+                 tolerance_m: float = 0.01, strict: bool = False) -> tuple[str, dict]:
+    """The Table 5.1 category of a perceived plan (None: no plan) and the details of the judgement: which
+    expected plan it was judged against (``alternative``), the cut checks, and where that plan is one the
+    expert's tolerance allows, why (``within_tolerance``). ``strict``: only the table's own side of every
+    threshold (no tolerance plans)."""
     if plan is None or plan.decision == "no_cut" and expected.decision != "no_cut" or (
             not plan.cuts and expected.plans[0].cuts):
         return "incomplete_pruning", {"alternative": 0, "checks": []}
+    ks = expected.strict() if strict else list(range(len(expected.plans)))
     best: tuple[str, int, list[dict]] | None = None
-    for k, exp in enumerate(expected.plans):
-        cat, checks = _score_against(plan, exp, expected.optional if k == 0 else [], vine, T_world_base, tolerance_m)
+    for k in ks:
+        cat, checks = _score_against(plan, expected.plans[k], expected.optionals[k], vine, T_world_base, tolerance_m)
         if best is None or (cat == "correct_cut" and best[0] != "correct_cut"):
             best = (cat, k, checks)
     assert best is not None
     # Among alternatives, report the one whose kept cane the plan chose when none is correct.
-    if best[0] != "correct_cut" and len(expected.plans) > 1 and plan.cuts:
+    if best[0] != "correct_cut" and len(ks) > 1 and plan.cuts:
         organ, _, _ = nearest_organ(vine, _apply(np.asarray(T_world_base, float), plan.cuts[0].point))
-        for k, exp in enumerate(expected.plans):
+        for k in ks:
+            exp = expected.plans[k]
             if exp.cuts and exp.cuts[0].organ == organ:
-                cat, checks = _score_against(plan, exp, [], vine, T_world_base, tolerance_m)
+                cat, checks = _score_against(plan, exp, expected.optionals[k], vine, T_world_base, tolerance_m)
                 best = (cat, k, checks)
                 break
-    return best[0], {"alternative": best[1], "checks": best[2]}
+    details: dict = {"alternative": best[1], "checks": best[2]}
+    if expected.within[best[1]]:
+        details["within_tolerance"] = expected.within[best[1]]
+    return best[0], details

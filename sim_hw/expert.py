@@ -11,6 +11,10 @@ axes, diameters, parentage and nodes, no cloud points):
 
 - ``row_holds(when, region)``: whether the true assessments meet one row's conditions (a condition left out
   holds; one the region has no value for fails); ``table_decision(region, table)`` is the first row met;
+- ``readings_within(region, assessment, tolerance)``: the other ways an expert measuring by hand could read the
+  region, where a true measurement lies within ``sim.expert``'s tolerance of its threshold (the vigour band's
+  edges, eq. 4.2's alphas, the spacing threshold), each with why; ``table_decision`` on each gives the decisions
+  the expert could also take;
 - ``neighbour_origins(graph, root)``: the origins of the region roots next to ``root`` on its cordon, one on
   each side at most (eq. 4.4 measures the spacing to them);
 - ``chord_verticality(graph, cane, length_m, lateral_deg, cross_deg)``: eq. 4.2 on the chord from where the cane
@@ -39,14 +43,18 @@ The expert sees the true spans and emergences, so the perception-side allowances
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from core.cut import Cut
 from perception import polyline as pl
 from perception.plant_types import Organ, PlantGraph, PruningRegion
-from perception.rules_config import Conditions, DecisionRow, PlacementConfig
+from perception.rules_config import AssessmentConfig, Conditions, DecisionRow, PlacementConfig
+from sim_hw.config import ExpertConfig
 
 STEP_M = 0.001  # the resolution of the searches along an organ (m)
 
@@ -74,6 +82,42 @@ def table_decision(region: PruningRegion, table: Sequence[DecisionRow]) -> tuple
         if row_holds(row.when, region):
             return row.cut, k, row.reason or row.cut
     raise ValueError("decision_table: no row holds (its last row must have no conditions)")
+
+
+def readings_within(region: PruningRegion, a: AssessmentConfig,
+                    tol: ExpertConfig) -> list[tuple[PruningRegion, list[str]]]:
+    """The region as the expert could also read it (module docstring): for every combination of the assessments
+    whose true value lies within ``tol`` of its threshold (vigour in the band, vertical, too close), the region
+    with those assessments read the other way, and why each could be. Empty when no value is that close."""
+    flips: list[tuple[str, bool, str]] = []
+    if region.vigour_mm is not None and region.vigour_in_band is not None:
+        v = region.vigour_mm
+        edge = min(a.vigour_band_mm, key=lambda e: abs(v - e))
+        if abs(v - edge) < tol.vigour_tolerance_mm:
+            flips.append(("vigour_in_band", not region.vigour_in_band,
+                          f"vigour {v:.2f} mm within {tol.vigour_tolerance_mm} mm of the band's edge {edge}"))
+    if region.verticality is not None and region.vertical is not None:
+        t = tol.angle_tolerance_deg
+        angles = [float(np.degrees(np.arctan(r))) for r in region.verticality]
+        alphas = (a.alpha_lateral_deg, a.alpha_cross_deg)
+        can_be = (all(x - t < al for x, al in zip(angles, alphas, strict=True)) if not region.vertical
+                  else any(x + t > al for x, al in zip(angles, alphas, strict=True)))
+        if can_be:
+            near = [f"{name} {x:.2f} deg" for name, x, al in zip(("lateral", "cross"), angles, alphas, strict=True)
+                    if abs(x - al) < t]
+            flips.append(("vertical", not region.vertical,
+                          f"{' and '.join(near)} within {t} deg of alpha"))
+    if region.spacing_m is not None and abs(region.spacing_m - a.spacing_threshold_m) < tol.spacing_tolerance_m:
+        flips.append(("too_close", not region.too_close,
+                      f"spacing {1000 * region.spacing_m:.1f} mm within {1000 * tol.spacing_tolerance_m:.1f} mm of "
+                      f"the threshold {1000 * a.spacing_threshold_m:.1f} mm"))
+    out = []
+    for k in range(1, len(flips) + 1):
+        for combo in itertools.combinations(flips, k):
+            changes: dict[str, Any] = {name: value for name, value, _ in combo}
+            out.append((dataclasses.replace(region, **changes),
+                        [why for _, _, why in combo]))
+    return out
 
 
 # ---------------------------------------------------------------------------------------------- assessments

@@ -352,6 +352,24 @@ def test_a_measured_span_just_short_of_the_minimum_still_gets_the_second_cut():
     assert [c.role for c in plan.cuts] == ["base_bud"] and any("min_parent_span_m" in w for w in plan.warnings)
 
 
+def test_a_span_is_measured_no_further_than_the_parents_seen_end():
+    # The kept cane emerges at s = 0.042; the next cane is measured to emerge 12 mm above s = 0.06.
+    b, ids = spur_region(second_cane_s=0.06, spur_length=0.08)
+    plan, _, g = plan_of(b, ids["spur"])
+    a, top = parent_span(g, g.organs[ids["cane"]])
+    assert top - a == pytest.approx(0.030, abs=2e-3) and top < g.organs[ids["spur"]].length
+    assert [c.role for c in plan.cuts] == ["kept_cane", "parent"]  # the span seen whole: 3 cm, the second cut
+    assert not plan.second_look
+    # The spur seen to 0.055 only: the next cane, measured to emerge past that end, grows from its hidden tip.
+    b, ids = spur_region(second_cane_s=0.06, spur_length=0.055)
+    plan, _, g = plan_of(b, ids["spur"])
+    a, top = parent_span(g, g.organs[ids["cane"]])
+    assert top - a >= 0.015 and top > g.organs[ids["spur"]].length  # counted to that emergence, it would be made
+    assert [c.role for c in plan.cuts] == ["kept_cane"]
+    assert any("as far as it is seen" in w and "min_parent_span_m" in w for w in plan.warnings)
+    assert plan.second_look  # the parent's top unresolved: scan wider before leaving the second cut out
+
+
 def test_designation_order_axis_and_direction():
     b, ids = spur_region()
     g = b.graph()
