@@ -73,6 +73,7 @@ from sim_hw.expected_cuts import (
     expected_regions,
     nearest_organ,
     score_region,
+    strict_category,
     true_vigour_mm,
     truth_graph,
 )
@@ -250,7 +251,7 @@ def evaluate_vine(k: int, seed: int, noise: str, sim: SimConfig | None = None, f
         if keep is not None:
             keep.append((exp, plan, graph))
         category, details = score_region(exp, plan, vine, T_world_base, tolerance_m)
-        category_strict = score_region(exp, plan, vine, T_world_base, tolerance_m, strict=True)[0]
+        category_strict = strict_category(exp, plan, vine, T_world_base, category, tolerance_m)
         details["warnings"] = [] if plan is None else list(plan.warnings)
         details["follow_up"] = followed
         details["second_look"] = looked

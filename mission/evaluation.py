@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from sim_hw.expected_cuts import CATEGORIES, expected_regions, score_region, stated_regions
+from sim_hw.expected_cuts import CATEGORIES, expected_regions, score_region, stated_regions, strict_category
 from sim_hw.world import CutEvent
 
 
@@ -129,8 +129,8 @@ def evaluate_mission(result, sim, cfg, match_m: float = 0.06) -> dict:
         cause = incomplete_cause(rec, plan, closes)
         if category == "correct_cut" and cause is not None:
             category = "incomplete_pruning"
-        strict_ok += category == "correct_cut" and score_region(exp, closed, original, sim.world.T_world_base,
-                                                                strict=True)[0] == "correct_cut"
+        strict_ok += category == "correct_cut" and strict_category(exp, closed, original, sim.world.T_world_base,
+                                                                   category) == "correct_cut"
         row = {"expected_region": exp.index, "expected_decision": exp.decision,
                "detected_region": None if rec is None else rec.id,
                "decision": None if plan is None else plan.decision, "category": category}

@@ -493,3 +493,12 @@ def score_region(expected: ExpectedRegion, plan: CutPlan | None, vine: Vine, T_w
     if expected.within[best[1]]:
         details["within_tolerance"] = expected.within[best[1]]
     return best[0], details
+
+
+def strict_category(expected: ExpectedRegion, plan: CutPlan | None, vine: Vine, T_world_base: np.ndarray,
+                    category: str, tolerance_m: float = 0.01) -> str:
+    """The strict category of a plan whose ``score_region`` category is ``category``: the same where the region
+    has no plan the expert's tolerance allows, scored again on the strict plans alone where it has."""
+    if not any(expected.within):
+        return category
+    return score_region(expected, plan, vine, T_world_base, tolerance_m, strict=True)[0]

@@ -14,6 +14,9 @@ rules`` (the same vines: seed ``seed * 1000 + k``; no rendering), this prints th
 - ``window``: a second cut the expert moves up to clear the kept cane with less than ``--window-mm`` of its span
   left above it (perception stays ``next_organ_margin_m`` below a next organ it measures a few mm off).
 
+It also counts the regions with an expected plan the expert's tolerance allows (``sim.expert``, the figures'
+``correct_rate`` against ``correct_rate_strict``).
+
 With ``--records FILE`` (``vineprune eval rules --records``, the same seed and vines) it also says which regions
 perception got wrong and how many of those, and of the correct ones, had a threshold within reach.
 
@@ -89,19 +92,21 @@ def main(argv: list[str] | None = None) -> None:
         with open(args.records) as f:
             records = {(r["vine"], r["region"]): r for r in map(json.loads, f)}
     near: dict[tuple[int, int], list[str]] = {}
-    total = 0
+    total = tolerant = 0
     for k in range(args.vines):
         vine = generate_vine(sim.procedural, args.seed * 1000 + k)
         T = base_transform(sim.base)
         graph = truth_graph(vine, T)
-        for exp in expected_regions(vine, T, cfg.rules, plant=k + 1):
+        for exp in expected_regions(vine, T, cfg.rules, plant=k + 1, expert=cfg.sim.expert):
             total += 1
+            tolerant += any(exp.within)
             m = margins(exp, graph, cfg.rules, prec)
             if m:
                 near[(k, exp.index)] = m
     print(f"seed {args.seed}, {args.vines} vines, {total} regions; within reach of a threshold (vigour "
           f"{args.vigour_mm} mm, angle {args.angle_deg} deg, spacing {args.spacing_mm} mm, span {args.span_mm} mm, "
-          f"window {args.window_mm} mm): {len(near)}")
+          f"window {args.window_mm} mm): {len(near)}; with a plan the expert's tolerance (sim.expert) allows: "
+          f"{tolerant}")
     for key in sorted(near):
         cat = records.get(key, {}).get("category", "")
         print(f"  {key[0]}:{key[1]} {cat:18s} " + "; ".join(near[key]))

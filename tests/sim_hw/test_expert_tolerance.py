@@ -12,7 +12,7 @@ import pytest
 
 from perception.rules_config import AssessmentConfig, RulesConfig
 from sim_hw.config import ExpertConfig, SimConfig
-from sim_hw.expected_cuts import expected_regions, score_region
+from sim_hw.expected_cuts import expected_regions, score_region, strict_category
 from sim_hw.expert import readings_within
 from sim_hw.procedural import generate_vine
 from sim_hw.vine_yaml import load_vine_file
@@ -42,6 +42,8 @@ def test_a_vigour_within_the_tolerance_of_the_bands_edge_makes_the_other_decisio
     category, details = score_region(near, base_bud, vine, T_WB)
     assert category == "correct_cut" and details["alternative"] == alt[0] and details["within_tolerance"]
     assert score_region(near, base_bud, vine, T_WB, strict=True)[0] == "incorrect_case"
+    assert strict_category(near, base_bud, vine, T_WB, category) == "incorrect_case"
+    assert strict_category(spur, base_bud, vine, T_WB, "incorrect_case") == "incorrect_case"  # no tolerance plan
     assert score_region(near, near.plans[0], vine, T_WB, strict=True)[0] == "correct_cut"
     # an exact expert, or a vigour 0.5 mm inside the edge: the table's side alone
     assert not any(_spur(rules, ExpertConfig(vigour_tolerance_mm=0.0))[1].within)
